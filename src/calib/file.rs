@@ -1,0 +1,186 @@
+//! The calibration file (`config/calibration.toml`, or a recording's
+//! `truth/calibration.toml` as it is): top-level `K`, `dist`, `R`, `t_mm`
+//! in the recording format's units, plus oresight's own optional fields.
+//! Loading validates it, and every error names the field at fault.
+
+use super::model::Calibration;
+use nalgebra::{Matrix3, Rotation3, Vector3};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum CalibrationError {
+    #[error("calibration file {path}: cannot read: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("calibration file {path}: {msg}")]
+    Parse { path: PathBuf, msg: String },
+    #[error("calibration file {path}: field `{field}`: {msg}")]
+    Field {
+        path: PathBuf,
+        field: &'static str,
+        msg: String,
+    },
+}
+
+/// The file as written and read. Unknown fields are allowed (writers may add).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct CalibrationFile {
+    #[serde(rename = "K")]
+    pub k: [[f64; 3]; 3],
+    pub dist: [f64; 5],
+    #[serde(rename = "R")]
+    pub r: [[f64; 3]; 3],
+    pub t_mm: [f64; 3],
+    /// RGB image size `[width, height]` the intrinsics were estimated for.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub image_size: Option<[u32; 2]>,
+}
+
+fn mat3(m: &[[f64; 3]; 3]) -> Matrix3<f64> {
+    Matrix3::from_fn(|r, c| m[r][c])
+}
+
+impl CalibrationFile {
+    pub fn from_calibration(c: &Calibration) -> Self {
+        let r = c.tof_to_rgb.rotation.to_rotation_matrix();
+        let t = c.tof_to_rgb.translation.vector * 1000.0;
+        CalibrationFile {
+            k: std::array::from_fn(|i| std::array::from_fn(|j| c.rgb.k[(i, j)])),
+            dist: c.rgb.dist.to_array(),
+            r: std::array::from_fn(|i| std::array::from_fn(|j| r[(i, j)])),
+            t_mm: [t.x, t.y, t.z],
+            image_size: c.image_size.map(|(w, h)| [w, h]),
+        }
+    }
+
+    /// Checks the values and builds the model; `path` only names the file in errors.
+    pub fn validate(&self, path: &Path) -> Result<Calibration, CalibrationError> {
+        let bad = |field: &'static str, msg: String| CalibrationError::Field {
+            path: path.to_path_buf(),
+            field,
+            msg,
+        };
+        let k = mat3(&self.k);
+        let r = mat3(&self.r);
+        if k.iter()
+            .chain(r.iter())
+            .chain(self.dist.iter())
+            .chain(self.t_mm.iter())
+            .any(|v| !v.is_finite())
+        {
+            return Err(bad(
+                "K/dist/R/t_mm",
+                "every value must be a finite number".into(),
+            ));
+        }
+        if k[(0, 0)] <= 0.0 || k[(1, 1)] <= 0.0 {
+            return Err(bad(
+                "K",
+                format!(
+                    "focal lengths fx={} and fy={} must be positive",
+                    k[(0, 0)],
+                    k[(1, 1)]
+                ),
+            ));
+        }
+        if k[(1, 0)] != 0.0 || k[(2, 0)] != 0.0 || k[(2, 1)] != 0.0 || k[(2, 2)] != 1.0 {
+            return Err(bad(
+                "K",
+                "must be upper triangular with K[2] = [0, 0, 1]".into(),
+            ));
+        }
+        if let Some([w, h]) = self.image_size {
+            if w == 0 || h == 0 {
+                return Err(bad(
+                    "image_size",
+                    "width and height must be positive".into(),
+                ));
+            }
+            let (cx, cy) = (k[(0, 2)], k[(1, 2)]);
+            if cx < 0.0 || cy < 0.0 || cx > w as f64 || cy > h as f64 {
+                return Err(bad(
+                    "K",
+                    format!("principal point ({cx}, {cy}) lies outside the {w}x{h} image"),
+                ));
+            }
+        }
+        let ortho = (r.transpose() * r - Matrix3::identity()).abs().max();
+        if ortho > 1e-4 || (r.determinant() - 1.0).abs() > 1e-4 {
+            return Err(bad(
+                "R",
+                format!(
+                    "not a rotation (|R^T R - I| = {ortho:.2e}, det = {:.6})",
+                    r.determinant()
+                ),
+            ));
+        }
+        let rot = Rotation3::from_matrix_eps(&r, 1e-9, 100, Rotation3::identity());
+        let mut cal = Calibration::new(k, self.dist, rot, Vector3::from(self.t_mm) / 1000.0);
+        cal.image_size = self.image_size.map(|[w, h]| (w, h));
+        Ok(cal)
+    }
+}
+
+pub fn parse_calibration(path: &Path, text: &str) -> Result<Calibration, CalibrationError> {
+    let file: CalibrationFile = toml::from_str(text).map_err(|e| CalibrationError::Parse {
+        path: path.to_path_buf(),
+        msg: e.to_string(),
+    })?;
+    file.validate(path)
+}
+
+pub fn load_calibration(path: &Path) -> Result<Calibration, CalibrationError> {
+    let text = std::fs::read_to_string(path).map_err(|source| CalibrationError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    parse_calibration(path, &text)
+}
+
+pub fn calibration_toml(c: &Calibration) -> String {
+    toml::to_string(&CalibrationFile::from_calibration(c)).expect("calibration serialises")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"
+K = [[1740.0, 0.0, 1024.0], [0.0, 1740.0, 768.0], [0.0, 0.0, 1.0]]
+dist = [-0.12, 0.05, 0.0002, -0.0001, 0.0]
+R = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+t_mm = [0.0, 65.0, 0.0]
+rms_px = 0.3
+"#;
+
+    #[test]
+    fn spec_example_loads_and_keeps_units() {
+        let c = parse_calibration(Path::new("c.toml"), GOOD).unwrap();
+        assert_eq!(c.tof_to_rgb.translation.vector.y, 0.065);
+        let back = CalibrationFile::from_calibration(&c);
+        assert!((back.t_mm[1] - 65.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn bad_fields_are_named() {
+        let not_rotation =
+            GOOD.replace("[[1.0, 0.0, 0.0], [0.0, 1.0", "[[2.0, 0.0, 0.0], [0.0, 1.0");
+        let e = parse_calibration(Path::new("c.toml"), &not_rotation)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`R`") && e.contains("c.toml"), "{e}");
+        let neg_f = GOOD.replace("[[1740.0", "[[-1740.0");
+        let e = parse_calibration(Path::new("c.toml"), &neg_f)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`K`"), "{e}");
+        let missing = GOOD.replace("t_mm", "t_m");
+        let e = parse_calibration(Path::new("c.toml"), &missing)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("t_mm"), "{e}");
+    }
+}

@@ -1,0 +1,263 @@
+//! 3D measurements of one rock's point-cloud fragment against the floor.
+//!
+//! Volume: the fragment is binned into `COLUMN_M` columns on the floor plane;
+//! each column holds the solid from the floor up to its highest point (the
+//! occluded underside is filled down to the floor, as a rock on the floor
+//! is). Centroid: of that solid. Extent: the columns' principal axes on the
+//! floor, plus the height. Crack point: straight above the centroid on the
+//! top surface, at the median height of the points within `CRACK_RADIUS_M`
+//! of that vertical; its normal is the fragment's local plane there.
+
+use crate::cloud::Plane;
+use nalgebra::{Matrix2, Matrix3, Point3, SymmetricEigen, Vector2, Vector3};
+use std::collections::HashMap;
+
+pub const COLUMN_M: f64 = 0.02;
+pub const CRACK_RADIUS_M: f64 = 0.04;
+const NORMAL_RADIUS_M: f64 = 0.10;
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Fragment {
+    pub height_m: f64,
+    pub centroid_m: [f64; 3],
+    pub size_m: [f64; 3],
+    pub volume_m3: f64,
+    pub crack_point_m: [f64; 3],
+    pub crack_normal: [f64; 3],
+}
+
+/// An orthonormal basis (e1, e2) of the floor plane.
+fn floor_basis(n: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let helper = if n.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let e1 = n.cross(&helper).normalize();
+    (e1, n.cross(&e1))
+}
+
+fn percentile(values: &mut [f64], pct: f64) -> f64 {
+    if values.is_empty() {
+        return 0.0;
+    }
+    let k = ((pct / 100.0) * (values.len() - 1) as f64).round() as usize;
+    let (_, v, _) = values.select_nth_unstable_by(k.min(values.len() - 1), |a, b| a.total_cmp(b));
+    *v
+}
+
+impl Fragment {
+    /// Measures a non-empty fragment (points in the RGB frame, metres).
+    pub fn measure(points: &[Point3<f64>], floor: &Plane, height_percentile: f64) -> Fragment {
+        let n = floor.normal;
+        let (e1, e2) = floor_basis(&n);
+        let origin = -n * floor.d;
+        let local: Vec<(Vector2<f64>, f64)> = points
+            .iter()
+            .map(|p| {
+                let v = p.coords - origin;
+                (Vector2::new(v.dot(&e1), v.dot(&e2)), floor.height(p))
+            })
+            .collect();
+        let mut hs: Vec<f64> = local.iter().map(|l| l.1).collect();
+        let height = percentile(&mut hs, height_percentile).max(0.0);
+
+        let mut columns: HashMap<(i64, i64), f64> = HashMap::new();
+        for (ab, h) in &local {
+            let key = (
+                (ab.x / COLUMN_M).floor() as i64,
+                (ab.y / COLUMN_M).floor() as i64,
+            );
+            let c = columns.entry(key).or_insert(0.0);
+            *c = c.max(h.clamp(0.0, height));
+        }
+        let area = COLUMN_M * COLUMN_M;
+        let (mut vol, mut moment) = (0.0, Vector3::zeros());
+        let mut centres = Vec::with_capacity(columns.len());
+        for (&(i, j), &h) in &columns {
+            let ab = Vector2::new((i as f64 + 0.5) * COLUMN_M, (j as f64 + 0.5) * COLUMN_M);
+            centres.push(ab);
+            let v = h * area;
+            vol += v;
+            moment += (origin + e1 * ab.x + e2 * ab.y + n * (h / 2.0)) * v;
+        }
+        let centroid = if vol > 0.0 {
+            moment / vol
+        } else {
+            points.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / points.len() as f64
+        };
+
+        // Principal axes of the footprint on the floor.
+        let mean =
+            centres.iter().fold(Vector2::zeros(), |a, c| a + c) / centres.len().max(1) as f64;
+        let cov = centres.iter().fold(Matrix2::zeros(), |a, c| {
+            let d = c - mean;
+            a + d * d.transpose()
+        });
+        let eig = SymmetricEigen::new(cov);
+        let major: Vector2<f64> = if eig.eigenvalues[0] >= eig.eigenvalues[1] {
+            eig.eigenvectors.column(0).into_owned()
+        } else {
+            eig.eigenvectors.column(1).into_owned()
+        };
+        let minor = Vector2::new(-major.y, major.x);
+        let extent = |axis: &Vector2<f64>| {
+            let (lo, hi) =
+                centres
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), c| {
+                        let t = c.dot(axis);
+                        (lo.min(t), hi.max(t))
+                    });
+            (hi - lo + COLUMN_M).max(COLUMN_M)
+        };
+        let (l1, l2) = (extent(&major), extent(&minor));
+
+        // Crack point above the centroid.
+        let cv = centroid - origin;
+        let c_ab = Vector2::new(cv.dot(&e1), cv.dot(&e2));
+        let near = |r: f64| -> Vec<usize> {
+            (0..local.len())
+                .filter(|&i| (local[i].0 - c_ab).norm() <= r)
+                .collect()
+        };
+        let mut around = near(CRACK_RADIUS_M);
+        if around.is_empty() {
+            // No point straight above (a hole in the ToF data): use the nearest.
+            let best = (0..local.len())
+                .min_by(|&a, &b| {
+                    (local[a].0 - c_ab)
+                        .norm()
+                        .total_cmp(&(local[b].0 - c_ab).norm())
+                })
+                .unwrap_or(0);
+            around = vec![best];
+        }
+        let mut top: Vec<f64> = around.iter().map(|&i| local[i].1).collect();
+        let h_top = percentile(&mut top, 50.0);
+        let crack = origin + e1 * c_ab.x + e2 * c_ab.y + n * h_top;
+        let neighbourhood: Vec<Vector3<f64>> = near(NORMAL_RADIUS_M)
+            .iter()
+            .map(|&i| points[i].coords)
+            .collect();
+        let normal = local_normal(&neighbourhood)
+            .map(|m| if m.dot(&n) < 0.0 { -m } else { m })
+            .unwrap_or(n);
+        Fragment {
+            height_m: height,
+            centroid_m: centroid.into(),
+            size_m: [l1.max(l2), l1.min(l2), height],
+            volume_m3: vol,
+            crack_point_m: crack.into(),
+            crack_normal: normal.into(),
+        }
+    }
+}
+
+fn local_normal(pts: &[Vector3<f64>]) -> Option<Vector3<f64>> {
+    if pts.len() < 3 {
+        return None;
+    }
+    let mean = pts.iter().fold(Vector3::zeros(), |a, p| a + p) / pts.len() as f64;
+    let cov = pts.iter().fold(Matrix3::zeros(), |a, p| {
+        let d = p - mean;
+        a + d * d.transpose()
+    });
+    let eig = SymmetricEigen::new(cov);
+    let (i, _) = eig
+        .eigenvalues
+        .iter()
+        .enumerate()
+        .fold(
+            (0, f64::INFINITY),
+            |b, (i, &v)| if v < b.1 { (i, v) } else { b },
+        );
+    Some(eig.eigenvectors.column(i).into_owned())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The floor z = 5 seen from above: height = 5 - z, normal (0, 0, -1).
+    fn floor() -> Plane {
+        Plane {
+            normal: Vector3::new(0.0, 0.0, -1.0),
+            d: 5.0,
+        }
+    }
+
+    /// Samples a top surface height(x, y) on a 1 cm lattice, as a ToF would.
+    fn sample(f: impl Fn(f64, f64) -> Option<f64>, half: f64) -> Vec<Point3<f64>> {
+        let mut pts = Vec::new();
+        let n = (half / 0.01) as i64;
+        for i in -n..=n {
+            for j in -n..=n {
+                let (x, y) = (i as f64 * 0.01 + 0.003, j as f64 * 0.01 + 0.002);
+                if let Some(h) = f(x, y) {
+                    pts.push(Point3::new(x, y, 5.0 - h));
+                }
+            }
+        }
+        pts
+    }
+
+    #[test]
+    fn box_gives_its_volume_extent_and_height() {
+        // 0.8 x 0.4 x 0.3 m box.
+        let pts = sample(|x, y| (x.abs() < 0.4 && y.abs() < 0.2).then_some(0.3), 0.6);
+        let f = Fragment::measure(&pts, &floor(), 98.0);
+        assert!((f.height_m - 0.3).abs() < 1e-6);
+        assert!(
+            (f.volume_m3 - 0.096).abs() / 0.096 < 0.06,
+            "{}",
+            f.volume_m3
+        );
+        assert!(
+            (f.size_m[0] - 0.8).abs() < 0.03 && (f.size_m[1] - 0.4).abs() < 0.03,
+            "{:?}",
+            f.size_m
+        );
+        assert!((f.centroid_m[2] - 4.85).abs() < 0.01, "{:?}", f.centroid_m);
+        assert!(
+            (f.crack_point_m[2] - 4.7).abs() < 1e-6,
+            "crack point on the top face: {:?}",
+            f.crack_point_m
+        );
+    }
+
+    #[test]
+    fn half_ellipsoid_volume_and_crack_point_on_top() {
+        // Semi-axes 0.5, 0.3 (floor) and 0.25 (height): V = 2/3 pi a b c.
+        let (a, b, c) = (0.5, 0.3, 0.25);
+        let pts = sample(
+            |x, y| {
+                let q = 1.0 - (x / a).powi(2) - (y / b).powi(2);
+                (q > 0.0).then(|| c * q.sqrt())
+            },
+            0.6,
+        );
+        let f = Fragment::measure(&pts, &floor(), 98.0);
+        let v = 2.0 / 3.0 * std::f64::consts::PI * a * b * c;
+        assert!((f.volume_m3 - v).abs() / v < 0.08, "{} vs {v}", f.volume_m3);
+        assert!((f.height_m - c).abs() < 0.01);
+        assert!(
+            (f.size_m[0] - 1.0).abs() < 0.04 && (f.size_m[1] - 0.6).abs() < 0.04,
+            "{:?}",
+            f.size_m
+        );
+        // The crack point is on the surface straight above the centroid.
+        let top = 5.0 - c;
+        assert!(
+            (f.crack_point_m[2] - top).abs() < 0.005,
+            "{:?}",
+            f.crack_point_m
+        );
+        assert!(f.crack_point_m[0].abs() < 0.02 && f.crack_point_m[1].abs() < 0.02);
+        assert!(
+            f.crack_normal[2] < -0.99,
+            "normal points up, towards the camera: {:?}",
+            f.crack_normal
+        );
+    }
+}

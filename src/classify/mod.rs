@@ -1,0 +1,264 @@
+//! From regions and the cloud to rocks: which parts of the image stand above
+//! the floor, whether each is one ore or a pile, and its 3D measurements.
+//!
+//! Rule (stand-in until the edge-length feature lands): the projected cloud
+//! is binned into cells of `grid_px` pixels; a cell is raised when most of
+//! its points are higher than `height_threshold_m` above the floor; raised
+//! cells of the same segmentation region that touch (4-connected) form one
+//! candidate; a candidate with fewer than `min_points` points, or whose
+//! `height_percentile` height is under the threshold, is floor. A low, wide
+//! candidate (height / longest extent below `pile_height_to_size`, longest
+//! over `pile_min_size_m`) is a pile; anything else is ore.
+//! Pure: plain data in, plain data out.
+
+pub mod geometry;
+
+use crate::cloud::{Plane, ProjectedCloud};
+use crate::result::{RegionResult, RockClass};
+use crate::segment::Segmentation;
+use geometry::Fragment;
+use nalgebra::Point3;
+
+#[derive(Clone, Debug)]
+pub struct ClassifyParams {
+    pub height_threshold_m: f64,
+    pub height_percentile: f64,
+    pub min_points: u32,
+    pub grid_px: u32,
+    pub pile_height_to_size: f64,
+    pub pile_min_size_m: f64,
+    pub grizzly_aperture_m: Option<f64>,
+}
+
+impl From<&crate::config::ClassifyConfig> for ClassifyParams {
+    fn from(c: &crate::config::ClassifyConfig) -> Self {
+        ClassifyParams {
+            height_threshold_m: c.height_threshold_m,
+            height_percentile: c.height_percentile,
+            min_points: c.min_points,
+            grid_px: c.grid_px,
+            pile_height_to_size: c.pile_height_to_size,
+            pile_min_size_m: c.pile_min_size_m,
+            grizzly_aperture_m: c.grizzly_aperture_m,
+        }
+    }
+}
+
+/// The rocks of one frame and their label image (`id` per pixel, 0 = none).
+#[derive(Clone, Debug)]
+pub struct Classified {
+    pub regions: Vec<RegionResult>,
+    pub labels: Vec<u16>,
+}
+
+/// Grid of point cells over the RGB image.
+struct Cells {
+    gw: usize,
+    gh: usize,
+    g: u32,
+    /// Point indices per cell.
+    members: Vec<Vec<u32>>,
+}
+
+impl Cells {
+    fn new(cloud: &ProjectedCloud, g: u32) -> Cells {
+        let gw = cloud.width.div_ceil(g) as usize;
+        let gh = cloud.height.div_ceil(g) as usize;
+        let mut members = vec![Vec::new(); gw * gh];
+        for (i, q) in cloud.points.iter().enumerate() {
+            let c = (q.px.y as usize / g as usize) * gw + q.px.x as usize / g as usize;
+            members[c].push(i as u32);
+        }
+        Cells { gw, gh, g, members }
+    }
+}
+
+fn union_find_root(parent: &mut [u32], mut i: u32) -> u32 {
+    while parent[i as usize] != i {
+        parent[i as usize] = parent[parent[i as usize] as usize];
+        i = parent[i as usize];
+    }
+    i
+}
+
+pub fn classify(
+    seg: &Segmentation,
+    cloud: &ProjectedCloud,
+    floor: &Plane,
+    p: &ClassifyParams,
+) -> Classified {
+    let (w, h) = (seg.width, seg.height);
+    let cells = Cells::new(cloud, p.grid_px);
+    let heights: Vec<f64> = cloud
+        .points
+        .iter()
+        .map(|q| floor.height(&q.p.cast::<f64>()))
+        .collect();
+    let n_cells = cells.gw * cells.gh;
+    // A cell is raised when most of its points stand above the threshold;
+    // an empty cell (ToF samples are sparser than RGB pixels) follows the
+    // majority of its 8 neighbours.
+    let mut raised: Vec<Option<bool>> = cells
+        .members
+        .iter()
+        .map(|m| {
+            (!m.is_empty()).then(|| {
+                let up = m
+                    .iter()
+                    .filter(|&&i| heights[i as usize] > p.height_threshold_m)
+                    .count();
+                up * 2 > m.len()
+            })
+        })
+        .collect();
+    let filled: Vec<Option<bool>> = (0..n_cells)
+        .map(|c| {
+            raised[c].or_else(|| {
+                let (cx, cy) = ((c % cells.gw) as i64, (c / cells.gw) as i64);
+                let (mut up, mut known) = (0, 0);
+                for dy in -1..=1 {
+                    for dx in -1..=1 {
+                        let (x, y) = (cx + dx, cy + dy);
+                        if x < 0 || y < 0 || x >= cells.gw as i64 || y >= cells.gh as i64 {
+                            continue;
+                        }
+                        if let Some(r) = raised[(y as usize) * cells.gw + x as usize] {
+                            known += 1;
+                            up += r as u32;
+                        }
+                    }
+                }
+                (known > 0).then_some(up * 2 > known)
+            })
+        })
+        .collect();
+    raised = filled;
+    let seg_of_cell = |c: usize| {
+        let x = ((c % cells.gw) as u32 * cells.g + cells.g / 2).min(w - 1);
+        let y = ((c / cells.gw) as u32 * cells.g + cells.g / 2).min(h - 1);
+        seg.label(x, y)
+    };
+    let mut parent: Vec<u32> = (0..n_cells as u32).collect();
+    for c in 0..n_cells {
+        if raised[c] != Some(true) {
+            continue;
+        }
+        let (cx, cy) = (c % cells.gw, c / cells.gw);
+        for (nx, ny) in [(cx + 1, cy), (cx, cy + 1)] {
+            if nx >= cells.gw || ny >= cells.gh {
+                continue;
+            }
+            let nc = ny * cells.gw + nx;
+            if raised[nc] == Some(true) && seg_of_cell(nc) == seg_of_cell(c) {
+                let (a, b) = (
+                    union_find_root(&mut parent, c as u32),
+                    union_find_root(&mut parent, nc as u32),
+                );
+                if a != b {
+                    parent[a.max(b) as usize] = a.min(b);
+                }
+            }
+        }
+    }
+    // Gather each candidate's cells and points.
+    let mut groups: std::collections::BTreeMap<u32, (Vec<usize>, Vec<u32>)> = Default::default();
+    for c in 0..n_cells {
+        if raised[c] == Some(true) {
+            let r = union_find_root(&mut parent, c as u32);
+            let g = groups.entry(r).or_default();
+            g.0.push(c);
+            g.1.extend_from_slice(&cells.members[c]);
+        }
+    }
+    let mut cell_id = vec![0u16; n_cells];
+    let mut regions = Vec::new();
+    for (_, (cell_list, pts)) in groups {
+        if pts.len() < p.min_points as usize || regions.len() >= u16::MAX as usize {
+            continue;
+        }
+        let points: Vec<Point3<f64>> = pts
+            .iter()
+            .map(|&i| cloud.points[i as usize].p.cast::<f64>())
+            .collect();
+        let frag = Fragment::measure(&points, floor, p.height_percentile);
+        if frag.height_m < p.height_threshold_m {
+            continue;
+        }
+        let id = (regions.len() + 1) as u16;
+        for &c in &cell_list {
+            cell_id[c] = id;
+        }
+        regions.push(decide(id as u32, &frag, points.len(), p));
+    }
+    // Label image at full resolution, and the pixel statistics per region.
+    let g = cells.g as usize;
+    let mut labels = vec![0u16; (w * h) as usize];
+    let mut stats = vec![(0u64, [u32::MAX, u32::MAX, 0u32, 0u32], 0.0f64, 0.0f64); regions.len()];
+    for y in 0..h as usize {
+        let row = (y / g) * cells.gw;
+        for x in 0..w as usize {
+            let id = cell_id[row + x / g];
+            labels[y * w as usize + x] = id;
+            if id > 0 {
+                let s = &mut stats[id as usize - 1];
+                s.0 += 1;
+                s.1 = [
+                    s.1[0].min(x as u32),
+                    s.1[1].min(y as u32),
+                    s.1[2].max(x as u32 + 1),
+                    s.1[3].max(y as u32 + 1),
+                ];
+                s.2 += x as f64 + 0.5;
+                s.3 += y as f64 + 0.5;
+            }
+        }
+    }
+    for (r, s) in regions.iter_mut().zip(stats) {
+        r.area_px = s.0;
+        r.bbox_px = s.1;
+        r.centroid_px = [s.2 / s.0 as f64, s.3 / s.0 as f64];
+    }
+    Classified { regions, labels }
+}
+
+/// Margin of a value past a threshold mapped to [0.5, 1].
+fn margin_confidence(value: f64, threshold: f64) -> f64 {
+    let scale = threshold.abs().max(1e-6) * 0.5;
+    0.5 + 0.5 * ((value - threshold).abs() / scale).min(1.0)
+}
+
+fn decide(id: u32, f: &Fragment, n_points: usize, p: &ClassifyParams) -> RegionResult {
+    let longest = f.size_m[0].max(1e-6);
+    let flatness = f.height_m / longest;
+    let pile = flatness < p.pile_height_to_size && longest > p.pile_min_size_m;
+    let class_conf = if longest > p.pile_min_size_m {
+        margin_confidence(flatness, p.pile_height_to_size)
+    } else {
+        margin_confidence(longest, p.pile_min_size_m)
+    };
+    let height_conf = margin_confidence(f.height_m, p.height_threshold_m);
+    let support = (n_points as f64 / (5.0 * p.min_points as f64)).min(1.0);
+    RegionResult {
+        id,
+        class: if pile {
+            RockClass::Pile
+        } else {
+            RockClass::Ore
+        },
+        area_px: 0,
+        bbox_px: [0; 4],
+        centroid_px: [0.0; 2],
+        points: n_points as u32,
+        height_m: f.height_m,
+        centroid_m: f.centroid_m,
+        size_m: f.size_m,
+        volume_m3: f.volume_m3,
+        crack_point_m: f.crack_point_m,
+        edge_short_ratio: None,
+        confidence: class_conf * height_conf * (0.5 + 0.5 * support),
+        crack_normal: Some(f.crack_normal),
+        passes_grizzly: p
+            .grizzly_aperture_m
+            .map(|a| f.size_m[1].min(f.size_m[2]) < a),
+    }
+}

@@ -1,0 +1,157 @@
+//! Command-line interface: argument types and dispatch.
+
+pub mod logging;
+mod replay;
+mod simulate;
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use oresight::config::{Config, FloorMode};
+use std::path::{Path, PathBuf};
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "oresight",
+    version,
+    about = "Sees ore above a winze: RGB + ToF segmentation, classification and 3D measurement for a rock breaker"
+)]
+pub struct Cli {
+    /// More log detail (-v debug, -vv trace); ORESIGHT_LOG overrides.
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    pub verbose: u8,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Run the daemon: frames from the configured source, results to the configured publishers.
+    Run(RunArgs),
+    /// Process a recording through the full pipeline and write results and label images.
+    Replay(replay::ReplayArgs),
+    /// Validate a configuration file and print the effective configuration.
+    CheckConfig {
+        /// The configuration file to check.
+        file: PathBuf,
+    },
+    /// Write synthetic recordings with ground truth.
+    #[command(subcommand)]
+    Simulate(simulate::SimulateCommand),
+    /// Score a replay run against a recording's truth (not built yet).
+    Evaluate(Passthrough),
+    /// Calibrate the RGB camera and the ToF-to-RGB transform (not built yet).
+    Calibrate(Passthrough),
+    /// Fit the winze floor plane from a recording (not built yet).
+    FitFloor(Passthrough),
+    /// Record frame pairs from the live cameras (not built yet).
+    Record(Passthrough),
+    /// List and check the GigE Vision cameras (not built yet).
+    Cameras(Passthrough),
+    /// Segment one image with mean-shift (not built yet).
+    Segment(Passthrough),
+}
+
+#[derive(Args, Debug)]
+pub struct Passthrough {
+    #[arg(trailing_var_arg = true, allow_hyphen_values = true, hide = true)]
+    rest: Vec<String>,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum FloorArg {
+    Auto,
+    Fixed,
+    Points,
+}
+
+impl From<FloorArg> for FloorMode {
+    fn from(f: FloorArg) -> Self {
+        match f {
+            FloorArg::Auto => FloorMode::Auto,
+            FloorArg::Fixed => FloorMode::Fixed,
+            FloorArg::Points => FloorMode::Points,
+        }
+    }
+}
+
+/// Options shared by `run` and `replay`.
+#[derive(Args, Debug, Clone)]
+pub struct CommonArgs {
+    /// Configuration file [default: $ORESIGHT_CONFIG, ./config/oresight.toml, /etc/oresight/oresight.toml].
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Calibration file (K, dist, R, t_mm); overrides the config's `calibration`.
+    #[arg(long)]
+    pub calibration: Option<PathBuf>,
+    /// How the floor plane is found; overrides the config's `floor.mode`.
+    #[arg(long, value_enum)]
+    pub floor: Option<FloorArg>,
+}
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub common: CommonArgs,
+}
+
+fn default_config_path() -> PathBuf {
+    if let Some(p) = std::env::var_os("ORESIGHT_CONFIG") {
+        return PathBuf::from(p);
+    }
+    let local = Path::new("config/oresight.toml");
+    if local.exists() {
+        return local.to_path_buf();
+    }
+    PathBuf::from("/etc/oresight/oresight.toml")
+}
+
+/// Loads the config and applies the command-line overrides.
+pub fn load_config(common: &CommonArgs) -> Result<Config> {
+    let path = common.config.clone().unwrap_or_else(default_config_path);
+    let mut cfg = Config::load(&path)?;
+    if let Some(c) = &common.calibration {
+        cfg.calibration = c.clone();
+    }
+    if let Some(f) = common.floor {
+        cfg.floor.mode = f.into();
+        cfg.validate(&path).context("after applying --floor")?;
+    }
+    Ok(cfg)
+}
+
+pub fn dispatch(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Run(args) => replay::run_daemon(&args.common),
+        Command::Replay(args) => replay::replay(&args),
+        Command::CheckConfig { file } => check_config(&file),
+        Command::Simulate(cmd) => simulate::simulate(cmd),
+        Command::Evaluate(_) => not_built("evaluate", "the simulator-and-scorer issue"),
+        Command::Calibrate(_) => not_built("calibrate", "the cross-calibration issue"),
+        Command::FitFloor(_) => not_built(
+            "fit-floor",
+            "the regions-to-rocks issue (meanwhile `--floor auto` fits the floor on every frame)",
+        ),
+        Command::Record(_) => not_built("record", "the live-camera work"),
+        Command::Cameras(_) => not_built("cameras", "the live-camera work"),
+        Command::Segment(_) => not_built("segment", "the mean-shift segmentation issue"),
+    }
+}
+
+fn not_built(name: &str, when: &str) -> Result<()> {
+    bail!("`oresight {name}` is not built yet; it arrives with {when}")
+}
+
+fn check_config(file: &Path) -> Result<()> {
+    let cfg = Config::load(file)?;
+    let cal = oresight::calib::load_calibration(&cfg.calibration)?;
+    print!("{}", cfg.to_toml());
+    eprintln!(
+        "{}: valid; calibration {} loads (fx {:.1}, fy {:.1}, |t| {:.1} mm)",
+        file.display(),
+        cfg.calibration.display(),
+        cal.rgb.k[(0, 0)],
+        cal.rgb.k[(1, 1)],
+        cal.tof_to_rgb.translation.vector.norm() * 1000.0
+    );
+    Ok(())
+}

@@ -1,0 +1,157 @@
+//! `oresight replay` and `oresight run`: build the source, the analyser and
+//! the sinks from the config and the flags, run the pipeline, summarise.
+
+use super::CommonArgs;
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use oresight::classify::ClassifyParams;
+use oresight::config::{Config, SourceKind};
+use oresight::pipeline::{self, Analyser, FloorSource, PipelineOptions};
+use oresight::publish::{JsonLines, LabelDir, Sink};
+use oresight::source::{ReplaySource, Source};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+#[derive(Args, Debug)]
+pub struct ReplayArgs {
+    /// Recording directory (recording.toml, frames.csv, rgb/, tof/).
+    pub recording: PathBuf,
+    /// Write one result object per frame pair here (JSON Lines); default: standard output.
+    #[arg(long)]
+    pub results_out: Option<PathBuf>,
+    /// Write one 16-bit label PNG per frame pair into this directory.
+    #[arg(long)]
+    pub labels_out: Option<PathBuf>,
+    /// Pace frames by their timestamps (and drop when the pipeline is busy, as live cameras do).
+    #[arg(long)]
+    pub realtime: bool,
+    /// Start again at the end of the recording, forever.
+    #[arg(long = "loop")]
+    pub loop_forever: bool,
+    #[command(flatten)]
+    pub common: CommonArgs,
+}
+
+fn analyser(cfg: &Config) -> Result<Analyser> {
+    let calibration = oresight::calib::load_calibration(&cfg.calibration)?;
+    Ok(Analyser::new(
+        calibration,
+        FloorSource::from_config(&cfg.floor),
+        ClassifyParams::from(&cfg.classify),
+    ))
+}
+
+fn check_geometry(analyser: &Analyser, source: &ReplaySource, cfg: &Config) -> Result<()> {
+    let m = source.meta();
+    if let Some((w, h)) = analyser.calibration.image_size {
+        if (w, h) != (m.rgb.width, m.rgb.height) {
+            bail!(
+                "calibration {} is for a {w}x{h} RGB image, but recording {} has {}x{} (rgb.width/rgb.height); pass the matching --calibration",
+                cfg.calibration.display(),
+                source.layout().root.display(),
+                m.rgb.width,
+                m.rgb.height
+            );
+        }
+    }
+    Ok(())
+}
+
+fn stop_on_signal() -> Arc<AtomicBool> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let s = stop.clone();
+    if let Err(e) = ctrlc::set_handler(move || s.store(true, Ordering::Relaxed)) {
+        tracing::warn!(
+            "cannot install the SIGINT/SIGTERM handler ({e}); stopping will not flush results"
+        );
+    }
+    stop
+}
+
+fn execute(source: ReplaySource, cfg: &Config, sinks: Vec<Box<dyn Sink>>) -> Result<()> {
+    let analyser = analyser(cfg)?;
+    check_geometry(&analyser, &source, cfg)?;
+    let expected = source.expected_frames();
+    let bar = if std::io::stderr().is_terminal() {
+        let bar = expected.map_or_else(ProgressBar::new_spinner, ProgressBar::new);
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} frames {msg}",
+            )
+            .expect("template"),
+        );
+        bar
+    } else {
+        ProgressBar::hidden()
+    };
+    let progress = bar.clone();
+    let opts = PipelineOptions {
+        queue_pairs: cfg.pipeline.queue_pairs,
+        segment_threads: cfg.pipeline.segment_threads,
+    };
+    let summary = pipeline::run(
+        Box::new(source),
+        analyser,
+        sinks,
+        &opts,
+        stop_on_signal(),
+        Box::new(move |p| {
+            progress.inc(1);
+            progress.set_message(format!("{} regions", p.result.regions.len()));
+        }),
+    );
+    bar.finish_and_clear();
+    eprintln!("{}", summary.report());
+    if summary.published == 0 && summary.skipped > 0 {
+        bail!(
+            "no frame could be processed: all {} were unreadable (see the warnings above)",
+            summary.skipped
+        );
+    }
+    Ok(())
+}
+
+pub fn replay(args: &ReplayArgs) -> Result<()> {
+    let mut cfg = super::load_config(&args.common)?;
+    cfg.source.realtime = args.realtime;
+    cfg.source.loop_forever = args.loop_forever;
+    let source = ReplaySource::open(&args.recording, args.realtime, args.loop_forever)
+        .with_context(|| format!("cannot replay {}", args.recording.display()))?;
+    let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
+    match &args.results_out {
+        Some(p) => sinks.push(Box::new(JsonLines::create(p)?)),
+        None => sinks.push(Box::new(JsonLines::stdout())),
+    }
+    if let Some(d) = &args.labels_out {
+        sinks.push(Box::new(LabelDir::create(d)?));
+    }
+    execute(source, &cfg, sinks)
+}
+
+pub fn run_daemon(common: &CommonArgs) -> Result<()> {
+    let cfg = super::load_config(common)?;
+    let source = match cfg.source.kind {
+        SourceKind::Replay => {
+            let path = cfg.source.replay.clone().expect("validated: replay has a path");
+            ReplaySource::open(&path, cfg.source.realtime, cfg.source.loop_forever).with_context(|| format!("source.replay = {}", path.display()))?
+        }
+        SourceKind::Cameras => bail!(
+            "source.kind = \"cameras\": the Aravis camera source is not built yet (libaravis is linked: {}); use kind = \"replay\" meanwhile",
+            oresight::source::aravis_linked()
+        ),
+    };
+    let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
+    if cfg.publish.stdout {
+        sinks.push(Box::new(JsonLines::stdout()));
+    }
+    if let Some(p) = &cfg.publish.results_file {
+        sinks.push(Box::new(JsonLines::create(p)?));
+    }
+    if sinks.is_empty() {
+        tracing::warn!("no publisher configured (publish.stdout = false, no publish.results_file): results go nowhere");
+    }
+    execute(source, &cfg, sinks)
+}

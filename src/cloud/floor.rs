@@ -1,0 +1,246 @@
+//! The winze floor plane: RANSAC over the cloud, refined by least squares on
+//! the inliers. With the previous frame's plane as a prior, candidates that
+//! tilt far from it are rejected, so rocks covering most of the floor cannot
+//! tip the plane onto their tops.
+
+use nalgebra::{Matrix3, Point3, SymmetricEigen, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// A plane with `height(X) = normal . X + d`, `normal` a unit vector pointing
+/// towards the cameras (so the camera origin has height `d > 0`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Plane {
+    pub normal: Vector3<f64>,
+    pub d: f64,
+}
+
+impl Plane {
+    pub fn height(&self, p: &Point3<f64>) -> f64 {
+        self.normal.dot(&p.coords) + self.d
+    }
+
+    /// Orients the plane so that the origin (the camera) is on its positive side.
+    fn facing_origin(normal: Vector3<f64>, d: f64) -> Plane {
+        if d < 0.0 {
+            Plane {
+                normal: -normal,
+                d: -d,
+            }
+        } else {
+            Plane { normal, d }
+        }
+    }
+
+    pub fn through(a: &Point3<f64>, b: &Point3<f64>, c: &Point3<f64>) -> Option<Plane> {
+        let n = (b - a).cross(&(c - a));
+        let len = n.norm();
+        if len < 1e-9 {
+            return None;
+        }
+        let n = n / len;
+        Some(Plane::facing_origin(n, -n.dot(&a.coords)))
+    }
+
+    pub fn angle_to(&self, other: &Plane) -> f64 {
+        self.normal.dot(&other.normal).clamp(-1.0, 1.0).acos()
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FloorFit {
+    pub plane: Plane,
+    pub rms_m: f64,
+    pub inliers: usize,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct FloorParams {
+    pub threshold_m: f64,
+    pub iterations: u32,
+    /// Candidates further than this from the prior's normal are rejected.
+    pub max_tilt_from_prior_rad: f64,
+    /// ... and candidates whose distance from the camera moved more than this.
+    pub max_shift_from_prior_m: f64,
+    pub seed: u64,
+}
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum FloorError {
+    #[error("floor plane: only {0} valid points, at least 3 are needed")]
+    TooFewPoints(usize),
+    #[error("floor plane: no plane is supported by at least {needed} of {total} points")]
+    NoSupport { needed: usize, total: usize },
+}
+
+/// Least-squares plane through points (smallest principal axis).
+pub fn fit_lsq(points: &[Point3<f64>]) -> Result<FloorFit, FloorError> {
+    if points.len() < 3 {
+        return Err(FloorError::TooFewPoints(points.len()));
+    }
+    let mean = points.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / points.len() as f64;
+    let cov = points.iter().fold(Matrix3::zeros(), |a, p| {
+        let d = p.coords - mean;
+        a + d * d.transpose()
+    });
+    let eig = SymmetricEigen::new(cov);
+    let (i, _) = eig
+        .eigenvalues
+        .iter()
+        .enumerate()
+        .fold(
+            (0, f64::INFINITY),
+            |b, (i, &v)| if v < b.1 { (i, v) } else { b },
+        );
+    let n: Vector3<f64> = eig.eigenvectors.column(i).into_owned();
+    let plane = Plane::facing_origin(n, -n.dot(&mean));
+    let rms =
+        (points.iter().map(|p| plane.height(p).powi(2)).sum::<f64>() / points.len() as f64).sqrt();
+    Ok(FloorFit {
+        plane,
+        rms_m: rms,
+        inliers: points.len(),
+    })
+}
+
+/// RANSAC floor fit with optional prior, refined on the inliers.
+pub fn fit_floor(
+    points: &[Point3<f64>],
+    params: &FloorParams,
+    prior: Option<&Plane>,
+) -> Result<FloorFit, FloorError> {
+    if points.len() < 3 {
+        return Err(FloorError::TooFewPoints(points.len()));
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
+    // Scoring on a subsample keeps RANSAC cheap on a 300k-point cloud.
+    let step = (points.len() / 4000).max(1);
+    let sample: Vec<Point3<f64>> = points.iter().step_by(step).copied().collect();
+    let count = |pl: &Plane| {
+        sample
+            .iter()
+            .filter(|p| pl.height(p).abs() <= params.threshold_m)
+            .count()
+    };
+    let mut best: Option<(Plane, usize)> = prior.map(|p| (*p, count(p)));
+    for _ in 0..params.iterations {
+        let pick = |rng: &mut ChaCha8Rng| sample[rng.gen_range(0..sample.len())];
+        let Some(cand) = Plane::through(&pick(&mut rng), &pick(&mut rng), &pick(&mut rng)) else {
+            continue;
+        };
+        if let Some(pr) = prior {
+            if cand.angle_to(pr) > params.max_tilt_from_prior_rad
+                || (cand.d - pr.d).abs() > params.max_shift_from_prior_m
+            {
+                continue;
+            }
+        }
+        let n = count(&cand);
+        if best.map_or(true, |(_, b)| n > b) {
+            best = Some((cand, n));
+        }
+    }
+    let needed = (sample.len() / 10).max(3);
+    let (plane, support) = best.ok_or(FloorError::NoSupport {
+        needed,
+        total: sample.len(),
+    })?;
+    if support < needed {
+        return Err(FloorError::NoSupport {
+            needed,
+            total: sample.len(),
+        });
+    }
+    let inliers: Vec<Point3<f64>> = points
+        .iter()
+        .filter(|p| plane.height(p).abs() <= params.threshold_m)
+        .copied()
+        .collect();
+    let mut fit = fit_lsq(&inliers)?;
+    // A second pass with a tighter band around the refined plane removes the
+    // rock feet that the first band let in.
+    let tight: Vec<Point3<f64>> = inliers
+        .iter()
+        .filter(|p| {
+            fit.plane.height(p).abs()
+                <= params.threshold_m * 0.5 + 2.5 * fit.rms_m.min(params.threshold_m)
+        })
+        .copied()
+        .collect();
+    if tight.len() >= 3 {
+        fit = fit_lsq(&tight)?;
+    }
+    Ok(fit)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn floor_points(n: usize, seed: u64) -> (Plane, Vec<Point3<f64>>) {
+        let normal = Vector3::new(0.0, -0.08, -1.0).normalize();
+        let plane = Plane { normal, d: 5.0 };
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let e1 = normal.cross(&Vector3::x()).normalize();
+        let e2 = normal.cross(&e1);
+        let foot = -normal * plane.d;
+        let pts = (0..n)
+            .map(|_| {
+                let (a, b): (f64, f64) = (rng.gen_range(-2.5..2.5), rng.gen_range(-2.0..2.0));
+                Point3::from(foot + e1 * a + e2 * b + normal * rng.gen_range(-0.004..0.004))
+            })
+            .collect();
+        (plane, pts)
+    }
+
+    fn params() -> FloorParams {
+        FloorParams {
+            threshold_m: 0.02,
+            iterations: 200,
+            max_tilt_from_prior_rad: 3f64.to_radians(),
+            max_shift_from_prior_m: 0.1,
+            seed: 1,
+        }
+    }
+
+    #[test]
+    fn ransac_recovers_plane_with_40_percent_outliers() {
+        let (truth, mut pts) = floor_points(6000, 2);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for p in pts.iter_mut().take(2400) {
+            *p += truth.normal * rng.gen_range(0.1..1.0);
+        }
+        let fit = fit_floor(&pts, &params(), None).unwrap();
+        assert!(fit.plane.angle_to(&truth).to_degrees() < 0.2, "{fit:?}");
+        assert!((fit.plane.d - truth.d).abs() < 0.005);
+    }
+
+    #[test]
+    fn prior_keeps_floor_when_rocks_cover_70_percent() {
+        // 70% of the points on one big flat rock top 0.5 m above the floor.
+        let (truth, mut pts) = floor_points(6000, 4);
+        for p in pts.iter_mut().take(4200) {
+            *p += truth.normal * 0.5;
+        }
+        let without = fit_floor(&pts, &params(), None).unwrap();
+        assert!(
+            (without.plane.d - (truth.d - 0.5)).abs() < 0.02,
+            "without a prior the rock top wins"
+        );
+        // The rock top is parallel to the floor: the prior holds the plane
+        // by its distance as well as by its tilt.
+        let with = fit_floor(&pts, &params(), Some(&truth)).unwrap();
+        assert!((with.plane.d - truth.d).abs() < 0.005, "{with:?}");
+    }
+
+    #[test]
+    fn too_few_points_is_an_error_not_nan() {
+        let e = fit_floor(
+            &[Point3::origin(), Point3::new(1.0, 0.0, 0.0)],
+            &params(),
+            None,
+        )
+        .unwrap_err();
+        assert_eq!(e, FloorError::TooFewPoints(2));
+    }
+}

@@ -1,0 +1,9 @@
+//! The ToF cloud in the RGB camera's view: projection into the RGB image with
+//! occlusion handling (`project`) and the winze floor plane (`floor`).
+//! Pure geometry: no I/O, no configuration parsing.
+
+pub mod floor;
+pub mod project;
+
+pub use floor::{fit_floor, FloorError, FloorFit, FloorParams, Plane};
+pub use project::{project_cloud, ProjectedCloud, ProjectedPoint};

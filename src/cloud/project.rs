@@ -1,0 +1,140 @@
+//! Projects ToF points into the full-resolution RGB image.
+//!
+//! The two cameras sit a few centimetres apart, so a ToF point can be hidden
+//! from the RGB camera behind a nearer surface. A coarse z-buffer keeps, per
+//! cell of `zbuffer_px` pixels, only points within `depth_tolerance_m` of the
+//! nearest one; the rest are not assigned to any pixel.
+
+use crate::calib::Calibration;
+use crate::frame::TofCloud;
+use nalgebra::{Point2, Point3};
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProjectedPoint {
+    /// Pixel in the RGB image (sub-pixel).
+    pub px: Point2<f32>,
+    /// The point in the RGB camera frame, metres.
+    pub p: Point3<f32>,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct ProjectedCloud {
+    pub width: u32,
+    pub height: u32,
+    /// Visible points, in ToF pixel order.
+    pub points: Vec<ProjectedPoint>,
+    /// Valid ToF points that fell outside the RGB image.
+    pub outside: usize,
+    /// Points inside the image but hidden behind a nearer surface.
+    pub occluded: usize,
+}
+
+pub const ZBUFFER_PX: u32 = 4;
+pub const DEPTH_TOLERANCE_M: f32 = 0.05;
+
+pub fn project_cloud(
+    cloud: &TofCloud,
+    cal: &Calibration,
+    width: u32,
+    height: u32,
+) -> ProjectedCloud {
+    let mut candidates = Vec::with_capacity(cloud.valid_count());
+    let mut outside = 0;
+    for (_, p_tof) in cloud.valid_points() {
+        let p = cal.to_rgb(&p_tof.cast::<f64>());
+        match cal.rgb.project(&p) {
+            Some(px)
+                if px.x >= 0.0 && px.y >= 0.0 && px.x < width as f64 && px.y < height as f64 =>
+            {
+                candidates.push(ProjectedPoint {
+                    px: px.cast::<f32>(),
+                    p: p.cast::<f32>(),
+                })
+            }
+            _ => outside += 1,
+        }
+    }
+    let gw = width.div_ceil(ZBUFFER_PX) as usize;
+    let gh = height.div_ceil(ZBUFFER_PX) as usize;
+    let cell = |q: &ProjectedPoint| {
+        (q.px.y as usize / ZBUFFER_PX as usize) * gw + q.px.x as usize / ZBUFFER_PX as usize
+    };
+    let mut nearest = vec![f32::INFINITY; gw * gh];
+    for q in &candidates {
+        let c = cell(q);
+        let r = q.p.coords.norm();
+        if r < nearest[c] {
+            nearest[c] = r;
+        }
+    }
+    let before = candidates.len();
+    candidates.retain(|q| q.p.coords.norm() <= nearest[cell(q)] + DEPTH_TOLERANCE_M);
+    ProjectedCloud {
+        width,
+        height,
+        occluded: before - candidates.len(),
+        points: candidates,
+        outside,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix3, Rotation3, Vector3};
+
+    fn rig() -> Calibration {
+        let k = Matrix3::new(1000.0, 0.0, 500.0, 0.0, 1000.0, 400.0, 0.0, 0.0, 1.0);
+        Calibration::new(
+            k,
+            [0.0; 5],
+            Rotation3::identity(),
+            Vector3::new(0.0, 0.065, 0.0),
+        )
+    }
+
+    fn cloud(points: Vec<Option<Point3<f32>>>) -> TofCloud {
+        TofCloud {
+            width: points.len() as u32,
+            height: 1,
+            intensity: vec![0; points.len()],
+            points,
+        }
+    }
+
+    #[test]
+    fn point_lands_on_expected_pixel() {
+        // X_rgb = X_tof + (0, 0.065, 0): (0.2, -0.065, 4) -> (0.2, 0, 4) -> (550, 400).
+        let pc = project_cloud(
+            &cloud(vec![Some(Point3::new(0.2, -0.065, 4.0)), None]),
+            &rig(),
+            1000,
+            800,
+        );
+        assert_eq!(pc.points.len(), 1);
+        assert!((pc.points[0].px - Point2::new(550.0, 400.0)).norm() < 1e-3);
+    }
+
+    #[test]
+    fn hidden_point_is_not_assigned() {
+        // Two points on the same RGB ray, 1 m apart: only the nearer is kept.
+        let near = Point3::new(0.1, -0.065, 3.0);
+        let far = Point3::new(0.1 * 4.0 / 3.0, -0.065, 4.0);
+        let pc = project_cloud(&cloud(vec![Some(far), Some(near)]), &rig(), 1000, 800);
+        assert_eq!(pc.points.len(), 1);
+        assert_eq!(pc.occluded, 1);
+        assert!((pc.points[0].p.z - 3.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn calibration_mapping_nothing_gives_empty_cloud() {
+        let pc = project_cloud(
+            &cloud(vec![Some(Point3::new(0.0, 0.0, -4.0))]),
+            &rig(),
+            1000,
+            800,
+        );
+        assert!(pc.points.is_empty());
+        assert_eq!(pc.outside, 1);
+    }
+}

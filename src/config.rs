@@ -1,0 +1,468 @@
+//! `oresight.toml`: every threshold and setting of the daemon, typed.
+//!
+//! Unknown keys and wrong types are rejected by serde (the error names the
+//! key and its line); `validate` then checks every value against its allowed
+//! range and names the key in dotted form (`segment.hs`). Relative paths are
+//! resolved against the folder of the config file, so an installed
+//! `/etc/oresight/oresight.toml` can say `calibration = "calibration.toml"`.
+
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("config {path}: cannot read: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("config {path}: {msg}")]
+    Parse { path: PathBuf, msg: String },
+    #[error("config {path}: `{key}` = {value}: {msg}")]
+    Range {
+        path: PathBuf,
+        key: &'static str,
+        value: String,
+        msg: String,
+    },
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// Calibration file (K, dist, R, t_mm), relative to this file's folder.
+    pub calibration: PathBuf,
+    pub source: SourceConfig,
+    #[serde(default)]
+    pub pipeline: PipelineConfig,
+    #[serde(default)]
+    pub segment: SegmentConfig,
+    #[serde(default)]
+    pub edges: EdgeConfig,
+    #[serde(default)]
+    pub floor: FloorConfig,
+    #[serde(default)]
+    pub classify: ClassifyConfig,
+    #[serde(default)]
+    pub publish: PublishConfig,
+}
+
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum SourceKind {
+    Replay,
+    Cameras,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SourceConfig {
+    pub kind: SourceKind,
+    /// Recording directory for `kind = "replay"`.
+    #[serde(default)]
+    pub replay: Option<PathBuf>,
+    /// Pace replayed frames by their timestamps, as the cameras would.
+    #[serde(default)]
+    pub realtime: bool,
+    /// Start the recording again when it ends (a demo daemon).
+    #[serde(default, rename = "loop")]
+    pub loop_forever: bool,
+    /// Camera addresses or serials for `kind = "cameras"`.
+    #[serde(default)]
+    pub rgb_camera: String,
+    #[serde(default)]
+    pub tof_camera: String,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct PipelineConfig {
+    /// Capacity of the capture -> segmentation channel, in frame pairs.
+    pub queue_pairs: usize,
+    /// Threads of the segmentation pool; 0 = one per core.
+    pub segment_threads: usize,
+}
+
+impl Default for PipelineConfig {
+    fn default() -> Self {
+        PipelineConfig {
+            queue_pairs: 2,
+            segment_threads: 0,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum SegmentMode {
+    Fast,
+    Exact,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SegmentConfig {
+    /// Mean-shift spatial bandwidth, pixels.
+    pub hs: f64,
+    /// Mean-shift range bandwidth, L*u*v* units.
+    pub hr: f64,
+    /// Regions smaller than this (pixels) merge into their closest neighbour.
+    pub min_region: u32,
+    pub mode: SegmentMode,
+}
+
+impl Default for SegmentConfig {
+    fn default() -> Self {
+        SegmentConfig {
+            hs: 7.0,
+            hr: 6.5,
+            min_region: 50,
+            mode: SegmentMode::Fast,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct EdgeConfig {
+    /// Radius of the differentiation window (2 = 5x5, EDISON's reference).
+    pub gradient_window: u32,
+    /// Merge two regions when the edge support of their boundary p_r <= t_c.
+    pub t_c: f64,
+    /// Edge chains shorter than this (pixels, full resolution) count as short.
+    pub edge_length_px: u32,
+    /// Chains shorter than this are dropped as noise.
+    pub min_edge_px: u32,
+    /// A boundary pixel is edge-supported with an edge this close (pixels).
+    pub boundary_tolerance_px: u32,
+}
+
+impl Default for EdgeConfig {
+    fn default() -> Self {
+        EdgeConfig {
+            gradient_window: 2,
+            t_c: 0.3,
+            edge_length_px: 50,
+            min_edge_px: 5,
+            boundary_tolerance_px: 2,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum FloorMode {
+    Auto,
+    Fixed,
+    Points,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct FloorConfig {
+    pub mode: FloorMode,
+    /// `fixed`: unit normal (RGB frame, towards the cameras) and distance of
+    /// the camera from the floor, metres: height(X) = normal . X + d_m.
+    pub normal: Option<[f64; 3]>,
+    pub d_m: Option<f64>,
+    /// `points`: ToF pixel positions `[col, row]` of the floor marks.
+    pub marks_px: Vec<[u32; 2]>,
+    /// `auto`: a point within this distance of the plane is an inlier.
+    pub ransac_threshold_m: f64,
+    pub ransac_iterations: u32,
+}
+
+impl Default for FloorConfig {
+    fn default() -> Self {
+        FloorConfig {
+            mode: FloorMode::Auto,
+            normal: None,
+            d_m: None,
+            marks_px: Vec::new(),
+            ransac_threshold_m: 0.02,
+            ransac_iterations: 200,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ClassifyConfig {
+    /// Regions whose height is below this are floor, not rock.
+    pub height_threshold_m: f64,
+    /// A region's height is this percentile of its points' heights (flying
+    /// pixels must not make rocks).
+    pub height_percentile: f64,
+    /// A region needs at least this many ToF points to be measured.
+    pub min_points: u32,
+    /// Cell size, in RGB pixels, of the height map used to group points.
+    pub grid_px: u32,
+    /// A region flatter than this (height / longest extent) and wider than
+    /// `pile_min_size_m` is a pile of small pieces, not one rock.
+    pub pile_height_to_size: f64,
+    pub pile_min_size_m: f64,
+    /// Edge support ratio above which a region counts as a pile (edge stage).
+    pub edge_short_ratio_pile: f64,
+    /// Grizzly bar aperture; when set, results say whether a rock passes.
+    pub grizzly_aperture_m: Option<f64>,
+}
+
+impl Default for ClassifyConfig {
+    fn default() -> Self {
+        ClassifyConfig {
+            height_threshold_m: 0.10,
+            height_percentile: 98.0,
+            min_points: 20,
+            grid_px: 4,
+            pile_height_to_size: 0.3,
+            pile_min_size_m: 0.7,
+            edge_short_ratio_pile: 0.5,
+            grizzly_aperture_m: None,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct PublishConfig {
+    /// Print every result as a JSON line on standard output.
+    pub stdout: bool,
+    /// Append every result as a JSON line to this file.
+    pub results_file: Option<PathBuf>,
+}
+
+impl Default for PublishConfig {
+    fn default() -> Self {
+        PublishConfig {
+            stdout: true,
+            results_file: None,
+        }
+    }
+}
+
+struct Checker<'a> {
+    path: &'a Path,
+}
+
+impl Checker<'_> {
+    fn range<T: PartialOrd + std::fmt::Display + Copy>(
+        &self,
+        key: &'static str,
+        v: T,
+        lo: T,
+        hi: T,
+    ) -> Result<(), ConfigError> {
+        if v >= lo && v <= hi && v == v {
+            Ok(())
+        } else {
+            Err(ConfigError::Range {
+                path: self.path.to_path_buf(),
+                key,
+                value: v.to_string(),
+                msg: format!("allowed range is {lo} to {hi}"),
+            })
+        }
+    }
+    fn fail(&self, key: &'static str, value: String, msg: &str) -> ConfigError {
+        ConfigError::Range {
+            path: self.path.to_path_buf(),
+            key,
+            value,
+            msg: msg.into(),
+        }
+    }
+}
+
+impl Config {
+    pub fn parse(path: &Path, text: &str) -> Result<Config, ConfigError> {
+        let mut cfg: Config = toml::from_str(text).map_err(|e| ConfigError::Parse {
+            path: path.to_path_buf(),
+            msg: e.to_string(),
+        })?;
+        cfg.validate(path)?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        cfg.resolve_paths(base);
+        Ok(cfg)
+    }
+
+    pub fn load(path: &Path) -> Result<Config, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Config::parse(path, &text)
+    }
+
+    fn resolve_paths(&mut self, base: &Path) {
+        let fix = |p: &mut PathBuf| {
+            if p.is_relative() {
+                *p = base.join(&*p);
+            }
+        };
+        fix(&mut self.calibration);
+        if let Some(p) = self.source.replay.as_mut() {
+            fix(p);
+        }
+        if let Some(p) = self.publish.results_file.as_mut() {
+            fix(p);
+        }
+    }
+
+    pub fn validate(&self, path: &Path) -> Result<(), ConfigError> {
+        let c = Checker { path };
+        if self.source.kind == SourceKind::Replay && self.source.replay.is_none() {
+            return Err(c.fail(
+                "source.replay",
+                "(missing)".into(),
+                "kind = \"replay\" needs a recording directory",
+            ));
+        }
+        c.range("pipeline.queue_pairs", self.pipeline.queue_pairs, 1, 64)?;
+        c.range(
+            "pipeline.segment_threads",
+            self.pipeline.segment_threads,
+            0,
+            256,
+        )?;
+        c.range("segment.hs", self.segment.hs, 0.5, 64.0)?;
+        c.range("segment.hr", self.segment.hr, 0.5, 100.0)?;
+        c.range("segment.min_region", self.segment.min_region, 1, 1_000_000)?;
+        c.range("edges.gradient_window", self.edges.gradient_window, 1, 5)?;
+        c.range("edges.t_c", self.edges.t_c, 0.0, 1.0)?;
+        c.range("edges.edge_length_px", self.edges.edge_length_px, 1, 10_000)?;
+        c.range("edges.min_edge_px", self.edges.min_edge_px, 1, 10_000)?;
+        c.range(
+            "edges.boundary_tolerance_px",
+            self.edges.boundary_tolerance_px,
+            0,
+            5,
+        )?;
+        let f = &self.floor;
+        c.range("floor.ransac_threshold_m", f.ransac_threshold_m, 0.001, 0.5)?;
+        c.range("floor.ransac_iterations", f.ransac_iterations, 10, 100_000)?;
+        if f.mode == FloorMode::Fixed {
+            let n = f.normal.ok_or_else(|| {
+                c.fail(
+                    "floor.normal",
+                    "(missing)".into(),
+                    "mode = \"fixed\" needs a normal",
+                )
+            })?;
+            let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+            if (len - 1.0).abs() > 1e-3 {
+                return Err(c.fail("floor.normal", format!("{n:?}"), "must be a unit vector"));
+            }
+            let d = f.d_m.ok_or_else(|| {
+                c.fail(
+                    "floor.d_m",
+                    "(missing)".into(),
+                    "mode = \"fixed\" needs d_m",
+                )
+            })?;
+            c.range("floor.d_m", d, 0.1, 50.0)?;
+        }
+        if f.mode == FloorMode::Points && f.marks_px.len() < 3 {
+            return Err(c.fail(
+                "floor.marks_px",
+                format!("{} marks", f.marks_px.len()),
+                "mode = \"points\" needs at least 3 marked floor points",
+            ));
+        }
+        let k = &self.classify;
+        c.range(
+            "classify.height_threshold_m",
+            k.height_threshold_m,
+            0.01,
+            5.0,
+        )?;
+        c.range(
+            "classify.height_percentile",
+            k.height_percentile,
+            50.0,
+            100.0,
+        )?;
+        c.range("classify.min_points", k.min_points, 1, 1_000_000)?;
+        c.range("classify.grid_px", k.grid_px, 1, 64)?;
+        c.range(
+            "classify.pile_height_to_size",
+            k.pile_height_to_size,
+            0.0,
+            10.0,
+        )?;
+        c.range("classify.pile_min_size_m", k.pile_min_size_m, 0.0, 20.0)?;
+        c.range(
+            "classify.edge_short_ratio_pile",
+            k.edge_short_ratio_pile,
+            0.0,
+            1.0,
+        )?;
+        if let Some(a) = k.grizzly_aperture_m {
+            c.range("classify.grizzly_aperture_m", a, 0.01, 5.0)?;
+        }
+        Ok(())
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("config serialises")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MINIMAL: &str =
+        "calibration = \"c.toml\"\n[source]\nkind = \"replay\"\nreplay = \"rec\"\n";
+
+    #[test]
+    fn minimal_config_gets_defaults_and_resolved_paths() {
+        let c = Config::parse(Path::new("/etc/oresight/oresight.toml"), MINIMAL).unwrap();
+        assert_eq!(c.segment.hs, 7.0);
+        assert_eq!(c.calibration, PathBuf::from("/etc/oresight/c.toml"));
+        assert_eq!(c.source.replay, Some(PathBuf::from("/etc/oresight/rec")));
+    }
+
+    #[test]
+    fn unknown_key_is_named() {
+        let text = format!("{MINIMAL}[segment]\nhss = 7.0\n");
+        let e = Config::parse(Path::new("x.toml"), &text)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("hss") && e.contains("x.toml"), "{e}");
+    }
+
+    #[test]
+    fn out_of_range_value_names_key_and_range() {
+        let text = format!("{MINIMAL}[segment]\nhs = -1.0\n");
+        let e = Config::parse(Path::new("x.toml"), &text)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("`segment.hs`") && e.contains("allowed range"),
+            "{e}"
+        );
+        let text = format!("{MINIMAL}[edges]\nt_c = 1.5\n");
+        let e = Config::parse(Path::new("x.toml"), &text)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`edges.t_c`"), "{e}");
+    }
+
+    #[test]
+    fn wrong_type_is_named() {
+        let text = format!("{MINIMAL}[classify]\nmin_points = \"many\"\n");
+        let e = Config::parse(Path::new("x.toml"), &text)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("min_points"), "{e}");
+    }
+
+    #[test]
+    fn fixed_floor_needs_a_plane() {
+        let text = format!("{MINIMAL}[floor]\nmode = \"fixed\"\n");
+        let e = Config::parse(Path::new("x.toml"), &text)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("floor.normal"), "{e}");
+    }
+}

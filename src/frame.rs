@@ -1,0 +1,121 @@
+//! Frame types: what the cameras deliver, decoded just enough for the stages.
+//!
+//! An RGB frame is 8-bit RGB at full resolution; a ToF frame keeps the raw
+//! Coord3D_ABCY16 counts as the camera sent them (so a recording stays
+//! bit-exact) together with the scale, offset and invalid marker needed to
+//! turn them into points. Decoding follows the recording format contract:
+//! `mm = raw * scale + offset`, and a C (z) count equal to `invalid_raw`
+//! means the pixel has no depth.
+
+use image::RgbImage;
+use nalgebra::Point3;
+use std::time::Instant;
+
+/// One RGB image as delivered by the Triton (after demosaicing if needed).
+#[derive(Clone, Debug)]
+pub struct RgbFrame {
+    pub frame_id: u64,
+    pub ts_ns: u64,
+    pub image: RgbImage,
+}
+
+/// How the Helios2 maps raw counts to millimetres, per coordinate A, B, C.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TofScale {
+    pub scale_mm: [f32; 3],
+    pub offset_mm: [f32; 3],
+    /// A C count equal to this marks a pixel without depth.
+    pub invalid_raw: u16,
+}
+
+impl Default for TofScale {
+    /// The Helios2's factory values, as the recording format documents them.
+    fn default() -> Self {
+        TofScale {
+            scale_mm: [0.25, 0.25, 0.25],
+            offset_mm: [-8192.0, -8192.0, 0.0],
+            invalid_raw: 65535,
+        }
+    }
+}
+
+impl TofScale {
+    /// Raw count of coordinate `axis` (0 = A/x, 1 = B/y, 2 = C/z) for `mm`,
+    /// rounded and clamped to the 16-bit range; the inverse of decoding.
+    pub fn encode_mm(&self, axis: usize, mm: f32) -> u16 {
+        let raw = ((mm - self.offset_mm[axis]) / self.scale_mm[axis]).round();
+        raw.clamp(0.0, 65535.0) as u16
+    }
+}
+
+/// One raw Coord3D_ABCY16 pixel: A (x), B (y), C (z) counts and Y intensity.
+pub type Abcy = [u16; 4];
+
+/// One ToF frame: raw counts per pixel, row-major.
+#[derive(Clone, Debug)]
+pub struct TofFrame {
+    pub frame_id: u64,
+    pub ts_ns: u64,
+    pub width: u32,
+    pub height: u32,
+    pub raw: Vec<Abcy>,
+    pub scale: TofScale,
+}
+
+/// A decoded ToF cloud in the ToF camera frame, metres, one entry per pixel.
+#[derive(Clone, Debug)]
+pub struct TofCloud {
+    pub width: u32,
+    pub height: u32,
+    /// `None` where the camera reported no depth.
+    pub points: Vec<Option<Point3<f32>>>,
+    /// The Y (intensity) channel, unchanged.
+    pub intensity: Vec<u16>,
+}
+
+impl TofCloud {
+    pub fn valid_points(&self) -> impl Iterator<Item = (usize, Point3<f32>)> + '_ {
+        self.points
+            .iter()
+            .enumerate()
+            .filter_map(|(i, p)| p.map(|p| (i, p)))
+    }
+
+    pub fn valid_count(&self) -> usize {
+        self.points.iter().filter(|p| p.is_some()).count()
+    }
+}
+
+impl TofFrame {
+    /// The point of one raw pixel in metres, or `None` if it has no depth.
+    pub fn decode_pixel(&self, px: Abcy) -> Option<Point3<f32>> {
+        if px[2] == self.scale.invalid_raw {
+            return None;
+        }
+        let mm =
+            |axis: usize| px[axis] as f32 * self.scale.scale_mm[axis] + self.scale.offset_mm[axis];
+        Some(Point3::new(mm(0), mm(1), mm(2)) / 1000.0)
+    }
+
+    /// Decodes every pixel to metres in the ToF frame.
+    pub fn decode(&self) -> TofCloud {
+        TofCloud {
+            width: self.width,
+            height: self.height,
+            points: self.raw.iter().map(|&px| self.decode_pixel(px)).collect(),
+            intensity: self.raw.iter().map(|px| px[3]).collect(),
+        }
+    }
+}
+
+/// A synchronised RGB + ToF pair, the unit every stage works on.
+#[derive(Clone, Debug)]
+pub struct FramePair {
+    /// Sequence number of the pair (the recording's frame index in replay).
+    pub index: u64,
+    pub rgb: RgbFrame,
+    pub tof: TofFrame,
+    /// When the later of the two frames reached the daemon: latency is
+    /// measured from here to publication.
+    pub arrived: Instant,
+}

@@ -1,0 +1,21 @@
+//! oresight: sees ore above a winze with an RGB camera and a ToF camera.
+//!
+//! The crate is a pipeline; the module tree shows it (see ARCHITECTURE.md):
+//! `source` (replay, cameras) -> `segment` -> `cloud` + `classify` ->
+//! `publish`, wired by `pipeline`. `calib` holds the camera models, `frame`
+//! the frame types, `recording` the on-disk format, `record` its writer,
+//! `result` the published contract, `sim` the synthetic winze.
+
+pub mod calib;
+pub mod classify;
+pub mod cloud;
+pub mod config;
+pub mod frame;
+pub mod pipeline;
+pub mod publish;
+pub mod record;
+pub mod recording;
+pub mod result;
+pub mod segment;
+pub mod sim;
+pub mod source;

@@ -1,0 +1,420 @@
+//! The pipeline: capture -> segmentation (rayon pool) -> projection and
+//! classification -> publication, one thread per stage, joined by bounded
+//! crossbeam channels.
+//!
+//! Backpressure is explicit. Only the capture stage may drop: a live source
+//! must never block the cameras, so when the capture channel is full the
+//! oldest pending pair is dropped and counted. A source that is not live
+//! (replay without `--realtime`) blocks instead and loses nothing. Stages
+//! after capture always block, so a slow publisher slows everything down to
+//! the capture channel, where the policy above decides.
+
+use crate::calib::Calibration;
+use crate::classify::{classify, ClassifyParams};
+use crate::cloud::{self, FloorParams, Plane};
+use crate::config::{FloorConfig, FloorMode};
+use crate::frame::FramePair;
+use crate::publish::{Processed, Sink};
+use crate::result::{FloorResult, FrameResult, SCHEMA};
+use crate::segment::{self, Segmentation};
+use crate::source::Source;
+use crossbeam_channel::{bounded, Receiver, Sender, TrySendError};
+use nalgebra::{Point3, Vector3};
+use std::panic::AssertUnwindSafe;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Capacity of the segmentation -> analysis and analysis -> publisher channels.
+pub const STAGE_QUEUE: usize = 2;
+
+#[derive(Debug, Default)]
+pub struct Counters {
+    pub captured: AtomicU64,
+    pub skipped: AtomicU64,
+    pub dropped: AtomicU64,
+    pub failed: AtomicU64,
+    pub published: AtomicU64,
+    pub publish_errors: AtomicU64,
+}
+
+/// Sends `pair` downstream under the capture policy; returns how many pending
+/// pairs were dropped to make room (live) or 0 (waits instead).
+pub fn push_pair<T>(
+    tx: &Sender<T>,
+    drain: &Receiver<T>,
+    mut item: T,
+    live: bool,
+) -> Result<u64, ()> {
+    if !live {
+        return tx.send(item).map(|_| 0).map_err(|_| ());
+    }
+    let mut dropped = 0;
+    loop {
+        match tx.try_send(item) {
+            Ok(()) => return Ok(dropped),
+            Err(TrySendError::Full(back)) => {
+                item = back;
+                if drain.try_recv().is_ok() {
+                    dropped += 1;
+                }
+            }
+            Err(TrySendError::Disconnected(_)) => return Err(()),
+        }
+    }
+}
+
+/// The capture stage: pulls pairs from the source until it ends or `stop`.
+pub fn capture_stage(
+    mut source: Box<dyn Source>,
+    tx: Sender<FramePair>,
+    drain: Receiver<FramePair>,
+    counters: &Counters,
+    stop: &AtomicBool,
+) {
+    let live = source.is_live();
+    while !stop.load(Ordering::Relaxed) {
+        match source.next_pair() {
+            None => break,
+            Some(Err(e)) => {
+                counters.skipped.fetch_add(1, Ordering::Relaxed);
+                tracing::warn!("skipped {e}");
+            }
+            Some(Ok(pair)) => {
+                counters.captured.fetch_add(1, Ordering::Relaxed);
+                match push_pair(&tx, &drain, pair, live) {
+                    Ok(n) if n > 0 => {
+                        counters.dropped.fetch_add(n, Ordering::Relaxed);
+                        tracing::debug!("pipeline busy: dropped {n} pending frame pair(s)");
+                    }
+                    Ok(_) => {}
+                    Err(()) => break,
+                }
+            }
+        }
+    }
+}
+
+/// How the floor plane is obtained for each frame.
+#[derive(Clone, Debug)]
+pub enum FloorSource {
+    Fixed(Plane),
+    /// ToF pixel positions of marks on the floor.
+    Points(Vec<[u32; 2]>),
+    Auto(FloorParams),
+}
+
+impl FloorSource {
+    pub fn from_config(c: &FloorConfig) -> FloorSource {
+        match c.mode {
+            FloorMode::Fixed => FloorSource::Fixed(Plane {
+                normal: Vector3::from(c.normal.unwrap_or([0.0, 0.0, -1.0])).normalize(),
+                d: c.d_m.unwrap_or(1.0),
+            }),
+            FloorMode::Points => FloorSource::Points(c.marks_px.clone()),
+            FloorMode::Auto => FloorSource::Auto(FloorParams {
+                threshold_m: c.ransac_threshold_m,
+                iterations: c.ransac_iterations,
+                max_tilt_from_prior_rad: 2f64.to_radians(),
+                max_shift_from_prior_m: 0.10,
+                seed: 0,
+            }),
+        }
+    }
+}
+
+/// The projection + classification stage, with its state across frames
+/// (the previous floor plane, the prior of `auto`).
+pub struct Analyser {
+    pub calibration: Calibration,
+    pub floor: FloorSource,
+    pub params: ClassifyParams,
+    prior: Option<Plane>,
+}
+
+impl Analyser {
+    pub fn new(calibration: Calibration, floor: FloorSource, params: ClassifyParams) -> Self {
+        Analyser {
+            calibration,
+            floor,
+            params,
+            prior: None,
+        }
+    }
+
+    fn floor_plane(
+        &mut self,
+        pair: &FramePair,
+        cloud: &crate::frame::TofCloud,
+        in_rgb: &[Point3<f64>],
+    ) -> Result<cloud::FloorFit, String> {
+        match &self.floor {
+            FloorSource::Fixed(p) => {
+                let rms = if in_rgb.is_empty() {
+                    0.0
+                } else {
+                    (in_rgb
+                        .iter()
+                        .map(|q| p.height(q).powi(2))
+                        .filter(|h| *h < 0.02f64.powi(2))
+                        .sum::<f64>()
+                        / in_rgb.len() as f64)
+                        .sqrt()
+                };
+                Ok(cloud::FloorFit {
+                    plane: *p,
+                    rms_m: rms,
+                    inliers: in_rgb.len(),
+                })
+            }
+            FloorSource::Points(marks) => {
+                let pts: Vec<Point3<f64>> = marks
+                    .iter()
+                    .filter(|m| m[0] < cloud.width && m[1] < cloud.height)
+                    .filter_map(|m| cloud.points[(m[1] * cloud.width + m[0]) as usize])
+                    .map(|p| self.calibration.to_rgb(&p.cast::<f64>()))
+                    .collect();
+                cloud::floor::fit_lsq(&pts).map_err(|e| {
+                    format!(
+                        "{e} (floor.marks_px: {} of {} marks have depth)",
+                        pts.len(),
+                        marks.len()
+                    )
+                })
+            }
+            FloorSource::Auto(params) => {
+                let params = FloorParams {
+                    seed: pair.index,
+                    ..*params
+                };
+                let fit = cloud::fit_floor(in_rgb, &params, self.prior.as_ref()).or_else(|e| {
+                    // A prior that no longer fits (the rig was moved) must not
+                    // lock the floor: fall back to a free fit.
+                    if self.prior.is_some() {
+                        cloud::fit_floor(in_rgb, &params, None)
+                    } else {
+                        Err(e)
+                    }
+                });
+                let fit = fit.map_err(|e| e.to_string())?;
+                self.prior = Some(fit.plane);
+                Ok(fit)
+            }
+        }
+    }
+
+    /// Turns a segmented frame pair into its result and label image.
+    pub fn process(&mut self, pair: &FramePair, seg: &Segmentation) -> Processed {
+        let (w, h) = pair.rgb.image.dimensions();
+        let mut warnings = Vec::new();
+        let tof = pair.tof.decode();
+        let projected = cloud::project_cloud(&tof, &self.calibration, w, h);
+        let in_rgb: Vec<Point3<f64>> = tof
+            .valid_points()
+            .map(|(_, p)| self.calibration.to_rgb(&p.cast::<f64>()))
+            .collect();
+        if in_rgb.is_empty() {
+            warnings.push("ToF frame has no valid points".to_string());
+        } else if projected.points.is_empty() {
+            warnings.push(format!(
+                "calibration maps none of the {} ToF points into the {w}x{h} RGB image",
+                in_rgb.len()
+            ));
+        }
+        let floor = if in_rgb.is_empty() {
+            None
+        } else {
+            match self.floor_plane(pair, &tof, &in_rgb) {
+                Ok(f) => Some(f),
+                Err(e) => {
+                    warnings.push(e);
+                    None
+                }
+            }
+        };
+        let (regions, labels) = match &floor {
+            Some(f) if !projected.points.is_empty() => {
+                let c = classify(seg, &projected, &f.plane, &self.params);
+                (c.regions, c.labels)
+            }
+            _ => (Vec::new(), vec![0u16; (w * h) as usize]),
+        };
+        for wmsg in &warnings {
+            tracing::warn!("frame {}: {wmsg}", pair.index);
+        }
+        Processed {
+            result: FrameResult {
+                schema: SCHEMA.into(),
+                frame: pair.index,
+                rgb_ts_ns: pair.rgb.ts_ns,
+                tof_ts_ns: pair.tof.ts_ns,
+                latency_ms: 0.0,
+                floor: floor.map(|f| FloorResult {
+                    normal: f.plane.normal.into(),
+                    d_m: f.plane.d,
+                    rms_m: f.rms_m,
+                }),
+                regions,
+                warnings,
+            },
+            width: w,
+            height: h,
+            labels,
+            arrived: pair.arrived,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct Summary {
+    pub captured: u64,
+    pub skipped: u64,
+    pub dropped: u64,
+    pub failed: u64,
+    pub published: u64,
+    pub publish_errors: u64,
+    pub latencies_ms: Vec<f64>,
+    pub elapsed: Duration,
+}
+
+impl Summary {
+    pub fn latency_percentile(&self, pct: f64) -> Option<f64> {
+        if self.latencies_ms.is_empty() {
+            return None;
+        }
+        let mut v = self.latencies_ms.clone();
+        v.sort_by(f64::total_cmp);
+        let k = ((pct / 100.0) * (v.len() - 1) as f64).round() as usize;
+        Some(v[k])
+    }
+
+    pub fn mean_latency(&self) -> Option<f64> {
+        (!self.latencies_ms.is_empty())
+            .then(|| self.latencies_ms.iter().sum::<f64>() / self.latencies_ms.len() as f64)
+    }
+
+    pub fn fps(&self) -> f64 {
+        self.published as f64 / self.elapsed.as_secs_f64().max(1e-9)
+    }
+
+    pub fn report(&self) -> String {
+        let ms = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.1} ms"));
+        format!(
+            "frames {} published, {} skipped (unreadable), {} dropped (pipeline busy), {} failed; latency mean {}, p50 {}, p99 {}; {:.2} frames/s over {:.1} s{}",
+            self.published,
+            self.skipped,
+            self.dropped,
+            self.failed,
+            ms(self.mean_latency()),
+            ms(self.latency_percentile(50.0)),
+            ms(self.latency_percentile(99.0)),
+            self.fps(),
+            self.elapsed.as_secs_f64(),
+            if self.publish_errors > 0 { format!("; {} publish errors", self.publish_errors) } else { String::new() }
+        )
+    }
+}
+
+pub struct PipelineOptions {
+    pub queue_pairs: usize,
+    pub segment_threads: usize,
+}
+
+/// Called by the publisher after each frame (progress display).
+pub type OnPublished = Box<dyn FnMut(&Processed) + Send>;
+
+/// Runs the whole pipeline until the source ends or `stop` is set.
+pub fn run(
+    source: Box<dyn Source>,
+    analyser: Analyser,
+    mut sinks: Vec<Box<dyn Sink>>,
+    opts: &PipelineOptions,
+    stop: Arc<AtomicBool>,
+    mut on_published: OnPublished,
+) -> Summary {
+    let started = Instant::now();
+    let counters = Arc::new(Counters::default());
+    let (cap_tx, cap_rx) = bounded::<FramePair>(opts.queue_pairs.max(1));
+    let (seg_tx, seg_rx) = bounded::<(FramePair, Segmentation)>(STAGE_QUEUE);
+    let (out_tx, out_rx) = bounded::<Processed>(STAGE_QUEUE);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.segment_threads)
+        .thread_name(|i| format!("segment-{i}"))
+        .build()
+        .expect("segmentation thread pool");
+    let mut latencies = Vec::new();
+
+    std::thread::scope(|s| {
+        let drain = cap_rx.clone();
+        let (c, st) = (counters.clone(), stop.clone());
+        s.spawn(move || capture_stage(source, cap_tx, drain, &c, &st));
+
+        let c = counters.clone();
+        s.spawn(move || {
+            for pair in cap_rx {
+                match std::panic::catch_unwind(AssertUnwindSafe(|| {
+                    pool.install(|| segment::whole_frame(&pair.rgb.image))
+                })) {
+                    Ok(seg) => {
+                        if seg_tx.send((pair, seg)).is_err() {
+                            break;
+                        }
+                    }
+                    Err(_) => {
+                        c.failed.fetch_add(1, Ordering::Relaxed);
+                        tracing::error!("frame {}: segmentation failed; frame skipped", pair.index);
+                    }
+                }
+            }
+        });
+
+        let c = counters.clone();
+        let mut analyser = analyser;
+        s.spawn(move || {
+            for (pair, seg) in seg_rx {
+                match std::panic::catch_unwind(AssertUnwindSafe(|| analyser.process(&pair, &seg))) {
+                    Ok(out) => {
+                        if out_tx.send(out).is_err() {
+                            break;
+                        }
+                    }
+                    Err(_) => {
+                        c.failed.fetch_add(1, Ordering::Relaxed);
+                        tracing::error!("frame {}: analysis failed; frame skipped", pair.index);
+                    }
+                }
+            }
+        });
+
+        // The publisher runs on this thread.
+        for mut out in out_rx {
+            let latency = out.arrived.elapsed().as_secs_f64() * 1000.0;
+            out.result.latency_ms = (latency * 10.0).round() / 10.0;
+            latencies.push(latency);
+            for sink in sinks.iter_mut() {
+                if let Err(e) = sink.publish(&out) {
+                    counters.publish_errors.fetch_add(1, Ordering::Relaxed);
+                    tracing::error!("{e}");
+                }
+            }
+            counters.published.fetch_add(1, Ordering::Relaxed);
+            on_published(&out);
+        }
+    });
+    for sink in sinks.iter_mut() {
+        if let Err(e) = sink.finish() {
+            counters.publish_errors.fetch_add(1, Ordering::Relaxed);
+            tracing::error!("{e}");
+        }
+    }
+    Summary {
+        captured: counters.captured.load(Ordering::Relaxed),
+        skipped: counters.skipped.load(Ordering::Relaxed),
+        dropped: counters.dropped.load(Ordering::Relaxed),
+        failed: counters.failed.load(Ordering::Relaxed),
+        published: counters.published.load(Ordering::Relaxed),
+        publish_errors: counters.publish_errors.load(Ordering::Relaxed),
+        latencies_ms: latencies,
+        elapsed: started.elapsed(),
+    }
+}

@@ -1,0 +1,106 @@
+//! The synthetic winze: a world of floor, ore and piles with exact ground
+//! truth, rendered as the Triton and the Helios2 would see it.
+//!
+//! Everything is deterministic from seeds (ChaCha8, value-stable across
+//! platforms), so the same command writes the same bytes. `rig` fixes the
+//! cameras, `world` builds the heightfield scene and its truth, `render`
+//! ray-marches it into an RGB image, a ToF frame and a truth label image.
+
+pub mod noise;
+pub mod render;
+pub mod rig;
+pub mod world;
+
+pub use render::{render_pair, RenderedPair};
+pub use rig::Rig;
+pub use world::{SceneParams, World};
+
+use crate::frame::TofScale;
+use crate::recording::{
+    RecordingMeta, RgbMeta, RgbPixelFormat, TofMeta, TruthFrame, TruthInstance,
+};
+
+/// One simulated frame pair with its truth, ready to be written.
+pub struct SimFrame {
+    pub pair: RenderedPair,
+    pub truth: TruthFrame,
+    /// The true floor plane in the RGB frame: height(X) = normal . X + d_m.
+    pub floor_normal: [f64; 3],
+    pub floor_d_m: f64,
+}
+
+impl SimFrame {
+    /// The `[floor]` table oresight adds to `truth/NNNNNN.toml`.
+    pub fn floor_toml(&self) -> String {
+        let n = self.floor_normal;
+        format!(
+            "\n[floor]\nnormal = [{}, {}, {}]\nd_m = {}\n",
+            n[0], n[1], n[2], self.floor_d_m
+        )
+    }
+}
+
+/// The metadata of a simulated recording, Helios2 scale and offsets.
+pub fn recording_meta(
+    description: &str,
+    pixel_format: RgbPixelFormat,
+    rig_seed: u64,
+) -> RecordingMeta {
+    let s = TofScale::default();
+    RecordingMeta {
+        format: crate::recording::FORMAT.into(),
+        description: description.into(),
+        rgb: RgbMeta {
+            model: "TRI032S-CC".into(),
+            serial: format!("SIM-RGB-{rig_seed}"),
+            width: rig::RGB_SIZE.0,
+            height: rig::RGB_SIZE.1,
+            pixel_format,
+        },
+        tof: TofMeta {
+            model: "HTP003S-001".into(),
+            serial: format!("SIM-TOF-{rig_seed}"),
+            width: rig::TOF_SIZE.0,
+            height: rig::TOF_SIZE.1,
+            pixel_format: "Coord3D_ABCY16".into(),
+            scale_mm: s.scale_mm,
+            offset_mm: s.offset_mm,
+            invalid_raw: s.invalid_raw,
+        },
+        board: None,
+    }
+}
+
+/// Builds and renders frame `index` of a scene recording.
+pub fn simulate_scene_frame(rig: &Rig, params: &SceneParams, seed: u64, index: u64) -> SimFrame {
+    let frame_seed = seed.wrapping_mul(1_000_003).wrapping_add(index);
+    let world = World::generate(frame_seed, params, rig);
+    let look = render::Look {
+        harsh: params.harsh_light,
+    };
+    let pair = render_pair(&world, rig, look, &TofScale::default(), frame_seed);
+    let world_to_rgb = rig.rgb_to_world.inverse();
+    let present: std::collections::HashSet<u16> = pair.truth.pixels().map(|p| p.0[0]).collect();
+    let instances = world
+        .instances
+        .iter()
+        .filter(|i| present.contains(&i.id))
+        .map(|i| {
+            let c = world_to_rgb * i.centroid_world;
+            TruthInstance {
+                id: i.id as u32,
+                class: i.class.name().into(),
+                height_m: i.height_m,
+                volume_m3: i.volume_m3,
+                centroid_m: [c.x, c.y, c.z],
+            }
+        })
+        .collect();
+    let (n, d) = rig.floor_in_rgb();
+    SimFrame {
+        pair,
+        truth: TruthFrame { instances },
+        floor_normal: [n.x, n.y, n.z],
+        floor_d_m: d,
+    }
+}

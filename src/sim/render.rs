@@ -1,0 +1,197 @@
+//! Ray-marching the world into what the cameras deliver: an RGB image with
+//! lamp shading, shadows, crevice darkening, vignetting, blur and sensor
+//! noise; a Coord3D_ABCY16 ToF frame with range noise, flying pixels at depth
+//! edges and dropouts on weak returns; and the truth label image.
+
+use super::rig::{Rig, RGB_SIZE, TOF_SIZE};
+use super::world::World;
+use crate::frame::{Abcy, TofScale};
+use image::{ImageBuffer, Luma, RgbImage};
+use nalgebra::{Point2, Point3, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr_lite::normal;
+use rayon::prelude::*;
+
+/// Gaussian samples without another dependency: Box-Muller on ChaCha.
+mod rand_distr_lite {
+    use rand::Rng;
+    pub fn normal<R: Rng>(rng: &mut R) -> f64 {
+        let u1: f64 = rng.gen_range(1e-12..1.0);
+        let u2: f64 = rng.gen_range(0.0..1.0);
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+}
+
+pub struct RenderedPair {
+    pub rgb: RgbImage,
+    pub tof: Vec<Abcy>,
+    pub truth: ImageBuffer<Luma<u16>, Vec<u16>>,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct Look {
+    /// Lamp strength relative to ambient: harsh light casts hard shadows.
+    pub harsh: bool,
+}
+
+fn srgb_encode(linear: f64) -> u8 {
+    let c = linear.clamp(0.0, 1.0);
+    let s = if c <= 0.003_130_8 {
+        12.92 * c
+    } else {
+        1.055 * c.powf(1.0 / 2.4) - 0.055
+    };
+    (s * 255.0).round() as u8
+}
+
+fn render_rgb_linear(world: &World, rig: &Rig, look: Look) -> (Vec<[f32; 3]>, Vec<u16>) {
+    let (w, h) = RGB_SIZE;
+    let origin = Point3::from(rig.rgb_to_world.translation.vector);
+    let rot = rig.rgb_to_world.rotation;
+    let intr = rig.calibration.rgb;
+    let (lamp_gain, ambient) = if look.harsh { (1.0, 0.06) } else { (0.55, 0.4) };
+    let exposure = 0.9 * (origin.z * origin.z) / 25.0;
+    let mut colour = vec![[0.0f32; 3]; (w * h) as usize];
+    let mut ids = vec![0u16; (w * h) as usize];
+    colour
+        .par_chunks_mut(w as usize)
+        .zip(ids.par_chunks_mut(w as usize))
+        .enumerate()
+        .for_each(|(v, (crow, irow))| {
+            for u in 0..w as usize {
+                let n = intr.unproject(&Point2::new(u as f64 + 0.5, v as f64 + 0.5));
+                let dir = rot * Vector3::new(n.x, n.y, 1.0).normalize();
+                let Some(p) = world.intersect(origin, dir) else {
+                    continue;
+                };
+                irow[u] = world.id_at(p.x, p.y);
+                let (albedo, occl) = world.albedo_at(p.x, p.y);
+                let normal = world.normal_at(p.x, p.y);
+                let to_lamp = rig.lamp - p;
+                let r2 = to_lamp.norm_squared();
+                let l = to_lamp / r2.sqrt();
+                let direct = if world.lit(p, rig.lamp) {
+                    normal.dot(&l).max(0.0) * exposure * 25.0 / r2
+                } else {
+                    0.0
+                };
+                let vignette = 1.0 / (1.0 + 0.25 * (n.x * n.x + n.y * n.y)).powi(2);
+                let e = (lamp_gain * direct + ambient * occl as f64) * occl as f64 * vignette;
+                for c in 0..3 {
+                    crow[u][c] = (albedo[c] as f64 * e) as f32;
+                }
+            }
+        });
+    (colour, ids)
+}
+
+/// A slight 3x3 optical blur, then shot and read noise, then sRGB encoding.
+fn finish_rgb(linear: &[[f32; 3]], seed: u64) -> RgbImage {
+    let (w, h) = (RGB_SIZE.0 as usize, RGB_SIZE.1 as usize);
+    let mut out = vec![0u8; w * h * 3];
+    out.par_chunks_mut(w * 3).enumerate().for_each(|(y, row)| {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ (y as u64).wrapping_mul(0x9E37_79B9));
+        for x in 0..w {
+            let mut acc = [0.0f64; 3];
+            let mut wsum = 0.0;
+            for dy in -1i64..=1 {
+                for dx in -1i64..=1 {
+                    let (sx, sy) = (x as i64 + dx, y as i64 + dy);
+                    if sx < 0 || sy < 0 || sx >= w as i64 || sy >= h as i64 {
+                        continue;
+                    }
+                    let k = [1.0, 2.0, 1.0][(dx + 1) as usize] * [1.0, 2.0, 1.0][(dy + 1) as usize];
+                    let px = linear[sy as usize * w + sx as usize];
+                    for c in 0..3 {
+                        acc[c] += k * px[c] as f64;
+                    }
+                    wsum += k;
+                }
+            }
+            for c in 0..3 {
+                let v = acc[c] / wsum;
+                let noisy = v + normal(&mut rng) * (0.004 + 0.02 * v.sqrt() * 0.1);
+                row[x * 3 + c] = srgb_encode(noisy);
+            }
+        }
+    });
+    RgbImage::from_raw(w as u32, h as u32, out).expect("sized")
+}
+
+fn render_tof(world: &World, rig: &Rig, scale: &TofScale, seed: u64) -> Vec<Abcy> {
+    let (w, h) = TOF_SIZE;
+    let tof_to_world = rig.tof_to_world();
+    let origin = Point3::from(tof_to_world.translation.vector);
+    let rot = tof_to_world.rotation;
+    let mut out = vec![[0u16; 4]; (w * h) as usize];
+    let invalid = [0u16, 0, scale.invalid_raw, 0];
+    out.par_chunks_mut(w as usize)
+        .enumerate()
+        .for_each(|(v, row)| {
+            let mut rng =
+                ChaCha8Rng::seed_from_u64(seed ^ 0x70F ^ (v as u64).wrapping_mul(0x2545_F491));
+            for u in 0..w as usize {
+                let ray = |du: f64, dv: f64| {
+                    Vector3::new(
+                        (u as f64 + du - rig.tof_cx) / rig.tof_fx,
+                        (v as f64 + dv - rig.tof_cy) / rig.tof_fy,
+                        1.0,
+                    )
+                    .normalize()
+                };
+                let centre = ray(0.0, 0.0);
+                let Some(p) = world.intersect(origin, rot * centre) else {
+                    row[u] = invalid;
+                    continue;
+                };
+                let mut range = (p - origin).norm();
+                // A pixel straddling a depth edge mixes both returns.
+                let mut lo = range;
+                let mut hi = range;
+                for &(du, dv) in &[(-0.45, -0.45), (0.45, -0.45), (-0.45, 0.45), (0.45, 0.45)] {
+                    if let Some(q) = world.intersect(origin, rot * ray(du, dv)) {
+                        let r = (q - origin).norm();
+                        lo = lo.min(r);
+                        hi = hi.max(r);
+                    }
+                }
+                if hi - lo > 0.05 {
+                    range = lo + (hi - lo) * rng.gen_range(0.0..1.0);
+                }
+                let (albedo, _) = world.albedo_at(p.x, p.y);
+                let surface_n = world.normal_at(p.x, p.y);
+                let cos_i = surface_n.dot(&(origin - p).normalize()).max(0.0);
+                let ir = (albedo[0] + albedo[1] + albedo[2]) as f64 / 3.0;
+                let strength = ir * cos_i * 25.0 / (range * range);
+                if strength < 0.04 || rng.gen_range(0.0..1.0) < 0.002 {
+                    row[u] = invalid;
+                    continue;
+                }
+                range += normal(&mut rng) * (0.001 + 0.0008 * range);
+                let q = centre * range * 1000.0;
+                row[u] = [
+                    scale.encode_mm(0, q.x as f32),
+                    scale.encode_mm(1, q.y as f32),
+                    scale.encode_mm(2, q.z as f32),
+                    (strength * 2000.0).clamp(0.0, 65535.0) as u16,
+                ];
+            }
+        });
+    out
+}
+
+/// Renders one frame pair of `world` as seen by `rig`; `seed` drives noise.
+pub fn render_pair(
+    world: &World,
+    rig: &Rig,
+    look: Look,
+    scale: &TofScale,
+    seed: u64,
+) -> RenderedPair {
+    let (linear, ids) = render_rgb_linear(world, rig, look);
+    let rgb = finish_rgb(&linear, seed);
+    let tof = render_tof(world, rig, scale, seed);
+    let truth = ImageBuffer::from_raw(RGB_SIZE.0, RGB_SIZE.1, ids).expect("sized");
+    RenderedPair { rgb, tof, truth }
+}

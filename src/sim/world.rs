@@ -1,0 +1,571 @@
+//! The scene: a heightfield over the winze floor (world z = 0, z up) holding
+//! faceted ore rocks and mounds of small pieces, with albedo texture and the
+//! exact truth of every instance.
+//!
+//! Cameras look down from 4-6 m, so a heightfield (one surface height per
+//! floor point) loses only overhangs, which neither camera would see anyway.
+
+use super::noise;
+use super::rig::Rig;
+use nalgebra::{Point2, Point3, Vector2, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+/// Heightfield cell size, metres: 4 mm is finer than one ToF pixel at 4 m.
+pub const CELL_M: f64 = 0.004;
+
+#[derive(Clone, Debug)]
+pub struct SceneParams {
+    pub ore: usize,
+    pub piles: usize,
+    pub height_m: f64,
+    pub harsh_light: bool,
+}
+
+impl Default for SceneParams {
+    fn default() -> Self {
+        SceneParams {
+            ore: 5,
+            piles: 1,
+            height_m: 5.0,
+            harsh_light: true,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Class {
+    Ore,
+    Pile,
+}
+
+impl Class {
+    pub fn name(self) -> &'static str {
+        match self {
+            Class::Ore => "ore",
+            Class::Pile => "pile",
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct Instance {
+    pub id: u16,
+    pub class: Class,
+    pub height_m: f64,
+    pub volume_m3: f64,
+    /// Centroid of the solid above the floor, world frame.
+    pub centroid_world: Point3<f64>,
+}
+
+/// The heightfield and what lies on it.
+pub struct World {
+    pub origin: Point2<f64>,
+    pub nx: usize,
+    pub ny: usize,
+    pub height: Vec<f32>,
+    /// Instance id per cell, 0 = floor.
+    pub id: Vec<u16>,
+    /// Linear RGB reflectance per cell.
+    pub albedo: Vec<[f32; 3]>,
+    /// Local darkening of crevices (ambient occlusion), 0..1.
+    pub occlusion: Vec<f32>,
+    pub max_height: f32,
+    pub instances: Vec<Instance>,
+}
+
+/// A convex polytope rock: top surface = min over its facet planes.
+struct Rock {
+    centre: Vector2<f64>,
+    radius: f64,
+    /// (normal x, normal y, normal z, support distance), rock-centred.
+    planes: Vec<[f64; 4]>,
+    tint: [f32; 3],
+    seed: u64,
+}
+
+impl Rock {
+    fn random(rng: &mut ChaCha8Rng, centre: Vector2<f64>, diameter: f64) -> Rock {
+        let a = diameter / 2.0;
+        let b = a * rng.gen_range(0.6..1.0);
+        let c = a * rng.gen_range(0.45..0.8);
+        let yaw: f64 = rng.gen_range(0.0..std::f64::consts::TAU);
+        let (s, co) = yaw.sin_cos();
+        let n_planes = rng.gen_range(14..24);
+        let planes = (0..n_planes)
+            .map(|_| {
+                let phi: f64 = rng.gen_range(0.0..std::f64::consts::TAU);
+                let nz: f64 = rng.gen_range(0.12..1.0);
+                let r = (1.0 - nz * nz).sqrt();
+                let (lx, ly) = (r * phi.cos(), r * phi.sin());
+                let support = ((a * lx).powi(2) + (b * ly).powi(2) + (c * nz).powi(2)).sqrt();
+                // Rotate the local normal by the rock's yaw into the world.
+                [
+                    co * lx - s * ly,
+                    s * lx + co * ly,
+                    nz,
+                    support * rng.gen_range(0.82..1.0),
+                ]
+            })
+            .collect();
+        let shade = rng.gen_range(0.85..1.15);
+        Rock {
+            centre,
+            radius: a * 1.05,
+            planes,
+            tint: [
+                shade * rng.gen_range(0.95..1.05),
+                shade,
+                shade * rng.gen_range(0.92..1.04),
+            ],
+            seed: rng.gen(),
+        }
+    }
+
+    fn height_at(&self, p: Vector2<f64>) -> f64 {
+        let d = p - self.centre;
+        let top = self
+            .planes
+            .iter()
+            .map(|pl| (pl[3] - pl[0] * d.x - pl[1] * d.y) / pl[2])
+            .fold(f64::INFINITY, f64::min);
+        if top <= 0.0 {
+            return 0.0;
+        }
+        // Rough, chipped surface on top of the facets, a centimetre or so.
+        let rough = noise::fbm(self.seed, p.x as f32, p.y as f32, 0.08, 4) as f64 * 0.012;
+        (top + rough).max(0.0)
+    }
+}
+
+/// A mound of small pieces: an irregular paraboloid envelope covered by
+/// 2-10 cm stones on a jittered lattice.
+struct Pile {
+    centre: Vector2<f64>,
+    radius: f64,
+    top: f64,
+    spacing: f64,
+    seed: u64,
+}
+
+impl Pile {
+    fn envelope(&self, p: Vector2<f64>) -> f64 {
+        let d = p - self.centre;
+        let theta = d.y.atan2(d.x) as f32;
+        let wobble =
+            1.0 + 0.25 * noise::fbm(self.seed, theta.cos() * 2.0, theta.sin() * 2.0, 1.0, 3) as f64;
+        let r = d.norm() / (self.radius * wobble);
+        if r >= 1.0 {
+            0.0
+        } else {
+            self.top * (1.0 - r * r)
+        }
+    }
+
+    /// Height of the stones at `p` and the index of the stone on top.
+    fn height_at(&self, p: Vector2<f64>) -> (f64, u64) {
+        let g = p / self.spacing;
+        let (gx, gy) = (g.x.floor() as i64, g.y.floor() as i64);
+        let mut best = (0.0, 0u64);
+        for j in gy - 1..=gy + 1 {
+            for i in gx - 1..=gx + 1 {
+                let jx = noise::hash2(self.seed, i, j) as f64;
+                let jy = noise::hash2(self.seed ^ 1, i, j) as f64;
+                let c = Vector2::new(
+                    (i as f64 + jx) * self.spacing,
+                    (j as f64 + jy) * self.spacing,
+                );
+                let r = self.spacing * (0.45 + 0.5 * noise::hash2(self.seed ^ 2, i, j) as f64);
+                let q = (p - c).norm_squared() / (r * r);
+                if q >= 1.0 {
+                    continue;
+                }
+                let base = self.envelope(c);
+                if base <= 0.0 {
+                    continue;
+                }
+                let h = base - 0.35 * r + 0.8 * r * (1.0 - q).sqrt();
+                if h > best.0 {
+                    best = (h, (i as u64) << 32 ^ (j as u64 & 0xffff_ffff));
+                }
+            }
+        }
+        best
+    }
+}
+
+enum Object {
+    Rock(Rock),
+    Pile(Pile),
+}
+
+impl Object {
+    fn centre(&self) -> Vector2<f64> {
+        match self {
+            Object::Rock(r) => r.centre,
+            Object::Pile(p) => p.centre,
+        }
+    }
+    fn reach(&self) -> f64 {
+        match self {
+            Object::Rock(r) => r.radius,
+            Object::Pile(p) => p.radius * 1.3,
+        }
+    }
+}
+
+/// The floor rectangle the RGB camera sees, with a margin, in world x, y.
+fn footprint(rig: &Rig) -> (Point2<f64>, Point2<f64>) {
+    let intr = &rig.calibration.rgb;
+    let (w, h) = super::rig::RGB_SIZE;
+    let mut lo = Point2::new(f64::INFINITY, f64::INFINITY);
+    let mut hi = Point2::new(f64::NEG_INFINITY, f64::NEG_INFINITY);
+    let origin = rig.rgb_to_world.translation.vector;
+    for &(u, v) in &[
+        (0.0, 0.0),
+        (w as f64, 0.0),
+        (0.0, h as f64),
+        (w as f64, h as f64),
+    ] {
+        let n = intr.unproject(&Point2::new(u, v));
+        let dir = rig.rgb_to_world.rotation * Vector3::new(n.x, n.y, 1.0);
+        let t = -origin.z / dir.z;
+        let p = origin + dir * t;
+        lo = Point2::new(lo.x.min(p.x), lo.y.min(p.y));
+        hi = Point2::new(hi.x.max(p.x), hi.y.max(p.y));
+    }
+    let m = 0.3;
+    (
+        Point2::new(lo.x - m, lo.y - m),
+        Point2::new(hi.x + m, hi.y + m),
+    )
+}
+
+fn place_objects(
+    rng: &mut ChaCha8Rng,
+    params: &SceneParams,
+    lo: Point2<f64>,
+    hi: Point2<f64>,
+) -> Vec<Object> {
+    let inner = 0.6;
+    let mut objects: Vec<Object> = Vec::new();
+    let overlaps = |objs: &[Object], c: Vector2<f64>, r: f64, slack: f64| {
+        objs.iter()
+            .any(|o| (o.centre() - c).norm() < (o.reach() + r) * slack)
+    };
+    for _ in 0..params.piles {
+        for _attempt in 0..50 {
+            let radius = rng.gen_range(0.5..0.8);
+            let c = Vector2::new(
+                rng.gen_range(lo.x + inner + radius..hi.x - inner - radius),
+                rng.gen_range(lo.y + inner + radius..hi.y - inner - radius),
+            );
+            if !overlaps(&objects, c, radius * 1.3, 1.0) {
+                objects.push(Object::Pile(Pile {
+                    centre: c,
+                    radius,
+                    top: rng.gen_range(0.18..0.35),
+                    spacing: rng.gen_range(0.04..0.07),
+                    seed: rng.gen(),
+                }));
+                break;
+            }
+        }
+    }
+    for _ in 0..params.ore {
+        for _attempt in 0..80 {
+            let d = rng.gen_range(0.3..1.2);
+            // Half of the rocks lean on a neighbour, as they do in a winze.
+            let c = match objects
+                .iter()
+                .filter(|o| matches!(o, Object::Rock(_)))
+                .last()
+            {
+                Some(prev) if rng.gen_bool(0.5) => {
+                    let ang: f64 = rng.gen_range(0.0..std::f64::consts::TAU);
+                    prev.centre()
+                        + Vector2::new(ang.cos(), ang.sin()) * (prev.reach() + d / 2.0) * 0.92
+                }
+                _ => Vector2::new(
+                    rng.gen_range(lo.x + inner + d / 2.0..hi.x - inner - d / 2.0),
+                    rng.gen_range(lo.y + inner + d / 2.0..hi.y - inner - d / 2.0),
+                ),
+            };
+            let inside = c.x - d / 2.0 > lo.x + inner
+                && c.x + d / 2.0 < hi.x - inner
+                && c.y - d / 2.0 > lo.y + inner
+                && c.y + d / 2.0 < hi.y - inner;
+            if inside && !overlaps(&objects, c, d / 2.0, 0.85) {
+                objects.push(Object::Rock(Rock::random(rng, c, d)));
+                break;
+            }
+        }
+    }
+    objects
+}
+
+/// Mean over a (2r+1)^2 window, clamped at the borders: rows, then columns.
+fn box_blur(src: &[f32], nx: usize, ny: usize, r: usize) -> Vec<f32> {
+    let mut rows = vec![0.0f32; src.len()];
+    rows.par_chunks_mut(nx).enumerate().for_each(|(j, out)| {
+        let line = &src[j * nx..(j + 1) * nx];
+        for (i, o) in out.iter_mut().enumerate() {
+            let (lo, hi) = (i.saturating_sub(r), (i + r).min(nx - 1));
+            *o = line[lo..=hi].iter().sum::<f32>() / (hi - lo + 1) as f32;
+        }
+    });
+    let mut out = vec![0.0f32; src.len()];
+    out.par_chunks_mut(nx).enumerate().for_each(|(j, o)| {
+        let (lo, hi) = (j.saturating_sub(r), (j + r).min(ny - 1));
+        for jj in lo..=hi {
+            for (v, s) in o.iter_mut().zip(&rows[jj * nx..(jj + 1) * nx]) {
+                *v += s;
+            }
+        }
+        let n = (hi - lo + 1) as f32;
+        o.iter_mut().for_each(|v| *v /= n);
+    });
+    out
+}
+
+impl World {
+    pub fn generate(seed: u64, params: &SceneParams, rig: &Rig) -> World {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let (lo, hi) = footprint(rig);
+        let nx = ((hi.x - lo.x) / CELL_M).ceil() as usize;
+        let ny = ((hi.y - lo.y) / CELL_M).ceil() as usize;
+        let objects = place_objects(&mut rng, params, lo, hi);
+        let floor_seed: u64 = rng.gen();
+        let floor_tint = [
+            rng.gen_range(0.42..0.5f32),
+            rng.gen_range(0.38..0.44f32),
+            rng.gen_range(0.32..0.38f32),
+        ];
+
+        let n = nx * ny;
+        let mut height = vec![0.0f32; n];
+        let mut id = vec![0u16; n];
+        let mut albedo = vec![[0.0f32; 3]; n];
+        height
+            .par_chunks_mut(nx)
+            .zip(id.par_chunks_mut(nx))
+            .zip(albedo.par_chunks_mut(nx))
+            .enumerate()
+            .for_each(|(j, ((hrow, irow), arow))| {
+                for i in 0..nx {
+                    let p = Vector2::new(
+                        lo.x + (i as f64 + 0.5) * CELL_M,
+                        lo.y + (j as f64 + 0.5) * CELL_M,
+                    );
+                    let (px, py) = (p.x as f32, p.y as f32);
+                    // Floor: rock-coloured texture at several scales, stains, cracks.
+                    let tex = 1.0 + 0.35 * noise::fbm(floor_seed, px, py, 0.6, 6);
+                    let stain =
+                        1.0 - 0.35 * (noise::fbm(floor_seed ^ 9, px, py, 1.5, 3) - 0.2).max(0.0);
+                    let crack_field = noise::fbm(floor_seed ^ 77, px, py, 0.9, 4).abs();
+                    let crack = if crack_field < 0.006 { 0.55 } else { 1.0 };
+                    let f = tex * stain * crack;
+                    let mut best = (
+                        0.0f64,
+                        0u16,
+                        [floor_tint[0] * f, floor_tint[1] * f, floor_tint[2] * f],
+                    );
+                    for (k, obj) in objects.iter().enumerate() {
+                        if (p - obj.centre()).norm() > obj.reach() {
+                            continue;
+                        }
+                        let (h, tint, tex_seed) = match obj {
+                            Object::Rock(r) => (r.height_at(p), r.tint, r.seed),
+                            Object::Pile(pl) => {
+                                let (h, stone) = pl.height_at(p);
+                                let s = 0.8 + 0.4 * noise::hash2(pl.seed, stone as i64, 3);
+                                (h, [s, s * 0.98, s * 0.95], pl.seed)
+                            }
+                        };
+                        if h > best.0 {
+                            let t = 1.0 + 0.3 * noise::fbm(tex_seed, px, py, 0.15, 5);
+                            best = (
+                                h,
+                                (k + 1) as u16,
+                                [
+                                    floor_tint[0] * tint[0] * t,
+                                    floor_tint[1] * tint[1] * t,
+                                    floor_tint[2] * tint[2] * t,
+                                ],
+                            );
+                        }
+                    }
+                    hrow[i] = best.0 as f32;
+                    irow[i] = best.1;
+                    arow[i] = best.2.map(|c| c.clamp(0.02, 0.95));
+                }
+            });
+        // Crevices between and under rocks receive less lamp light.
+        let blurred = box_blur(&height, nx, ny, 12);
+        let occlusion = height
+            .iter()
+            .zip(&blurred)
+            .map(|(&h, &b)| (1.0 - 4.0 * (b - h).max(0.0)).clamp(0.35, 1.0))
+            .collect();
+        let max_height = height.iter().copied().fold(0.0f32, f32::max);
+
+        let cell_area = CELL_M * CELL_M;
+        let mut acc = vec![(0.0f64, 0.0f64, Vector3::zeros()); objects.len()];
+        for j in 0..ny {
+            for i in 0..nx {
+                let k = id[j * nx + i] as usize;
+                if k == 0 {
+                    continue;
+                }
+                let h = height[j * nx + i] as f64;
+                let v = h * cell_area;
+                let a = &mut acc[k - 1];
+                a.0 = a.0.max(h);
+                a.1 += v;
+                a.2 += Vector3::new(
+                    lo.x + (i as f64 + 0.5) * CELL_M,
+                    lo.y + (j as f64 + 0.5) * CELL_M,
+                    h / 2.0,
+                ) * v;
+            }
+        }
+        let instances = objects
+            .iter()
+            .zip(&acc)
+            .enumerate()
+            .filter(|(_, (_, a))| a.1 > 0.0)
+            .map(|(k, (obj, a))| Instance {
+                id: (k + 1) as u16,
+                class: if matches!(obj, Object::Rock(_)) {
+                    Class::Ore
+                } else {
+                    Class::Pile
+                },
+                height_m: a.0,
+                volume_m3: a.1,
+                centroid_world: Point3::from(a.2 / a.1),
+            })
+            .collect();
+        World {
+            origin: lo,
+            nx,
+            ny,
+            height,
+            id,
+            albedo,
+            occlusion,
+            max_height,
+            instances,
+        }
+    }
+
+    fn cell(&self, x: f64, y: f64) -> Option<(usize, usize)> {
+        let i = ((x - self.origin.x) / CELL_M).floor();
+        let j = ((y - self.origin.y) / CELL_M).floor();
+        if i < 0.0 || j < 0.0 || i >= self.nx as f64 || j >= self.ny as f64 {
+            None
+        } else {
+            Some((i as usize, j as usize))
+        }
+    }
+
+    /// Bilinear surface height at a world x, y (0 outside the field).
+    pub fn height_at(&self, x: f64, y: f64) -> f64 {
+        let fx = (x - self.origin.x) / CELL_M - 0.5;
+        let fy = (y - self.origin.y) / CELL_M - 0.5;
+        let (i0, j0) = (fx.floor(), fy.floor());
+        if i0 < 0.0 || j0 < 0.0 || i0 + 1.0 >= self.nx as f64 || j0 + 1.0 >= self.ny as f64 {
+            return 0.0;
+        }
+        let (i, j) = (i0 as usize, j0 as usize);
+        let (tx, ty) = ((fx - i0) as f32, (fy - j0) as f32);
+        let h = |i: usize, j: usize| self.height[j * self.nx + i];
+        let top = h(i, j) + (h(i + 1, j) - h(i, j)) * tx;
+        let bot = h(i, j + 1) + (h(i + 1, j + 1) - h(i, j + 1)) * tx;
+        (top + (bot - top) * ty) as f64
+    }
+
+    pub fn id_at(&self, x: f64, y: f64) -> u16 {
+        self.cell(x, y).map_or(0, |(i, j)| self.id[j * self.nx + i])
+    }
+
+    pub fn albedo_at(&self, x: f64, y: f64) -> ([f32; 3], f32) {
+        self.cell(x, y).map_or(([0.3; 3], 1.0), |(i, j)| {
+            let k = j * self.nx + i;
+            (self.albedo[k], self.occlusion[k])
+        })
+    }
+
+    pub fn normal_at(&self, x: f64, y: f64) -> Vector3<f64> {
+        let e = CELL_M * 1.5;
+        let dx = (self.height_at(x + e, y) - self.height_at(x - e, y)) / (2.0 * e);
+        let dy = (self.height_at(x, y + e) - self.height_at(x, y - e)) / (2.0 * e);
+        Vector3::new(-dx, -dy, 1.0).normalize()
+    }
+
+    /// First intersection of a ray with the surface (floor included).
+    pub fn intersect(&self, origin: Point3<f64>, dir: Vector3<f64>) -> Option<Point3<f64>> {
+        if dir.z >= 0.0 && origin.z > self.max_height as f64 {
+            return None;
+        }
+        let top = self.max_height as f64 + 0.01;
+        let mut t = if origin.z > top {
+            (origin.z - top) / -dir.z
+        } else {
+            0.0
+        };
+        let horiz = (dir.x * dir.x + dir.y * dir.y).sqrt().max(1e-9);
+        let dt = (CELL_M / horiz).min(0.004 / dir.z.abs().max(1e-9));
+        let mut prev = t;
+        for _ in 0..20_000 {
+            let p = origin + dir * t;
+            if p.z <= self.height_at(p.x, p.y) {
+                // Bisect between the last point above and this one.
+                let (mut a, mut b) = (prev, t);
+                for _ in 0..10 {
+                    let m = 0.5 * (a + b);
+                    let q = origin + dir * m;
+                    if q.z <= self.height_at(q.x, q.y) {
+                        b = m;
+                    } else {
+                        a = m;
+                    }
+                }
+                return Some(origin + dir * b);
+            }
+            if p.z < -0.01 || (dir.z > 0.0 && p.z > top) {
+                return None;
+            }
+            prev = t;
+            // Far above the surface, stride by the vertical clearance.
+            let clearance = p.z - self.max_height as f64;
+            t += if clearance > 0.02 {
+                (clearance / -dir.z.min(-1e-3)).max(dt)
+            } else {
+                dt
+            };
+        }
+        None
+    }
+
+    /// Is a world point lit by a lamp (no surface between them)?
+    pub fn lit(&self, p: Point3<f64>, lamp: Point3<f64>) -> bool {
+        let d = (lamp - p).normalize();
+        let start = p + d * 0.006 + Vector3::z() * 0.002;
+        let top = self.max_height as f64 + 0.01;
+        let horiz = (d.x * d.x + d.y * d.y).sqrt().max(1e-9);
+        let dt = (CELL_M * 1.5 / horiz).min(0.006 / d.z.max(1e-9));
+        let mut t = 0.0;
+        loop {
+            let q = start + d * t;
+            if q.z > top {
+                return true;
+            }
+            if q.z < self.height_at(q.x, q.y) {
+                return false;
+            }
+            t += dt;
+        }
+    }
+}

@@ -1,0 +1,129 @@
+//! The replay source: reads a recording directory frame by frame, as the
+//! cameras would deliver it. A frame that cannot be read (missing,
+//! truncated, wrong size, wrong format) is reported with its file name and
+//! skipped; the next frames still come.
+
+use crate::frame::{FramePair, RgbFrame, TofFrame};
+use crate::recording::{self, FrameEntry, Layout, RecordingError, RecordingMeta};
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+pub struct ReplaySource {
+    layout: Layout,
+    meta: RecordingMeta,
+    entries: Vec<FrameEntry>,
+    next: usize,
+    /// Pace frames by their recorded timestamps.
+    realtime: bool,
+    loop_forever: bool,
+    /// Wall-clock start and first timestamp of the current pass.
+    pace: Option<(Instant, u64)>,
+    passes: u64,
+}
+
+impl ReplaySource {
+    pub fn open(root: &Path, realtime: bool, loop_forever: bool) -> Result<Self, RecordingError> {
+        let layout = Layout::new(root);
+        if !root.is_dir() {
+            return Err(RecordingError::invalid(root, "no such recording directory (it should hold recording.toml, frames.csv, rgb/ and tof/)"));
+        }
+        let meta = recording::read_meta(&layout)?;
+        let entries = recording::read_frames_csv(&layout)?;
+        if entries.is_empty() {
+            return Err(RecordingError::invalid(
+                &layout.frames_csv(),
+                "lists no frames",
+            ));
+        }
+        Ok(ReplaySource {
+            layout,
+            meta,
+            entries,
+            next: 0,
+            realtime,
+            loop_forever,
+            pace: None,
+            passes: 0,
+        })
+    }
+
+    pub fn meta(&self) -> &RecordingMeta {
+        &self.meta
+    }
+
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
+    }
+
+    /// Reads one listed frame pair from disk.
+    pub fn read(&self, entry: &FrameEntry) -> Result<FramePair, RecordingError> {
+        let image = recording::read_rgb_png(&self.layout.rgb(entry.index), &self.meta.rgb)?;
+        let raw = recording::read_tof_png(&self.layout.tof(entry.index), &self.meta.tof)?;
+        let sequence = self.passes * self.entries.len() as u64 + entry.index;
+        Ok(FramePair {
+            index: sequence,
+            rgb: RgbFrame {
+                frame_id: entry.index,
+                ts_ns: entry.rgb_ts_ns,
+                image,
+            },
+            tof: TofFrame {
+                frame_id: entry.index,
+                ts_ns: entry.tof_ts_ns,
+                width: self.meta.tof.width,
+                height: self.meta.tof.height,
+                raw,
+                scale: self.meta.tof.scale(),
+            },
+            arrived: Instant::now(),
+        })
+    }
+
+    fn wait_for(&mut self, entry: &FrameEntry) {
+        let ts = entry.rgb_ts_ns.max(entry.tof_ts_ns);
+        let (start, first) = *self.pace.get_or_insert((Instant::now(), ts));
+        let due = start + Duration::from_nanos(ts.saturating_sub(first));
+        let now = Instant::now();
+        if due > now {
+            std::thread::sleep(due - now);
+        }
+    }
+}
+
+impl super::Source for ReplaySource {
+    fn next_pair(&mut self) -> Option<Result<FramePair, super::SourceError>> {
+        if self.next >= self.entries.len() {
+            if !self.loop_forever {
+                return None;
+            }
+            self.next = 0;
+            self.passes += 1;
+            self.pace = None;
+        }
+        let entry = self.entries[self.next];
+        self.next += 1;
+        if self.realtime {
+            self.wait_for(&entry);
+        }
+        Some(self.read(&entry).map_err(|e| super::SourceError::Frame {
+            index: entry.index,
+            msg: e.to_string(),
+        }))
+    }
+
+    fn is_live(&self) -> bool {
+        self.realtime
+    }
+
+    fn expected_frames(&self) -> Option<u64> {
+        (!self.loop_forever).then_some(self.entries.len() as u64)
+    }
+}
