@@ -1,1 +1,73 @@
-fn main() {}
+//! The whole per-pair work on one sim-frames pair: reading and decoding the
+//! recording, segmentation + projection + floor + classification, and the
+//! full threaded pipeline over the three committed pairs.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use oresight::classify::ClassifyParams;
+use oresight::config::Config;
+use oresight::pipeline::{self, Analyser, FloorSource, PipelineOptions};
+use oresight::source::{ReplaySource, Source};
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+fn setup() -> (Config, ReplaySource) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let cfg = Config::load(&root.join("config/oresight.toml")).expect("default config");
+    let src =
+        ReplaySource::open(&root.join("sim-frames/winze-a"), false, false).expect("sim-frames");
+    (cfg, src)
+}
+
+fn analyser(cfg: &Config) -> Analyser {
+    let cal = oresight::calib::load_calibration(&cfg.calibration).expect("calibration");
+    Analyser::new(
+        cal,
+        FloorSource::from_config(&cfg.floor),
+        ClassifyParams::from(&cfg.classify),
+    )
+}
+
+fn bench(c: &mut Criterion) {
+    let (cfg, mut src) = setup();
+    let pair = src.next_pair().unwrap().unwrap();
+    let mut g = c.benchmark_group("pipeline");
+    g.sample_size(10);
+    g.bench_function("read+decode one pair (BayerRG8 + ToF PNG)", |b| {
+        let (_, s) = setup();
+        let e = oresight::recording::read_frames_csv(s.layout()).unwrap()[0];
+        b.iter(|| s.read(&e).unwrap())
+    });
+    g.bench_function(
+        "process one pair (segment + project + floor + classify)",
+        |b| {
+            let mut a = analyser(&cfg);
+            b.iter(|| {
+                let seg = oresight::segment::whole_frame(&pair.rgb.image);
+                a.process(&pair, &seg)
+            })
+        },
+    );
+    g.bench_function("threaded pipeline, 3 pairs from disk", |b| {
+        b.iter(|| {
+            let (cfg, src) = setup();
+            let opts = PipelineOptions {
+                queue_pairs: 2,
+                segment_threads: 0,
+            };
+            let s = pipeline::run(
+                Box::new(src),
+                analyser(&cfg),
+                Vec::new(),
+                &opts,
+                Arc::new(AtomicBool::new(false)),
+                Box::new(|_| {}),
+            );
+            assert_eq!(s.published, 3);
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -119,3 +119,54 @@ pub struct FramePair {
     /// measured from here to publication.
     pub arrived: Instant,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(raw: Vec<Abcy>) -> TofFrame {
+        TofFrame {
+            frame_id: 0,
+            ts_ns: 0,
+            width: raw.len() as u32,
+            height: 1,
+            raw,
+            scale: TofScale::default(),
+        }
+    }
+
+    #[test]
+    fn decode_follows_the_recording_format() {
+        // mm = raw * 0.25 + offset: A 32768 -> 0 mm, B 30000 -> -692 mm,
+        // C 16000 -> 4000 mm; then metres.
+        let f = frame(vec![[32768, 30000, 16000, 1234], [1, 2, 65535, 9]]);
+        let c = f.decode();
+        let p = c.points[0].unwrap();
+        assert_eq!(p, Point3::new(0.0, -0.692, 4.0));
+        assert!(c.points[1].is_none(), "C == invalid_raw means no depth");
+        assert_eq!(c.intensity, vec![1234, 9]);
+        assert_eq!(c.valid_count(), 1);
+    }
+
+    #[test]
+    fn custom_scale_and_offset_are_used() {
+        let mut f = frame(vec![[100, 200, 300, 0]]);
+        f.scale = TofScale {
+            scale_mm: [0.5, 1.0, 2.0],
+            offset_mm: [10.0, -20.0, 30.0],
+            invalid_raw: 0,
+        };
+        let p = f.decode().points[0].unwrap();
+        assert_eq!(p, Point3::new(0.060, 0.180, 0.630));
+    }
+
+    #[test]
+    fn encode_inverts_decode_within_a_count() {
+        let s = TofScale::default();
+        for mm in [-3000.0f32, -0.3, 0.0, 4567.8] {
+            let raw = s.encode_mm(0, mm);
+            let back = raw as f32 * s.scale_mm[0] + s.offset_mm[0];
+            assert!((back - mm).abs() <= 0.125 + 1e-3, "{mm} -> {raw} -> {back}");
+        }
+    }
+}

@@ -261,6 +261,7 @@ impl Analyser {
             height: h,
             labels,
             arrived: pair.arrived,
+            rgb: None,
         }
     }
 }
@@ -373,7 +374,8 @@ pub fn run(
         s.spawn(move || {
             for (pair, seg) in seg_rx {
                 match std::panic::catch_unwind(AssertUnwindSafe(|| analyser.process(&pair, &seg))) {
-                    Ok(out) => {
+                    Ok(mut out) => {
+                        out.rgb = Some(Arc::new(pair.rgb.image));
                         if out_tx.send(out).is_err() {
                             break;
                         }

@@ -8,7 +8,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use oresight::classify::ClassifyParams;
 use oresight::config::{Config, SourceKind};
 use oresight::pipeline::{self, Analyser, FloorSource, PipelineOptions};
-use oresight::publish::{JsonLines, LabelDir, Sink};
+use oresight::publish::{JsonLines, LabelDir, OverlayDir, Sink};
 use oresight::source::{ReplaySource, Source};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -25,6 +25,9 @@ pub struct ReplayArgs {
     /// Write one 16-bit label PNG per frame pair into this directory.
     #[arg(long)]
     pub labels_out: Option<PathBuf>,
+    /// Write a half-size picture of every frame with its regions and crack points here.
+    #[arg(long)]
+    pub overlay_out: Option<PathBuf>,
     /// Pace frames by their timestamps (and drop when the pipeline is busy, as live cameras do).
     #[arg(long)]
     pub realtime: bool,
@@ -127,6 +130,10 @@ pub fn replay(args: &ReplayArgs) -> Result<()> {
     }
     if let Some(d) = &args.labels_out {
         sinks.push(Box::new(LabelDir::create(d)?));
+    }
+    if let Some(d) = &args.overlay_out {
+        let cal = oresight::calib::load_calibration(&cfg.calibration)?;
+        sinks.push(Box::new(OverlayDir::create(d, cal.rgb)?));
     }
     execute(source, &cfg, sinks)
 }

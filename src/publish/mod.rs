@@ -8,6 +8,9 @@ use image::{ImageBuffer, Luma};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+pub mod overlay;
+pub use overlay::OverlayDir;
+
 /// One processed frame pair: its result and its label image.
 #[derive(Clone, Debug)]
 pub struct Processed {
@@ -18,6 +21,8 @@ pub struct Processed {
     pub labels: Vec<u16>,
     /// When the later frame of the pair reached the daemon.
     pub arrived: std::time::Instant,
+    /// The RGB image the result was computed from (for overlays).
+    pub rgb: Option<std::sync::Arc<image::RgbImage>>,
 }
 
 #[derive(Debug, thiserror::Error)]

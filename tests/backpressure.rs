@@ -1,0 +1,274 @@
+//! Backpressure: a live source drops (and counts) when downstream is slow and
+//! is never blocked; a replay source waits and loses nothing.
+
+use crossbeam_channel::bounded;
+use nalgebra::{Matrix3, Rotation3, Vector3};
+use oresight::calib::Calibration;
+use oresight::classify::ClassifyParams;
+use oresight::frame::{FramePair, RgbFrame, TofFrame, TofScale};
+use oresight::pipeline::{self, capture_stage, Analyser, Counters, FloorSource, PipelineOptions};
+use oresight::publish::{Processed, PublishError, Sink};
+use oresight::source::{Source, SourceError};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// A source of small in-memory pairs, as fast as it is asked.
+struct Burst {
+    left: u64,
+    next: u64,
+    live: bool,
+}
+
+impl Source for Burst {
+    fn next_pair(&mut self) -> Option<Result<FramePair, SourceError>> {
+        if self.left == 0 {
+            return None;
+        }
+        self.left -= 1;
+        self.next += 1;
+        let scale = TofScale::default();
+        Some(Ok(FramePair {
+            index: self.next - 1,
+            rgb: RgbFrame {
+                frame_id: self.next - 1,
+                ts_ns: self.next * 1000,
+                image: image::RgbImage::new(16, 12),
+            },
+            tof: TofFrame {
+                frame_id: self.next - 1,
+                ts_ns: self.next * 1000,
+                width: 4,
+                height: 3,
+                raw: vec![[0, 0, scale.invalid_raw, 0]; 12],
+                scale,
+            },
+            arrived: Instant::now(),
+        }))
+    }
+    fn is_live(&self) -> bool {
+        self.live
+    }
+}
+
+fn capture_with_slow_consumer(live: bool) -> (u64, u64, Duration) {
+    let (tx, rx) = bounded(2);
+    let drain = rx.clone();
+    let counters = Counters::default();
+    let stop = AtomicBool::new(false);
+    let consumer = std::thread::spawn(move || {
+        let mut got = 0u64;
+        for _ in rx {
+            std::thread::sleep(Duration::from_millis(20));
+            got += 1;
+        }
+        got
+    });
+    let t = Instant::now();
+    capture_stage(
+        Box::new(Burst {
+            left: 60,
+            next: 0,
+            live,
+        }),
+        tx,
+        drain,
+        &counters,
+        &stop,
+    );
+    let capture_time = t.elapsed();
+    let got = consumer.join().unwrap();
+    assert_eq!(counters.captured.load(Ordering::Relaxed), 60);
+    (got, counters.dropped.load(Ordering::Relaxed), capture_time)
+}
+
+#[test]
+fn live_source_drops_oldest_and_counts() {
+    let (got, dropped, took) = capture_with_slow_consumer(true);
+    assert!(dropped > 0, "a slow consumer makes a live source drop");
+    assert_eq!(
+        got + dropped,
+        60,
+        "every pair is either delivered or counted as dropped"
+    );
+    // 60 pairs at 20 ms each would take 1.2 s if the source waited.
+    assert!(
+        took < Duration::from_millis(600),
+        "the live source was blocked for {took:?}"
+    );
+}
+
+#[test]
+fn replay_source_waits_and_loses_nothing() {
+    let (got, dropped, _) = capture_with_slow_consumer(false);
+    assert_eq!(dropped, 0);
+    assert_eq!(got, 60);
+}
+
+#[test]
+fn drop_policy_keeps_the_newest_pairs() {
+    let (tx, rx) = bounded::<u32>(2);
+    for i in 0..5 {
+        pipeline::push_pair(&tx, &rx, i, true).unwrap();
+    }
+    assert_eq!(rx.try_iter().collect::<Vec<_>>(), vec![3, 4]);
+}
+
+struct SlowSink {
+    seen: Arc<Mutex<Vec<u64>>>,
+}
+
+impl Sink for SlowSink {
+    fn name(&self) -> String {
+        "slow".into()
+    }
+    fn publish(&mut self, f: &Processed) -> Result<(), PublishError> {
+        std::thread::sleep(Duration::from_millis(4));
+        self.seen.lock().unwrap().push(f.result.frame);
+        Ok(())
+    }
+}
+
+struct FailingSink;
+
+impl Sink for FailingSink {
+    fn name(&self) -> String {
+        "failing".into()
+    }
+    fn publish(&mut self, _: &Processed) -> Result<(), PublishError> {
+        Err(PublishError {
+            sink: self.name(),
+            msg: "client went away".into(),
+        })
+    }
+}
+
+fn analyser() -> Analyser {
+    let k = Matrix3::new(20.0, 0.0, 8.0, 0.0, 20.0, 6.0, 0.0, 0.0, 1.0);
+    let cal = Calibration::new(k, [0.0; 5], Rotation3::identity(), Vector3::zeros());
+    Analyser::new(
+        cal,
+        FloorSource::from_config(&Default::default()),
+        ClassifyParams::from(&oresight::config::ClassifyConfig::default()),
+    )
+}
+
+fn run_pipeline(live: bool) -> (pipeline::Summary, Vec<u64>) {
+    let seen = Arc::new(Mutex::new(Vec::new()));
+    let sinks: Vec<Box<dyn Sink>> = vec![
+        Box::new(FailingSink),
+        Box::new(SlowSink { seen: seen.clone() }),
+    ];
+    let opts = PipelineOptions {
+        queue_pairs: 2,
+        segment_threads: 1,
+    };
+    let summary = pipeline::run(
+        Box::new(Burst {
+            left: 80,
+            next: 0,
+            live,
+        }),
+        analyser(),
+        sinks,
+        &opts,
+        Arc::new(AtomicBool::new(false)),
+        Box::new(|_| {}),
+    );
+    let seen = seen.lock().unwrap().clone();
+    (summary, seen)
+}
+
+#[test]
+fn whole_pipeline_live_drops_at_capture_only() {
+    let (s, seen) = run_pipeline(true);
+    assert!(s.dropped > 0);
+    assert_eq!(s.published + s.dropped, 80, "{s:?}");
+    assert_eq!(seen.len() as u64, s.published);
+    assert!(seen.windows(2).all(|w| w[0] < w[1]), "frames stay in order");
+    assert_eq!(
+        s.publish_errors, s.published,
+        "a failing sink is counted, and does not stop the others"
+    );
+}
+
+#[test]
+fn whole_pipeline_replay_publishes_every_pair() {
+    let (s, seen) = run_pipeline(false);
+    assert_eq!(s.dropped, 0);
+    assert_eq!(seen, (0..80).collect::<Vec<_>>());
+    assert_eq!(s.latencies_ms.len(), 80);
+}
+
+#[test]
+fn frame_without_valid_points_gives_empty_result_and_warning() {
+    let mut a = analyser();
+    let pair = Burst {
+        left: 1,
+        next: 0,
+        live: false,
+    }
+    .next_pair()
+    .unwrap()
+    .unwrap();
+    let seg = oresight::segment::whole_frame(&pair.rgb.image);
+    let out = a.process(&pair, &seg);
+    assert!(out.result.regions.is_empty());
+    assert!(out.result.floor.is_none());
+    assert!(
+        out.result
+            .warnings
+            .iter()
+            .any(|w| w.contains("no valid points")),
+        "{:?}",
+        out.result.warnings
+    );
+    assert!(out.labels.iter().all(|&l| l == 0));
+}
+
+#[test]
+fn calibration_mapping_nothing_gives_empty_result_and_warning() {
+    // A rig turned half a turn: every ToF point lands behind the RGB camera.
+    let k = Matrix3::new(20.0, 0.0, 8.0, 0.0, 20.0, 6.0, 0.0, 0.0, 1.0);
+    let cal = Calibration::new(
+        k,
+        [0.0; 5],
+        Rotation3::from_euler_angles(std::f64::consts::PI, 0.0, 0.0),
+        Vector3::zeros(),
+    );
+    let mut a = Analyser::new(
+        cal,
+        FloorSource::from_config(&Default::default()),
+        ClassifyParams::from(&oresight::config::ClassifyConfig::default()),
+    );
+    let mut pair = Burst {
+        left: 1,
+        next: 0,
+        live: false,
+    }
+    .next_pair()
+    .unwrap()
+    .unwrap();
+    let s = pair.tof.scale;
+    pair.tof.raw = (0..12)
+        .map(|i| {
+            [
+                s.encode_mm(0, (i % 4) as f32 * 100.0),
+                s.encode_mm(1, (i / 4) as f32 * 100.0),
+                s.encode_mm(2, 4000.0),
+                100,
+            ]
+        })
+        .collect();
+    let seg = oresight::segment::whole_frame(&pair.rgb.image);
+    let out = a.process(&pair, &seg);
+    assert!(out.result.regions.is_empty());
+    assert!(
+        out.result
+            .warnings
+            .iter()
+            .any(|w| w.contains("maps none of the 12 ToF points")),
+        "{:?}",
+        out.result.warnings
+    );
+}

@@ -1,0 +1,344 @@
+//! Replay of recordings through the whole pipeline, via the real binary.
+
+mod common;
+
+use common::*;
+use oresight::recording::{self, Layout};
+use std::collections::{BTreeSet, HashMap};
+
+const REGION_FIELDS: &[&str] = &[
+    "id",
+    "class",
+    "area_px",
+    "bbox_px",
+    "centroid_px",
+    "points",
+    "height_m",
+    "centroid_m",
+    "size_m",
+    "volume_m3",
+    "crack_point_m",
+    "edge_short_ratio",
+    "confidence",
+];
+
+#[test]
+fn sim_frames_replay_end_to_end() {
+    let tmp = tempfile::tempdir().unwrap();
+    let res = tmp.path().join("r.jsonl");
+    let lab = tmp.path().join("lab");
+    let rec = sim_recording();
+    let out = oresight(&[
+        "replay",
+        rec.to_str().unwrap(),
+        "--results-out",
+        res.to_str().unwrap(),
+        "--labels-out",
+        lab.to_str().unwrap(),
+    ]);
+    assert!(out.ok, "{}", out.stderr);
+    assert!(
+        out.stderr.contains("frames 3 published"),
+        "summary: {}",
+        out.stderr
+    );
+
+    let layout = Layout::new(&rec);
+    let entries = recording::read_frames_csv(&layout).unwrap();
+    let results = results(&res);
+    assert_eq!(results.len(), entries.len(), "one result per frame pair");
+    for (r, e) in results.iter().zip(&entries) {
+        assert_eq!(r["schema"], "ore-result/1");
+        assert_eq!(r["frame"].as_u64(), Some(e.index));
+        assert_eq!(r["rgb_ts_ns"].as_u64(), Some(e.rgb_ts_ns));
+        assert_eq!(r["tof_ts_ns"].as_u64(), Some(e.tof_ts_ns));
+        assert!(r["latency_ms"].as_f64().unwrap() > 0.0);
+        let floor = &r["floor"];
+        let n: Vec<f64> = floor["normal"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        assert!((n.iter().map(|v| v * v).sum::<f64>() - 1.0).abs() < 1e-6);
+        assert!(floor["d_m"].as_f64().unwrap() > 0.0 && floor["rms_m"].as_f64().is_some());
+
+        // The label image holds exactly the listed ids, with their areas.
+        let labels = recording::read_label_png(&lab.join(format!("{:06}.png", e.index))).unwrap();
+        assert_eq!(labels.dimensions(), (2048, 1536));
+        let mut area: HashMap<u32, u64> = HashMap::new();
+        for p in labels.pixels().filter(|p| p.0[0] > 0) {
+            *area.entry(p.0[0] as u32).or_default() += 1;
+        }
+        let regions = r["regions"].as_array().unwrap();
+        assert!(!regions.is_empty(), "the sim frames have rocks");
+        let listed: BTreeSet<u32> = regions
+            .iter()
+            .map(|g| g["id"].as_u64().unwrap() as u32)
+            .collect();
+        assert_eq!(listed, area.keys().copied().collect::<BTreeSet<_>>());
+        for g in regions {
+            for f in REGION_FIELDS {
+                assert!(g.get(*f).is_some(), "region field {f} missing: {g}");
+            }
+            assert_eq!(
+                g["area_px"].as_u64(),
+                Some(area[&(g["id"].as_u64().unwrap() as u32)])
+            );
+            assert!(["ore", "pile"].contains(&g["class"].as_str().unwrap()));
+            let c = g["confidence"].as_f64().unwrap();
+            assert!((0.0..=1.0).contains(&c));
+        }
+    }
+}
+
+/// The stand-in method must find the rocks the simulator put there: every
+/// true instance taller than 15 cm is mostly covered by one listed region.
+#[test]
+fn replay_finds_the_true_rocks() {
+    let tmp = tempfile::tempdir().unwrap();
+    let res = tmp.path().join("r.jsonl");
+    let lab = tmp.path().join("lab");
+    let rec = sim_recording();
+    let out = oresight(&[
+        "replay",
+        rec.to_str().unwrap(),
+        "--results-out",
+        res.to_str().unwrap(),
+        "--labels-out",
+        lab.to_str().unwrap(),
+    ]);
+    assert!(out.ok, "{}", out.stderr);
+    let layout = Layout::new(&rec);
+    let results = results(&res);
+    let mut checked = 0;
+    for r in &results {
+        let idx = r["frame"].as_u64().unwrap();
+        let truth = recording::read_label_png(&layout.truth_labels(idx)).unwrap();
+        let ours = recording::read_label_png(&lab.join(format!("{idx:06}.png"))).unwrap();
+        for inst in recording::read_truth(&layout, idx)
+            .unwrap()
+            .instances
+            .iter()
+            .filter(|i| i.height_m > 0.15)
+        {
+            let mut overlap: HashMap<u16, u64> = HashMap::new();
+            let mut size = 0u64;
+            for (t, o) in truth.pixels().zip(ours.pixels()) {
+                if t.0[0] as u32 == inst.id {
+                    size += 1;
+                    *overlap.entry(o.0[0]).or_default() += 1;
+                }
+            }
+            let best = overlap
+                .iter()
+                .filter(|(k, _)| **k > 0)
+                .map(|(_, v)| *v)
+                .max()
+                .unwrap_or(0);
+            assert!(
+                best * 2 > size,
+                "frame {idx}: instance {} ({}) is covered {best} of {size} px",
+                inst.id,
+                inst.class
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked >= 6, "enough rocks were checked: {checked}");
+}
+
+#[test]
+fn corrupt_and_wrong_size_frames_are_skipped_and_named() {
+    let tmp = tempfile::tempdir().unwrap();
+    let rec = tmp.path().join("rec");
+    copy_dir(&sim_recording(), &rec);
+    // Frame 0: a truncated RGB PNG. Frame 1: a ToF frame of the wrong size.
+    let rgb0 = rec.join("rgb/000000.png");
+    let bytes = std::fs::read(&rgb0).unwrap();
+    std::fs::write(&rgb0, &bytes[..bytes.len() / 3]).unwrap();
+    let small = image::ImageBuffer::<image::Rgba<u16>, Vec<u16>>::new(320, 240);
+    small.save(rec.join("tof/000001.png")).unwrap();
+    let res = tmp.path().join("r.jsonl");
+    let out = oresight(&[
+        "replay",
+        rec.to_str().unwrap(),
+        "--results-out",
+        res.to_str().unwrap(),
+    ]);
+    assert!(out.ok, "a bad frame must not stop the run: {}", out.stderr);
+    assert!(
+        out.stderr.contains("000000.png"),
+        "the corrupt file is named: {}",
+        out.stderr
+    );
+    assert!(
+        out.stderr.contains("tof/000001.png") && out.stderr.contains("320x240"),
+        "the wrong-size file is named: {}",
+        out.stderr
+    );
+    assert!(out.stderr.contains("2 skipped"), "{}", out.stderr);
+    let results = results(&res);
+    assert_eq!(results.len(), 1);
+    assert_eq!(results[0]["frame"], 2, "the good frame is still processed");
+}
+
+#[test]
+fn missing_frame_file_is_skipped() {
+    let tmp = tempfile::tempdir().unwrap();
+    let rec = tmp.path().join("rec");
+    copy_dir(&sim_recording(), &rec);
+    std::fs::remove_file(rec.join("tof/000002.png")).unwrap();
+    let res = tmp.path().join("r.jsonl");
+    let out = oresight(&[
+        "replay",
+        rec.to_str().unwrap(),
+        "--results-out",
+        res.to_str().unwrap(),
+    ]);
+    assert!(out.ok, "{}", out.stderr);
+    assert!(out.stderr.contains("tof/000002.png"), "{}", out.stderr);
+    assert_eq!(results(&res).len(), 2);
+}
+
+#[test]
+fn rgb8_recording_replays_like_bayer() {
+    // Re-store the committed BayerRG8 recording as RGB8 and replay both.
+    let tmp = tempfile::tempdir().unwrap();
+    let src = oresight::source::ReplaySource::open(&sim_recording(), false, false).unwrap();
+    let mut meta = src.meta().clone();
+    meta.rgb.pixel_format = recording::RgbPixelFormat::RGB8;
+    let rec = tmp.path().join("rgb8");
+    let mut w = oresight::record::RecordingWriter::create(&rec, meta).unwrap();
+    let entries = recording::read_frames_csv(src.layout()).unwrap();
+    let e = entries[0];
+    let pair = src.read(&e).unwrap();
+    w.write_pair(e, &pair.rgb.image, &pair.tof.raw).unwrap();
+    w.finish().unwrap();
+    let back = oresight::source::ReplaySource::open(&rec, false, false)
+        .unwrap()
+        .read(&e)
+        .unwrap();
+    assert_eq!(
+        back.rgb.image, pair.rgb.image,
+        "RGB8 stores the demosaiced image exactly"
+    );
+    assert_eq!(back.tof.raw, pair.tof.raw, "ToF counts are unmodified");
+
+    let res = tmp.path().join("r.jsonl");
+    let out = oresight(&[
+        "replay",
+        rec.to_str().unwrap(),
+        "--results-out",
+        res.to_str().unwrap(),
+    ]);
+    assert!(out.ok, "{}", out.stderr);
+    let a = results(&res);
+    assert_eq!(a.len(), 1);
+    assert!(!a[0]["regions"].as_array().unwrap().is_empty());
+}
+
+#[test]
+fn not_a_recording_is_a_clear_error() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = oresight(&["replay", tmp.path().join("nothing").to_str().unwrap()]);
+    assert!(!out.ok);
+    assert!(
+        out.stderr.contains("no such recording directory"),
+        "{}",
+        out.stderr
+    );
+    std::fs::write(
+        tmp.path().join("recording.toml"),
+        "format = \"ore-recording/9\"\n",
+    )
+    .unwrap();
+    let out = oresight(&["replay", tmp.path().to_str().unwrap()]);
+    assert!(!out.ok);
+    assert!(out.stderr.contains("recording.toml"), "{}", out.stderr);
+}
+
+#[test]
+fn calibration_of_another_image_size_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cal = tmp.path().join("cal.toml");
+    let text = std::fs::read_to_string(root().join("config/calibration.toml"))
+        .unwrap()
+        .replace("image_size = [2048, 1536]", "image_size = [1280, 720]");
+    let text = text
+        .replace("1024.15", "640.15")
+        .replace("762.79", "360.79");
+    std::fs::write(&cal, text).unwrap();
+    let out = oresight(&[
+        "replay",
+        sim_recording().to_str().unwrap(),
+        "--calibration",
+        cal.to_str().unwrap(),
+    ]);
+    assert!(!out.ok);
+    assert!(
+        out.stderr.contains("1280x720") && out.stderr.contains("2048x1536"),
+        "{}",
+        out.stderr
+    );
+}
+
+#[test]
+fn check_config_accepts_the_default_and_names_a_misspelt_key() {
+    let out = oresight(&["check-config", "config/oresight.toml"]);
+    assert!(out.ok, "{}", out.stderr);
+    assert!(
+        out.stdout.contains("hs = 7.0"),
+        "prints the effective config: {}",
+        out.stdout
+    );
+    let tmp = tempfile::tempdir().unwrap();
+    let bad = tmp.path().join("bad.toml");
+    let text = std::fs::read_to_string(root().join("config/oresight.toml"))
+        .unwrap()
+        .replace("height_threshold_m", "hieght_threshold_m");
+    std::fs::write(&bad, text).unwrap();
+    let out = oresight(&["check-config", bad.to_str().unwrap()]);
+    assert!(!out.ok);
+    assert!(
+        out.stderr.contains("hieght_threshold_m") && out.stderr.contains("bad.toml"),
+        "{}",
+        out.stderr
+    );
+}
+
+#[test]
+fn run_replays_the_embedded_default_and_prints_results() {
+    let out = oresight(&["run"]);
+    assert!(out.ok, "{}", out.stderr);
+    let lines: Vec<&str> = out.stdout.lines().collect();
+    assert_eq!(
+        lines.len(),
+        3,
+        "one JSON line per frame of sim-frames/winze-a"
+    );
+    for l in lines {
+        let v: serde_json::Value = serde_json::from_str(l).unwrap();
+        assert_eq!(v["schema"], "ore-result/1");
+    }
+}
+
+#[test]
+fn subcommands_not_built_say_so() {
+    for cmd in [
+        "calibrate",
+        "evaluate",
+        "fit-floor",
+        "record",
+        "cameras",
+        "segment",
+    ] {
+        let out = oresight(&[cmd]);
+        assert!(!out.ok);
+        assert!(
+            out.stderr.contains("not built yet"),
+            "{cmd}: {}",
+            out.stderr
+        );
+    }
+}
