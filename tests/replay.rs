@@ -342,3 +342,67 @@ fn subcommands_not_built_say_so() {
         );
     }
 }
+
+#[test]
+fn libaravis_is_linked() {
+    // Asks libaravis for its camera GObject type: no discovery, no network.
+    assert_eq!(oresight::source::aravis_linked(), "ArvCamera");
+}
+
+#[test]
+fn loop_repeats_the_recording_with_rising_sequence_numbers() {
+    use oresight::source::Source;
+    let mut src = oresight::source::ReplaySource::open(&sim_recording(), false, true).unwrap();
+    assert_eq!(src.expected_frames(), None, "a looping replay never ends");
+    let seq: Vec<(u64, u64)> = (0..7)
+        .map(|_| {
+            src.next_pair()
+                .unwrap()
+                .map(|p| (p.index, p.rgb.frame_id))
+                .unwrap()
+        })
+        .collect();
+    assert_eq!(
+        seq,
+        vec![(0, 0), (1, 1), (2, 2), (3, 0), (4, 1), (5, 2), (6, 0)]
+    );
+}
+
+#[test]
+fn realtime_paces_by_timestamps_and_counts_as_live() {
+    use oresight::source::Source;
+    let mut src = oresight::source::ReplaySource::open(&sim_recording(), true, false).unwrap();
+    assert!(src.is_live());
+    let t = std::time::Instant::now();
+    while let Some(p) = src.next_pair() {
+        p.unwrap();
+    }
+    // Three pairs 100 ms apart: the last is due 200 ms after the first.
+    assert!(
+        t.elapsed() >= std::time::Duration::from_millis(195),
+        "{:?}",
+        t.elapsed()
+    );
+}
+
+#[test]
+fn camera_source_is_refused_clearly_until_built() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = tmp.path().join("cams.toml");
+    let cal = root().join("config/calibration.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "calibration = {:?}\n[source]\nkind = \"cameras\"\n",
+            cal.to_str().unwrap()
+        ),
+    )
+    .unwrap();
+    let out = oresight(&["run", "--config", cfg.to_str().unwrap()]);
+    assert!(!out.ok);
+    assert!(
+        out.stderr.contains("source.kind = \"cameras\"") && out.stderr.contains("not built yet"),
+        "{}",
+        out.stderr
+    );
+}
