@@ -144,8 +144,13 @@ impl Sink for FailingSink {
 }
 
 fn analyser() -> Analyser {
+    analyser_with(Rotation3::identity())
+}
+
+/// An analyser for the 16x12 test frames, with the rig rotated by `r`.
+fn analyser_with(r: Rotation3<f64>) -> Analyser {
     let k = Matrix3::new(20.0, 0.0, 8.0, 0.0, 20.0, 6.0, 0.0, 0.0, 1.0);
-    let cal = Calibration::new(k, [0.0; 5], Rotation3::identity(), Vector3::zeros());
+    let cal = Calibration::new(k, [0.0; 5], r, Vector3::zeros());
     Analyser::new(
         cal,
         FloorSource::from_config(&Default::default()),
@@ -203,14 +208,7 @@ fn whole_pipeline_replay_publishes_every_pair() {
 #[test]
 fn frame_without_valid_points_gives_empty_result_and_warning() {
     let mut a = analyser();
-    let pair = Burst {
-        left: 1,
-        next: 0,
-        live: false,
-    }
-    .next_pair()
-    .unwrap()
-    .unwrap();
+    let pair = one_pair();
     let seg = oresight::segment::whole_frame(&pair.rgb.image);
     let out = a.process(&pair, &seg);
     assert!(out.result.regions.is_empty());
@@ -229,26 +227,8 @@ fn frame_without_valid_points_gives_empty_result_and_warning() {
 #[test]
 fn calibration_mapping_nothing_gives_empty_result_and_warning() {
     // A rig turned half a turn: every ToF point lands behind the RGB camera.
-    let k = Matrix3::new(20.0, 0.0, 8.0, 0.0, 20.0, 6.0, 0.0, 0.0, 1.0);
-    let cal = Calibration::new(
-        k,
-        [0.0; 5],
-        Rotation3::from_euler_angles(std::f64::consts::PI, 0.0, 0.0),
-        Vector3::zeros(),
-    );
-    let mut a = Analyser::new(
-        cal,
-        FloorSource::from_config(&Default::default()),
-        ClassifyParams::from(&oresight::config::ClassifyConfig::default()),
-    );
-    let mut pair = Burst {
-        left: 1,
-        next: 0,
-        live: false,
-    }
-    .next_pair()
-    .unwrap()
-    .unwrap();
+    let mut a = analyser_with(Rotation3::from_euler_angles(std::f64::consts::PI, 0.0, 0.0));
+    let mut pair = one_pair();
     let s = pair.tof.scale;
     pair.tof.raw = (0..12)
         .map(|i| {
@@ -271,4 +251,15 @@ fn calibration_mapping_nothing_gives_empty_result_and_warning() {
         "{:?}",
         out.result.warnings
     );
+}
+
+fn one_pair() -> FramePair {
+    Burst {
+        left: 1,
+        next: 0,
+        live: false,
+    }
+    .next_pair()
+    .unwrap()
+    .unwrap()
 }

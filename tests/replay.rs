@@ -24,18 +24,9 @@ const REGION_FIELDS: &[&str] = &[
 
 #[test]
 fn sim_frames_replay_end_to_end() {
-    let tmp = tempfile::tempdir().unwrap();
-    let res = tmp.path().join("r.jsonl");
-    let lab = tmp.path().join("lab");
     let rec = sim_recording();
-    let out = oresight(&[
-        "replay",
-        rec.to_str().unwrap(),
-        "--results-out",
-        res.to_str().unwrap(),
-        "--labels-out",
-        lab.to_str().unwrap(),
-    ]);
+    let run = replay_to_temp(&rec);
+    let (out, res, lab) = (&run.out, run.results(), run.labels());
     assert!(out.ok, "{}", out.stderr);
     assert!(
         out.stderr.contains("frames 3 published"),
@@ -96,18 +87,9 @@ fn sim_frames_replay_end_to_end() {
 /// true instance taller than 15 cm is mostly covered by one listed region.
 #[test]
 fn replay_finds_the_true_rocks() {
-    let tmp = tempfile::tempdir().unwrap();
-    let res = tmp.path().join("r.jsonl");
-    let lab = tmp.path().join("lab");
     let rec = sim_recording();
-    let out = oresight(&[
-        "replay",
-        rec.to_str().unwrap(),
-        "--results-out",
-        res.to_str().unwrap(),
-        "--labels-out",
-        lab.to_str().unwrap(),
-    ]);
+    let run = replay_to_temp(&rec);
+    let (out, res, lab) = (&run.out, run.results(), run.labels());
     assert!(out.ok, "{}", out.stderr);
     let layout = Layout::new(&rec);
     let results = results(&res);

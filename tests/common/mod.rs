@@ -53,3 +53,32 @@ pub fn results(path: &Path) -> Vec<serde_json::Value> {
         .map(|l| serde_json::from_str(l).expect("each line is one JSON object"))
         .collect()
 }
+
+/// A replay run of `rec` with results and labels written to a temp dir.
+pub struct ReplayRun {
+    pub dir: tempfile::TempDir,
+    pub out: Output,
+}
+
+impl ReplayRun {
+    pub fn results(&self) -> PathBuf {
+        self.dir.path().join("r.jsonl")
+    }
+    pub fn labels(&self) -> PathBuf {
+        self.dir.path().join("lab")
+    }
+}
+
+pub fn replay_to_temp(rec: &Path) -> ReplayRun {
+    let dir = tempfile::tempdir().unwrap();
+    let (res, lab) = (dir.path().join("r.jsonl"), dir.path().join("lab"));
+    let out = oresight(&[
+        "replay",
+        rec.to_str().unwrap(),
+        "--results-out",
+        res.to_str().unwrap(),
+        "--labels-out",
+        lab.to_str().unwrap(),
+    ]);
+    ReplayRun { dir, out }
+}
