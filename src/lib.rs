@@ -10,6 +10,7 @@ pub mod calib;
 pub mod classify;
 pub mod cloud;
 pub mod config;
+pub mod evaluate;
 pub mod frame;
 pub mod pipeline;
 pub mod publish;

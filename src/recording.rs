@@ -117,10 +117,20 @@ pub struct TruthInstance {
     pub centroid_m: [f64; 3],
 }
 
+/// oresight's addition to `truth/NNNNNN.toml`: the true floor plane in the
+/// RGB frame, height(X) = normal . X + d_m.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct TruthFloor {
+    pub normal: [f64; 3],
+    pub d_m: f64,
+}
+
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
 pub struct TruthFrame {
     #[serde(default, rename = "instance")]
     pub instances: Vec<TruthInstance>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub floor: Option<TruthFloor>,
 }
 
 /// Paths inside a recording directory.

@@ -1,5 +1,6 @@
 //! Command-line interface: argument types and dispatch.
 
+mod evaluate;
 pub mod logging;
 mod replay;
 mod simulate;
@@ -37,8 +38,8 @@ pub enum Command {
     /// Write synthetic recordings with ground truth.
     #[command(subcommand)]
     Simulate(simulate::SimulateCommand),
-    /// Score a replay run against a recording's truth (not built yet).
-    Evaluate(Passthrough),
+    /// Score a replay run against a recording's truth, or a calibration against the true rig.
+    Evaluate(evaluate::EvaluateArgs),
     /// Calibrate the RGB camera and the ToF-to-RGB transform (not built yet).
     Calibrate(Passthrough),
     /// Fit the winze floor plane from a recording (not built yet).
@@ -125,7 +126,7 @@ pub fn dispatch(cli: Cli) -> Result<()> {
         Command::Replay(args) => replay::replay(&args),
         Command::CheckConfig { file } => check_config(&file),
         Command::Simulate(cmd) => simulate::simulate(cmd),
-        Command::Evaluate(_) => not_built("evaluate", "the simulator-and-scorer issue"),
+        Command::Evaluate(args) => evaluate::evaluate(&args),
         Command::Calibrate(_) => not_built("calibrate", "the cross-calibration issue"),
         Command::FitFloor(_) => not_built(
             "fit-floor",

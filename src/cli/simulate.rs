@@ -122,7 +122,7 @@ fn scene(a: &SceneArgs) -> Result<()> {
             &f.pair.rgb,
             &f.pair.tof,
         )?;
-        w.write_truth(i, &f.pair.truth, &f.truth, &f.floor_toml())?;
+        w.write_truth(i, &f.pair.truth, &f.truth)?;
         tracing::info!(
             "frame {i}: {} instances, rendered in {:.1} s",
             f.truth.instances.len(),

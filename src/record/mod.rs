@@ -79,13 +79,11 @@ impl RecordingWriter {
         index: u64,
         labels: &ImageBuffer<Luma<u16>, Vec<u16>>,
         truth: &TruthFrame,
-        extra_toml: &str,
     ) -> Result<(), WriteError> {
         let p = self.layout.truth_labels(index);
         labels.save(&p).map_err(|e| werr(&p, e))?;
         let p = self.layout.truth_instances(index);
-        let mut text = toml::to_string(truth).map_err(|e| werr(&p, e))?;
-        text.push_str(extra_toml);
+        let text = toml::to_string(truth).map_err(|e| werr(&p, e))?;
         std::fs::write(&p, text).map_err(|e| werr(&p, e))
     }
 

@@ -17,27 +17,13 @@ pub use world::{SceneParams, World};
 
 use crate::frame::TofScale;
 use crate::recording::{
-    RecordingMeta, RgbMeta, RgbPixelFormat, TofMeta, TruthFrame, TruthInstance,
+    RecordingMeta, RgbMeta, RgbPixelFormat, TofMeta, TruthFloor, TruthFrame, TruthInstance,
 };
 
-/// One simulated frame pair with its truth, ready to be written.
+/// One simulated frame pair with its truth (instances and floor plane).
 pub struct SimFrame {
     pub pair: RenderedPair,
     pub truth: TruthFrame,
-    /// The true floor plane in the RGB frame: height(X) = normal . X + d_m.
-    pub floor_normal: [f64; 3],
-    pub floor_d_m: f64,
-}
-
-impl SimFrame {
-    /// The `[floor]` table oresight adds to `truth/NNNNNN.toml`.
-    pub fn floor_toml(&self) -> String {
-        let n = self.floor_normal;
-        format!(
-            "\n[floor]\nnormal = [{}, {}, {}]\nd_m = {}\n",
-            n[0], n[1], n[2], self.floor_d_m
-        )
-    }
 }
 
 /// The metadata of a simulated recording, Helios2 scale and offsets.
@@ -99,8 +85,12 @@ pub fn simulate_scene_frame(rig: &Rig, params: &SceneParams, seed: u64, index: u
     let (n, d) = rig.floor_in_rgb();
     SimFrame {
         pair,
-        truth: TruthFrame { instances },
-        floor_normal: [n.x, n.y, n.z],
-        floor_d_m: d,
+        truth: TruthFrame {
+            instances,
+            floor: Some(TruthFloor {
+                normal: [n.x, n.y, n.z],
+                d_m: d,
+            }),
+        },
     }
 }

@@ -1,0 +1,266 @@
+//! `oresight evaluate`: scores a replay run against a recording's truth, or
+//! an estimated calibration against the true one.
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use oresight::evaluate::scene::FrameInput;
+use oresight::evaluate::{score_calibration, score_frame, FrameScore, Overall, TruthObject};
+use oresight::recording::{self, Layout};
+use oresight::result::{FrameResult, RockClass};
+use serde::Serialize;
+use std::collections::HashMap;
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct EvaluateArgs {
+    /// The recording that was replayed (its truth/ is the reference).
+    #[arg(long, requires_all = ["results", "labels"], conflicts_with_all = ["calibration_truth", "calibration"])]
+    pub recording: Option<PathBuf>,
+    /// The replay's results (JSON Lines).
+    #[arg(long)]
+    pub results: Option<PathBuf>,
+    /// The replay's label images directory.
+    #[arg(long)]
+    pub labels: Option<PathBuf>,
+    /// True instances smaller than this many pixels are not scored.
+    #[arg(long, default_value_t = 500)]
+    pub min_truth_px: u64,
+    /// True calibration (for example a recording's truth/calibration.toml).
+    #[arg(long, requires = "calibration")]
+    pub calibration_truth: Option<PathBuf>,
+    /// Estimated calibration to score.
+    #[arg(long)]
+    pub calibration: Option<PathBuf>,
+    /// Also write the report as JSON.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+pub fn evaluate(a: &EvaluateArgs) -> Result<()> {
+    if let (Some(t), Some(e)) = (&a.calibration_truth, &a.calibration) {
+        return calibration(a, t, e);
+    }
+    match (&a.recording, &a.results, &a.labels) {
+        (Some(rec), Some(res), Some(lab)) => scene(a, rec, res, lab),
+        _ => bail!("give either --recording, --results and --labels (a replay run), or --calibration-truth and --calibration"),
+    }
+}
+
+fn write_json<T: Serialize>(path: &Option<PathBuf>, value: &T) -> Result<()> {
+    if let Some(p) = path {
+        std::fs::write(p, serde_json::to_string_pretty(value)?)
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    Ok(())
+}
+
+fn calibration(a: &EvaluateArgs, truth: &PathBuf, est: &PathBuf) -> Result<()> {
+    let t = oresight::calib::load_calibration(truth)?;
+    let e = oresight::calib::load_calibration(est)?;
+    let size = t.image_size.or(e.image_size).unwrap_or((2048, 1536));
+    let s = score_calibration(&t, &e, size);
+    println!("rotation error      {:.4} deg", s.rotation_err_deg);
+    println!("translation error   {:.2} mm", s.translation_err_mm);
+    println!(
+        "fx, fy rel. error   {:.5}, {:.5}",
+        s.fx_rel_err, s.fy_rel_err
+    );
+    println!("principal point err {:.2} px", s.principal_point_err_px);
+    for (z, px) in &s.misalignment_rms_px {
+        println!("ToF points at {z:.1} m: RMS misalignment {px:.3} px");
+    }
+    write_json(&a.json, &s)
+}
+
+#[derive(Serialize)]
+struct Report {
+    recording: String,
+    frames: Vec<FrameScore>,
+    missing_results: Vec<u64>,
+    overall: Overall,
+}
+
+fn class_of(name: &str, path: &std::path::Path) -> Result<RockClass> {
+    match name {
+        "ore" => Ok(RockClass::Ore),
+        "pile" => Ok(RockClass::Pile),
+        other => bail!(
+            "{}: instance class {other:?} is neither \"ore\" nor \"pile\"",
+            path.display()
+        ),
+    }
+}
+
+fn opt(v: Option<f64>, scale: f64, digits: usize) -> String {
+    v.map_or("-".into(), |v| format!("{:.*}", digits, v * scale))
+}
+
+fn scene(a: &EvaluateArgs, rec: &PathBuf, res: &PathBuf, lab: &PathBuf) -> Result<()> {
+    let layout = Layout::new(rec);
+    let entries = recording::read_frames_csv(&layout)?;
+    let text = std::fs::read_to_string(res)
+        .with_context(|| format!("cannot read results {}", res.display()))?;
+    let mut results: HashMap<u64, FrameResult> = HashMap::new();
+    for (n, line) in text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+    {
+        let r: FrameResult = serde_json::from_str(line).with_context(|| {
+            format!(
+                "{}: line {} is not an ore-result/1 object",
+                res.display(),
+                n + 1
+            )
+        })?;
+        results.insert(r.frame, r);
+    }
+    let mut frames = Vec::new();
+    let mut missing = Vec::new();
+    println!(
+        "{:>6} {:>6} {:>6} {:>9} {:>9} {:>5} {:>6} {:>7} {:>7} {:>7} {:>7}",
+        "frame",
+        "ARI",
+        "VI",
+        "ore P/R",
+        "pile P/R",
+        "match",
+        "IoU",
+        "h err",
+        "vol err",
+        "floor°",
+        "floor d"
+    );
+    for e in &entries {
+        let truth_path = layout.truth_labels(e.index);
+        let truth_img = recording::read_label_png(&truth_path)?;
+        let tf = recording::read_truth(&layout, e.index)?;
+        let truth: Vec<TruthObject> = tf
+            .instances
+            .iter()
+            .map(|i| {
+                Ok(TruthObject {
+                    id: i.id,
+                    class: class_of(&i.class, &layout.truth_instances(e.index))?,
+                    height_m: i.height_m,
+                    volume_m3: i.volume_m3,
+                    centroid_m: i.centroid_m,
+                })
+            })
+            .collect::<Result<_>>()?;
+        let label_path = lab.join(format!("{:06}.png", e.index));
+        let empty;
+        let (result, pred) = match (
+            results.get(&e.index),
+            recording::read_label_png(&label_path),
+        ) {
+            (Some(r), Ok(img)) if img.dimensions() == truth_img.dimensions() => (r, img.into_raw()),
+            _ => {
+                // No result for this frame: score it as found nothing.
+                missing.push(e.index);
+                empty = FrameResult {
+                    schema: oresight::result::SCHEMA.into(),
+                    frame: e.index,
+                    rgb_ts_ns: e.rgb_ts_ns,
+                    tof_ts_ns: e.tof_ts_ns,
+                    latency_ms: 0.0,
+                    floor: None,
+                    regions: Vec::new(),
+                    warnings: Vec::new(),
+                };
+                (&empty, vec![0u16; truth_img.len()])
+            }
+        };
+        let s = score_frame(&FrameInput {
+            truth_labels: truth_img.as_raw(),
+            pred_labels: &pred,
+            truth: &truth,
+            truth_floor: tf
+                .floor
+                .as_ref()
+                .map(|f| (nalgebra::Vector3::from(f.normal), f.d_m)),
+            result,
+            min_truth_px: a.min_truth_px,
+        });
+        let ore: Vec<_> = s
+            .matches
+            .iter()
+            .filter(|m| m.truth_class == RockClass::Ore)
+            .collect();
+        let m = |f: &dyn Fn(&&oresight::evaluate::scene::Match) -> f64| {
+            (!ore.is_empty()).then(|| ore.iter().map(f).sum::<f64>() / ore.len() as f64)
+        };
+        println!(
+            "{:>6} {:>6.3} {:>6.3} {:>4.2}/{:<4.2} {:>4.2}/{:<4.2} {:>5} {:>6} {:>7} {:>7} {:>7} {:>7}",
+            e.index,
+            s.ari,
+            s.vi_bits,
+            s.ore.precision(),
+            s.ore.recall(),
+            s.pile.precision(),
+            s.pile.recall(),
+            s.matches.len(),
+            opt(m(&|x| x.iou), 1.0, 3),
+            opt(m(&|x| x.height_err_m), 100.0, 1) + "cm",
+            opt(m(&|x| x.volume_rel_err), 100.0, 1) + "%",
+            opt(s.floor_angle_deg, 1.0, 3),
+            opt(s.floor_dist_m, 1000.0, 1) + "mm",
+        );
+        frames.push(s);
+    }
+    let o = Overall::from_frames(&frames);
+    println!();
+    println!(
+        "overall over {} frames{}:",
+        o.frames,
+        if missing.is_empty() {
+            String::new()
+        } else {
+            format!(" ({} without a result: {:?})", missing.len(), missing)
+        }
+    );
+    println!(
+        "  segmentation   ARI {:.3}, VI {:.3} bits",
+        o.mean_ari, o.mean_vi_bits
+    );
+    println!(
+        "  ore            P {:.3} R {:.3} F1 {:.3} ({} true, {} found, {} right)",
+        o.ore_precision, o.ore_recall, o.ore_f1, o.ore.truth, o.ore.predicted, o.ore.true_positives
+    );
+    println!(
+        "  pile           P {:.3} R {:.3} F1 {:.3} ({} true, {} found, {} right)",
+        o.pile_precision,
+        o.pile_recall,
+        o.pile_f1,
+        o.pile.truth,
+        o.pile.predicted,
+        o.pile.true_positives
+    );
+    println!(
+        "  matched        {} regions, class accuracy {:.3}, mean IoU of matched ore {}",
+        o.matched,
+        o.class_accuracy,
+        opt(o.mean_iou_matched_ore, 1.0, 3)
+    );
+    println!(
+        "  matched ore    height MAE {} cm, volume error {} %, centroid error {} mm (3D), {} mm (along the floor)",
+        opt(o.ore_height_mae_m, 100.0, 2),
+        opt(o.ore_volume_mean_rel_err, 100.0, 1),
+        opt(o.ore_centroid_mean_err_m, 1000.0, 1),
+        opt(o.ore_centroid_floor_mean_err_m, 1000.0, 1)
+    );
+    println!(
+        "  floor          normal {} deg, distance {} mm",
+        opt(o.floor_mean_angle_deg, 1.0, 3),
+        opt(o.floor_mean_dist_m, 1000.0, 1)
+    );
+    write_json(
+        &a.json,
+        &Report {
+            recording: rec.display().to_string(),
+            frames,
+            missing_results: missing,
+            overall: o,
+        },
+    )
+}

@@ -1,0 +1,12 @@
+//! Scoring against ground truth: how well a replay run's label images and
+//! results match a recording's truth (`scene`), and how close an estimated
+//! calibration is to the true rig (`calibration`). Pure: label buffers and
+//! result structs in, numbers out.
+
+pub mod calibration;
+pub mod partition;
+pub mod scene;
+
+pub use calibration::{score_calibration, CalibrationScore};
+pub use partition::{adjusted_rand_index, variation_of_information, Contingency};
+pub use scene::{score_frame, FrameScore, Overall, TruthObject};

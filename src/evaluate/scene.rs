@@ -1,0 +1,268 @@
+//! Scoring one frame's label image and result against the truth.
+//!
+//! Matching is one-to-one and class-agnostic: pairs of (true instance,
+//! predicted region) with IoU >= 0.5, greedily by IoU (above 0.5 a match is
+//! unique anyway). Detection per class counts a match as a true positive of
+//! class c when both sides are c, so a rock found but called a pile costs
+//! both ore recall and pile precision. True instances smaller than
+//! `min_truth_px` pixels (slivers cut by the image border) are ignored, and
+//! so is a prediction matched to one.
+
+use super::partition::{adjusted_rand_index, variation_of_information, Contingency};
+use crate::result::{FrameResult, RockClass};
+use nalgebra::Vector3;
+use serde::Serialize;
+
+pub const MATCH_IOU: f64 = 0.5;
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct TruthObject {
+    pub id: u32,
+    pub class: RockClass,
+    pub height_m: f64,
+    pub volume_m3: f64,
+    pub centroid_m: [f64; 3],
+}
+
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Match {
+    pub truth_id: u32,
+    pub region_id: u32,
+    pub iou: f64,
+    pub truth_class: RockClass,
+    pub region_class: RockClass,
+    pub height_err_m: f64,
+    pub volume_rel_err: f64,
+    pub centroid_err_m: f64,
+    pub centroid_floor_err_m: f64,
+}
+
+#[derive(Clone, Debug, Default, Serialize, PartialEq)]
+pub struct ClassCounts {
+    pub truth: u32,
+    pub predicted: u32,
+    pub true_positives: u32,
+}
+
+impl ClassCounts {
+    pub fn precision(&self) -> f64 {
+        ratio(self.true_positives, self.predicted)
+    }
+    pub fn recall(&self) -> f64 {
+        ratio(self.true_positives, self.truth)
+    }
+    pub fn f1(&self) -> f64 {
+        let (p, r) = (self.precision(), self.recall());
+        if p + r > 0.0 {
+            2.0 * p * r / (p + r)
+        } else {
+            0.0
+        }
+    }
+    fn add(&mut self, o: &ClassCounts) {
+        self.truth += o.truth;
+        self.predicted += o.predicted;
+        self.true_positives += o.true_positives;
+    }
+}
+
+/// Precision and recall of an empty set are 1 (nothing to find, nothing wrong).
+fn ratio(a: u32, b: u32) -> f64 {
+    if b == 0 {
+        1.0
+    } else {
+        a as f64 / b as f64
+    }
+}
+
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct FrameScore {
+    pub frame: u64,
+    pub ari: f64,
+    pub vi_bits: f64,
+    pub ore: ClassCounts,
+    pub pile: ClassCounts,
+    pub matches: Vec<Match>,
+    pub floor_angle_deg: Option<f64>,
+    pub floor_dist_m: Option<f64>,
+}
+
+/// Everything known about one frame for scoring.
+pub struct FrameInput<'a> {
+    pub truth_labels: &'a [u16],
+    pub pred_labels: &'a [u16],
+    pub truth: &'a [TruthObject],
+    /// True floor: unit normal towards the cameras and d (RGB frame).
+    pub truth_floor: Option<(Vector3<f64>, f64)>,
+    pub result: &'a FrameResult,
+    pub min_truth_px: u64,
+}
+
+pub fn score_frame(f: &FrameInput) -> FrameScore {
+    let c = Contingency::from_labels(
+        f.truth_labels.iter().map(|&v| v as u32),
+        f.pred_labels.iter().map(|&v| v as u32),
+    );
+    let ignored = |id: u32| c.truth.get(&id).copied().unwrap_or(0) < f.min_truth_px;
+    let truth: Vec<&TruthObject> = f
+        .truth
+        .iter()
+        .filter(|t| c.truth.contains_key(&t.id))
+        .collect();
+    let mut candidates: Vec<(f64, u32, u32)> = Vec::new();
+    for (&(t, p), _) in c.joint.iter().filter(|((t, p), _)| *t > 0 && *p > 0) {
+        let iou = c.iou(t, p);
+        if iou >= MATCH_IOU {
+            candidates.push((iou, t, p));
+        }
+    }
+    candidates.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+    let mut used_t = std::collections::HashSet::new();
+    let mut used_p = std::collections::HashSet::new();
+    let mut matches = Vec::new();
+    let mut ignored_preds = std::collections::HashSet::new();
+    let floor_n = f
+        .truth_floor
+        .map(|(n, _)| n)
+        .or_else(|| f.result.floor.as_ref().map(|fl| Vector3::from(fl.normal)));
+    for (iou, t, p) in candidates {
+        if used_t.contains(&t) || used_p.contains(&p) {
+            continue;
+        }
+        used_t.insert(t);
+        used_p.insert(p);
+        if ignored(t) {
+            ignored_preds.insert(p);
+            continue;
+        }
+        let (Some(tr), Some(pr)) = (
+            truth.iter().find(|o| o.id == t),
+            f.result.regions.iter().find(|r| r.id == p),
+        ) else {
+            continue;
+        };
+        let d = Vector3::from(pr.centroid_m) - Vector3::from(tr.centroid_m);
+        let along_floor = floor_n.map_or(d.norm(), |n| (d - n * n.dot(&d)).norm());
+        matches.push(Match {
+            truth_id: t,
+            region_id: p,
+            iou,
+            truth_class: tr.class,
+            region_class: pr.class,
+            height_err_m: (pr.height_m - tr.height_m).abs(),
+            volume_rel_err: if tr.volume_m3 > 0.0 {
+                (pr.volume_m3 - tr.volume_m3).abs() / tr.volume_m3
+            } else {
+                0.0
+            },
+            centroid_err_m: d.norm(),
+            centroid_floor_err_m: along_floor,
+        });
+    }
+    let count = |class: RockClass| ClassCounts {
+        truth: truth
+            .iter()
+            .filter(|t| t.class == class && !ignored(t.id))
+            .count() as u32,
+        predicted: f
+            .result
+            .regions
+            .iter()
+            .filter(|r| r.class == class && !ignored_preds.contains(&r.id))
+            .count() as u32,
+        true_positives: matches
+            .iter()
+            .filter(|m| m.truth_class == class && m.region_class == class)
+            .count() as u32,
+    };
+    let (floor_angle_deg, floor_dist_m) = match (&f.truth_floor, &f.result.floor) {
+        (Some((n, d)), Some(fl)) => {
+            let ne = Vector3::from(fl.normal);
+            (
+                Some(n.dot(&ne).clamp(-1.0, 1.0).acos().to_degrees()),
+                Some((d - fl.d_m).abs()),
+            )
+        }
+        _ => (None, None),
+    };
+    FrameScore {
+        frame: f.result.frame,
+        ari: adjusted_rand_index(&c),
+        vi_bits: variation_of_information(&c),
+        ore: count(RockClass::Ore),
+        pile: count(RockClass::Pile),
+        matches,
+        floor_angle_deg,
+        floor_dist_m,
+    }
+}
+
+/// Figures over a whole run: counts pooled, errors averaged over matches.
+#[derive(Clone, Debug, Default, Serialize, PartialEq)]
+pub struct Overall {
+    pub frames: usize,
+    pub mean_ari: f64,
+    pub mean_vi_bits: f64,
+    pub ore: ClassCounts,
+    pub pile: ClassCounts,
+    pub ore_precision: f64,
+    pub ore_recall: f64,
+    pub ore_f1: f64,
+    pub pile_precision: f64,
+    pub pile_recall: f64,
+    pub pile_f1: f64,
+    pub matched: usize,
+    pub class_accuracy: f64,
+    pub mean_iou_matched_ore: Option<f64>,
+    pub ore_height_mae_m: Option<f64>,
+    pub ore_volume_mean_rel_err: Option<f64>,
+    pub ore_centroid_mean_err_m: Option<f64>,
+    pub ore_centroid_floor_mean_err_m: Option<f64>,
+    pub floor_mean_angle_deg: Option<f64>,
+    pub floor_mean_dist_m: Option<f64>,
+}
+
+fn mean(v: impl Iterator<Item = f64>) -> Option<f64> {
+    let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
+    (n > 0).then(|| s / n as f64)
+}
+
+impl Overall {
+    pub fn from_frames(frames: &[FrameScore]) -> Overall {
+        let mut o = Overall {
+            frames: frames.len(),
+            ..Default::default()
+        };
+        for f in frames {
+            o.ore.add(&f.ore);
+            o.pile.add(&f.pile);
+        }
+        o.mean_ari = mean(frames.iter().map(|f| f.ari)).unwrap_or(0.0);
+        o.mean_vi_bits = mean(frames.iter().map(|f| f.vi_bits)).unwrap_or(0.0);
+        (o.ore_precision, o.ore_recall, o.ore_f1) = (o.ore.precision(), o.ore.recall(), o.ore.f1());
+        (o.pile_precision, o.pile_recall, o.pile_f1) =
+            (o.pile.precision(), o.pile.recall(), o.pile.f1());
+        let all: Vec<&Match> = frames.iter().flat_map(|f| &f.matches).collect();
+        o.matched = all.len();
+        o.class_accuracy = if all.is_empty() {
+            0.0
+        } else {
+            all.iter()
+                .filter(|m| m.truth_class == m.region_class)
+                .count() as f64
+                / all.len() as f64
+        };
+        let ore: Vec<&&Match> = all
+            .iter()
+            .filter(|m| m.truth_class == RockClass::Ore)
+            .collect();
+        o.mean_iou_matched_ore = mean(ore.iter().map(|m| m.iou));
+        o.ore_height_mae_m = mean(ore.iter().map(|m| m.height_err_m));
+        o.ore_volume_mean_rel_err = mean(ore.iter().map(|m| m.volume_rel_err));
+        o.ore_centroid_mean_err_m = mean(ore.iter().map(|m| m.centroid_err_m));
+        o.ore_centroid_floor_mean_err_m = mean(ore.iter().map(|m| m.centroid_floor_err_m));
+        o.floor_mean_angle_deg = mean(frames.iter().filter_map(|f| f.floor_angle_deg));
+        o.floor_mean_dist_m = mean(frames.iter().filter_map(|f| f.floor_dist_m));
+        o
+    }
+}

@@ -1,0 +1,173 @@
+//! `oresight evaluate` on the committed recording: the truth scored as a
+//! prediction is perfect; an all-floor prediction scores zero.
+
+mod common;
+
+use common::*;
+use oresight::recording::{self, Layout};
+use oresight::result::{FloorResult, FrameResult, RegionResult, RockClass, SCHEMA};
+
+/// Writes a results file and label directory from the truth itself (or, with
+/// `all_floor`, a prediction that finds nothing).
+fn predict_from_truth(
+    dir: &std::path::Path,
+    all_floor: bool,
+) -> (std::path::PathBuf, std::path::PathBuf) {
+    let layout = Layout::new(sim_recording());
+    let res = dir.join("r.jsonl");
+    let lab = dir.join("lab");
+    std::fs::create_dir_all(&lab).unwrap();
+    let mut lines = String::new();
+    for e in recording::read_frames_csv(&layout).unwrap() {
+        let t = recording::read_truth(&layout, e.index).unwrap();
+        let mut img = recording::read_label_png(&layout.truth_labels(e.index)).unwrap();
+        let floor = t.floor.clone().unwrap();
+        let regions = if all_floor {
+            img.pixels_mut().for_each(|p| p.0[0] = 0);
+            Vec::new()
+        } else {
+            t.instances
+                .iter()
+                .map(|i| RegionResult {
+                    id: i.id,
+                    class: if i.class == "ore" {
+                        RockClass::Ore
+                    } else {
+                        RockClass::Pile
+                    },
+                    area_px: 0,
+                    bbox_px: [0; 4],
+                    centroid_px: [0.0; 2],
+                    points: 0,
+                    height_m: i.height_m,
+                    centroid_m: i.centroid_m,
+                    size_m: [0.0; 3],
+                    volume_m3: i.volume_m3,
+                    crack_point_m: i.centroid_m,
+                    edge_short_ratio: None,
+                    confidence: 1.0,
+                    crack_normal: None,
+                    passes_grizzly: None,
+                })
+                .collect()
+        };
+        img.save(lab.join(format!("{:06}.png", e.index))).unwrap();
+        let r = FrameResult {
+            schema: SCHEMA.into(),
+            frame: e.index,
+            rgb_ts_ns: e.rgb_ts_ns,
+            tof_ts_ns: e.tof_ts_ns,
+            latency_ms: 1.0,
+            floor: Some(FloorResult {
+                normal: floor.normal,
+                d_m: floor.d_m,
+                rms_m: 0.0,
+            }),
+            regions,
+            warnings: Vec::new(),
+        };
+        lines.push_str(&serde_json::to_string(&r).unwrap());
+        lines.push('\n');
+    }
+    std::fs::write(&res, lines).unwrap();
+    (res, lab)
+}
+
+fn evaluate(dir: &std::path::Path, all_floor: bool) -> serde_json::Value {
+    let (res, lab) = predict_from_truth(dir, all_floor);
+    let json = dir.join("report.json");
+    let rec = sim_recording();
+    let out = oresight(&[
+        "evaluate",
+        "--recording",
+        rec.to_str().unwrap(),
+        "--results",
+        res.to_str().unwrap(),
+        "--labels",
+        lab.to_str().unwrap(),
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(out.ok, "{}", out.stderr);
+    assert!(
+        out.stdout.contains("overall over 3 frames"),
+        "{}",
+        out.stdout
+    );
+    serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap()
+}
+
+#[test]
+fn truth_against_itself_is_perfect() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = evaluate(tmp.path(), false)["overall"].clone();
+    assert_eq!(o["mean_ari"], 1.0);
+    assert!(
+        o["mean_vi_bits"].as_f64().unwrap() < 1e-9,
+        "VI {}",
+        o["mean_vi_bits"]
+    );
+    assert_eq!(o["ore_f1"], 1.0);
+    assert_eq!(o["pile_f1"], 1.0);
+    assert_eq!(o["class_accuracy"], 1.0);
+    assert_eq!(o["mean_iou_matched_ore"], 1.0);
+    for k in [
+        "ore_height_mae_m",
+        "ore_volume_mean_rel_err",
+        "ore_centroid_mean_err_m",
+        "ore_centroid_floor_mean_err_m",
+        "floor_mean_angle_deg",
+        "floor_mean_dist_m",
+    ] {
+        assert!(o[k].as_f64().unwrap().abs() < 1e-6, "{k} = {}", o[k]);
+    }
+    assert!(
+        o["ore"]["truth"].as_u64().unwrap() >= 10,
+        "the recording has ore to score"
+    );
+}
+
+#[test]
+fn all_floor_prediction_scores_zero() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = evaluate(tmp.path(), true)["overall"].clone();
+    assert_eq!(o["mean_ari"], 0.0);
+    assert_eq!(o["ore_f1"], 0.0);
+    assert_eq!(o["pile_f1"], 0.0);
+    assert_eq!(o["matched"], 0);
+}
+
+#[test]
+fn calibration_truth_against_itself_scores_zero_error() {
+    let cal = root().join("config/calibration.toml");
+    let out = oresight(&[
+        "evaluate",
+        "--calibration-truth",
+        cal.to_str().unwrap(),
+        "--calibration",
+        cal.to_str().unwrap(),
+    ]);
+    assert!(out.ok, "{}", out.stderr);
+    assert!(
+        out.stdout.contains("rotation error      0.0000 deg"),
+        "{}",
+        out.stdout
+    );
+    assert!(
+        out.stdout
+            .contains("ToF points at 4.5 m: RMS misalignment 0.000 px"),
+        "{}",
+        out.stdout
+    );
+}
+
+#[test]
+fn evaluate_without_inputs_says_what_it_needs() {
+    let out = oresight(&["evaluate"]);
+    assert!(!out.ok);
+    assert!(
+        out.stderr.contains("--recording") && out.stderr.contains("--calibration-truth"),
+        "{}",
+        out.stderr
+    );
+}
