@@ -125,12 +125,23 @@ pub struct TruthFloor {
     pub d_m: f64,
 }
 
+/// oresight's addition for calibration recordings: the true board pose,
+/// board frame (OpenCV object points, mm) to RGB frame: X = R * P + t.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct TruthBoardPose {
+    #[serde(rename = "R")]
+    pub r: [[f64; 3]; 3],
+    pub t_mm: [f64; 3],
+}
+
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
 pub struct TruthFrame {
-    #[serde(default, rename = "instance")]
+    #[serde(default, rename = "instance", skip_serializing_if = "Vec::is_empty")]
     pub instances: Vec<TruthInstance>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub floor: Option<TruthFloor>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub board_pose: Option<TruthBoardPose>,
 }
 
 /// Paths inside a recording directory.

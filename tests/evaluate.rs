@@ -101,7 +101,11 @@ fn evaluate(dir: &std::path::Path, all_floor: bool) -> serde_json::Value {
 fn truth_against_itself_is_perfect() {
     let tmp = tempfile::tempdir().unwrap();
     let o = evaluate(tmp.path(), false)["overall"].clone();
-    assert_eq!(o["mean_ari"], 1.0);
+    assert!(
+        (o["mean_ari"].as_f64().unwrap() - 1.0).abs() < 1e-9,
+        "ARI {}",
+        o["mean_ari"]
+    );
     assert!(
         o["mean_vi_bits"].as_f64().unwrap() < 1e-9,
         "VI {}",
@@ -110,7 +114,7 @@ fn truth_against_itself_is_perfect() {
     assert_eq!(o["ore_f1"], 1.0);
     assert_eq!(o["pile_f1"], 1.0);
     assert_eq!(o["class_accuracy"], 1.0);
-    assert_eq!(o["mean_iou_matched_ore"], 1.0);
+    assert!((o["mean_iou_matched_ore"].as_f64().unwrap() - 1.0).abs() < 1e-12);
     for k in [
         "ore_height_mae_m",
         "ore_volume_mean_rel_err",
@@ -131,7 +135,11 @@ fn truth_against_itself_is_perfect() {
 fn all_floor_prediction_scores_zero() {
     let tmp = tempfile::tempdir().unwrap();
     let o = evaluate(tmp.path(), true)["overall"].clone();
-    assert_eq!(o["mean_ari"], 0.0);
+    assert!(
+        o["mean_ari"].as_f64().unwrap().abs() < 1e-9,
+        "ARI {}",
+        o["mean_ari"]
+    );
     assert_eq!(o["ore_f1"], 0.0);
     assert_eq!(o["pile_f1"], 0.0);
     assert_eq!(o["matched"], 0);

@@ -32,7 +32,15 @@ fn raised_tof_points_land_on_rgb_objects() {
             continue;
         }
         total += 1;
-        if f.pair.truth.get_pixel(px.x as u32, px.y as u32).0[0] > 0 {
+        if f.pair
+            .truth
+            .get_pixel(
+                (px.x + 0.5).min(2047.0) as u32,
+                (px.y + 0.5).min(1535.0) as u32,
+            )
+            .0[0]
+            > 0
+        {
             on += 1;
         } else {
             dx += px.x;
@@ -47,4 +55,74 @@ fn raised_tof_points_land_on_rgb_objects() {
         dx / (total - on).max(1) as f64,
         dy / (total - on).max(1) as f64
     );
+}
+
+/// Darkness-weighted centroid of the circle imaged around `c` (radius `r` px).
+fn imaged_centre(img: &image::RgbImage, c: nalgebra::Point2<f64>, r: f64) -> nalgebra::Point2<f64> {
+    let grey = |x: i64, y: i64| {
+        let p = img.get_pixel(x as u32, y as u32).0;
+        (p[0] as f64 + p[1] as f64 + p[2] as f64) / 3.0
+    };
+    let win = (r * 1.6).ceil() as i64;
+    let (cx, cy) = (c.x.round() as i64, c.y.round() as i64);
+    // The white of the board just outside the circle, and the black inside.
+    let mut ring = Vec::new();
+    let mut core = Vec::new();
+    for y in cy - win..=cy + win {
+        for x in cx - win..=cx + win {
+            let d = ((x as f64 - c.x).powi(2) + (y as f64 - c.y).powi(2)).sqrt();
+            if d > r * 1.3 && d < r * 1.6 {
+                ring.push(grey(x, y));
+            } else if d < r * 0.5 {
+                core.push(grey(x, y));
+            }
+        }
+    }
+    let med = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (white, black) = (med(&mut ring), med(&mut core));
+    let (mut sx, mut sy, mut sw) = (0.0, 0.0, 0.0);
+    for y in cy - win..=cy + win {
+        for x in cx - win..=cx + win {
+            let d = ((x as f64 - c.x).powi(2) + (y as f64 - c.y).powi(2)).sqrt();
+            if d > r * 1.3 {
+                continue;
+            }
+            let w = ((white - grey(x, y)) / (white - black)).clamp(0.0, 1.0);
+            sx += w * x as f64;
+            sy += w * y as f64;
+            sw += w;
+        }
+    }
+    nalgebra::Point2::new(sx / sw, sy / sw)
+}
+
+#[test]
+fn board_circle_centres_project_onto_the_rendered_circles() {
+    use oresight::sim::board::{poses, Board, BoardKind};
+    for (kind, seed) in [(BoardKind::Circles, 5), (BoardKind::Acircles, 6)] {
+        let rig = Rig::from_seed(2, 5.0);
+        let board = Board::standard(kind);
+        let pose = poses(&board, &rig, 1, seed)[0];
+        let view = sim::simulate_calibration_view(&rig, &board, pose, seed, 0);
+        let intr = rig.calibration.rgb;
+        let mut worst: f64 = 0.0;
+        for c in board.centres() {
+            let centre = pose * nalgebra::Point3::new(c.x, c.y, 0.0);
+            let edge = pose * nalgebra::Point3::new(c.x + board.diameter_m / 2.0, c.y, 0.0);
+            // OpenCV's convention, as the renderer's: pixel centres on integers.
+            let px = intr.project(&centre).unwrap();
+            let r = (intr.project(&edge).unwrap() - intr.project(&centre).unwrap()).norm();
+            let seen = imaged_centre(&view.pair.rgb, px, r);
+            worst = worst.max((seen - px).norm());
+        }
+        eprintln!("{kind:?}: worst centre offset {worst:.4} px");
+        assert!(
+            worst < 0.1,
+            "{kind:?} board at {:.2} m: worst centre offset {worst:.3} px",
+            pose.translation.vector.norm()
+        );
+    }
 }

@@ -66,7 +66,7 @@ impl Cells {
         let gh = cloud.height.div_ceil(g) as usize;
         let mut members = vec![Vec::new(); gw * gh];
         for (i, q) in cloud.points.iter().enumerate() {
-            let c = (q.px.y as usize / g as usize) * gw + q.px.x as usize / g as usize;
+            let c = (q.pixel[1] as usize / g as usize) * gw + q.pixel[0] as usize / g as usize;
             members[c].push(i as u32);
         }
         Cells { gw, gh, g, members }
@@ -208,8 +208,8 @@ pub fn classify(
                     s.1[2].max(x as u32 + 1),
                     s.1[3].max(y as u32 + 1),
                 ];
-                s.2 += x as f64 + 0.5;
-                s.3 += y as f64 + 0.5;
+                s.2 += x as f64;
+                s.3 += y as f64;
             }
         }
     }

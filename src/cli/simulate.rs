@@ -4,7 +4,9 @@ use anyhow::{bail, Result};
 use clap::{Args, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use oresight::record::RecordingWriter;
-use oresight::recording::{FrameEntry, RgbPixelFormat};
+use oresight::recording::{BoardMeta, FrameEntry, RgbPixelFormat, TruthBoardPose, TruthFrame};
+use oresight::sim::board::{Board, BoardKind};
+use oresight::sim::render::Dust;
 use oresight::sim::{self, Rig, SceneParams};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -13,8 +15,47 @@ use std::path::PathBuf;
 pub enum SimulateCommand {
     /// A winze scene: floor, ore and piles, seen by both cameras.
     Scene(SceneArgs),
-    /// A calibration board recording (not built yet).
-    Calibration(super::Passthrough),
+    /// A calibration recording: a circle-grid board at random poses, seen by both cameras.
+    Calibration(CalibrationArgs),
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum DustArg {
+    None,
+    Light,
+    Heavy,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum BoardArg {
+    /// Symmetric 7x5, 60 mm spacing, 30 mm circles.
+    Circles,
+    /// Asymmetric 4x11, 40 mm spacing (OpenCV's convention), 30 mm circles.
+    Acircles,
+}
+
+#[derive(Args, Debug)]
+pub struct CalibrationArgs {
+    /// Output recording directory (created).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Board poses to record.
+    #[arg(long, default_value_t = 15)]
+    pub views: u64,
+    /// Seed of the poses, the floor and the noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Seed of the camera rig: use the scene recordings' rig seed.
+    #[arg(long, default_value_t = 1)]
+    pub rig_seed: u64,
+    #[arg(long, value_enum, default_value_t = BoardArg::Circles)]
+    pub board: BoardArg,
+    /// Camera height above the floor, metres.
+    #[arg(long, default_value_t = 5.0)]
+    pub height_m: f64,
+    /// How the RGB frames are stored.
+    #[arg(long, value_enum, default_value_t = PixelFormat::Rgb8)]
+    pub pixel_format: PixelFormat,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -55,6 +96,9 @@ pub struct SceneArgs {
     pub height_m: f64,
     #[arg(long, value_enum, default_value_t = Light::Harsh)]
     pub light: Light,
+    /// Airborne dust: haze and specks in RGB, spurious near returns and dropouts in the ToF.
+    #[arg(long, value_enum, default_value_t = DustArg::None)]
+    pub dust: DustArg,
     /// How the RGB frames are stored.
     #[arg(long, value_enum, default_value_t = PixelFormat::Rgb8)]
     pub pixel_format: PixelFormat,
@@ -66,17 +110,52 @@ pub struct SceneArgs {
 pub fn simulate(cmd: SimulateCommand) -> Result<()> {
     match cmd {
         SimulateCommand::Scene(a) => scene(&a),
-        SimulateCommand::Calibration(_) => bail!("`oresight simulate calibration` is not built yet; it arrives with the cross-calibration work"),
+        SimulateCommand::Calibration(a) => calibration(&a),
+    }
+}
+
+fn check_height(h: f64) -> Result<()> {
+    if !(3.0..=8.0).contains(&h) {
+        bail!("--height-m {h} is outside the supported 3 to 8 m");
+    }
+    Ok(())
+}
+
+fn pixel_format(p: PixelFormat) -> RgbPixelFormat {
+    match p {
+        PixelFormat::Rgb8 => RgbPixelFormat::RGB8,
+        PixelFormat::BayerRg8 => RgbPixelFormat::BayerRG8,
+    }
+}
+
+fn progress(len: u64, what: &str) -> ProgressBar {
+    let bar = if std::io::stderr().is_terminal() {
+        ProgressBar::new(len)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template(&format!(
+            "rendering {{bar:40}} {{pos}}/{{len}} {what} [{{elapsed_precise}}]"
+        ))
+        .expect("template"),
+    );
+    bar
+}
+
+const T0_NS: u64 = 1_765_540_000_000_000_000;
+
+fn entry(i: u64, period_ms: u64) -> FrameEntry {
+    let rgb_ts_ns = T0_NS + i * period_ms * 1_000_000;
+    FrameEntry {
+        index: i,
+        rgb_ts_ns,
+        tof_ts_ns: rgb_ts_ns + 4_000_000,
     }
 }
 
 fn scene(a: &SceneArgs) -> Result<()> {
-    if !(3.0..=8.0).contains(&a.height_m) {
-        bail!(
-            "--height-m {} is outside the supported 3 to 8 m",
-            a.height_m
-        );
-    }
+    check_height(a.height_m)?;
     if a.frames == 0 {
         bail!("--frames must be at least 1");
     }
@@ -86,42 +165,26 @@ fn scene(a: &SceneArgs) -> Result<()> {
         piles: a.piles,
         height_m: a.height_m,
         harsh_light: matches!(a.light, Light::Harsh),
-    };
-    let fmt = match a.pixel_format {
-        PixelFormat::Rgb8 => RgbPixelFormat::RGB8,
-        PixelFormat::BayerRg8 => RgbPixelFormat::BayerRG8,
+        dust: match a.dust {
+            DustArg::None => Dust::None,
+            DustArg::Light => Dust::Light,
+            DustArg::Heavy => Dust::Heavy,
+        },
     };
     let desc = format!(
-        "oresight simulate scene --frames {} --seed {} --rig-seed {} --ore {} --piles {} --height-m {} --light {:?}",
-        a.frames, a.seed, a.rig_seed, a.ore, a.piles, a.height_m, a.light
+        "oresight simulate scene --frames {} --seed {} --rig-seed {} --ore {} --piles {} --height-m {} --light {:?} --dust {:?}",
+        a.frames, a.seed, a.rig_seed, a.ore, a.piles, a.height_m, a.light, a.dust
     );
-    let mut w = RecordingWriter::create(&a.out, sim::recording_meta(&desc, fmt, a.rig_seed))?;
+    let mut w = RecordingWriter::create(
+        &a.out,
+        sim::recording_meta(&desc, pixel_format(a.pixel_format), a.rig_seed),
+    )?;
     w.write_truth_calibration(&rig.calibration)?;
-    let bar = if std::io::stderr().is_terminal() {
-        ProgressBar::new(a.frames)
-    } else {
-        ProgressBar::hidden()
-    };
-    bar.set_style(
-        ProgressStyle::with_template(
-            "rendering {bar:40} {pos}/{len} frame pairs [{elapsed_precise}]",
-        )
-        .expect("template"),
-    );
-    let t0 = 1_765_540_000_000_000_000u64;
+    let bar = progress(a.frames, "frame pairs");
     for i in 0..a.frames {
         let start = std::time::Instant::now();
         let f = sim::simulate_scene_frame(&rig, &params, a.seed, i);
-        let rgb_ts = t0 + i * a.period_ms * 1_000_000;
-        w.write_pair(
-            FrameEntry {
-                index: i,
-                rgb_ts_ns: rgb_ts,
-                tof_ts_ns: rgb_ts + 4_000_000,
-            },
-            &f.pair.rgb,
-            &f.pair.tof,
-        )?;
+        w.write_pair(entry(i, a.period_ms), &f.pair.rgb, &f.pair.tof)?;
         w.write_truth(i, &f.pair.truth, &f.truth)?;
         tracing::info!(
             "frame {i}: {} instances, rendered in {:.1} s",
@@ -135,6 +198,71 @@ fn scene(a: &SceneArgs) -> Result<()> {
     eprintln!(
         "wrote {} frame pairs to {}",
         a.frames,
+        layout.root.display()
+    );
+    Ok(())
+}
+
+fn calibration(a: &CalibrationArgs) -> Result<()> {
+    check_height(a.height_m)?;
+    if a.views == 0 {
+        bail!("--views must be at least 1");
+    }
+    let rig = Rig::from_seed(a.rig_seed, a.height_m);
+    let board = Board::standard(match a.board {
+        BoardArg::Circles => BoardKind::Circles,
+        BoardArg::Acircles => BoardKind::Acircles,
+    });
+    let desc = format!(
+        "oresight simulate calibration --views {} --seed {} --rig-seed {} --board {}",
+        a.views,
+        a.seed,
+        a.rig_seed,
+        board.kind.name()
+    );
+    let mut meta = sim::recording_meta(&desc, pixel_format(a.pixel_format), a.rig_seed);
+    meta.board = Some(BoardMeta {
+        kind: board.kind.name().into(),
+        cols: board.cols,
+        rows: board.rows,
+        spacing_mm: board.spacing_m * 1000.0,
+        diameter_mm: board.diameter_m * 1000.0,
+        dark_on_light: true,
+    });
+    let mut w = RecordingWriter::create(&a.out, meta)?;
+    w.write_truth_calibration(&rig.calibration)?;
+    let bar = progress(a.views, "views");
+    for (i, pose) in sim::board::poses(&board, &rig, a.views as usize, a.seed)
+        .into_iter()
+        .enumerate()
+    {
+        let i = i as u64;
+        let start = std::time::Instant::now();
+        let v = sim::simulate_calibration_view(&rig, &board, pose, a.seed, i);
+        // One view every two seconds: the technician moves the board between views.
+        w.write_pair(entry(i, 2000), &v.pair.rgb, &v.pair.tof)?;
+        let r = v.pose.rotation.to_rotation_matrix();
+        let t = v.pose.translation.vector * 1000.0;
+        let truth = TruthFrame {
+            board_pose: Some(TruthBoardPose {
+                r: std::array::from_fn(|i| std::array::from_fn(|j| r[(i, j)])),
+                t_mm: [t.x, t.y, t.z],
+            }),
+            ..Default::default()
+        };
+        w.write_truth_toml(i, &truth)?;
+        tracing::info!(
+            "view {i}: board {:.2} m away, rendered in {:.1} s",
+            v.pose.translation.vector.norm(),
+            start.elapsed().as_secs_f64()
+        );
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let layout = w.finish()?;
+    eprintln!(
+        "wrote {} calibration views to {}",
+        a.views,
         layout.root.display()
     );
     Ok(())

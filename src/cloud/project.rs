@@ -11,8 +11,11 @@ use nalgebra::{Point2, Point3};
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ProjectedPoint {
-    /// Pixel in the RGB image (sub-pixel).
+    /// Image coordinates in the RGB image (sub-pixel; OpenCV's convention,
+    /// pixel centres on integers).
     pub px: Point2<f32>,
+    /// The pixel it falls in: `px` rounded.
+    pub pixel: [u32; 2],
     /// The point in the RGB camera frame, metres.
     pub p: Point3<f32>,
 }
@@ -42,22 +45,24 @@ pub fn project_cloud(
     let mut outside = 0;
     for (_, p_tof) in cloud.valid_points() {
         let p = cal.to_rgb(&p_tof.cast::<f64>());
-        match cal.rgb.project(&p) {
-            Some(px)
-                if px.x >= 0.0 && px.y >= 0.0 && px.x < width as f64 && px.y < height as f64 =>
-            {
-                candidates.push(ProjectedPoint {
-                    px: px.cast::<f32>(),
-                    p: p.cast::<f32>(),
-                })
-            }
-            _ => outside += 1,
+        let pixel = cal.rgb.project(&p).and_then(|px| {
+            let (u, v) = ((px.x + 0.5).floor(), (px.y + 0.5).floor());
+            (u >= 0.0 && v >= 0.0 && u < width as f64 && v < height as f64)
+                .then_some((px, [u as u32, v as u32]))
+        });
+        match pixel {
+            Some((px, pixel)) => candidates.push(ProjectedPoint {
+                px: px.cast::<f32>(),
+                pixel,
+                p: p.cast::<f32>(),
+            }),
+            None => outside += 1,
         }
     }
     let gw = width.div_ceil(ZBUFFER_PX) as usize;
     let gh = height.div_ceil(ZBUFFER_PX) as usize;
     let cell = |q: &ProjectedPoint| {
-        (q.px.y as usize / ZBUFFER_PX as usize) * gw + q.px.x as usize / ZBUFFER_PX as usize
+        (q.pixel[1] as usize / ZBUFFER_PX as usize) * gw + q.pixel[0] as usize / ZBUFFER_PX as usize
     };
     let mut nearest = vec![f32::INFINITY; gw * gh];
     for q in &candidates {

@@ -74,6 +74,13 @@ impl RecordingWriter {
         Ok(())
     }
 
+    /// Writes `truth/NNNNNN.toml` (instances, floor, board pose).
+    pub fn write_truth_toml(&self, index: u64, truth: &TruthFrame) -> Result<(), WriteError> {
+        let p = self.layout.truth_instances(index);
+        let text = toml::to_string(truth).map_err(|e| werr(&p, e))?;
+        std::fs::write(&p, text).map_err(|e| werr(&p, e))
+    }
+
     pub fn write_truth(
         &self,
         index: u64,
@@ -82,9 +89,7 @@ impl RecordingWriter {
     ) -> Result<(), WriteError> {
         let p = self.layout.truth_labels(index);
         labels.save(&p).map_err(|e| werr(&p, e))?;
-        let p = self.layout.truth_instances(index);
-        let text = toml::to_string(truth).map_err(|e| werr(&p, e))?;
-        std::fs::write(&p, text).map_err(|e| werr(&p, e))
+        self.write_truth_toml(index, truth)
     }
 
     pub fn write_truth_calibration(&self, cal: &Calibration) -> Result<(), WriteError> {

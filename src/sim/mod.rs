@@ -6,6 +6,7 @@
 //! cameras, `world` builds the heightfield scene and its truth, `render`
 //! ray-marches it into an RGB image, a ToF frame and a truth label image.
 
+pub mod board;
 pub mod noise;
 pub mod render;
 pub mod rig;
@@ -63,6 +64,7 @@ pub fn simulate_scene_frame(rig: &Rig, params: &SceneParams, seed: u64, index: u
     let world = World::generate(frame_seed, params, rig);
     let look = render::Look {
         harsh: params.harsh_light,
+        dust: params.dust,
     };
     let pair = render_pair(&world, rig, look, &TofScale::default(), frame_seed);
     let world_to_rgb = rig.rgb_to_world.inverse();
@@ -91,6 +93,43 @@ pub fn simulate_scene_frame(rig: &Rig, params: &SceneParams, seed: u64, index: u
                 normal: [n.x, n.y, n.z],
                 d_m: d,
             }),
+            board_pose: None,
         },
     }
+}
+
+/// One rendered view of the calibration board, with its true pose.
+pub struct CalibrationView {
+    pub pair: RenderedPair,
+    /// Board frame to RGB frame.
+    pub pose: nalgebra::Isometry3<f64>,
+}
+
+/// Renders view `index` of a calibration recording: the board at `pose`
+/// above an empty floor.
+pub fn simulate_calibration_view(
+    rig: &Rig,
+    board: &board::Board,
+    pose: nalgebra::Isometry3<f64>,
+    seed: u64,
+    index: u64,
+) -> CalibrationView {
+    let frame_seed = seed.wrapping_mul(1_000_003).wrapping_add(index);
+    let params = SceneParams {
+        ore: 0,
+        piles: 0,
+        ..SceneParams::default()
+    };
+    let floor = World::generate(frame_seed, &params, rig);
+    let scene = board::BoardScene {
+        board,
+        pose_world: rig.rgb_to_world * pose,
+        floor: &floor,
+    };
+    let look = render::Look {
+        harsh: false,
+        dust: render::Dust::None,
+    };
+    let pair = render_pair(&scene, rig, look, &TofScale::default(), frame_seed);
+    CalibrationView { pair, pose }
 }

@@ -23,6 +23,48 @@ mod rand_distr_lite {
     }
 }
 
+/// What a camera ray sees first.
+#[derive(Clone, Copy, Debug)]
+pub struct Hit {
+    pub p: Point3<f64>,
+    pub normal: Vector3<f64>,
+    /// Linear RGB reflectance (also the IR reflectance, as their mean).
+    pub albedo: [f32; 3],
+    /// Crevice darkening, 0..1.
+    pub occlusion: f32,
+    /// Truth instance id, 0 = floor (and calibration board).
+    pub id: u16,
+    /// Multiplier of the ToF range noise (dark board circles are noisier).
+    pub range_noise: f64,
+}
+
+/// Anything the cameras can look at.
+pub trait Surface: Sync {
+    /// First hit of a ray; `pixel_rad` is the angular size of the pixel, for
+    /// anti-aliasing of sharp albedo edges.
+    fn hit(&self, origin: Point3<f64>, dir: Vector3<f64>, pixel_rad: f64) -> Option<Hit>;
+    /// Whether the lamp lights a surface point.
+    fn lit(&self, p: Point3<f64>, lamp: Point3<f64>) -> bool;
+}
+
+impl Surface for World {
+    fn hit(&self, origin: Point3<f64>, dir: Vector3<f64>, _pixel_rad: f64) -> Option<Hit> {
+        let p = self.intersect(origin, dir)?;
+        let (albedo, occlusion) = self.albedo_at(p.x, p.y);
+        Some(Hit {
+            p,
+            normal: self.normal_at(p.x, p.y),
+            albedo,
+            occlusion,
+            id: self.id_at(p.x, p.y),
+            range_noise: 1.0,
+        })
+    }
+    fn lit(&self, p: Point3<f64>, lamp: Point3<f64>) -> bool {
+        World::lit(self, p, lamp)
+    }
+}
+
 pub struct RenderedPair {
     pub rgb: RgbImage,
     pub tof: Vec<Abcy>,
@@ -33,6 +75,51 @@ pub struct RenderedPair {
 pub struct Look {
     /// Lamp strength relative to ambient: harsh light casts hard shadows.
     pub harsh: bool,
+    pub dust: Dust,
+}
+
+/// Airborne dust after blasting or tipping.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Dust {
+    #[default]
+    None,
+    Light,
+    Heavy,
+}
+
+impl Dust {
+    /// Share of veiling light added to every RGB pixel.
+    fn haze(self) -> f64 {
+        match self {
+            Dust::None => 0.0,
+            Dust::Light => 0.06,
+            Dust::Heavy => 0.18,
+        }
+    }
+    /// Share of RGB pixels showing a lit dust particle.
+    fn rgb_specks(self) -> f64 {
+        match self {
+            Dust::None => 0.0,
+            Dust::Light => 2e-4,
+            Dust::Heavy => 2e-3,
+        }
+    }
+    /// Share of ToF pixels returning from dust near the camera.
+    fn tof_specks(self) -> f64 {
+        match self {
+            Dust::None => 0.0,
+            Dust::Light => 0.002,
+            Dust::Heavy => 0.01,
+        }
+    }
+    /// Extra share of ToF pixels without a usable return.
+    fn tof_dropouts(self) -> f64 {
+        match self {
+            Dust::None => 0.0,
+            Dust::Light => 0.005,
+            Dust::Heavy => 0.03,
+        }
+    }
 }
 
 fn srgb_encode(linear: f64) -> u8 {
@@ -45,7 +132,7 @@ fn srgb_encode(linear: f64) -> u8 {
     (s * 255.0).round() as u8
 }
 
-fn render_rgb_linear(world: &World, rig: &Rig, look: Look) -> (Vec<[f32; 3]>, Vec<u16>) {
+pub fn render_rgb_linear(world: &dyn Surface, rig: &Rig, look: Look) -> (Vec<[f32; 3]>, Vec<u16>) {
     let (w, h) = RGB_SIZE;
     let origin = Point3::from(rig.rgb_to_world.translation.vector);
     let rot = rig.rgb_to_world.rotation;
@@ -60,14 +147,14 @@ fn render_rgb_linear(world: &World, rig: &Rig, look: Look) -> (Vec<[f32; 3]>, Ve
         .enumerate()
         .for_each(|(v, (crow, irow))| {
             for u in 0..w as usize {
-                let n = intr.unproject(&Point2::new(u as f64 + 0.5, v as f64 + 0.5));
+                // OpenCV's convention: pixel (u, v) is centred on image coordinate (u, v).
+                let n = intr.unproject(&Point2::new(u as f64, v as f64));
                 let dir = rot * Vector3::new(n.x, n.y, 1.0).normalize();
-                let Some(p) = world.intersect(origin, dir) else {
+                let Some(hit) = world.hit(origin, dir, 1.0 / intr.k[(0, 0)]) else {
                     continue;
                 };
-                irow[u] = world.id_at(p.x, p.y);
-                let (albedo, occl) = world.albedo_at(p.x, p.y);
-                let normal = world.normal_at(p.x, p.y);
+                let (p, albedo, occl, normal) = (hit.p, hit.albedo, hit.occlusion, hit.normal);
+                irow[u] = hit.id;
                 let to_lamp = rig.lamp - p;
                 let r2 = to_lamp.norm_squared();
                 let l = to_lamp / r2.sqrt();
@@ -87,7 +174,7 @@ fn render_rgb_linear(world: &World, rig: &Rig, look: Look) -> (Vec<[f32; 3]>, Ve
 }
 
 /// A slight 3x3 optical blur, then shot and read noise, then sRGB encoding.
-fn finish_rgb(linear: &[[f32; 3]], seed: u64) -> RgbImage {
+pub fn finish_rgb(linear: &[[f32; 3]], dust: Dust, seed: u64) -> RgbImage {
     let (w, h) = (RGB_SIZE.0 as usize, RGB_SIZE.1 as usize);
     let mut out = vec![0u8; w * h * 3];
     out.par_chunks_mut(w * 3).enumerate().for_each(|(y, row)| {
@@ -109,8 +196,13 @@ fn finish_rgb(linear: &[[f32; 3]], seed: u64) -> RgbImage {
                     wsum += k;
                 }
             }
+            let speck = if rng.gen_range(0.0..1.0) < dust.rgb_specks() {
+                rng.gen_range(0.2..0.8)
+            } else {
+                0.0
+            };
             for c in 0..3 {
-                let v = acc[c] / wsum;
+                let v = (acc[c] / wsum) * (1.0 - dust.haze()) + dust.haze() * 0.35 + speck;
                 let noisy = v + normal(&mut rng) * (0.004 + 0.02 * v.sqrt() * 0.1);
                 row[x * 3 + c] = srgb_encode(noisy);
             }
@@ -119,7 +211,13 @@ fn finish_rgb(linear: &[[f32; 3]], seed: u64) -> RgbImage {
     RgbImage::from_raw(w as u32, h as u32, out).expect("sized")
 }
 
-fn render_tof(world: &World, rig: &Rig, scale: &TofScale, seed: u64) -> Vec<Abcy> {
+pub fn render_tof(
+    world: &dyn Surface,
+    rig: &Rig,
+    look: Look,
+    scale: &TofScale,
+    seed: u64,
+) -> Vec<Abcy> {
     let (w, h) = TOF_SIZE;
     let tof_to_world = rig.tof_to_world();
     let origin = Point3::from(tof_to_world.translation.vector);
@@ -141,17 +239,31 @@ fn render_tof(world: &World, rig: &Rig, scale: &TofScale, seed: u64) -> Vec<Abcy
                     .normalize()
                 };
                 let centre = ray(0.0, 0.0);
-                let Some(p) = world.intersect(origin, rot * centre) else {
+                let pixel_rad = 1.0 / rig.tof_fx;
+                // Airborne dust returns light from close to the camera.
+                if rng.gen_range(0.0..1.0) < look.dust.tof_specks() {
+                    let r = rng.gen_range(0.5..3.0);
+                    let q = centre * r * 1000.0;
+                    row[u] = [
+                        scale.encode_mm(0, q.x as f32),
+                        scale.encode_mm(1, q.y as f32),
+                        scale.encode_mm(2, q.z as f32),
+                        rng.gen_range(50..400),
+                    ];
+                    continue;
+                }
+                let Some(hit) = world.hit(origin, rot * centre, pixel_rad) else {
                     row[u] = invalid;
                     continue;
                 };
+                let p = hit.p;
                 let mut range = (p - origin).norm();
                 // A pixel straddling a depth edge mixes both returns.
                 let mut lo = range;
                 let mut hi = range;
                 for &(du, dv) in &[(-0.45, -0.45), (0.45, -0.45), (-0.45, 0.45), (0.45, 0.45)] {
-                    if let Some(q) = world.intersect(origin, rot * ray(du, dv)) {
-                        let r = (q - origin).norm();
+                    if let Some(q) = world.hit(origin, rot * ray(du, dv), pixel_rad) {
+                        let r = (q.p - origin).norm();
                         lo = lo.min(r);
                         hi = hi.max(r);
                     }
@@ -159,16 +271,14 @@ fn render_tof(world: &World, rig: &Rig, scale: &TofScale, seed: u64) -> Vec<Abcy
                 if hi - lo > 0.05 {
                     range = lo + (hi - lo) * rng.gen_range(0.0..1.0);
                 }
-                let (albedo, _) = world.albedo_at(p.x, p.y);
-                let surface_n = world.normal_at(p.x, p.y);
-                let cos_i = surface_n.dot(&(origin - p).normalize()).max(0.0);
-                let ir = (albedo[0] + albedo[1] + albedo[2]) as f64 / 3.0;
+                let cos_i = hit.normal.dot(&(origin - p).normalize()).abs();
+                let ir = (hit.albedo[0] + hit.albedo[1] + hit.albedo[2]) as f64 / 3.0;
                 let strength = ir * cos_i * 25.0 / (range * range);
-                if strength < 0.04 || rng.gen_range(0.0..1.0) < 0.002 {
+                if strength < 0.04 || rng.gen_range(0.0..1.0) < 0.002 + look.dust.tof_dropouts() {
                     row[u] = invalid;
                     continue;
                 }
-                range += normal(&mut rng) * (0.001 + 0.0008 * range);
+                range += normal(&mut rng) * (0.001 + 0.0008 * range) * hit.range_noise;
                 let q = centre * range * 1000.0;
                 row[u] = [
                     scale.encode_mm(0, q.x as f32),
@@ -183,15 +293,15 @@ fn render_tof(world: &World, rig: &Rig, scale: &TofScale, seed: u64) -> Vec<Abcy
 
 /// Renders one frame pair of `world` as seen by `rig`; `seed` drives noise.
 pub fn render_pair(
-    world: &World,
+    world: &dyn Surface,
     rig: &Rig,
     look: Look,
     scale: &TofScale,
     seed: u64,
 ) -> RenderedPair {
     let (linear, ids) = render_rgb_linear(world, rig, look);
-    let rgb = finish_rgb(&linear, seed);
-    let tof = render_tof(world, rig, scale, seed);
+    let rgb = finish_rgb(&linear, look.dust, seed);
+    let tof = render_tof(world, rig, look, scale, seed);
     let truth = ImageBuffer::from_raw(RGB_SIZE.0, RGB_SIZE.1, ids).expect("sized");
     RenderedPair { rgb, tof, truth }
 }

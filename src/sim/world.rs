@@ -21,6 +21,7 @@ pub struct SceneParams {
     pub piles: usize,
     pub height_m: f64,
     pub harsh_light: bool,
+    pub dust: super::render::Dust,
 }
 
 impl Default for SceneParams {
@@ -30,6 +31,7 @@ impl Default for SceneParams {
             piles: 1,
             height_m: 5.0,
             harsh_light: true,
+            dust: super::render::Dust::None,
         }
     }
 }

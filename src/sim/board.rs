@@ -1,0 +1,233 @@
+//! The calibration board: a plate with a grid of circles (symmetric or
+//! asymmetric, OpenCV's layout), held at random poses in front of the rig
+//! above an empty winze floor.
+//!
+//! Board frame: origin at the first circle's centre, x along a row, y down
+//! the rows, z into the board (the cameras see its -z face). Circle (row i,
+//! column j) sits at (j s, i s) for "circles" and ((2j + i mod 2) s, i s) for
+//! "acircles", as OpenCV numbers them.
+
+use super::render::{Hit, Surface};
+use super::rig::{Rig, RGB_SIZE};
+use super::world::World;
+use nalgebra::{Isometry3, Point2, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BoardKind {
+    Circles,
+    Acircles,
+}
+
+impl BoardKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            BoardKind::Circles => "circles",
+            BoardKind::Acircles => "acircles",
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct Board {
+    pub kind: BoardKind,
+    pub cols: u32,
+    pub rows: u32,
+    pub spacing_m: f64,
+    pub diameter_m: f64,
+    /// White border around the outermost circles.
+    pub margin_m: f64,
+}
+
+const WHITE: f32 = 0.8;
+const BLACK: f32 = 0.05;
+
+impl Board {
+    /// The boards the simulator offers: 7x5 at 60 mm, or 4x11 asymmetric at 40 mm.
+    pub fn standard(kind: BoardKind) -> Board {
+        match kind {
+            BoardKind::Circles => Board {
+                kind,
+                cols: 7,
+                rows: 5,
+                spacing_m: 0.060,
+                diameter_m: 0.030,
+                margin_m: 0.050,
+            },
+            BoardKind::Acircles => Board {
+                kind,
+                cols: 4,
+                rows: 11,
+                spacing_m: 0.040,
+                diameter_m: 0.030,
+                margin_m: 0.050,
+            },
+        }
+    }
+
+    /// Circle centres in the board frame, in OpenCV's order (row by row).
+    pub fn centres(&self) -> Vec<Point2<f64>> {
+        let s = self.spacing_m;
+        (0..self.rows)
+            .flat_map(|i| {
+                (0..self.cols).map(move |j| match self.kind {
+                    BoardKind::Circles => Point2::new(j as f64 * s, i as f64 * s),
+                    BoardKind::Acircles => Point2::new((2 * j + i % 2) as f64 * s, i as f64 * s),
+                })
+            })
+            .collect()
+    }
+
+    /// The plate rectangle in the board frame: (min, max).
+    pub fn plate(&self) -> (Point2<f64>, Point2<f64>) {
+        let c = self.centres();
+        let (lo, hi) = c.iter().fold(
+            (
+                Point2::new(f64::INFINITY, f64::INFINITY),
+                Point2::new(f64::NEG_INFINITY, f64::NEG_INFINITY),
+            ),
+            |(lo, hi), p| {
+                (
+                    Point2::new(lo.x.min(p.x), lo.y.min(p.y)),
+                    Point2::new(hi.x.max(p.x), hi.y.max(p.y)),
+                )
+            },
+        );
+        let m = self.margin_m + self.diameter_m / 2.0;
+        (
+            Point2::new(lo.x - m, lo.y - m),
+            Point2::new(hi.x + m, hi.y + m),
+        )
+    }
+
+    /// Distance from a board point to the nearest circle's edge (< 0 inside).
+    fn circle_distance(&self, q: Point2<f64>) -> f64 {
+        let s = self.spacing_m;
+        let i0 = (q.y / s).round() as i64;
+        let mut best = f64::INFINITY;
+        for i in (i0 - 1).max(0)..=(i0 + 1).min(self.rows as i64 - 1) {
+            let shift = if self.kind == BoardKind::Acircles {
+                (i % 2) as f64
+            } else {
+                0.0
+            };
+            let step = if self.kind == BoardKind::Acircles {
+                2.0
+            } else {
+                1.0
+            };
+            let j0 = ((q.x / s - shift) / step).round() as i64;
+            for j in (j0 - 1).max(0)..=(j0 + 1).min(self.cols as i64 - 1) {
+                let c = Point2::new((j as f64 * step + shift) * s, i as f64 * s);
+                best = best.min((q - c).norm());
+            }
+        }
+        best - self.diameter_m / 2.0
+    }
+}
+
+/// A board at a pose in front of the rig, over an empty floor.
+pub struct BoardScene<'a> {
+    pub board: &'a Board,
+    /// Board frame to world.
+    pub pose_world: Isometry3<f64>,
+    pub floor: &'a World,
+}
+
+impl BoardScene<'_> {
+    fn board_hit(&self, origin: Point3<f64>, dir: Vector3<f64>) -> Option<(f64, Point2<f64>)> {
+        let inv = self.pose_world.inverse();
+        let o = inv * origin;
+        let d = inv * dir;
+        if d.z.abs() < 1e-9 {
+            return None;
+        }
+        let t = -o.z / d.z;
+        if t <= 0.0 {
+            return None;
+        }
+        let q = o + d * t;
+        let (lo, hi) = self.board.plate();
+        (q.x >= lo.x && q.x <= hi.x && q.y >= lo.y && q.y <= hi.y)
+            .then_some((t, Point2::new(q.x, q.y)))
+    }
+}
+
+impl Surface for BoardScene<'_> {
+    fn hit(&self, origin: Point3<f64>, dir: Vector3<f64>, pixel_rad: f64) -> Option<Hit> {
+        if let Some((t, q)) = self.board_hit(origin, dir) {
+            // Analytic coverage of the pixel footprint by the circle keeps the
+            // imaged centres unbiased to a small fraction of a pixel.
+            let normal = self.pose_world.rotation * -Vector3::z();
+            let footprint = t * pixel_rad / normal.dot(&-dir).abs().max(0.2);
+            let cover = (0.5 - self.board.circle_distance(q) / footprint).clamp(0.0, 1.0) as f32;
+            let a = WHITE * (1.0 - cover) + BLACK * cover;
+            return Some(Hit {
+                p: origin + dir * t,
+                normal,
+                albedo: [a, a, a],
+                occlusion: 1.0,
+                id: 0,
+                range_noise: 1.0 + 3.0 * cover as f64,
+            });
+        }
+        self.floor.hit(origin, dir, pixel_rad)
+    }
+
+    fn lit(&self, p: Point3<f64>, lamp: Point3<f64>) -> bool {
+        let d = (lamp - p).normalize();
+        match self.board_hit(p + d * 1e-4, d) {
+            Some((t, _)) if t < (lamp - p).norm() - 1e-3 && t > 1e-3 => false,
+            _ => self.floor.lit(p, lamp),
+        }
+    }
+}
+
+/// A random board pose (board frame to RGB frame) 1.5-5 m away with every
+/// circle inside the RGB image, tilted up to 35 degrees.
+pub fn random_pose(board: &Board, rig: &Rig, rng: &mut ChaCha8Rng) -> Isometry3<f64> {
+    let (lo, hi) = board.plate();
+    let centre = Vector3::new((lo.x + hi.x) / 2.0, (lo.y + hi.y) / 2.0, 0.0);
+    let corners = [
+        Point3::new(lo.x, lo.y, 0.0),
+        Point3::new(hi.x, lo.y, 0.0),
+        Point3::new(lo.x, hi.y, 0.0),
+        Point3::new(hi.x, hi.y, 0.0),
+    ];
+    loop {
+        let z = rng.gen_range(1.5..5.0);
+        let tilt = Rotation3::from_euler_angles(
+            rng.gen_range(-35f64..35.0).to_radians(),
+            rng.gen_range(-35f64..35.0).to_radians(),
+            rng.gen_range(-20f64..20.0).to_radians(),
+        );
+        let (w, h) = (RGB_SIZE.0 as f64, RGB_SIZE.1 as f64);
+        let px = Point2::new(rng.gen_range(0.25..0.75) * w, rng.gen_range(0.25..0.75) * h);
+        let ray = rig.calibration.rgb.unproject(&px);
+        let target = Vector3::new(ray.x, ray.y, 1.0) * z;
+        // Place the plate's centre on the chosen ray at depth z.
+        let t = target - tilt * centre;
+        let pose = Isometry3::from_parts(
+            Translation3::from(t),
+            UnitQuaternion::from_rotation_matrix(&tilt),
+        );
+        let inside = corners.iter().all(|c| {
+            rig.calibration
+                .rgb
+                .project(&(pose * c))
+                .is_some_and(|p| p.x > 20.0 && p.y > 20.0 && p.x < w - 20.0 && p.y < h - 20.0)
+        });
+        if inside {
+            return pose;
+        }
+    }
+}
+
+/// Seeded poses for `views` views.
+pub fn poses(board: &Board, rig: &Rig, views: usize, seed: u64) -> Vec<Isometry3<f64>> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xB0A2D);
+    (0..views)
+        .map(|_| random_pose(board, rig, &mut rng))
+        .collect()
+}
