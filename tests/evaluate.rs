@@ -114,6 +114,9 @@ fn truth_against_itself_is_perfect() {
     assert_eq!(o["ore_f1"], 1.0);
     assert_eq!(o["pile_f1"], 1.0);
     assert_eq!(o["class_accuracy"], 1.0);
+    assert_eq!(o["mean_regions_per_rock"], 1.0);
+    assert_eq!(o["mean_largest_region_cover"], 1.0);
+    assert_eq!(o["mean_boundary_recall"], 1.0);
     assert!((o["mean_iou_matched_ore"].as_f64().unwrap() - 1.0).abs() < 1e-12);
     for k in [
         "ore_height_mae_m",
@@ -143,6 +146,9 @@ fn all_floor_prediction_scores_zero() {
     assert_eq!(o["ore_f1"], 0.0);
     assert_eq!(o["pile_f1"], 0.0);
     assert_eq!(o["matched"], 0);
+    assert_eq!(o["mean_regions_per_rock"], 0.0);
+    assert_eq!(o["mean_largest_region_cover"], 0.0);
+    assert_eq!(o["mean_boundary_recall"], 0.0);
 }
 
 #[test]

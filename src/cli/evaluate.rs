@@ -172,6 +172,7 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: &PathBuf, lab: &PathBuf) -> Resul
             }
         };
         let s = score_frame(&FrameInput {
+            width: truth_img.width() as usize,
             truth_labels: truth_img.as_raw(),
             pred_labels: &pred,
             truth: &truth,
@@ -222,6 +223,12 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: &PathBuf, lab: &PathBuf) -> Resul
     println!(
         "  segmentation   ARI {:.3}, VI {:.3} bits",
         o.mean_ari, o.mean_vi_bits
+    );
+    println!(
+        "  rocks          {} regions per rock (>= 5% of it), largest region covers {} of a rock, boundary recall within 3 px {}",
+        opt(o.mean_regions_per_rock, 1.0, 2),
+        opt(o.mean_largest_region_cover, 1.0, 3),
+        opt(o.mean_boundary_recall, 1.0, 3)
     );
     println!(
         "  ore            P {:.3} R {:.3} F1 {:.3} ({} true, {} found, {} right)",

@@ -99,6 +99,9 @@ pub struct SceneArgs {
     /// Airborne dust: haze and specks in RGB, spurious near returns and dropouts in the ToF.
     #[arg(long, value_enum, default_value_t = DustArg::None)]
     pub dust: DustArg,
+    /// Show the dark opening of the winze with its grizzly bars.
+    #[arg(long)]
+    pub winze: bool,
     /// How the RGB frames are stored.
     #[arg(long, value_enum, default_value_t = PixelFormat::Rgb8)]
     pub pixel_format: PixelFormat,
@@ -170,10 +173,12 @@ fn scene(a: &SceneArgs) -> Result<()> {
             DustArg::Light => Dust::Light,
             DustArg::Heavy => Dust::Heavy,
         },
+        winze: a.winze,
     };
     let desc = format!(
-        "oresight simulate scene --frames {} --seed {} --rig-seed {} --ore {} --piles {} --height-m {} --light {:?} --dust {:?}",
-        a.frames, a.seed, a.rig_seed, a.ore, a.piles, a.height_m, a.light, a.dust
+        "oresight simulate scene --frames {} --seed {} --rig-seed {} --ore {} --piles {} --height-m {} --light {:?} --dust {:?}{}",
+        a.frames, a.seed, a.rig_seed, a.ore, a.piles, a.height_m, a.light, a.dust,
+        if a.winze { " --winze" } else { "" }
     );
     let mut w = RecordingWriter::create(
         &a.out,

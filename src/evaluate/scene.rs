@@ -14,6 +14,9 @@ use nalgebra::Vector3;
 use serde::Serialize;
 
 pub const MATCH_IOU: f64 = 0.5;
+pub const BOUNDARY_TOLERANCE_PX: usize = 3;
+/// A predicted region counts as a piece of a rock when it covers this share.
+pub const PIECE_SHARE: f64 = 0.05;
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct TruthObject {
@@ -80,6 +83,13 @@ pub struct FrameScore {
     pub frame: u64,
     pub ari: f64,
     pub vi_bits: f64,
+    /// Mean number of predicted regions covering >= 5% of a true rock.
+    pub regions_per_rock: Option<f64>,
+    /// Mean share of a true rock covered by its largest predicted region.
+    pub largest_region_cover: Option<f64>,
+    /// Share of true rock outline pixels with a predicted boundary within
+    /// `BOUNDARY_TOLERANCE_PX`.
+    pub boundary_recall: Option<f64>,
     pub ore: ClassCounts,
     pub pile: ClassCounts,
     pub matches: Vec<Match>,
@@ -89,6 +99,8 @@ pub struct FrameScore {
 
 /// Everything known about one frame for scoring.
 pub struct FrameInput<'a> {
+    /// Image width; both label buffers are row-major of this width.
+    pub width: usize,
     pub truth_labels: &'a [u16],
     pub pred_labels: &'a [u16],
     pub truth: &'a [TruthObject],
@@ -185,10 +197,41 @@ pub fn score_frame(f: &FrameInput) -> FrameScore {
         }
         _ => (None, None),
     };
+    let rocks: Vec<u32> = truth
+        .iter()
+        .map(|t| t.id)
+        .filter(|&id| !ignored(id))
+        .collect();
+    let pieces = |t: u32| -> (usize, f64) {
+        let size = c.truth[&t] as f64;
+        let shares: Vec<f64> = c
+            .joint
+            .iter()
+            .filter(|((tt, p), _)| *tt == t && *p > 0)
+            .map(|(_, &n)| n as f64 / size)
+            .collect();
+        (
+            shares.iter().filter(|&&s| s >= PIECE_SHARE).count(),
+            shares.iter().copied().fold(0.0, f64::max),
+        )
+    };
+    let per_rock: Vec<(usize, f64)> = rocks.iter().map(|&t| pieces(t)).collect();
+    let mean_of = |v: &mut dyn Iterator<Item = f64>| -> Option<f64> {
+        let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
+        (n > 0).then(|| s / n as f64)
+    };
     FrameScore {
         frame: f.result.frame,
         ari: adjusted_rand_index(&c),
         vi_bits: variation_of_information(&c),
+        regions_per_rock: mean_of(&mut per_rock.iter().map(|p| p.0 as f64)),
+        largest_region_cover: mean_of(&mut per_rock.iter().map(|p| p.1)),
+        boundary_recall: boundary_recall(
+            f.width,
+            f.truth_labels,
+            f.pred_labels,
+            BOUNDARY_TOLERANCE_PX,
+        ),
         ore: count(RockClass::Ore),
         pile: count(RockClass::Pile),
         matches,
@@ -197,12 +240,81 @@ pub fn score_frame(f: &FrameInput) -> FrameScore {
     }
 }
 
+/// Pixels whose right or lower neighbour carries another label.
+fn boundary_mask(width: usize, labels: &[u16]) -> Vec<bool> {
+    let h = labels.len() / width;
+    let mut m = vec![false; labels.len()];
+    for y in 0..h {
+        for x in 0..width {
+            let i = y * width + x;
+            if (x + 1 < width && labels[i + 1] != labels[i])
+                || (y + 1 < h && labels[i + width] != labels[i])
+            {
+                m[i] = true;
+            }
+        }
+    }
+    m
+}
+
+/// Square dilation by `r` pixels, rows then columns.
+fn dilate(width: usize, m: &[bool], r: usize) -> Vec<bool> {
+    let h = m.len() / width;
+    let mut rows = vec![false; m.len()];
+    for y in 0..h {
+        let line = &m[y * width..(y + 1) * width];
+        for x in 0..width {
+            let (a, b) = (x.saturating_sub(r), (x + r).min(width - 1));
+            rows[y * width + x] = line[a..=b].iter().any(|&v| v);
+        }
+    }
+    let mut out = vec![false; m.len()];
+    for y in 0..h {
+        let (a, b) = (y.saturating_sub(r), (y + r).min(h - 1));
+        for x in 0..width {
+            out[y * width + x] = (a..=b).any(|yy| rows[yy * width + x]);
+        }
+    }
+    out
+}
+
+/// Share of true outline pixels (boundaries touching a rock, id > 0) with a
+/// predicted boundary within `r` pixels; `None` when there is no rock.
+pub fn boundary_recall(width: usize, truth: &[u16], pred: &[u16], r: usize) -> Option<f64> {
+    let tb = boundary_mask(width, truth);
+    let near = dilate(width, &boundary_mask(width, pred), r);
+    let h = truth.len() / width;
+    let (mut hit, mut total) = (0u64, 0u64);
+    for (i, &b) in tb.iter().enumerate() {
+        if !b {
+            continue;
+        }
+        let (x, y) = (i % width, i / width);
+        let other = if x + 1 < width && truth[i + 1] != truth[i] {
+            truth[i + 1]
+        } else if y + 1 < h {
+            truth[i + width]
+        } else {
+            0
+        };
+        if truth[i] == 0 && other == 0 {
+            continue;
+        }
+        total += 1;
+        hit += near[i] as u64;
+    }
+    (total > 0).then(|| hit as f64 / total as f64)
+}
+
 /// Figures over a whole run: counts pooled, errors averaged over matches.
 #[derive(Clone, Debug, Default, Serialize, PartialEq)]
 pub struct Overall {
     pub frames: usize,
     pub mean_ari: f64,
     pub mean_vi_bits: f64,
+    pub mean_regions_per_rock: Option<f64>,
+    pub mean_largest_region_cover: Option<f64>,
+    pub mean_boundary_recall: Option<f64>,
     pub ore: ClassCounts,
     pub pile: ClassCounts,
     pub ore_precision: f64,
@@ -239,6 +351,9 @@ impl Overall {
         }
         o.mean_ari = mean(frames.iter().map(|f| f.ari)).unwrap_or(0.0);
         o.mean_vi_bits = mean(frames.iter().map(|f| f.vi_bits)).unwrap_or(0.0);
+        o.mean_regions_per_rock = mean(frames.iter().filter_map(|f| f.regions_per_rock));
+        o.mean_largest_region_cover = mean(frames.iter().filter_map(|f| f.largest_region_cover));
+        o.mean_boundary_recall = mean(frames.iter().filter_map(|f| f.boundary_recall));
         (o.ore_precision, o.ore_recall, o.ore_f1) = (o.ore.precision(), o.ore.recall(), o.ore.f1());
         (o.pile_precision, o.pile_recall, o.pile_f1) =
             (o.pile.precision(), o.pile.recall(), o.pile.f1());
@@ -264,5 +379,28 @@ impl Overall {
         o.floor_mean_angle_deg = mean(frames.iter().filter_map(|f| f.floor_angle_deg));
         o.floor_mean_dist_m = mean(frames.iter().filter_map(|f| f.floor_dist_m));
         o
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn boundary_recall_tolerates_small_shifts_only() {
+        // A 10x10 rock in a 40x30 image; the prediction is shifted by 2 px, then by 6.
+        let (w, h) = (40usize, 30usize);
+        let square = |dx: usize| -> Vec<u16> {
+            (0..w * h)
+                .map(|i| {
+                    ((10 + dx..20 + dx).contains(&(i % w)) && (10..20).contains(&(i / w))) as u16
+                })
+                .collect()
+        };
+        let truth = square(0);
+        assert_eq!(boundary_recall(w, &truth, &truth, 0), Some(1.0));
+        assert_eq!(boundary_recall(w, &truth, &square(2), 3), Some(1.0));
+        assert!(boundary_recall(w, &truth, &square(6), 3).unwrap() < 0.6);
+        assert_eq!(boundary_recall(w, &vec![0; w * h], &truth, 3), None);
     }
 }

@@ -50,7 +50,13 @@ pub trait Surface: Sync {
 impl Surface for World {
     fn hit(&self, origin: Point3<f64>, dir: Vector3<f64>, _pixel_rad: f64) -> Option<Hit> {
         let p = self.intersect(origin, dir)?;
-        let (albedo, occlusion) = self.albedo_at(p.x, p.y);
+        let (mut albedo, occlusion) = self.albedo_at(p.x, p.y);
+        // Below the floor (the winze opening) light dies within 30 cm, so
+        // the grizzly bars read as beams over a dark pit.
+        if p.z < 0.0 {
+            let fade = (1.0 + p.z / 0.3).clamp(0.03, 1.0) as f32;
+            albedo = albedo.map(|a| a * fade);
+        }
         Some(Hit {
             p,
             normal: self.normal_at(p.x, p.y),

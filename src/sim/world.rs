@@ -22,6 +22,8 @@ pub struct SceneParams {
     pub height_m: f64,
     pub harsh_light: bool,
     pub dust: super::render::Dust,
+    /// Put the dark opening of the winze, crossed by grizzly bars, in view.
+    pub winze: bool,
 }
 
 impl Default for SceneParams {
@@ -32,6 +34,7 @@ impl Default for SceneParams {
             height_m: 5.0,
             harsh_light: true,
             dust: super::render::Dust::None,
+            winze: false,
         }
     }
 }
@@ -74,7 +77,56 @@ pub struct World {
     /// Local darkening of crevices (ambient occlusion), 0..1.
     pub occlusion: Vec<f32>,
     pub max_height: f32,
+    /// Lowest surface: below the floor inside the winze opening.
+    pub min_height: f32,
     pub instances: Vec<Instance>,
+}
+
+/// The winze opening: a rectangle of the floor that drops away into the
+/// dark, crossed by steel grizzly bars flush with the floor.
+#[derive(Clone, Copy, Debug)]
+struct Winze {
+    lo: Vector2<f64>,
+    hi: Vector2<f64>,
+    bar_pitch: f64,
+    bar_width: f64,
+}
+
+const WINZE_DEPTH_M: f32 = -1.5;
+
+impl Winze {
+    fn random(rng: &mut ChaCha8Rng, lo: Point2<f64>, hi: Point2<f64>) -> Winze {
+        let (w, h) = (rng.gen_range(1.2..1.8), rng.gen_range(1.0..1.6));
+        let x0 = if rng.gen_bool(0.5) {
+            lo.x + 0.5
+        } else {
+            hi.x - 0.5 - w
+        };
+        let y0 = rng.gen_range(lo.y + 0.5..hi.y - 0.5 - h);
+        Winze {
+            lo: Vector2::new(x0, y0),
+            hi: Vector2::new(x0 + w, y0 + h),
+            bar_pitch: rng.gen_range(0.35..0.5),
+            bar_width: 0.10,
+        }
+    }
+
+    /// Surface height and reflectance inside the opening, `None` outside.
+    fn at(&self, p: Vector2<f64>) -> Option<(f32, f32)> {
+        if p.x < self.lo.x || p.y < self.lo.y || p.x > self.hi.x || p.y > self.hi.y {
+            return None;
+        }
+        let along = (p.x - self.lo.x) % self.bar_pitch;
+        Some(if along < self.bar_width {
+            (0.0, 0.12)
+        } else {
+            (WINZE_DEPTH_M, 0.02)
+        })
+    }
+
+    fn keeps_clear(&self, c: Vector2<f64>, r: f64) -> bool {
+        c.x + r < self.lo.x || c.x - r > self.hi.x || c.y + r < self.lo.y || c.y - r > self.hi.y
+    }
 }
 
 /// A convex polytope rock: top surface = min over its facet planes.
@@ -249,12 +301,14 @@ fn place_objects(
     params: &SceneParams,
     lo: Point2<f64>,
     hi: Point2<f64>,
+    winze: Option<&Winze>,
 ) -> Vec<Object> {
     let inner = 0.6;
     let mut objects: Vec<Object> = Vec::new();
     let overlaps = |objs: &[Object], c: Vector2<f64>, r: f64, slack: f64| {
         objs.iter()
             .any(|o| (o.centre() - c).norm() < (o.reach() + r) * slack)
+            || winze.is_some_and(|w| !w.keeps_clear(c, r))
     };
     for _ in 0..params.piles {
         for _attempt in 0..50 {
@@ -337,7 +391,9 @@ impl World {
         let (lo, hi) = footprint(rig);
         let nx = ((hi.x - lo.x) / CELL_M).ceil() as usize;
         let ny = ((hi.y - lo.y) / CELL_M).ceil() as usize;
-        let objects = place_objects(&mut rng, params, lo, hi);
+        // Drawn only when asked for, so scenes without it keep their bytes.
+        let winze = params.winze.then(|| Winze::random(&mut rng, lo, hi));
+        let objects = place_objects(&mut rng, params, lo, hi, winze.as_ref());
         let floor_seed: u64 = rng.gen();
         let floor_tint = [
             rng.gen_range(0.42..0.5f32),
@@ -373,6 +429,9 @@ impl World {
                         0u16,
                         [floor_tint[0] * f, floor_tint[1] * f, floor_tint[2] * f],
                     );
+                    if let Some((h, a)) = winze.as_ref().and_then(|w| w.at(p)) {
+                        best = (h as f64, 0, [a, a, a * 1.05]);
+                    }
                     for (k, obj) in objects.iter().enumerate() {
                         if (p - obj.centre()).norm() > obj.reach() {
                             continue;
@@ -411,6 +470,7 @@ impl World {
             .map(|(&h, &b)| (1.0 - 4.0 * (b - h).max(0.0)).clamp(0.35, 1.0))
             .collect();
         let max_height = height.iter().copied().fold(0.0f32, f32::max);
+        let min_height = height.iter().copied().fold(0.0f32, f32::min);
 
         let cell_area = CELL_M * CELL_M;
         let mut acc = vec![(0.0f64, 0.0f64, Vector3::zeros()); objects.len()];
@@ -458,6 +518,7 @@ impl World {
             albedo,
             occlusion,
             max_height,
+            min_height,
             instances,
         }
     }
@@ -536,7 +597,7 @@ impl World {
                 }
                 return Some(origin + dir * b);
             }
-            if p.z < -0.01 || (dir.z > 0.0 && p.z > top) {
+            if p.z < self.min_height as f64 - 0.01 || (dir.z > 0.0 && p.z > top) {
                 return None;
             }
             prev = t;
