@@ -184,8 +184,8 @@ impl Surface for BoardScene<'_> {
     }
 }
 
-/// A random board pose (board frame to RGB frame) 1.5-5 m away with every
-/// circle inside the RGB image, tilted up to 35 degrees.
+/// A random board pose (board frame to RGB frame) 1.5-5 m away with the
+/// whole plate inside both the RGB and the ToF image, tilted up to 35 degrees.
 pub fn random_pose(board: &Board, rig: &Rig, rng: &mut ChaCha8Rng) -> Isometry3<f64> {
     let (lo, hi) = board.plate();
     let centre = Vector3::new((lo.x + hi.x) / 2.0, (lo.y + hi.y) / 2.0, 0.0);
@@ -212,12 +212,26 @@ pub fn random_pose(board: &Board, rig: &Rig, rng: &mut ChaCha8Rng) -> Isometry3<
             Translation3::from(t),
             UnitQuaternion::from_rotation_matrix(&tilt),
         );
-        let inside = corners.iter().all(|c| {
-            rig.calibration
-                .rgb
-                .project(&(pose * c))
-                .is_some_and(|p| p.x > 20.0 && p.y > 20.0 && p.x < w - 20.0 && p.y < h - 20.0)
+        let rgb_to_tof = rig.calibration.tof_to_rgb.inverse();
+        let in_tof = corners.iter().all(|c| {
+            let q = rgb_to_tof * (pose * c);
+            let (u, v) = (
+                rig.tof_fx * q.x / q.z + rig.tof_cx,
+                rig.tof_fy * q.y / q.z + rig.tof_cy,
+            );
+            q.z > 0.0
+                && u > 2.0
+                && v > 2.0
+                && u < super::rig::TOF_SIZE.0 as f64 - 3.0
+                && v < super::rig::TOF_SIZE.1 as f64 - 3.0
         });
+        let inside = in_tof
+            && corners.iter().all(|c| {
+                rig.calibration
+                    .rgb
+                    .project(&(pose * c))
+                    .is_some_and(|p| p.x > 20.0 && p.y > 20.0 && p.x < w - 20.0 && p.y < h - 20.0)
+            });
         if inside {
             return pose;
         }
