@@ -3,6 +3,7 @@
 mod evaluate;
 pub mod logging;
 mod replay;
+mod segment;
 mod simulate;
 
 use anyhow::{bail, Context, Result};
@@ -48,8 +49,8 @@ pub enum Command {
     Record(Passthrough),
     /// List and check the GigE Vision cameras (not built yet).
     Cameras(Passthrough),
-    /// Segment one image with mean-shift (not built yet).
-    Segment(Passthrough),
+    /// Segment one image with mean-shift: labels and an overlay of region boundaries.
+    Segment(segment::SegmentArgs),
 }
 
 #[derive(Args, Debug)]
@@ -95,7 +96,7 @@ pub struct RunArgs {
     pub common: CommonArgs,
 }
 
-fn default_config_path() -> PathBuf {
+pub fn default_config_path() -> PathBuf {
     if let Some(p) = std::env::var_os("ORESIGHT_CONFIG") {
         return PathBuf::from(p);
     }
@@ -134,7 +135,7 @@ pub fn dispatch(cli: Cli) -> Result<()> {
         ),
         Command::Record(_) => not_built("record", "the live-camera work"),
         Command::Cameras(_) => not_built("cameras", "the live-camera work"),
-        Command::Segment(_) => not_built("segment", "the mean-shift segmentation issue"),
+        Command::Segment(args) => segment::segment(&args),
     }
 }
 

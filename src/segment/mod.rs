@@ -6,6 +6,10 @@
 //! floor, so every result comes from the frame's own data.
 //! This module never touches the ToF cloud, the network or the disk.
 
+pub mod luv;
+pub mod meanshift;
+pub mod regions;
+
 use image::RgbImage;
 
 /// Regions of one RGB image: `labels[y * width + x]` in `1..=regions`.
@@ -34,5 +38,288 @@ pub fn whole_frame(image: &RgbImage) -> Segmentation {
         labels: vec![1; (width * height) as usize],
         regions: 1,
         method: "whole-frame",
+    }
+}
+
+use luv::Luv;
+use meanshift::Bandwidth;
+use regions::RegionMap;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    /// Every pixel climbs at full resolution: the yardstick.
+    Exact,
+    /// Modes found on a block-averaged image, then assigned back to every
+    /// pixel by colour (see `fast_modes`).
+    Fast,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MeanShiftParams {
+    /// Spatial bandwidth, pixels of the full-resolution image.
+    pub hs: f64,
+    /// Range bandwidth, L*u*v* units.
+    pub hr: f64,
+    /// Smallest region, full-resolution pixels.
+    pub min_region: u32,
+    pub mode: Mode,
+}
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum SegmentError {
+    #[error("image is {0}x{1}: nothing to segment")]
+    EmptyImage(u32, u32),
+    #[error("{name} = {value}: must be a positive finite number")]
+    BadParameter { name: &'static str, value: f64 },
+}
+
+/// A mean-shift segmentation: regions, their graph and statistics, and the
+/// filtered (mode) colour of every pixel.
+#[derive(Clone, Debug)]
+pub struct Segmented {
+    pub segmentation: Segmentation,
+    pub map: RegionMap,
+    pub filtered: Vec<Luv>,
+}
+
+/// Block-average downscaling factor of the fast mode: the coarse image keeps
+/// a spatial bandwidth of about 2.5-3.5 pixels, enough for the kernel to
+/// see a neighbourhood, small enough to be cheap.
+pub fn fast_factor(hs: f64) -> usize {
+    ((hs / 2.5).floor() as usize).max(1)
+}
+
+/// Fast mode's filtered image: mean-shift on the image averaged over f x f
+/// blocks with hs / f, then every full-resolution pixel takes, of the modes
+/// of its four nearest coarse pixels, the one closest to its own colour, so
+/// that region boundaries stay on the full-resolution edges.
+///
+/// Known weakness (measured, not yet solved): blocks that straddle a faint
+/// edge converge to in-between modes, and the regions they form can bridge
+/// the transitive closure across the edge, so a rock as pale as the floor
+/// may merge with it where exact mode keeps it apart.
+pub fn fast_modes(luv: &[Luv], w: usize, h: usize, hs: f64, hr: f64) -> Vec<Luv> {
+    use rayon::prelude::*;
+    let f = fast_factor(hs);
+    if f == 1 {
+        return meanshift::filter(
+            luv,
+            w,
+            h,
+            Bandwidth {
+                hs: hs as f32,
+                hr: hr as f32,
+            },
+        );
+    }
+    let (sw, sh) = (w.div_ceil(f), h.div_ceil(f));
+    let mut small = vec![[0.0f32; 3]; sw * sh];
+    small.par_chunks_mut(sw).enumerate().for_each(|(sy, row)| {
+        for (sx, o) in row.iter_mut().enumerate() {
+            let (mut s, mut n) = ([0.0f32; 3], 0.0f32);
+            for y in sy * f..((sy + 1) * f).min(h) {
+                for x in sx * f..((sx + 1) * f).min(w) {
+                    let c = luv[y * w + x];
+                    (0..3).for_each(|k| s[k] += c[k]);
+                    n += 1.0;
+                }
+            }
+            *o = s.map(|v| v / n);
+        }
+    });
+    let coarse = meanshift::filter(
+        &small,
+        sw,
+        sh,
+        Bandwidth {
+            hs: (hs / f as f64) as f32,
+            hr: hr as f32,
+        },
+    );
+    let mut out = vec![[0.0f32; 3]; w * h];
+    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        let fy = ((y as f32 + 0.5) / f as f32 - 0.5).max(0.0);
+        let y0 = (fy as usize).min(sh - 1);
+        let y1 = (y0 + 1).min(sh - 1);
+        for (x, o) in row.iter_mut().enumerate() {
+            let fx = ((x as f32 + 0.5) / f as f32 - 0.5).max(0.0);
+            let x0 = (fx as usize).min(sw - 1);
+            let x1 = (x0 + 1).min(sw - 1);
+            let own = luv[y * w + x];
+            let mut best = (f32::INFINITY, own);
+            for &(cx, cy) in &[(x0, y0), (x1, y0), (x0, y1), (x1, y1)] {
+                let m = coarse[cy * sw + cx];
+                let d = (m[0] - own[0]).powi(2) + (m[1] - own[1]).powi(2) + (m[2] - own[2]).powi(2);
+                if d < best.0 {
+                    best = (d, m);
+                }
+            }
+            *o = best.1;
+        }
+    });
+    out
+}
+
+/// Mean-shift segmentation of an RGB image (Comaniciu & Meer; EDISON's
+/// colour space, fusion and pruning).
+pub fn mean_shift(image: &RgbImage, p: &MeanShiftParams) -> Result<Segmented, SegmentError> {
+    let (w, h) = image.dimensions();
+    if w == 0 || h == 0 {
+        return Err(SegmentError::EmptyImage(w, h));
+    }
+    for (name, value) in [("hs", p.hs), ("hr", p.hr)] {
+        if !(value.is_finite() && value > 0.0) {
+            return Err(SegmentError::BadParameter { name, value });
+        }
+    }
+    let (w, h) = (w as usize, h as usize);
+    let luv = luv::image_to_luv(image);
+    let filtered = match p.mode {
+        Mode::Exact => meanshift::filter(
+            &luv,
+            w,
+            h,
+            Bandwidth {
+                hs: p.hs as f32,
+                hr: p.hr as f32,
+            },
+        ),
+        Mode::Fast => fast_modes(&luv, w, h, p.hs, p.hr),
+    };
+    let hr = p.hr as f32;
+    let (mut labels, mut n) = regions::fuse(&filtered, w, h);
+    regions::transitive_closure(&mut labels, &mut n, w, &filtered, hr);
+    regions::prune(
+        &mut labels,
+        &mut n,
+        w,
+        &filtered,
+        p.min_region.max(1) as u64,
+    );
+    let map = RegionMap::build(&labels, w, n, &filtered);
+    Ok(Segmented {
+        segmentation: Segmentation {
+            width: w as u32,
+            height: h as u32,
+            labels,
+            regions: n,
+            method: match p.mode {
+                Mode::Exact => "mean-shift exact",
+                Mode::Fast => "mean-shift fast",
+            },
+        },
+        map,
+        filtered,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// Four flat patches (quadrants) of clearly different colours, with noise.
+    fn patches(w: u32, h: u32, noise: i32) -> RgbImage {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let colours = [
+            [120u8, 110, 100],
+            [60, 58, 55],
+            [180, 170, 150],
+            [100, 120, 140],
+        ];
+        RgbImage::from_fn(w, h, |x, y| {
+            let q = (x >= w / 2) as usize + 2 * (y >= h / 2) as usize;
+            image::Rgb(
+                colours[q].map(|c| (c as i32 + rng.gen_range(-noise..=noise)).clamp(0, 255) as u8),
+            )
+        })
+    }
+
+    fn quadrant_partition_exact(seg: &Segmentation) -> bool {
+        let (w, h) = (seg.width, seg.height);
+        let q = |x: u32, y: u32| (x >= w / 2) as u32 + 2 * (y >= h / 2) as u32;
+        let mut map = std::collections::HashMap::new();
+        for y in 0..h {
+            for x in 0..w {
+                let l = seg.label(x, y);
+                if *map.entry(l).or_insert(q(x, y)) != q(x, y) {
+                    return false;
+                }
+            }
+        }
+        map.len() == 4
+    }
+
+    #[test]
+    fn noisy_flat_patches_segment_into_exactly_those_patches() {
+        let img = patches(96, 64, 4);
+        for mode in [Mode::Exact, Mode::Fast] {
+            let out = mean_shift(
+                &img,
+                &MeanShiftParams {
+                    hs: 7.0,
+                    hr: 6.5,
+                    min_region: 50,
+                    mode,
+                },
+            )
+            .unwrap();
+            assert_eq!(out.segmentation.regions, 4, "{mode:?}");
+            assert!(
+                quadrant_partition_exact(&out.segmentation),
+                "{mode:?}: labels are not the four quadrants"
+            );
+            assert_eq!(
+                out.map.adjacency.len(),
+                4,
+                "{mode:?}: four quadrants share four edges (4-adjacency: diagonals do not touch)"
+            );
+        }
+    }
+
+    #[test]
+    fn bad_inputs_are_refused_by_name() {
+        let img = patches(8, 8, 0);
+        let p = MeanShiftParams {
+            hs: 7.0,
+            hr: 6.5,
+            min_region: 50,
+            mode: Mode::Exact,
+        };
+        assert_eq!(
+            mean_shift(&RgbImage::new(0, 0), &p).unwrap_err(),
+            SegmentError::EmptyImage(0, 0)
+        );
+        let e = mean_shift(&img, &MeanShiftParams { hs: 0.0, ..p }).unwrap_err();
+        assert_eq!(e.to_string(), "hs = 0: must be a positive finite number");
+        assert!(mean_shift(&img, &MeanShiftParams { hr: f64::NAN, ..p }).is_err());
+    }
+
+    #[test]
+    fn labels_are_a_partition_with_consistent_graph() {
+        let img = patches(64, 48, 20);
+        let out = mean_shift(
+            &img,
+            &MeanShiftParams {
+                hs: 5.0,
+                hr: 8.0,
+                min_region: 30,
+                mode: Mode::Exact,
+            },
+        )
+        .unwrap();
+        let seg = &out.segmentation;
+        assert!(seg.labels.iter().all(|&l| l >= 1 && l <= seg.regions));
+        let area: u64 = out.map.stats.iter().map(|s| s.area).sum();
+        assert_eq!(area, (seg.width * seg.height) as u64);
+        assert!(
+            out.map.stats.iter().all(|s| s.area >= 30),
+            "pruning left no small region"
+        );
+        assert!(out
+            .map
+            .adjacency
+            .iter()
+            .all(|e| e.a < e.b && e.b <= seg.regions && e.boundary_px > 0));
     }
 }

@@ -1,0 +1,136 @@
+//! `oresight segment`: the mean-shift stage alone on one image file.
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, ValueEnum};
+use image::{ImageBuffer, Luma, Rgb, RgbImage};
+use oresight::config::{Config, SegmentMode};
+use oresight::segment::{mean_shift, MeanShiftParams, Mode};
+use std::path::{Path, PathBuf};
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum ModeArg {
+    Fast,
+    Exact,
+}
+
+#[derive(Args, Debug)]
+pub struct SegmentArgs {
+    /// An 8-bit PNG or JPEG image (RGB, RGBA or grey).
+    pub image: PathBuf,
+    /// Write the 16-bit label image here (region ids from 1).
+    #[arg(long)]
+    pub labels_out: Option<PathBuf>,
+    /// Write the image with region boundaries drawn on it here.
+    #[arg(long)]
+    pub overlay_out: Option<PathBuf>,
+    /// Spatial bandwidth, pixels [default: segment.hs of the config, 7].
+    #[arg(long, allow_negative_numbers = true)]
+    pub hs: Option<f64>,
+    /// Range bandwidth, L*u*v* [default: segment.hr, 6.5].
+    #[arg(long, allow_negative_numbers = true)]
+    pub hr: Option<f64>,
+    /// Smallest region, pixels [default: segment.min_region, 50].
+    #[arg(long)]
+    pub min_region: Option<u32>,
+    #[arg(long, value_enum)]
+    pub mode: Option<ModeArg>,
+    /// Configuration whose [segment] gives the defaults.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+}
+
+/// Loads an 8-bit image as RGB; anything else is refused by name.
+pub fn load_rgb(path: &Path) -> Result<RgbImage> {
+    let img = image::open(path)
+        .with_context(|| format!("{}: cannot read as PNG or JPEG", path.display()))?;
+    use image::DynamicImage::*;
+    Ok(match img {
+        ImageRgb8(i) => i,
+        ImageRgba8(_) | ImageLuma8(_) | ImageLumaA8(_) => img.to_rgb8(),
+        other => bail!("{}: a {:?} image; segment takes 8-bit RGB, RGBA or grey (convert 16-bit or float images first)", path.display(), other.color()),
+    })
+}
+
+fn boundaries(img: &RgbImage, labels: &[u32]) -> RgbImage {
+    let (w, h) = img.dimensions();
+    let mut out = img.clone();
+    for y in 0..h {
+        for x in 0..w {
+            let i = (y * w + x) as usize;
+            let edge = (x + 1 < w && labels[i + 1] != labels[i])
+                || (y + 1 < h && labels[i + w as usize] != labels[i]);
+            if edge {
+                out.put_pixel(x, y, Rgb([255, 40, 40]));
+            }
+        }
+    }
+    out
+}
+
+pub fn segment(a: &SegmentArgs) -> Result<()> {
+    let defaults = match &a.config {
+        Some(p) => Config::load(p)?.segment,
+        None => {
+            let p = super::default_config_path();
+            if p.exists() {
+                Config::load(&p)?.segment
+            } else {
+                Default::default()
+            }
+        }
+    };
+    let mode = match a.mode {
+        Some(ModeArg::Fast) => Mode::Fast,
+        Some(ModeArg::Exact) => Mode::Exact,
+        None => match defaults.mode {
+            SegmentMode::Fast => Mode::Fast,
+            SegmentMode::Exact => Mode::Exact,
+        },
+    };
+    let params = MeanShiftParams {
+        hs: a.hs.unwrap_or(defaults.hs),
+        hr: a.hr.unwrap_or(defaults.hr),
+        min_region: a.min_region.unwrap_or(defaults.min_region),
+        mode,
+    };
+    let img = load_rgb(&a.image)?;
+    let t = std::time::Instant::now();
+    let out = mean_shift(&img, &params)
+        .with_context(|| format!("cannot segment {}", a.image.display()))?;
+    let took = t.elapsed();
+    let seg = &out.segmentation;
+    eprintln!(
+        "{}: {}x{}, {} regions ({}, hs {}, hr {}, min region {}) in {:.3} s",
+        a.image.display(),
+        seg.width,
+        seg.height,
+        seg.regions,
+        seg.method,
+        params.hs,
+        params.hr,
+        params.min_region,
+        took.as_secs_f64()
+    );
+    if let Some(p) = &a.labels_out {
+        if seg.regions > u16::MAX as u32 {
+            bail!(
+                "{} regions do not fit a 16-bit label image; raise --min-region or --hr",
+                seg.regions
+            );
+        }
+        let buf: ImageBuffer<Luma<u16>, Vec<u16>> = ImageBuffer::from_raw(
+            seg.width,
+            seg.height,
+            seg.labels.iter().map(|&l| l as u16).collect(),
+        )
+        .expect("sized");
+        buf.save(p)
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    if let Some(p) = &a.overlay_out {
+        boundaries(&img, &seg.labels)
+            .save(p)
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    Ok(())
+}

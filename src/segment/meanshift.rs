@@ -1,0 +1,171 @@
+//! Mean-shift filtering in the joint spatial-range domain (Comaniciu & Meer
+//! 2002): every pixel's 5-D point (x, y, L, u, v) climbs to the mode of the
+//! density under a uniform product kernel, as in EDISON: a sample counts when
+//! it lies inside the spatial disc (dx^2 + dy^2 < hs^2) and inside the range
+//! ball (|dc| < hr, the L difference counting double while the window's L is
+//! above 80). The pixel keeps the range part of its mode; that is the
+//! filtered image the region stage groups.
+//!
+//! Convergence as in EDISON: stop when the squared shift falls below 0.01
+//! (in pixels and L*u*v* units) or after 100 iterations.
+
+use super::luv::Luv;
+use rayon::prelude::*;
+
+pub const EPSILON: f32 = 0.01;
+pub const MAX_ITERATIONS: u32 = 100;
+
+/// Bandwidths of the joint domain.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bandwidth {
+    pub hs: f32,
+    pub hr: f32,
+}
+
+/// One mean-shift step from `y`: the mean of the window's samples.
+#[inline]
+fn mean_in_window(
+    luv: &[Luv],
+    w: usize,
+    h: usize,
+    y: [f32; 5],
+    bw: Bandwidth,
+    r: i64,
+) -> Option<[f32; 5]> {
+    let (inv_s, inv_r) = (1.0 / (bw.hs * bw.hs), 1.0 / (bw.hr * bw.hr));
+    let (xc, yc) = (y[0].round() as i64, y[1].round() as i64);
+    let (x0, x1) = (
+        (xc - r).max(0) as usize,
+        ((xc + r).min(w as i64 - 1)).max(-1),
+    );
+    let (y0, y1) = (
+        (yc - r).max(0) as usize,
+        ((yc + r).min(h as i64 - 1)).max(-1),
+    );
+    if x1 < 0 || y1 < 0 {
+        return None;
+    }
+    let mut sum = [0.0f32; 5];
+    let mut n = 0u32;
+    let wl = if y[2] > 80.0 { 4.0 } else { 1.0 };
+    for yy in y0..=y1 as usize {
+        let dy = yy as f32 - y[1];
+        let dy2 = dy * dy * inv_s;
+        if dy2 >= 1.0 {
+            continue;
+        }
+        let row = &luv[yy * w..yy * w + w];
+        for xx in x0..=x1 as usize {
+            let dx = xx as f32 - y[0];
+            let ds = dx * dx * inv_s + dy2;
+            if ds >= 1.0 {
+                continue;
+            }
+            let c = row[xx];
+            let (d0, d1, d2) = (c[0] - y[2], c[1] - y[3], c[2] - y[4]);
+            if (wl * d0 * d0 + d1 * d1 + d2 * d2) * inv_r < 1.0 {
+                sum[0] += xx as f32;
+                sum[1] += yy as f32;
+                sum[2] += c[0];
+                sum[3] += c[1];
+                sum[4] += c[2];
+                n += 1;
+            }
+        }
+    }
+    (n > 0).then(|| sum.map(|s| s / n as f32))
+}
+
+/// The converged joint-domain point of the pixel at (x, y).
+pub fn climb(luv: &[Luv], w: usize, h: usize, x: usize, y: usize, bw: Bandwidth) -> [f32; 5] {
+    let r = bw.hs.ceil() as i64;
+    let c = luv[y * w + x];
+    let mut p = [x as f32, y as f32, c[0], c[1], c[2]];
+    for _ in 0..MAX_ITERATIONS {
+        let Some(m) = mean_in_window(luv, w, h, p, bw, r) else {
+            break;
+        };
+        let shift: f32 = m.iter().zip(&p).map(|(a, b)| (a - b) * (a - b)).sum();
+        p = m;
+        if shift < EPSILON {
+            break;
+        }
+    }
+    p
+}
+
+/// Filters every pixel (rows in parallel); returns each pixel's mode colour.
+pub fn filter(luv: &[Luv], w: usize, h: usize, bw: Bandwidth) -> Vec<Luv> {
+    let mut out = vec![[0.0f32; 3]; luv.len()];
+    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        for (x, o) in row.iter_mut().enumerate() {
+            let p = climb(luv, w, h, x, y, bw);
+            *o = [p[2], p[3], p[4]];
+        }
+    });
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The same procedure with every pixel of the image tested against the
+    /// kernel: no window, no shortcuts.
+    fn brute_force(luv: &[Luv], w: usize, h: usize, bw: Bandwidth) -> Vec<Luv> {
+        (0..w * h)
+            .map(|i| {
+                let c = luv[i];
+                let mut p = [(i % w) as f32, (i / w) as f32, c[0], c[1], c[2]];
+                for _ in 0..MAX_ITERATIONS {
+                    let (mut s, mut n) = ([0.0f32; 5], 0);
+                    for (j, q) in luv.iter().enumerate() {
+                        let v = [(j % w) as f32, (j / w) as f32, q[0], q[1], q[2]];
+                        let ds: f32 = (0..2).map(|k| ((v[k] - p[k]) / bw.hs).powi(2)).sum();
+                        let wl = if p[2] > 80.0 { 4.0 } else { 1.0 };
+                        let dr: f32 = (2..5)
+                            .map(|k| {
+                                ((v[k] - p[k]) / bw.hr).powi(2) * if k == 2 { wl } else { 1.0 }
+                            })
+                            .sum();
+                        if ds < 1.0 && dr < 1.0 {
+                            (0..5).for_each(|k| s[k] += v[k]);
+                            n += 1;
+                        }
+                    }
+                    let m = s.map(|v| v / n as f32);
+                    let shift: f32 = m.iter().zip(&p).map(|(a, b)| (a - b) * (a - b)).sum();
+                    p = m;
+                    if shift < EPSILON {
+                        break;
+                    }
+                }
+                [p[2], p[3], p[4]]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn windowed_filter_matches_brute_force() {
+        let (w, h) = (24, 18);
+        let luv: Vec<Luv> = (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as f32, (i / w) as f32);
+                let step = if x + 0.5 * y > 16.0 { 30.0 } else { 0.0 };
+                [
+                    40.0 + step + ((i * 7919) % 13) as f32 * 0.4,
+                    5.0 + ((i * 104729) % 7) as f32 * 0.3,
+                    -3.0 + step * 0.2,
+                ]
+            })
+            .collect();
+        let bw = Bandwidth { hs: 3.5, hr: 6.5 };
+        let fast = filter(&luv, w, h, bw);
+        let slow = brute_force(&luv, w, h, bw);
+        for (a, b) in fast.iter().zip(&slow) {
+            for k in 0..3 {
+                assert!((a[k] - b[k]).abs() < 1e-3, "{a:?} vs {b:?}");
+            }
+        }
+    }
+}

@@ -1,0 +1,291 @@
+//! From filtered pixels to regions, as EDISON does after mean-shift:
+//! 1. fusion: 8-connected pixels whose filtered colours differ by less than
+//!    `FUSE_TOLERANCE` in every channel (the same mode, up to convergence
+//!    noise) become one region;
+//! 2. transitive closure: adjacent regions whose mean modes are within half
+//!    the range bandwidth (normalised squared distance < 0.25, the L
+//!    difference counting double above L = 80, where the eye separates
+//!    bright tones more finely) merge, until none do;
+//! 3. pruning: regions smaller than the minimum size merge into the adjacent
+//!    region closest in colour, until none is left (or it has no neighbour).
+//! Then the region adjacency graph with shared boundary lengths, and the
+//! per-region statistics the edge-merging stage consumes.
+
+use super::luv::Luv;
+
+/// Statistics of one region (label = index + 1).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RegionStats {
+    pub area: u64,
+    /// Mean L*u*v* colour of its pixels' modes (or of its pixels).
+    pub mean: Luv,
+    /// `[x0, y0, x1, y1]`, inclusive-exclusive.
+    pub bbox: [u32; 4],
+}
+
+/// Two adjacent regions and the length of their common boundary: the number
+/// of 4-adjacent pixel pairs with one pixel in each.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Adjacency {
+    pub a: u32,
+    pub b: u32,
+    pub boundary_px: u32,
+}
+
+/// Regions of a label image (labels `1..=stats.len()`), their graph and stats.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RegionMap {
+    pub stats: Vec<RegionStats>,
+    /// Sorted by (a, b), a < b.
+    pub adjacency: Vec<Adjacency>,
+}
+
+fn dist2(a: &Luv, b: &Luv) -> f32 {
+    (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)
+}
+
+struct UnionFind(Vec<u32>);
+
+impl UnionFind {
+    fn new(n: usize) -> Self {
+        UnionFind((0..n as u32).collect())
+    }
+    fn find(&mut self, mut i: u32) -> u32 {
+        while self.0[i as usize] != i {
+            let p = self.0[self.0[i as usize] as usize];
+            self.0[i as usize] = p;
+            i = p;
+        }
+        i
+    }
+    fn union(&mut self, a: u32, b: u32) -> bool {
+        let (ra, rb) = (self.find(a), self.find(b));
+        if ra == rb {
+            return false;
+        }
+        self.0[ra.max(rb) as usize] = ra.min(rb);
+        true
+    }
+}
+
+/// Per-channel tolerance under which two filtered pixels share a mode.
+pub const FUSE_TOLERANCE: f32 = 1.0;
+
+/// Whether two modes are close enough to be one region (see module doc).
+fn close_modes(a: &Luv, b: &Luv, hr: f32) -> bool {
+    let l = (a[0] - b[0]) / hr;
+    let wl = if a[0] > 80.0 { 4.0 } else { 1.0 };
+    wl * l * l + ((a[1] - b[1]) / hr).powi(2) + ((a[2] - b[2]) / hr).powi(2) < 0.25
+}
+
+/// 8-connected fill of pixels sharing a mode: labels (1-based) and count.
+pub fn fuse(modes: &[Luv], w: usize, h: usize) -> (Vec<u32>, u32) {
+    let mut labels = vec![0u32; modes.len()];
+    let mut next = 0u32;
+    let mut stack = Vec::new();
+    let same = |a: &Luv, b: &Luv| (0..3).all(|k| (a[k] - b[k]).abs() < FUSE_TOLERANCE);
+    for start in 0..modes.len() {
+        if labels[start] != 0 {
+            continue;
+        }
+        next += 1;
+        labels[start] = next;
+        stack.push(start);
+        while let Some(i) = stack.pop() {
+            let (x, y) = ((i % w) as i64, (i / w) as i64);
+            for dy in -1..=1i64 {
+                for dx in -1..=1i64 {
+                    let (nx, ny) = (x + dx, y + dy);
+                    if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
+                        continue;
+                    }
+                    let j = ny as usize * w + nx as usize;
+                    if labels[j] == 0 && same(&modes[j], &modes[i]) {
+                        labels[j] = next;
+                        stack.push(j);
+                    }
+                }
+            }
+        }
+    }
+    (labels, next)
+}
+
+/// Adjacent label pairs (a < b) with their boundary length, from a label image.
+pub fn adjacency(labels: &[u32], w: usize) -> Vec<Adjacency> {
+    let h = labels.len() / w;
+    let mut keys: Vec<u64> = Vec::new();
+    for y in 0..h {
+        for x in 0..w {
+            let i = y * w + x;
+            let a = labels[i];
+            let mut push = |b: u32| {
+                if a != b {
+                    keys.push(((a.min(b) as u64) << 32) | a.max(b) as u64);
+                }
+            };
+            if x + 1 < w {
+                push(labels[i + 1]);
+            }
+            if y + 1 < h {
+                push(labels[i + w]);
+            }
+        }
+    }
+    keys.sort_unstable();
+    let mut out: Vec<Adjacency> = Vec::new();
+    for k in keys {
+        let (a, b) = ((k >> 32) as u32, k as u32);
+        match out.last_mut() {
+            Some(e) if e.a == a && e.b == b => e.boundary_px += 1,
+            _ => out.push(Adjacency {
+                a,
+                b,
+                boundary_px: 1,
+            }),
+        }
+    }
+    out
+}
+
+/// Per-region area, mean colour (of `colours`) and bounding box.
+pub fn stats(labels: &[u32], w: usize, n: u32, colours: &[Luv]) -> Vec<RegionStats> {
+    let mut acc = vec![(0u64, [0.0f64; 3], [u32::MAX, u32::MAX, 0, 0]); n as usize];
+    for (i, (&l, c)) in labels.iter().zip(colours).enumerate() {
+        let (x, y) = ((i % w) as u32, (i / w) as u32);
+        let a = &mut acc[l as usize - 1];
+        a.0 += 1;
+        for k in 0..3 {
+            a.1[k] += c[k] as f64;
+        }
+        a.2 = [
+            a.2[0].min(x),
+            a.2[1].min(y),
+            a.2[2].max(x + 1),
+            a.2[3].max(y + 1),
+        ];
+    }
+    acc.into_iter()
+        .map(|(area, s, bbox)| RegionStats {
+            area,
+            mean: s.map(|v| (v / area.max(1) as f64) as f32),
+            bbox,
+        })
+        .collect()
+}
+
+/// Renumbers labels through `uf` to 1..=n in raster order of first appearance.
+fn relabel(labels: &mut [u32], uf: &mut UnionFind) -> u32 {
+    let mut map = vec![0u32; uf.0.len()];
+    let mut next = 0;
+    for l in labels.iter_mut() {
+        let r = uf.find(*l - 1) as usize;
+        if map[r] == 0 {
+            next += 1;
+            map[r] = next;
+        }
+        *l = map[r];
+    }
+    next
+}
+
+/// Merges adjacent regions whose mean modes are close (see module doc),
+/// until none are.
+pub fn transitive_closure(labels: &mut [u32], n: &mut u32, w: usize, modes: &[Luv], hr: f32) {
+    for _ in 0..100 {
+        let st = stats(labels, w, *n, modes);
+        let mut uf = UnionFind::new(*n as usize);
+        let mut merged = false;
+        for e in adjacency(labels, w) {
+            if close_modes(&st[e.a as usize - 1].mean, &st[e.b as usize - 1].mean, hr) {
+                merged |= uf.union(e.a - 1, e.b - 1);
+            }
+        }
+        if !merged {
+            return;
+        }
+        *n = relabel(labels, &mut uf);
+    }
+}
+
+/// Merges every region smaller than `min_region` into its neighbour closest
+/// in colour, until none is left.
+pub fn prune(labels: &mut [u32], n: &mut u32, w: usize, modes: &[Luv], min_region: u64) {
+    for _ in 0..1000 {
+        let st = stats(labels, w, *n, modes);
+        if st.iter().all(|s| s.area >= min_region) {
+            return;
+        }
+        let mut best: Vec<Option<(f32, u32)>> = vec![None; *n as usize];
+        for e in adjacency(labels, w) {
+            for (small, other) in [(e.a, e.b), (e.b, e.a)] {
+                if st[small as usize - 1].area < min_region {
+                    let d = dist2(&st[small as usize - 1].mean, &st[other as usize - 1].mean);
+                    let slot = &mut best[small as usize - 1];
+                    if slot.map_or(true, |(bd, bo)| d < bd || (d == bd && other < bo)) {
+                        *slot = Some((d, other));
+                    }
+                }
+            }
+        }
+        let mut uf = UnionFind::new(*n as usize);
+        let mut merged = false;
+        for (i, b) in best.iter().enumerate() {
+            if let Some((_, other)) = b {
+                merged |= uf.union(i as u32, other - 1);
+            }
+        }
+        if !merged {
+            return;
+        }
+        *n = relabel(labels, &mut uf);
+    }
+}
+
+impl RegionMap {
+    pub fn build(labels: &[u32], w: usize, n: u32, colours: &[Luv]) -> RegionMap {
+        RegionMap {
+            stats: stats(labels, w, n, colours),
+            adjacency: adjacency(labels, w),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fusion_closure_and_pruning() {
+        // 6x4: left half colour A, right half B, one odd pixel in A.
+        let (w, h) = (6, 4);
+        let mut modes: Vec<Luv> = (0..w * h)
+            .map(|i| {
+                if i % w < 3 {
+                    [20.0, 0.0, 0.0]
+                } else {
+                    [60.0, 0.0, 0.0]
+                }
+            })
+            .collect();
+        modes[w + 1] = [21.0, 30.0, 0.0];
+        let (mut labels, mut n) = fuse(&modes, w, h);
+        assert_eq!(n, 3);
+        transitive_closure(&mut labels, &mut n, w, &modes, 6.5);
+        assert_eq!(n, 3, "the odd pixel is far in colour from both");
+        prune(&mut labels, &mut n, w, &modes, 2);
+        assert_eq!(n, 2, "the one-pixel region joins its closest neighbour");
+        assert_eq!(labels[w + 1], labels[0]);
+        let map = RegionMap::build(&labels, w, n, &modes);
+        assert_eq!(
+            map.adjacency,
+            vec![Adjacency {
+                a: 1,
+                b: 2,
+                boundary_px: 4
+            }]
+        );
+        assert_eq!(map.stats[0].area, 12);
+        assert_eq!(map.stats[1].bbox, [3, 0, 6, 4]);
+    }
+}
