@@ -115,16 +115,9 @@ pub fn fast_modes(luv: &[Luv], w: usize, h: usize, hs: f64, hr: f64) -> Vec<Luv>
     let (sw, sh) = (w.div_ceil(f), h.div_ceil(f));
     let mut small = vec![[0.0f32; 3]; sw * sh];
     small.par_chunks_mut(sw).enumerate().for_each(|(sy, row)| {
+        let y = (sy * f + f / 2).min(h - 1);
         for (sx, o) in row.iter_mut().enumerate() {
-            let (mut s, mut n) = ([0.0f32; 3], 0.0f32);
-            for y in sy * f..((sy + 1) * f).min(h) {
-                for x in sx * f..((sx + 1) * f).min(w) {
-                    let c = luv[y * w + x];
-                    (0..3).for_each(|k| s[k] += c[k]);
-                    n += 1.0;
-                }
-            }
-            *o = s.map(|v| v / n);
+            *o = luv[y * w + (sx * f + f / 2).min(w - 1)];
         }
     });
     let coarse = meanshift::filter(

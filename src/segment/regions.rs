@@ -40,8 +40,11 @@ pub struct RegionMap {
     pub adjacency: Vec<Adjacency>,
 }
 
-fn dist2(a: &Luv, b: &Luv) -> f32 {
-    (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)
+/// Squared colour distance with EDISON's weighting: the L difference counts
+/// double when the first colour is brighter than L = 80.
+fn weighted_dist2(a: &Luv, b: &Luv) -> f32 {
+    let wl = if a[0] > 80.0 { 4.0 } else { 1.0 };
+    wl * (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)
 }
 
 struct UnionFind(Vec<u32>);
@@ -73,9 +76,7 @@ pub const FUSE_TOLERANCE: f32 = 1.0;
 
 /// Whether two modes are close enough to be one region (see module doc).
 fn close_modes(a: &Luv, b: &Luv, hr: f32) -> bool {
-    let l = (a[0] - b[0]) / hr;
-    let wl = if a[0] > 80.0 { 4.0 } else { 1.0 };
-    wl * l * l + ((a[1] - b[1]) / hr).powi(2) + ((a[2] - b[2]) / hr).powi(2) < 0.25
+    weighted_dist2(a, b) / (hr * hr) < 0.25
 }
 
 /// 8-connected fill of pixels sharing a mode: labels (1-based) and count.
@@ -189,10 +190,19 @@ fn relabel(labels: &mut [u32], uf: &mut UnionFind) -> u32 {
     next
 }
 
-/// Merges adjacent regions whose mean modes are close (see module doc),
-/// until none are.
+/// Merges adjacent regions whose mean modes are close (see module doc).
+///
+/// Two passes, as EDISON does in effect: a first pass, then further passes
+/// only until one of them merges something (EDISON's loop stops at the
+/// first pass that changes the region count). Merging to a fixed point
+/// instead would chain regions along slow colour gradients, pale rock into
+/// floor, far beyond what the paper's hr means.
 pub fn transitive_closure(labels: &mut [u32], n: &mut u32, w: usize, modes: &[Luv], hr: f32) {
-    for _ in 0..100 {
+    let mut passes_that_merged = 0;
+    for _ in 0..11 {
+        if passes_that_merged == 2 {
+            return;
+        }
         let st = stats(labels, w, *n, modes);
         let mut uf = UnionFind::new(*n as usize);
         let mut merged = false;
@@ -201,10 +211,10 @@ pub fn transitive_closure(labels: &mut [u32], n: &mut u32, w: usize, modes: &[Lu
                 merged |= uf.union(e.a - 1, e.b - 1);
             }
         }
-        if !merged {
-            return;
+        if merged {
+            passes_that_merged += 1;
+            *n = relabel(labels, &mut uf);
         }
-        *n = relabel(labels, &mut uf);
     }
 }
 
@@ -220,7 +230,8 @@ pub fn prune(labels: &mut [u32], n: &mut u32, w: usize, modes: &[Luv], min_regio
         for e in adjacency(labels, w) {
             for (small, other) in [(e.a, e.b), (e.b, e.a)] {
                 if st[small as usize - 1].area < min_region {
-                    let d = dist2(&st[small as usize - 1].mean, &st[other as usize - 1].mean);
+                    let d =
+                        weighted_dist2(&st[small as usize - 1].mean, &st[other as usize - 1].mean);
                     let slot = &mut best[small as usize - 1];
                     if slot.map_or(true, |(bd, bo)| d < bd || (d == bd && other < bo)) {
                         *slot = Some((d, other));

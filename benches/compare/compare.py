@@ -1,0 +1,75 @@
+"""Times EDISON (pymeanshift), OpenCV's pyrMeanShiftFiltering + labelling and
+oresight's segment on the same images, and scores each against EDISON with
+the adjusted Rand index. Prints one table. Run by run.sh."""
+import os, subprocess, sys, time
+import cv2
+import numpy as np
+import pymeanshift as pms
+
+HS, HR, M = 7, 6.5, 50
+ORESIGHT = sys.argv[1]
+IMAGES = sys.argv[2:]
+
+
+def ari(a, b):
+    a = a.ravel().astype(np.int64)
+    b = b.ravel().astype(np.int64)
+    _, ai = np.unique(a, return_inverse=True)
+    _, bi = np.unique(b, return_inverse=True)
+    _, nij = np.unique(ai * (bi.max() + 1) + bi, return_counts=True)
+    c2 = lambda x: (x * (x - 1) / 2.0).sum()
+    idx, sa, sb = c2(nij), c2(np.bincount(ai)), c2(np.bincount(bi))
+    tot = len(a) * (len(a) - 1) / 2.0
+    exp = sa * sb / tot
+    return (idx - exp) / (0.5 * (sa + sb) - exp)
+
+
+def opencv_segment(rgb):
+    filtered = cv2.pyrMeanShiftFiltering(rgb[:, :, ::-1].copy(), HS, HR)
+    key = filtered.astype(np.int32)
+    key = (key[:, :, 0] << 16) | (key[:, :, 1] << 8) | key[:, :, 2]
+    same = np.ones(key.shape, np.uint8)
+    same[:, :-1] &= (key[:, :-1] == key[:, 1:])
+    same[:-1, :] &= (key[:-1, :] == key[1:, :])
+    n, labels = cv2.connectedComponents(same, connectivity=4)
+    return labels, n
+
+
+def oresight_segment(path, mode, out):
+    r = subprocess.run([ORESIGHT, "segment", path, "--mode", mode, "--labels-out", out], capture_output=True, text=True, check=True)
+    secs = float(r.stderr.strip().split(" in ")[-1].split(" s")[0])
+    return cv2.imread(out, cv2.IMREAD_UNCHANGED), secs
+
+
+rows = []
+for path in IMAGES:
+    rgb = cv2.imread(path)[:, :, ::-1].copy()
+    h, w = rgb.shape[:2]
+    mp = w * h / 1e6
+    print(f"{os.path.basename(path)} {w}x{h}: EDISON (speedup none)...", file=sys.stderr, flush=True)
+    t = time.time()
+    _, ed, ed_n = pms.segment(rgb, spatial_radius=HS, range_radius=HR, min_density=M, speedup_level=0)
+    t_ed = time.time() - t
+    print("  EDISON (high speedup)...", file=sys.stderr, flush=True)
+    t = time.time()
+    _, edh, edh_n = pms.segment(rgb, spatial_radius=HS, range_radius=HR, min_density=M, speedup_level=2)
+    t_edh = time.time() - t
+    print("  OpenCV...", file=sys.stderr, flush=True)
+    t = time.time()
+    cvl, cv_n = opencv_segment(rgb)
+    t_cv = time.time() - t
+    print("  oresight...", file=sys.stderr, flush=True)
+    ex, t_ex = oresight_segment(path, "exact", "/tmp/oresight-compare-ex.png")
+    fa, t_fa = oresight_segment(path, "fast", "/tmp/oresight-compare-fa.png")
+    for name, secs, labels, n in [
+        ("EDISON speedup none", t_ed, ed, ed_n),
+        ("EDISON speedup high", t_edh, edh, edh_n),
+        ("OpenCV pyrMeanShift+label", t_cv, cvl, cv_n),
+        ("oresight exact", t_ex, ex, len(np.unique(ex))),
+        ("oresight fast", t_fa, fa, len(np.unique(fa))),
+    ]:
+        rows.append((os.path.basename(path), f"{w}x{h}", name, secs, mp / secs, n, ari(ed, labels), secs / t_fa))
+
+print(f"{'image':<16} {'size':>9} {'method':<27} {'seconds':>8} {'MP/s':>7} {'regions':>7} {'ARI vs EDISON':>13} {'x oresight fast':>15}")
+for r in rows:
+    print(f"{r[0]:<16} {r[1]:>9} {r[2]:<27} {r[3]:>8.3f} {r[4]:>7.2f} {r[5]:>7} {r[6]:>13.3f} {r[7]:>15.1f}")
