@@ -24,8 +24,8 @@ def ari(a, b):
     return (idx - exp) / (0.5 * (sa + sb) - exp)
 
 
-def opencv_segment(rgb):
-    filtered = cv2.pyrMeanShiftFiltering(rgb[:, :, ::-1].copy(), HS, HR)
+def opencv_segment(bgr):
+    filtered = cv2.pyrMeanShiftFiltering(bgr, HS, HR)
     key = filtered.astype(np.int32)
     key = (key[:, :, 0] << 16) | (key[:, :, 1] << 8) | key[:, :, 2]
     same = np.ones(key.shape, np.uint8)
@@ -43,20 +43,22 @@ def oresight_segment(path, mode, out):
 
 rows = []
 for path in IMAGES:
-    rgb = cv2.imread(path)[:, :, ::-1].copy()
-    h, w = rgb.shape[:2]
+    # pymeanshift takes OpenCV's BGR order (as its own example passes
+    # cv2.imread output); feeding it RGB swaps red and blue inside EDISON.
+    bgr = cv2.imread(path)
+    h, w = bgr.shape[:2]
     mp = w * h / 1e6
     print(f"{os.path.basename(path)} {w}x{h}: EDISON (speedup none)...", file=sys.stderr, flush=True)
     t = time.time()
-    _, ed, ed_n = pms.segment(rgb, spatial_radius=HS, range_radius=HR, min_density=M, speedup_level=0)
+    _, ed, ed_n = pms.segment(bgr, spatial_radius=HS, range_radius=HR, min_density=M, speedup_level=0)
     t_ed = time.time() - t
     print("  EDISON (high speedup)...", file=sys.stderr, flush=True)
     t = time.time()
-    _, edh, edh_n = pms.segment(rgb, spatial_radius=HS, range_radius=HR, min_density=M, speedup_level=2)
+    _, edh, edh_n = pms.segment(bgr, spatial_radius=HS, range_radius=HR, min_density=M, speedup_level=2)
     t_edh = time.time() - t
     print("  OpenCV...", file=sys.stderr, flush=True)
     t = time.time()
-    cvl, cv_n = opencv_segment(rgb)
+    cvl, cv_n = opencv_segment(bgr)
     t_cv = time.time() - t
     print("  oresight...", file=sys.stderr, flush=True)
     ex, t_ex = oresight_segment(path, "exact", "/tmp/oresight-compare-ex.png")

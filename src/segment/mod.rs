@@ -82,22 +82,21 @@ pub struct Segmented {
     pub filtered: Vec<Luv>,
 }
 
-/// Block-average downscaling factor of the fast mode: the coarse image keeps
-/// a spatial bandwidth of about 2.5-3.5 pixels, enough for the kernel to
-/// see a neighbourhood, small enough to be cheap.
+/// Seed spacing of the fast mode: one seed per f x f pixels, f about hs / 1.75
+/// (4 for the paper's hs = 7), so that several seeds fall in every kernel
+/// window and every region of at least `min_region` pixels holds seeds.
 pub fn fast_factor(hs: f64) -> usize {
-    ((hs / 2.5).floor() as usize).max(1)
+    ((hs / 1.75).floor() as usize).max(1)
 }
 
-/// Fast mode's filtered image: mean-shift on the image averaged over f x f
-/// blocks with hs / f, then every full-resolution pixel takes, of the modes
-/// of its four nearest coarse pixels, the one closest to its own colour, so
-/// that region boundaries stay on the full-resolution edges.
-///
-/// Known weakness (measured, not yet solved): blocks that straddle a faint
-/// edge converge to in-between modes, and the regions they form can bridge
-/// the transitive closure across the edge, so a rock as pale as the floor
-/// may merge with it where exact mode keeps it apart.
+/// Fast mode's filtered image: only one seed pixel per f x f block climbs
+/// to its mode, with the full bandwidths and the full-resolution data (the
+/// same kernel as exact mode, so faint rock/floor boundaries survive as they
+/// do there); every pixel then takes, of the modes of its four nearest
+/// seeds, the one closest to its own colour, so that region boundaries stay
+/// on the full-resolution edges. A smaller kernel on a downscaled image was
+/// tried first and merged pale rocks into the floor: the support of hs
+/// matters more than the number of climbs.
 pub fn fast_modes(luv: &[Luv], w: usize, h: usize, hs: f64, hr: f64) -> Vec<Luv> {
     use rayon::prelude::*;
     let f = fast_factor(hs);
@@ -113,22 +112,18 @@ pub fn fast_modes(luv: &[Luv], w: usize, h: usize, hs: f64, hr: f64) -> Vec<Luv>
         );
     }
     let (sw, sh) = (w.div_ceil(f), h.div_ceil(f));
-    let mut small = vec![[0.0f32; 3]; sw * sh];
-    small.par_chunks_mut(sw).enumerate().for_each(|(sy, row)| {
+    let bw = Bandwidth {
+        hs: hs as f32,
+        hr: hr as f32,
+    };
+    let mut coarse = vec![[0.0f32; 3]; sw * sh];
+    coarse.par_chunks_mut(sw).enumerate().for_each(|(sy, row)| {
         let y = (sy * f + f / 2).min(h - 1);
         for (sx, o) in row.iter_mut().enumerate() {
-            *o = luv[y * w + (sx * f + f / 2).min(w - 1)];
+            let p = meanshift::climb(luv, w, h, (sx * f + f / 2).min(w - 1), y, bw);
+            *o = [p[2], p[3], p[4]];
         }
     });
-    let coarse = meanshift::filter(
-        &small,
-        sw,
-        sh,
-        Bandwidth {
-            hs: (hs / f as f64) as f32,
-            hr: hr as f32,
-        },
-    );
     let mut out = vec![[0.0f32; 3]; w * h];
     out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         let fy = ((y as f32 + 0.5) / f as f32 - 0.5).max(0.0);
