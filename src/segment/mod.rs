@@ -161,28 +161,31 @@ pub fn mean_shift(image: &RgbImage, p: &MeanShiftParams) -> Result<Segmented, Se
         }
     }
     let (w, h) = (w as usize, h as usize);
+    let t = std::time::Instant::now();
     let luv = luv::image_to_luv(image);
+    let t_luv = t.elapsed();
     let filtered = match p.mode {
-        Mode::Exact => meanshift::filter(
-            &luv,
-            w,
-            h,
-            Bandwidth {
-                hs: p.hs as f32,
-                hr: p.hr as f32,
-            },
-        ),
+        Mode::Exact => meanshift::filter(&luv, w, h, Bandwidth { hs: p.hs as f32, hr: p.hr as f32 }),
         Mode::Fast => fast_modes(&luv, w, h, p.hs, p.hr),
     };
+    let t_filter = t.elapsed();
     let hr = p.hr as f32;
     let (mut labels, mut n) = regions::fuse(&filtered, w, h);
+    let fused = n;
+    let t_fuse = t.elapsed();
     regions::transitive_closure(&mut labels, &mut n, w, &filtered, hr);
-    regions::prune(
-        &mut labels,
-        &mut n,
+    let t_closure = t.elapsed();
+    regions::prune(&mut labels, &mut n, w, &filtered, p.min_region.max(1) as u64);
+    let t_prune = t.elapsed();
+    tracing::debug!(
+        "mean-shift {}x{}: L*u*v* {:?}, filter {:?}, fusion {:?} ({fused} regions), closure {:?}, pruning {:?} ({n} regions)",
         w,
-        &filtered,
-        p.min_region.max(1) as u64,
+        h,
+        t_luv,
+        t_filter - t_luv,
+        t_fuse - t_filter,
+        t_closure - t_fuse,
+        t_prune - t_closure
     );
     let map = RegionMap::build(&labels, w, n, &filtered);
     Ok(Segmented {
