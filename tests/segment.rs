@@ -132,3 +132,49 @@ fn fast_mode_agrees_with_exact_mode_on_a_sim_frame() {
         "{rock_in_floor} of {rock_px} rock pixels fell into the floor's region"
     );
 }
+
+#[test]
+fn segment_a_recording_and_score_its_labels_alone() {
+    let tmp = tempfile::tempdir().unwrap();
+    let labels = tmp.path().join("lab");
+    let rec = sim_recording();
+    let out = oresight(&[
+        "segment",
+        rec.to_str().unwrap(),
+        "--mode",
+        "fast",
+        "--labels-out",
+        labels.to_str().unwrap(),
+    ]);
+    assert!(out.ok, "{}", out.stderr);
+    assert_eq!(
+        std::fs::read_dir(&labels).unwrap().count(),
+        3,
+        "one label image per frame"
+    );
+    let json = tmp.path().join("report.json");
+    let out = oresight(&[
+        "evaluate",
+        "--recording",
+        rec.to_str().unwrap(),
+        "--labels",
+        labels.to_str().unwrap(),
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(out.ok, "{}", out.stderr);
+    assert!(out.stdout.contains("labels only"), "{}", out.stdout);
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap();
+    let o = &report["overall"];
+    assert!(
+        report["missing_results"].as_array().unwrap().is_empty(),
+        "labels alone are scored, not counted missing"
+    );
+    // Mean-shift finds every rock as at least one region of its own.
+    assert!(
+        o["mean_largest_region_cover"].as_f64().unwrap() > 0.7,
+        "{o}"
+    );
+    assert!(o["mean_regions_per_rock"].as_f64().unwrap() >= 1.0, "{o}");
+}

@@ -14,9 +14,10 @@ use std::path::PathBuf;
 #[derive(Args, Debug)]
 pub struct EvaluateArgs {
     /// The recording that was replayed (its truth/ is the reference).
-    #[arg(long, requires_all = ["results", "labels"], conflicts_with_all = ["calibration_truth", "calibration"])]
+    #[arg(long, requires = "labels", conflicts_with_all = ["calibration_truth", "calibration"])]
     pub recording: Option<PathBuf>,
-    /// The replay's results (JSON Lines).
+    /// The replay's results (JSON Lines). Without it only the label images
+    /// are scored (segmentation figures), e.g. those of `oresight segment`.
     #[arg(long)]
     pub results: Option<PathBuf>,
     /// The replay's label images directory.
@@ -41,7 +42,7 @@ pub fn evaluate(a: &EvaluateArgs) -> Result<()> {
         return calibration(a, t, e);
     }
     match (&a.recording, &a.results, &a.labels) {
-        (Some(rec), Some(res), Some(lab)) => scene(a, rec, res, lab),
+        (Some(rec), res, Some(lab)) => scene(a, rec, res.as_ref(), lab),
         _ => bail!("give either --recording, --results and --labels (a replay run), or --calibration-truth and --calibration"),
     }
 }
@@ -95,11 +96,16 @@ fn opt(v: Option<f64>, scale: f64, digits: usize) -> String {
     v.map_or("-".into(), |v| format!("{:.*}", digits, v * scale))
 }
 
-fn scene(a: &EvaluateArgs, rec: &PathBuf, res: &PathBuf, lab: &PathBuf) -> Result<()> {
+fn scene(a: &EvaluateArgs, rec: &PathBuf, res: Option<&PathBuf>, lab: &PathBuf) -> Result<()> {
     let layout = Layout::new(rec);
     let entries = recording::read_frames_csv(&layout)?;
-    let text = std::fs::read_to_string(res)
-        .with_context(|| format!("cannot read results {}", res.display()))?;
+    let labels_only = res.is_none();
+    let text = match res {
+        Some(res) => std::fs::read_to_string(res)
+            .with_context(|| format!("cannot read results {}", res.display()))?,
+        None => String::new(),
+    };
+    let res_name = res.map_or(String::new(), |p| p.display().to_string());
     let mut results: HashMap<u64, FrameResult> = HashMap::new();
     for (n, line) in text
         .lines()
@@ -107,11 +113,7 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: &PathBuf, lab: &PathBuf) -> Resul
         .filter(|(_, l)| !l.trim().is_empty())
     {
         let r: FrameResult = serde_json::from_str(line).with_context(|| {
-            format!(
-                "{}: line {} is not an ore-result/1 object",
-                res.display(),
-                n + 1
-            )
+            format!("{}: line {} is not an ore-result/1 object", res_name, n + 1)
         })?;
         results.insert(r.frame, r);
     }
@@ -149,25 +151,28 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: &PathBuf, lab: &PathBuf) -> Resul
             })
             .collect::<Result<_>>()?;
         let label_path = lab.join(format!("{:06}.png", e.index));
-        let empty;
+        let empty = FrameResult {
+            schema: oresight::result::SCHEMA.into(),
+            frame: e.index,
+            rgb_ts_ns: e.rgb_ts_ns,
+            tof_ts_ns: e.tof_ts_ns,
+            latency_ms: 0.0,
+            floor: None,
+            regions: Vec::new(),
+            warnings: Vec::new(),
+        };
         let (result, pred) = match (
             results.get(&e.index),
             recording::read_label_png(&label_path),
         ) {
             (Some(r), Ok(img)) if img.dimensions() == truth_img.dimensions() => (r, img.into_raw()),
+            // Labels alone (oresight segment): score the partition only.
+            (None, Ok(img)) if labels_only && img.dimensions() == truth_img.dimensions() => {
+                (&empty, img.into_raw())
+            }
             _ => {
                 // No result for this frame: score it as found nothing.
                 missing.push(e.index);
-                empty = FrameResult {
-                    schema: oresight::result::SCHEMA.into(),
-                    frame: e.index,
-                    rgb_ts_ns: e.rgb_ts_ns,
-                    tof_ts_ns: e.tof_ts_ns,
-                    latency_ms: 0.0,
-                    floor: None,
-                    regions: Vec::new(),
-                    warnings: Vec::new(),
-                };
                 (&empty, vec![0u16; truth_img.len()])
             }
         };
@@ -230,6 +235,18 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: &PathBuf, lab: &PathBuf) -> Resul
         opt(o.mean_largest_region_cover, 1.0, 3),
         opt(o.mean_boundary_recall, 1.0, 3)
     );
+    if labels_only {
+        println!("  (labels only: detection, class and measurement figures need --results)");
+        return write_json(
+            &a.json,
+            &Report {
+                recording: rec.display().to_string(),
+                frames,
+                missing_results: missing,
+                overall: o,
+            },
+        );
+    }
     println!(
         "  ore            P {:.3} R {:.3} F1 {:.3} ({} true, {} found, {} right)",
         o.ore_precision, o.ore_recall, o.ore_f1, o.ore.truth, o.ore.predicted, o.ore.true_positives

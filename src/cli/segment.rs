@@ -15,9 +15,11 @@ pub enum ModeArg {
 
 #[derive(Args, Debug)]
 pub struct SegmentArgs {
-    /// An 8-bit PNG or JPEG image (RGB, RGBA or grey).
+    /// An 8-bit PNG or JPEG image (RGB, RGBA or grey), or a recording
+    /// directory: then every RGB frame is segmented.
     pub image: PathBuf,
-    /// Write the 16-bit label image here (region ids from 1).
+    /// Write the 16-bit label image here (region ids from 1); for a
+    /// recording, a directory that receives NNNNNN.png per frame.
     #[arg(long)]
     pub labels_out: Option<PathBuf>,
     /// Write the image with region boundaries drawn on it here.
@@ -67,6 +69,52 @@ fn boundaries(img: &RgbImage, labels: &[u32]) -> RgbImage {
     out
 }
 
+fn save_labels(p: &Path, seg: &oresight::segment::Segmentation) -> Result<()> {
+    if seg.regions > u16::MAX as u32 {
+        bail!(
+            "{} regions do not fit a 16-bit label image; raise --min-region or --hr",
+            seg.regions
+        );
+    }
+    let buf: ImageBuffer<Luma<u16>, Vec<u16>> = ImageBuffer::from_raw(
+        seg.width,
+        seg.height,
+        seg.labels.iter().map(|&l| l as u16).collect(),
+    )
+    .expect("sized");
+    buf.save(p)
+        .with_context(|| format!("cannot write {}", p.display()))
+}
+
+/// Segments every RGB frame of a recording into `DIR/NNNNNN.png`.
+fn segment_recording(a: &SegmentArgs, params: &MeanShiftParams) -> Result<()> {
+    let src = oresight::source::ReplaySource::open(&a.image, false, false)?;
+    let out = a
+        .labels_out
+        .as_ref()
+        .context("a recording needs --labels-out DIR")?;
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    for e in oresight::recording::read_frames_csv(src.layout())? {
+        let pair = match src.read(&e) {
+            Ok(p) => p,
+            Err(err) => {
+                tracing::warn!("skipped {err}");
+                continue;
+            }
+        };
+        let t = std::time::Instant::now();
+        let seg = mean_shift(&pair.rgb.image, params)?.segmentation;
+        eprintln!(
+            "frame {}: {} regions in {:.3} s",
+            e.index,
+            seg.regions,
+            t.elapsed().as_secs_f64()
+        );
+        save_labels(&out.join(format!("{:06}.png", e.index)), &seg)?;
+    }
+    Ok(())
+}
+
 pub fn segment(a: &SegmentArgs) -> Result<()> {
     let defaults = match &a.config {
         Some(p) => Config::load(p)?.segment,
@@ -93,6 +141,9 @@ pub fn segment(a: &SegmentArgs) -> Result<()> {
         min_region: a.min_region.unwrap_or(defaults.min_region),
         mode,
     };
+    if a.image.is_dir() {
+        return segment_recording(a, &params);
+    }
     let img = load_rgb(&a.image)?;
     let t = std::time::Instant::now();
     let out = mean_shift(&img, &params)
@@ -112,20 +163,7 @@ pub fn segment(a: &SegmentArgs) -> Result<()> {
         took.as_secs_f64()
     );
     if let Some(p) = &a.labels_out {
-        if seg.regions > u16::MAX as u32 {
-            bail!(
-                "{} regions do not fit a 16-bit label image; raise --min-region or --hr",
-                seg.regions
-            );
-        }
-        let buf: ImageBuffer<Luma<u16>, Vec<u16>> = ImageBuffer::from_raw(
-            seg.width,
-            seg.height,
-            seg.labels.iter().map(|&l| l as u16).collect(),
-        )
-        .expect("sized");
-        buf.save(p)
-            .with_context(|| format!("cannot write {}", p.display()))?;
+        save_labels(p, seg)?;
     }
     if let Some(p) = &a.overlay_out {
         boundaries(&img, &seg.labels)

@@ -68,7 +68,10 @@ pub fn luv_to_rgb(luv: Luv) -> [u8; 3] {
 
 /// Converts a whole image, rows in parallel.
 pub fn image_to_luv(img: &RgbImage) -> Vec<Luv> {
-    img.as_raw().par_chunks_exact(3).map(|p| rgb_to_luv([p[0], p[1], p[2]])).collect()
+    img.as_raw()
+        .par_chunks_exact(3)
+        .map(|p| rgb_to_luv([p[0], p[1], p[2]]))
+        .collect()
 }
 
 pub fn luv_to_image(width: u32, height: u32, luv: &[Luv]) -> RgbImage {

@@ -165,7 +165,15 @@ pub fn mean_shift(image: &RgbImage, p: &MeanShiftParams) -> Result<Segmented, Se
     let luv = luv::image_to_luv(image);
     let t_luv = t.elapsed();
     let filtered = match p.mode {
-        Mode::Exact => meanshift::filter(&luv, w, h, Bandwidth { hs: p.hs as f32, hr: p.hr as f32 }),
+        Mode::Exact => meanshift::filter(
+            &luv,
+            w,
+            h,
+            Bandwidth {
+                hs: p.hs as f32,
+                hr: p.hr as f32,
+            },
+        ),
         Mode::Fast => fast_modes(&luv, w, h, p.hs, p.hr),
     };
     let t_filter = t.elapsed();
@@ -175,7 +183,13 @@ pub fn mean_shift(image: &RgbImage, p: &MeanShiftParams) -> Result<Segmented, Se
     let t_fuse = t.elapsed();
     regions::transitive_closure(&mut labels, &mut n, w, &filtered, hr);
     let t_closure = t.elapsed();
-    regions::prune(&mut labels, &mut n, w, &filtered, p.min_region.max(1) as u64);
+    regions::prune(
+        &mut labels,
+        &mut n,
+        w,
+        &filtered,
+        p.min_region.max(1) as u64,
+    );
     let t_prune = t.elapsed();
     tracing::debug!(
         "mean-shift {}x{}: L*u*v* {:?}, filter {:?}, fusion {:?} ({fused} regions), closure {:?}, pruning {:?} ({n} regions)",
