@@ -237,16 +237,21 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: Option<&PathBuf>, lab: &PathBuf) 
     );
     if labels_only {
         println!("  (labels only: detection, class and measurement figures need --results)");
-        return write_json(
-            &a.json,
-            &Report {
-                recording: rec.display().to_string(),
-                frames,
-                missing_results: missing,
-                overall: o,
-            },
-        );
+    } else {
+        print_detection(&o);
     }
+    write_json(
+        &a.json,
+        &Report {
+            recording: rec.display().to_string(),
+            frames,
+            missing_results: missing,
+            overall: o,
+        },
+    )
+}
+
+fn print_detection(o: &Overall) {
     println!(
         "  ore            P {:.3} R {:.3} F1 {:.3} ({} true, {} found, {} right)",
         o.ore_precision, o.ore_recall, o.ore_f1, o.ore.truth, o.ore.predicted, o.ore.true_positives
@@ -278,13 +283,4 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: Option<&PathBuf>, lab: &PathBuf) 
         opt(o.floor_mean_angle_deg, 1.0, 3),
         opt(o.floor_mean_dist_m, 1000.0, 1)
     );
-    write_json(
-        &a.json,
-        &Report {
-            recording: rec.display().to_string(),
-            frames,
-            missing_results: missing,
-            overall: o,
-        },
-    )
 }
