@@ -181,15 +181,11 @@ pub fn mean_shift(image: &RgbImage, p: &MeanShiftParams) -> Result<Segmented, Se
     let (mut labels, mut n) = regions::fuse(&filtered, w, h);
     let fused = n;
     let t_fuse = t.elapsed();
-    regions::transitive_closure(&mut labels, &mut n, w, &filtered, hr);
+    let mut graph = regions::MergeGraph::new(&labels, w, n, &filtered);
+    graph.closure(hr);
     let t_closure = t.elapsed();
-    regions::prune(
-        &mut labels,
-        &mut n,
-        w,
-        &filtered,
-        p.min_region.max(1) as u64,
-    );
+    graph.prune(p.min_region.max(1) as u64);
+    n = graph.relabel(&mut labels);
     let t_prune = t.elapsed();
     tracing::debug!(
         "mean-shift {}x{}: L*u*v* {:?}, filter {:?}, fusion {:?} ({fused} regions), closure {:?}, pruning {:?} ({n} regions)",

@@ -175,82 +175,170 @@ pub fn stats(labels: &[u32], w: usize, n: u32, colours: &[Luv]) -> Vec<RegionSta
         .collect()
 }
 
-/// Renumbers labels through `uf` to 1..=n in raster order of first appearance.
-fn relabel(labels: &mut [u32], uf: &mut UnionFind) -> u32 {
-    let mut map = vec![0u32; uf.0.len()];
-    let mut next = 0;
-    for l in labels.iter_mut() {
-        let r = uf.find(*l - 1) as usize;
-        if map[r] == 0 {
-            next += 1;
-            map[r] = next;
-        }
-        *l = map[r];
-    }
-    next
+/// The region graph while regions merge: area and colour sum per region and
+/// the adjacent pairs. Merging happens on the graph, not the image, which is
+/// relabelled once at the end: each pass then costs in regions and edges,
+/// not in pixels.
+///
+/// Region `i` (0-based, in fusion order = raster order of first pixel) is
+/// represented by its union-find root, always the smallest index of its
+/// set, so "smaller id" still means "appears first in raster order".
+pub struct MergeGraph {
+    area: Vec<u64>,
+    sum: Vec<[f64; 3]>,
+    /// Adjacent roots (a < b), sorted, without duplicates.
+    edges: Vec<(u32, u32)>,
+    uf: UnionFind,
 }
 
-/// Merges adjacent regions whose mean modes are close (see module doc).
-///
-/// Two passes, as EDISON does in effect: a first pass, then further passes
-/// only until one of them merges something (EDISON's loop stops at the
-/// first pass that changes the region count). Merging to a fixed point
-/// instead would chain regions along slow colour gradients, pale rock into
-/// floor, far beyond what the paper's hr means.
-pub fn transitive_closure(labels: &mut [u32], n: &mut u32, w: usize, modes: &[Luv], hr: f32) {
-    let mut passes_that_merged = 0;
-    for _ in 0..11 {
-        if passes_that_merged == 2 {
-            return;
-        }
-        let st = stats(labels, w, *n, modes);
-        let mut uf = UnionFind::new(*n as usize);
-        let mut merged = false;
-        for e in adjacency(labels, w) {
-            if close_modes(&st[e.a as usize - 1].mean, &st[e.b as usize - 1].mean, hr) {
-                merged |= uf.union(e.a - 1, e.b - 1);
+impl MergeGraph {
+    /// The graph of a label image (labels 1..=n) with per-pixel colours.
+    pub fn new(labels: &[u32], w: usize, n: u32, colours: &[Luv]) -> MergeGraph {
+        let mut area = vec![0u64; n as usize];
+        let mut sum = vec![[0.0f64; 3]; n as usize];
+        for (&l, c) in labels.iter().zip(colours) {
+            let i = l as usize - 1;
+            area[i] += 1;
+            for k in 0..3 {
+                sum[i][k] += c[k] as f64;
             }
         }
-        if merged {
-            passes_that_merged += 1;
-            *n = relabel(labels, &mut uf);
+        let edges = adjacency(labels, w)
+            .iter()
+            .map(|e| (e.a - 1, e.b - 1))
+            .collect();
+        MergeGraph {
+            area,
+            sum,
+            edges,
+            uf: UnionFind::new(n as usize),
         }
     }
-}
 
-/// Merges every region smaller than `min_region` into its neighbour closest
-/// in colour, until none is left.
-pub fn prune(labels: &mut [u32], n: &mut u32, w: usize, modes: &[Luv], min_region: u64) {
-    for _ in 0..1000 {
-        let st = stats(labels, w, *n, modes);
-        if st.iter().all(|s| s.area >= min_region) {
-            return;
+    fn mean(&self, i: u32) -> Luv {
+        let (s, a) = (self.sum[i as usize], self.area[i as usize].max(1) as f64);
+        [(s[0] / a) as f32, (s[1] / a) as f32, (s[2] / a) as f32]
+    }
+
+    /// Folds the unions made since the last call into the roots' totals and
+    /// the edge list.
+    fn contract(&mut self) {
+        for i in 0..self.area.len() as u32 {
+            let r = self.uf.find(i);
+            if r != i && self.area[i as usize] > 0 {
+                let (a, s) = (self.area[i as usize], self.sum[i as usize]);
+                self.area[r as usize] += a;
+                for k in 0..3 {
+                    self.sum[r as usize][k] += s[k];
+                }
+                self.area[i as usize] = 0;
+                self.sum[i as usize] = [0.0; 3];
+            }
         }
-        let mut best: Vec<Option<(f32, u32)>> = vec![None; *n as usize];
-        for e in adjacency(labels, w) {
-            for (small, other) in [(e.a, e.b), (e.b, e.a)] {
-                if st[small as usize - 1].area < min_region {
-                    let d =
-                        weighted_dist2(&st[small as usize - 1].mean, &st[other as usize - 1].mean);
-                    let slot = &mut best[small as usize - 1];
-                    if slot.map_or(true, |(bd, bo)| d < bd || (d == bd && other < bo)) {
-                        *slot = Some((d, other));
+        let mut edges: Vec<(u32, u32)> = self
+            .edges
+            .iter()
+            .map(|&(a, b)| {
+                let (ra, rb) = (self.uf.find(a), self.uf.find(b));
+                (ra.min(rb), ra.max(rb))
+            })
+            .filter(|(a, b)| a != b)
+            .collect();
+        edges.sort_unstable();
+        edges.dedup();
+        self.edges = edges;
+    }
+
+    /// Transitive closure: adjacent regions whose mean modes are close (see
+    /// module doc) merge. Two passes, as EDISON does in effect: a first pass,
+    /// then further passes only until one of them merges something (EDISON's
+    /// loop stops at the first repeat that changes the region count).
+    /// Merging to a fixed point instead would chain regions along slow colour
+    /// gradients, pale rock into floor, beyond what the paper's hr means.
+    pub fn closure(&mut self, hr: f32) {
+        let mut passes_that_merged = 0;
+        for _ in 0..11 {
+            if passes_that_merged == 2 {
+                return;
+            }
+            let means: Vec<(u32, u32, Luv, Luv)> = self
+                .edges
+                .iter()
+                .map(|&(a, b)| (a, b, self.mean(a), self.mean(b)))
+                .collect();
+            let mut merged = false;
+            for (a, b, ma, mb) in means {
+                if close_modes(&ma, &mb, hr) {
+                    merged |= self.uf.union(a, b);
+                }
+            }
+            if merged {
+                passes_that_merged += 1;
+                self.contract();
+            }
+        }
+    }
+
+    /// Merges every region smaller than `min_region` into its neighbour
+    /// closest in colour (ties to the one appearing first), pass by pass,
+    /// until none is left or a small region has no neighbour.
+    pub fn prune(&mut self, min_region: u64) {
+        for _ in 0..1000 {
+            let mut best: std::collections::HashMap<u32, (f32, u32)> =
+                std::collections::HashMap::new();
+            for &(a, b) in &self.edges {
+                for (small, other) in [(a, b), (b, a)] {
+                    if self.area[small as usize] < min_region {
+                        let d = weighted_dist2(&self.mean(small), &self.mean(other));
+                        let slot = best.entry(small).or_insert((f32::INFINITY, u32::MAX));
+                        if d < slot.0 || (d == slot.0 && other < slot.1) {
+                            *slot = (d, other);
+                        }
                     }
                 }
             }
-        }
-        let mut uf = UnionFind::new(*n as usize);
-        let mut merged = false;
-        for (i, b) in best.iter().enumerate() {
-            if let Some((_, other)) = b {
-                merged |= uf.union(i as u32, other - 1);
+            let mut merged = false;
+            let mut pairs: Vec<(u32, u32)> = best.into_iter().map(|(s, (_, o))| (s, o)).collect();
+            pairs.sort_unstable();
+            for (small, other) in pairs {
+                merged |= self.uf.union(small, other);
             }
+            if !merged {
+                return;
+            }
+            self.contract();
         }
-        if !merged {
-            return;
-        }
-        *n = relabel(labels, &mut uf);
     }
+
+    /// Writes the merged regions into the label image, numbered 1..=n in
+    /// raster order of first appearance; returns n.
+    pub fn relabel(mut self, labels: &mut [u32]) -> u32 {
+        let mut map = vec![0u32; self.area.len()];
+        let mut next = 0;
+        for l in labels.iter_mut() {
+            let r = self.uf.find(*l - 1) as usize;
+            if map[r] == 0 {
+                next += 1;
+                map[r] = next;
+            }
+            *l = map[r];
+        }
+        next
+    }
+}
+
+/// Transitive closure on a label image (see `MergeGraph::closure`).
+pub fn transitive_closure(labels: &mut [u32], n: &mut u32, w: usize, modes: &[Luv], hr: f32) {
+    let mut g = MergeGraph::new(labels, w, *n, modes);
+    g.closure(hr);
+    *n = g.relabel(labels);
+}
+
+/// Pruning on a label image (see `MergeGraph::prune`).
+pub fn prune(labels: &mut [u32], n: &mut u32, w: usize, modes: &[Luv], min_region: u64) {
+    let mut g = MergeGraph::new(labels, w, *n, modes);
+    g.prune(min_region);
+    *n = g.relabel(labels);
 }
 
 impl RegionMap {
