@@ -23,6 +23,10 @@ pub struct Bandwidth {
 }
 
 /// One mean-shift step from `y`: the mean of the window's samples.
+///
+/// Rows are cut to the chord of the spatial disc, so only the range ball is
+/// tested per sample, and the sums are accumulated branch-free so that the
+/// inner loop vectorises.
 #[inline]
 fn mean_in_window(
     luv: &[Luv],
@@ -32,48 +36,45 @@ fn mean_in_window(
     bw: Bandwidth,
     r: i64,
 ) -> Option<[f32; 5]> {
-    let (inv_s, inv_r) = (1.0 / (bw.hs * bw.hs), 1.0 / (bw.hr * bw.hr));
-    let (xc, yc) = (y[0].round() as i64, y[1].round() as i64);
-    let (x0, x1) = (
-        (xc - r).max(0) as usize,
-        ((xc + r).min(w as i64 - 1)).max(-1),
-    );
-    let (y0, y1) = (
-        (yc - r).max(0) as usize,
-        ((yc + r).min(h as i64 - 1)).max(-1),
-    );
-    if x1 < 0 || y1 < 0 {
-        return None;
-    }
-    let mut sum = [0.0f32; 5];
-    let mut n = 0u32;
+    let hs2 = bw.hs * bw.hs;
+    let inv_r = 1.0 / (bw.hr * bw.hr);
     let wl = if y[2] > 80.0 { 4.0 } else { 1.0 };
-    for yy in y0..=y1 as usize {
+    let yc = y[1].round() as i64;
+    let (y0, y1) = ((yc - r).max(0), (yc + r).min(h as i64 - 1));
+    let mut sum = [0.0f32; 5];
+    let mut n = 0.0f32;
+    for yy in y0..=y1 {
         let dy = yy as f32 - y[1];
-        let dy2 = dy * dy * inv_s;
-        if dy2 >= 1.0 {
+        let rem = hs2 - dy * dy;
+        if rem <= 0.0 {
             continue;
         }
-        let row = &luv[yy * w..yy * w + w];
-        for xx in x0..=x1 as usize {
-            let dx = xx as f32 - y[0];
-            let ds = dx * dx * inv_s + dy2;
-            if ds >= 1.0 {
-                continue;
-            }
-            let c = row[xx];
-            let (d0, d1, d2) = (c[0] - y[2], c[1] - y[3], c[2] - y[4]);
-            if (wl * d0 * d0 + d1 * d1 + d2 * d2) * inv_r < 1.0 {
-                sum[0] += xx as f32;
-                sum[1] += yy as f32;
-                sum[2] += c[0];
-                sum[3] += c[1];
-                sum[4] += c[2];
-                n += 1;
-            }
+        // Samples strictly inside the disc: |dx| < sqrt(rem).
+        let half = rem.sqrt();
+        let xa = ((y[0] - half).floor() as i64 + 1).max(0);
+        let xb = ((y[0] + half).ceil() as i64 - 1).min(w as i64 - 1);
+        if xa > xb {
+            continue;
         }
+        let row = &luv[yy as usize * w..yy as usize * w + w];
+        let (mut sx, mut s0, mut s1, mut s2, mut cnt) = (0.0f32, 0.0f32, 0.0f32, 0.0f32, 0.0f32);
+        for (k, c) in row[xa as usize..=xb as usize].iter().enumerate() {
+            let (d0, d1, d2) = (c[0] - y[2], c[1] - y[3], c[2] - y[4]);
+            let inside = ((wl * d0 * d0 + d1 * d1 + d2 * d2) * inv_r < 1.0) as u32 as f32;
+            sx += inside * k as f32;
+            s0 += inside * c[0];
+            s1 += inside * c[1];
+            s2 += inside * c[2];
+            cnt += inside;
+        }
+        sum[0] += sx + cnt * xa as f32;
+        sum[1] += cnt * yy as f32;
+        sum[2] += s0;
+        sum[3] += s1;
+        sum[4] += s2;
+        n += cnt;
     }
-    (n > 0).then(|| sum.map(|s| s / n as f32))
+    (n > 0.0).then(|| sum.map(|s| s / n))
 }
 
 /// The converged joint-domain point of the pixel at (x, y).
