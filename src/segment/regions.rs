@@ -79,35 +79,88 @@ fn close_modes(a: &Luv, b: &Luv, hr: f32) -> bool {
     weighted_dist2(a, b) / (hr * hr) < 0.25
 }
 
-/// 8-connected fill of pixels sharing a mode: labels (1-based) and count.
+/// 8-connected fusion of pixels sharing a mode: labels (1-based, in raster
+/// order of each region's first pixel) and the count.
+///
+/// EDISON grows a region by comparing each neighbour with the pixel being
+/// expanded, so a region is exactly a connected component of "8-neighbours
+/// whose modes differ by less than `FUSE_TOLERANCE` in every channel"; the
+/// order of exploration does not matter. That allows union-find on strips of
+/// rows in parallel, stitched along the strip borders afterwards.
 pub fn fuse(modes: &[Luv], w: usize, h: usize) -> (Vec<u32>, u32) {
-    let mut labels = vec![0u32; modes.len()];
-    let mut next = 0u32;
-    let mut stack = Vec::new();
+    use rayon::prelude::*;
     let same = |a: &Luv, b: &Luv| (0..3).all(|k| (a[k] - b[k]).abs() < FUSE_TOLERANCE);
-    for start in 0..modes.len() {
-        if labels[start] != 0 {
-            continue;
+    let n = w * h;
+    let mut parent: Vec<u32> = (0..n as u32).collect();
+    let strip = (h / (4 * rayon::current_num_threads().max(1))).max(16);
+    // Roots are always the smallest index of their set.
+    fn find(p: &mut [u32], base: usize, mut i: usize) -> usize {
+        while p[i - base] as usize != i {
+            let up = p[p[i - base] as usize - base];
+            p[i - base] = up;
+            i = up as usize;
         }
-        next += 1;
-        labels[start] = next;
-        stack.push(start);
-        while let Some(i) = stack.pop() {
-            let (x, y) = ((i % w) as i64, (i / w) as i64);
-            for dy in -1..=1i64 {
-                for dx in -1..=1i64 {
-                    let (nx, ny) = (x + dx, y + dy);
-                    if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
-                        continue;
+        i
+    }
+    fn union(p: &mut [u32], base: usize, a: usize, b: usize) {
+        let (ra, rb) = (find(p, base, a), find(p, base, b));
+        if ra != rb {
+            p[ra.max(rb) - base] = ra.min(rb) as u32;
+        }
+    }
+    parent
+        .par_chunks_mut(strip * w)
+        .enumerate()
+        .for_each(|(k, chunk)| {
+            let (y0, base) = (k * strip, k * strip * w);
+            let rows = chunk.len() / w;
+            for y in y0..y0 + rows {
+                for x in 0..w {
+                    let i = y * w + x;
+                    if x + 1 < w && same(&modes[i], &modes[i + 1]) {
+                        union(chunk, base, i, i + 1);
                     }
-                    let j = ny as usize * w + nx as usize;
-                    if labels[j] == 0 && same(&modes[j], &modes[i]) {
-                        labels[j] = next;
-                        stack.push(j);
+                    if y + 1 < y0 + rows {
+                        let d = i + w;
+                        if same(&modes[i], &modes[d]) {
+                            union(chunk, base, i, d);
+                        }
+                        if x > 0 && same(&modes[i], &modes[d - 1]) {
+                            union(chunk, base, i, d - 1);
+                        }
+                        if x + 1 < w && same(&modes[i], &modes[d + 1]) {
+                            union(chunk, base, i, d + 1);
+                        }
                     }
                 }
             }
+        });
+    // Stitch each strip's last row to the next strip's first row.
+    for y in (strip - 1..h.saturating_sub(1)).step_by(strip) {
+        for x in 0..w {
+            let i = y * w + x;
+            let d = i + w;
+            for j in [Some(d), (x > 0).then(|| d - 1), (x + 1 < w).then(|| d + 1)]
+                .into_iter()
+                .flatten()
+            {
+                if same(&modes[i], &modes[j]) {
+                    union(&mut parent, 0, i, j);
+                }
+            }
         }
+    }
+    // parent[i] <= i always, so one raster pass numbers every root first.
+    let mut labels = vec![0u32; n];
+    let mut next = 0u32;
+    for i in 0..n {
+        let p = parent[i] as usize;
+        labels[i] = if p == i {
+            next += 1;
+            next
+        } else {
+            labels[p]
+        };
     }
     (labels, next)
 }
@@ -353,6 +406,68 @@ impl RegionMap {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// EDISON's fill as written: grow from each unlabelled pixel in raster
+    /// order, comparing neighbours with the pixel being expanded.
+    fn flood_fill_reference(modes: &[Luv], w: usize, h: usize) -> Vec<u32> {
+        let mut labels = vec![0u32; modes.len()];
+        let mut next = 0;
+        for start in 0..modes.len() {
+            if labels[start] != 0 {
+                continue;
+            }
+            next += 1;
+            labels[start] = next;
+            let mut stack = vec![start];
+            while let Some(i) = stack.pop() {
+                let (x, y) = ((i % w) as i64, (i / w) as i64);
+                for (dx, dy) in [
+                    (-1, -1),
+                    (0, -1),
+                    (1, -1),
+                    (-1, 0),
+                    (1, 0),
+                    (-1, 1),
+                    (0, 1),
+                    (1, 1),
+                ] {
+                    let (nx, ny) = (x + dx, y + dy);
+                    if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
+                        continue;
+                    }
+                    let j = ny as usize * w + nx as usize;
+                    if labels[j] == 0
+                        && (0..3).all(|k| (modes[j][k] - modes[i][k]).abs() < FUSE_TOLERANCE)
+                    {
+                        labels[j] = next;
+                        stack.push(j);
+                    }
+                }
+            }
+        }
+        labels
+    }
+
+    #[test]
+    fn parallel_fusion_equals_the_flood_fill() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        // Modes on a coarse grid of few values, so regions span strip borders.
+        let (w, h) = (53, 70);
+        let modes: Vec<Luv> = (0..w * h)
+            .map(|_| {
+                [
+                    rng.gen_range(0..3) as f32 * 0.7,
+                    0.0,
+                    rng.gen_range(0..2) as f32 * 1.5,
+                ]
+            })
+            .collect();
+        let (labels, n) = fuse(&modes, w, h);
+        let reference = flood_fill_reference(&modes, w, h);
+        assert_eq!(labels, reference);
+        assert_eq!(n, *reference.iter().max().unwrap());
+    }
 
     #[test]
     fn fusion_closure_and_pruning() {
