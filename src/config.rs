@@ -252,7 +252,8 @@ impl Checker<'_> {
         lo: T,
         hi: T,
     ) -> Result<(), ConfigError> {
-        if v >= lo && v <= hi && v == v {
+        // NaN fails both comparisons, so it is out of range too.
+        if v >= lo && v <= hi {
             Ok(())
         } else {
             Err(ConfigError::Range {

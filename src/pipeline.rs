@@ -39,27 +39,23 @@ pub struct Counters {
 }
 
 /// Sends `pair` downstream under the capture policy; returns how many pending
-/// pairs were dropped to make room (live) or 0 (waits instead).
-pub fn push_pair<T>(
-    tx: &Sender<T>,
-    drain: &Receiver<T>,
-    mut item: T,
-    live: bool,
-) -> Result<u64, ()> {
+/// pairs were dropped to make room (live) or 0 (waits instead), or `None`
+/// when downstream has gone away.
+pub fn push_pair<T>(tx: &Sender<T>, drain: &Receiver<T>, mut item: T, live: bool) -> Option<u64> {
     if !live {
-        return tx.send(item).map(|_| 0).map_err(|_| ());
+        return tx.send(item).ok().map(|_| 0);
     }
     let mut dropped = 0;
     loop {
         match tx.try_send(item) {
-            Ok(()) => return Ok(dropped),
+            Ok(()) => return Some(dropped),
             Err(TrySendError::Full(back)) => {
                 item = back;
                 if drain.try_recv().is_ok() {
                     dropped += 1;
                 }
             }
-            Err(TrySendError::Disconnected(_)) => return Err(()),
+            Err(TrySendError::Disconnected(_)) => return None,
         }
     }
 }
@@ -83,12 +79,12 @@ pub fn capture_stage(
             Some(Ok(pair)) => {
                 counters.captured.fetch_add(1, Ordering::Relaxed);
                 match push_pair(&tx, &drain, pair, live) {
-                    Ok(n) if n > 0 => {
+                    Some(n) if n > 0 => {
                         counters.dropped.fetch_add(n, Ordering::Relaxed);
                         tracing::debug!("pipeline busy: dropped {n} pending frame pair(s)");
                     }
-                    Ok(_) => {}
-                    Err(()) => break,
+                    Some(_) => {}
+                    None => break,
                 }
             }
         }

@@ -105,3 +105,40 @@ fn calibration_recording_has_board_and_poses() {
     }
     oresight::calib::load_calibration(&layout.truth_calibration()).unwrap();
 }
+
+/// The committed recording is exactly what its make.sh produces (frame 0,
+/// to keep the test short): the repository's data has a source.
+#[test]
+fn committed_sim_frames_match_the_simulator() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out_dir = tmp.path().join("again");
+    let o = oresight(&[
+        "simulate",
+        "scene",
+        "--out",
+        out_dir.to_str().unwrap(),
+        "--frames",
+        "1",
+        "--seed",
+        "1",
+        "--rig-seed",
+        "1",
+        "--pixel-format",
+        "BayerRG8",
+    ]);
+    assert!(o.ok, "{}", o.stderr);
+    for f in [
+        "rgb/000000.png",
+        "tof/000000.png",
+        "truth/000000.png",
+        "truth/000000.toml",
+        "truth/calibration.toml",
+    ] {
+        let committed = std::fs::read(sim_recording().join(f)).unwrap();
+        let fresh = std::fs::read(out_dir.join(f)).unwrap();
+        assert!(
+            committed == fresh,
+            "sim-frames/winze-a/{f} is not what sim-frames/make.sh makes: regenerate it"
+        );
+    }
+}

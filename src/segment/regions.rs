@@ -8,6 +8,7 @@
 //!    bright tones more finely) merge, until none do;
 //! 3. pruning: regions smaller than the minimum size merge into the adjacent
 //!    region closest in colour, until none is left (or it has no neighbour).
+//!
 //! Then the region adjacency graph with shared boundary lengths, and the
 //! per-region statistics the edge-merging stage consumes.
 

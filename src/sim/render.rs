@@ -53,7 +53,8 @@ impl Surface for World {
         let (mut albedo, occlusion) = self.albedo_at(p.x, p.y);
         // Below the floor (the winze opening) light dies within 30 cm, so
         // the grizzly bars read as beams over a dark pit.
-        if p.z < 0.0 {
+        // (Floor hits land a hair under z = 0 after bisection: leave them be.)
+        if p.z < -0.005 {
             let fade = (1.0 + p.z / 0.3).clamp(0.03, 1.0) as f32;
             albedo = albedo.map(|a| a * fade);
         }

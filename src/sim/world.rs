@@ -333,11 +333,7 @@ fn place_objects(
         for _attempt in 0..80 {
             let d = rng.gen_range(0.3..1.2);
             // Half of the rocks lean on a neighbour, as they do in a winze.
-            let c = match objects
-                .iter()
-                .filter(|o| matches!(o, Object::Rock(_)))
-                .last()
-            {
+            let c = match objects.iter().rev().find(|o| matches!(o, Object::Rock(_))) {
                 Some(prev) if rng.gen_bool(0.5) => {
                     let ang: f64 = rng.gen_range(0.0..std::f64::consts::TAU);
                     prev.centre()
