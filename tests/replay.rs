@@ -381,3 +381,19 @@ fn camera_source_is_refused_clearly_until_built() {
         out.stderr
     );
 }
+
+#[test]
+fn realtime_loop_keeps_the_frame_period_across_the_seam() {
+    use oresight::source::Source;
+    let mut src = oresight::source::ReplaySource::open(&sim_recording(), true, true).unwrap();
+    let t = std::time::Instant::now();
+    for _ in 0..7 {
+        src.next_pair().unwrap().unwrap();
+    }
+    // Seven pairs 100 ms apart, across two seams of the 3-pair recording.
+    assert!(
+        t.elapsed() >= std::time::Duration::from_millis(595),
+        "{:?}",
+        t.elapsed()
+    );
+}

@@ -106,7 +106,20 @@ impl super::Source for ReplaySource {
             }
             self.next = 0;
             self.passes += 1;
-            self.pace = None;
+            // The next pass starts one mean frame period after the last
+            // frame, as a camera would deliver it, not at once.
+            let ts = |e: &FrameEntry| e.rgb_ts_ns.max(e.tof_ts_ns);
+            let (first, last) = (
+                ts(&self.entries[0]),
+                ts(&self.entries[self.entries.len() - 1]),
+            );
+            let period = last.saturating_sub(first) / (self.entries.len() as u64 - 1).max(1);
+            self.pace = self.pace.map(|(start, _)| {
+                (
+                    start + Duration::from_nanos(last.saturating_sub(first) + period),
+                    first,
+                )
+            });
         }
         let entry = self.entries[self.next];
         self.next += 1;
