@@ -25,26 +25,31 @@ fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
     out
 }
 
+/// One frame of `oresight simulate scene` into `out` with these seeds.
+fn simulate_one(out: &Path, seed: &str, rig_seed: &str, extra: &[&str]) {
+    let mut args = vec![
+        "simulate",
+        "scene",
+        "--out",
+        out.to_str().unwrap(),
+        "--frames",
+        "1",
+        "--seed",
+        seed,
+        "--rig-seed",
+        rig_seed,
+    ];
+    args.extend_from_slice(extra);
+    let o = oresight(&args);
+    assert!(o.ok, "{}", o.stderr);
+}
+
 #[test]
 fn same_seed_same_bytes_and_other_seed_other_bytes() {
     let tmp = tempfile::tempdir().unwrap();
     let run = |name: &str, seed: &str| {
         let out_dir = tmp.path().join(name);
-        let o = oresight(&[
-            "simulate",
-            "scene",
-            "--out",
-            out_dir.to_str().unwrap(),
-            "--frames",
-            "1",
-            "--seed",
-            seed,
-            "--rig-seed",
-            "4",
-            "--dust",
-            "light",
-        ]);
-        assert!(o.ok, "{}", o.stderr);
+        simulate_one(&out_dir, seed, "4", &["--dust", "light"]);
         files(&out_dir)
     };
     let a = run("a", "9");
@@ -112,21 +117,7 @@ fn calibration_recording_has_board_and_poses() {
 fn committed_sim_frames_match_the_simulator() {
     let tmp = tempfile::tempdir().unwrap();
     let out_dir = tmp.path().join("again");
-    let o = oresight(&[
-        "simulate",
-        "scene",
-        "--out",
-        out_dir.to_str().unwrap(),
-        "--frames",
-        "1",
-        "--seed",
-        "1",
-        "--rig-seed",
-        "1",
-        "--pixel-format",
-        "BayerRG8",
-    ]);
-    assert!(o.ok, "{}", o.stderr);
+    simulate_one(&out_dir, "1", "1", &["--pixel-format", "BayerRG8"]);
     for f in [
         "rgb/000000.png",
         "tof/000000.png",
