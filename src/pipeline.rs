@@ -204,11 +204,13 @@ impl Analyser {
         let (w, h) = pair.rgb.image.dimensions();
         let mut warnings = Vec::new();
         let tof = pair.tof.decode();
-        let projected = cloud::project_cloud(&tof, &self.calibration, w, h);
+        // Every valid point in the RGB frame, once: projection and the floor
+        // fit both work there.
         let in_rgb: Vec<Point3<f64>> = tof
             .valid_points()
             .map(|(_, p)| self.calibration.to_rgb(&p.cast::<f64>()))
             .collect();
+        let projected = cloud::project_points(&in_rgb, &self.calibration.rgb, w, h);
         if in_rgb.is_empty() {
             warnings.push("ToF frame has no valid points".to_string());
         } else if projected.points.is_empty() {

@@ -6,4 +6,4 @@ pub mod floor;
 pub mod project;
 
 pub use floor::{fit_floor, FloorError, FloorFit, FloorParams, Plane};
-pub use project::{project_cloud, ProjectedCloud, ProjectedPoint};
+pub use project::{project_points, ProjectedCloud, ProjectedPoint};

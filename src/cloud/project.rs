@@ -5,8 +5,7 @@
 //! cell of `zbuffer_px` pixels, only points within `depth_tolerance_m` of the
 //! nearest one; the rest are not assigned to any pixel.
 
-use crate::calib::Calibration;
-use crate::frame::TofCloud;
+use crate::calib::Intrinsics;
 use nalgebra::{Point2, Point3};
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -35,17 +34,19 @@ pub struct ProjectedCloud {
 pub const ZBUFFER_PX: u32 = 4;
 pub const DEPTH_TOLERANCE_M: f32 = 0.05;
 
-pub fn project_cloud(
-    cloud: &TofCloud,
-    cal: &Calibration,
+/// Projects valid ToF points, already transformed into the RGB camera
+/// frame (the caller needs them there for the floor fit too), through the
+/// RGB intrinsics.
+pub fn project_points(
+    points_rgb: &[Point3<f64>],
+    intr: &Intrinsics,
     width: u32,
     height: u32,
 ) -> ProjectedCloud {
-    let mut candidates = Vec::with_capacity(cloud.valid_count());
+    let mut candidates = Vec::with_capacity(points_rgb.len());
     let mut outside = 0;
-    for (_, p_tof) in cloud.valid_points() {
-        let p = cal.to_rgb(&p_tof.cast::<f64>());
-        let pixel = cal.rgb.project(&p).and_then(|px| {
+    for p in points_rgb {
+        let pixel = intr.project(p).and_then(|px| {
             let (u, v) = ((px.x + 0.5).floor(), (px.y + 0.5).floor());
             (u >= 0.0 && v >= 0.0 && u < width as f64 && v < height as f64)
                 .then_some((px, [u as u32, v as u32]))
@@ -86,36 +87,26 @@ pub fn project_cloud(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::calib::Calibration;
     use nalgebra::{Matrix3, Rotation3, Vector3};
 
-    fn rig() -> Calibration {
+    /// Projects ToF-frame points through a rig with the ToF 65 mm below.
+    fn project_tof(points_tof: &[Point3<f64>]) -> ProjectedCloud {
         let k = Matrix3::new(1000.0, 0.0, 500.0, 0.0, 1000.0, 400.0, 0.0, 0.0, 1.0);
-        Calibration::new(
+        let rig = Calibration::new(
             k,
             [0.0; 5],
             Rotation3::identity(),
             Vector3::new(0.0, 0.065, 0.0),
-        )
-    }
-
-    fn cloud(points: Vec<Option<Point3<f32>>>) -> TofCloud {
-        TofCloud {
-            width: points.len() as u32,
-            height: 1,
-            intensity: vec![0; points.len()],
-            points,
-        }
+        );
+        let in_rgb: Vec<Point3<f64>> = points_tof.iter().map(|p| rig.to_rgb(p)).collect();
+        project_points(&in_rgb, &rig.rgb, 1000, 800)
     }
 
     #[test]
     fn point_lands_on_expected_pixel() {
         // X_rgb = X_tof + (0, 0.065, 0): (0.2, -0.065, 4) -> (0.2, 0, 4) -> (550, 400).
-        let pc = project_cloud(
-            &cloud(vec![Some(Point3::new(0.2, -0.065, 4.0)), None]),
-            &rig(),
-            1000,
-            800,
-        );
+        let pc = project_tof(&[Point3::new(0.2, -0.065, 4.0)]);
         assert_eq!(pc.points.len(), 1);
         assert!((pc.points[0].px - Point2::new(550.0, 400.0)).norm() < 1e-3);
     }
@@ -125,7 +116,7 @@ mod tests {
         // Two points on the same RGB ray, 1 m apart: only the nearer is kept.
         let near = Point3::new(0.1, -0.065, 3.0);
         let far = Point3::new(0.1 * 4.0 / 3.0, -0.065, 4.0);
-        let pc = project_cloud(&cloud(vec![Some(far), Some(near)]), &rig(), 1000, 800);
+        let pc = project_tof(&[far, near]);
         assert_eq!(pc.points.len(), 1);
         assert_eq!(pc.occluded, 1);
         assert!((pc.points[0].p.z - 3.0).abs() < 1e-6);
@@ -133,12 +124,7 @@ mod tests {
 
     #[test]
     fn calibration_mapping_nothing_gives_empty_cloud() {
-        let pc = project_cloud(
-            &cloud(vec![Some(Point3::new(0.0, 0.0, -4.0))]),
-            &rig(),
-            1000,
-            800,
-        );
+        let pc = project_tof(&[Point3::new(0.0, 0.0, -4.0)]);
         assert!(pc.points.is_empty());
         assert_eq!(pc.outside, 1);
     }

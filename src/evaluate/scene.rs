@@ -216,16 +216,12 @@ pub fn score_frame(f: &FrameInput) -> FrameScore {
         )
     };
     let per_rock: Vec<(usize, f64)> = rocks.iter().map(|&t| pieces(t)).collect();
-    let mean_of = |v: &mut dyn Iterator<Item = f64>| -> Option<f64> {
-        let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
-        (n > 0).then(|| s / n as f64)
-    };
     FrameScore {
         frame: f.result.frame,
         ari: adjusted_rand_index(&c),
         vi_bits: variation_of_information(&c),
-        regions_per_rock: mean_of(&mut per_rock.iter().map(|p| p.0 as f64)),
-        largest_region_cover: mean_of(&mut per_rock.iter().map(|p| p.1)),
+        regions_per_rock: mean(per_rock.iter().map(|p| p.0 as f64)),
+        largest_region_cover: mean(per_rock.iter().map(|p| p.1)),
         boundary_recall: boundary_recall(
             f.width,
             f.truth_labels,

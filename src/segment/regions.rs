@@ -381,20 +381,6 @@ impl MergeGraph {
     }
 }
 
-/// Transitive closure on a label image (see `MergeGraph::closure`).
-pub fn transitive_closure(labels: &mut [u32], n: &mut u32, w: usize, modes: &[Luv], hr: f32) {
-    let mut g = MergeGraph::new(labels, w, *n, modes);
-    g.closure(hr);
-    *n = g.relabel(labels);
-}
-
-/// Pruning on a label image (see `MergeGraph::prune`).
-pub fn prune(labels: &mut [u32], n: &mut u32, w: usize, modes: &[Luv], min_region: u64) {
-    let mut g = MergeGraph::new(labels, w, *n, modes);
-    g.prune(min_region);
-    *n = g.relabel(labels);
-}
-
 impl RegionMap {
     pub fn build(labels: &[u32], w: usize, n: u32, colours: &[Luv]) -> RegionMap {
         RegionMap {
@@ -486,9 +472,13 @@ mod tests {
         modes[w + 1] = [21.0, 30.0, 0.0];
         let (mut labels, mut n) = fuse(&modes, w, h);
         assert_eq!(n, 3);
-        transitive_closure(&mut labels, &mut n, w, &modes, 6.5);
+        let mut g = MergeGraph::new(&labels, w, n, &modes);
+        g.closure(6.5);
+        n = g.relabel(&mut labels);
         assert_eq!(n, 3, "the odd pixel is far in colour from both");
-        prune(&mut labels, &mut n, w, &modes, 2);
+        let mut g = MergeGraph::new(&labels, w, n, &modes);
+        g.prune(2);
+        n = g.relabel(&mut labels);
         assert_eq!(n, 2, "the one-pixel region joins its closest neighbour");
         assert_eq!(labels[w + 1], labels[0]);
         let map = RegionMap::build(&labels, w, n, &modes);
