@@ -397,3 +397,21 @@ fn realtime_loop_keeps_the_frame_period_across_the_seam() {
         t.elapsed()
     );
 }
+
+/// Two replays of one recording publish the same results, to the last digit
+/// (latency aside): operators diff result files, and tests compare them.
+#[test]
+fn replay_results_are_reproducible() {
+    let runs: Vec<Vec<serde_json::Value>> = (0..2)
+        .map(|_| {
+            let run = replay_to_temp(&sim_recording());
+            assert!(run.out.ok, "{}", run.out.stderr);
+            let mut r = results(&run.results());
+            r.iter_mut().for_each(|v| {
+                v.as_object_mut().unwrap().remove("latency_ms");
+            });
+            r
+        })
+        .collect();
+    assert_eq!(runs[0], runs[1]);
+}

@@ -10,7 +10,7 @@
 
 use crate::cloud::Plane;
 use nalgebra::{Matrix2, Matrix3, Point3, SymmetricEigen, Vector2, Vector3};
-use std::collections::HashMap;
+use std::collections::BTreeMap;
 
 pub const COLUMN_M: f64 = 0.02;
 pub const CRACK_RADIUS_M: f64 = 0.04;
@@ -62,7 +62,8 @@ impl Fragment {
         let mut hs: Vec<f64> = local.iter().map(|l| l.1).collect();
         let height = percentile(&mut hs, height_percentile).max(0.0);
 
-        let mut columns: HashMap<(i64, i64), f64> = HashMap::new();
+        // Ordered, so that the float sums below come out the same on every run.
+        let mut columns: BTreeMap<(i64, i64), f64> = BTreeMap::new();
         for (ab, h) in &local {
             let key = (
                 (ab.x / COLUMN_M).floor() as i64,

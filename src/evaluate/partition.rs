@@ -75,8 +75,13 @@ pub fn variation_of_information(c: &Contingency) -> f64 {
     if n == 0.0 {
         return 0.0;
     }
+    // Summed in sorted order: map order varies from run to run, the sum
+    // of these (inexact) terms must not.
     let h = |counts: &mut dyn Iterator<Item = u64>| -> f64 {
+        let mut counts: Vec<u64> = counts.collect();
+        counts.sort_unstable();
         counts
+            .into_iter()
             .map(|v| {
                 let p = v as f64 / n;
                 if p > 0.0 {
