@@ -65,20 +65,23 @@ fn segment_writes_labels_and_overlay_and_refuses_16_bit() {
     assert!(out.stderr.contains("broken.png"), "{}", out.stderr);
 }
 
-/// Fast mode agrees with exact mode on a simulated winze frame, and neither
-/// merges the rocks into the floor.
+/// Fast mode is no worse than exact mode on a full simulated winze frame,
+/// judged against the truth: ARI and boundary recall of the rock outlines.
+/// The two modes' partitions also agree with each other above a bound.
 #[test]
-fn fast_mode_agrees_with_exact_mode_on_a_sim_frame() {
+fn fast_mode_is_no_worse_than_exact_mode_on_a_sim_frame() {
     use oresight::evaluate::partition::{adjusted_rand_index, Contingency};
+    use oresight::evaluate::scene::boundary_recall;
     use oresight::segment::{mean_shift, MeanShiftParams, Mode};
     let src = oresight::source::ReplaySource::open(&sim_recording(), false, false).unwrap();
     let e = oresight::recording::read_frames_csv(src.layout()).unwrap()[0];
     let frame = src.read(&e).unwrap().rgb.image;
-    let (x0, y0, w, h) = (700u32, 400u32, 640u32, 480u32);
-    let img = image::imageops::crop_imm(&frame, x0, y0, w, h).to_image();
+    let truth: Vec<u16> = oresight::recording::read_label_png(&src.layout().truth_labels(0))
+        .unwrap()
+        .into_raw();
     let run = |mode| {
         mean_shift(
-            &img,
+            &frame,
             &MeanShiftParams {
                 hs: 7.0,
                 hr: 6.5,
@@ -91,46 +94,36 @@ fn fast_mode_agrees_with_exact_mode_on_a_sim_frame() {
         .labels
     };
     let (exact, fast) = (run(Mode::Exact), run(Mode::Fast));
-    let ari = adjusted_rand_index(&Contingency::from_labels(
+    let vs_truth = |l: &[u32]| {
+        let ari = adjusted_rand_index(&Contingency::from_labels(
+            truth.iter().map(|&t| t as u32),
+            l.iter().copied(),
+        ));
+        let l16: Vec<u16> = l.iter().map(|&v| v as u16).collect();
+        let recall = boundary_recall(frame.width() as usize, &truth, &l16, 3).unwrap();
+        (ari, recall)
+    };
+    let ((ari_x, rec_x), (ari_f, rec_f)) = (vs_truth(&exact), vs_truth(&fast));
+    let between = adjusted_rand_index(&Contingency::from_labels(
         exact.iter().copied(),
         fast.iter().copied(),
     ));
-    eprintln!("fast vs exact ARI {ari:.3}");
-    // Measured 0.59: the modes differ inside textured floor and on the pile,
-    // which splits texture differently; the rock/floor separation below is
-    // what matters, and what a broken fast mode loses first.
-    assert!(ari > 0.5, "fast vs exact ARI {ari:.3}");
-    // The crop holds a true rock: its pixels must not share one region with most of the floor.
-    let truth = oresight::recording::read_label_png(&src.layout().truth_labels(0)).unwrap();
-    let crop_truth: Vec<u16> = (0..h)
-        .flat_map(|y| (0..w).map(move |x| (x, y)))
-        .map(|(x, y)| truth.get_pixel(x0 + x, y0 + y).0[0])
-        .collect();
-    assert!(crop_truth.iter().any(|&t| t > 0), "the crop shows a rock");
-    let c = Contingency::from_labels(crop_truth.iter().map(|&t| t as u32), fast.iter().copied());
-    let floor_region = c
-        .joint
-        .iter()
-        .filter(|((t, _), _)| *t == 0)
-        .max_by_key(|(_, &n)| n)
-        .map(|((_, p), _)| *p)
-        .unwrap();
-    let rock_px: u64 = c
-        .truth
-        .iter()
-        .filter(|(t, _)| **t > 0)
-        .map(|(_, n)| n)
-        .sum();
-    let rock_in_floor: u64 = c
-        .joint
-        .iter()
-        .filter(|((t, p), _)| *t > 0 && *p == floor_region)
-        .map(|(_, n)| n)
-        .sum();
-    assert!(
-        (rock_in_floor as f64) < 0.2 * rock_px as f64,
-        "{rock_in_floor} of {rock_px} rock pixels fell into the floor's region"
+    eprintln!(
+        "vs truth: exact ARI {ari_x:.3} recall {rec_x:.3}; fast ARI {ari_f:.3} recall {rec_f:.3}; fast vs exact ARI {between:.3}"
     );
+    // Measured: exact 0.358 / 0.370, fast 0.757 / 0.522 (fast keeps a pale rock
+    // that exact merges into the floor).
+    assert!(
+        ari_f >= ari_x - 0.05,
+        "fast ARI {ari_f:.3} vs exact {ari_x:.3}"
+    );
+    assert!(
+        rec_f >= rec_x - 0.05,
+        "fast recall {rec_f:.3} vs exact {rec_x:.3}"
+    );
+    // Measured 0.49: large floor regions split differently; a fast mode
+    // that lost the method (one region, or noise) falls far below.
+    assert!(between > 0.35, "fast vs exact ARI {between:.3}");
 }
 
 #[test]

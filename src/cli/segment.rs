@@ -39,6 +39,14 @@ pub struct SegmentArgs {
     /// Configuration whose [segment] gives the defaults.
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// Write the filtered image (every pixel in its mode's colour) here.
+    #[arg(long)]
+    pub filtered_out: Option<PathBuf>,
+    /// Segment the image this many times and report the median time (for
+    /// benchmarks: the first run also pays for thread start-up and page
+    /// faults).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub repeat: u32,
 }
 
 /// Loads an 8-bit image as RGB; anything else is refused by name.
@@ -145,10 +153,19 @@ pub fn segment(a: &SegmentArgs) -> Result<()> {
         return segment_recording(a, &params);
     }
     let img = load_rgb(&a.image)?;
-    let t = std::time::Instant::now();
-    let out = mean_shift(&img, &params)
-        .with_context(|| format!("cannot segment {}", a.image.display()))?;
-    let took = t.elapsed();
+    let mut times = Vec::new();
+    let mut out = None;
+    for _ in 0..a.repeat {
+        let t = std::time::Instant::now();
+        out = Some(
+            mean_shift(&img, &params)
+                .with_context(|| format!("cannot segment {}", a.image.display()))?,
+        );
+        times.push(t.elapsed());
+    }
+    times.sort();
+    let took = times[times.len() / 2];
+    let out = out.expect("repeat >= 1");
     let seg = &out.segmentation;
     eprintln!(
         "{}: {}x{}, {} regions ({}, hs {}, hr {}, min region {}) in {:.3} s",
@@ -164,6 +181,12 @@ pub fn segment(a: &SegmentArgs) -> Result<()> {
     );
     if let Some(p) = &a.labels_out {
         save_labels(p, seg)?;
+    }
+    if let Some(p) = &a.filtered_out {
+        out.filtered
+            .to_image(seg.width, seg.height)
+            .save(p)
+            .with_context(|| format!("cannot write {}", p.display()))?;
     }
     if let Some(p) = &a.overlay_out {
         boundaries(&img, &seg.labels)

@@ -24,14 +24,30 @@ const UN: f32 = 0.197_849_78;
 const VN: f32 = 0.468_345_08;
 const LT: f32 = 0.008856;
 
+/// Cube root of y in (0, 1]: a bit-level first guess refined by two Newton
+/// steps (relative error below 3e-6, under a thousandth of an L* unit), several
+/// times cheaper than libm's, which dominated the conversion.
+#[inline]
+fn cbrt(y: f32) -> f32 {
+    let mut r = f32::from_bits(y.to_bits() / 3 + 709_921_077);
+    r -= (r - y / (r * r)) * (1.0 / 3.0);
+    r -= (r - y / (r * r)) * (1.0 / 3.0);
+    r
+}
+
 pub fn rgb_to_luv(rgb: [u8; 3]) -> Luv {
-    let c = rgb.map(|v| v as f32);
+    rgbf_to_luv(rgb.map(|v| v as f32))
+}
+
+/// The same for RGB values on the 0-255 scale that need not be integers
+/// (block means).
+pub fn rgbf_to_luv(c: [f32; 3]) -> Luv {
     let x = XYZ[0][0] * c[0] + XYZ[0][1] * c[1] + XYZ[0][2] * c[2];
     let y = XYZ[1][0] * c[0] + XYZ[1][1] * c[1] + XYZ[1][2] * c[2];
     let z = XYZ[2][0] * c[0] + XYZ[2][1] * c[1] + XYZ[2][2] * c[2];
     let l0 = y / 255.0;
     let l = if l0 > LT {
-        116.0 * l0.cbrt() - 16.0
+        116.0 * cbrt(l0) - 16.0
     } else {
         903.3 * l0
     };
@@ -74,6 +90,32 @@ pub fn image_to_luv(img: &RgbImage) -> Vec<Luv> {
         .collect()
 }
 
+/// The image at half resolution in L*u*v*: the mean RGB of every 2x2 block
+/// (a lone last row or column averages what it has), then converted.
+pub fn half_image_to_luv(img: &RgbImage) -> (Vec<Luv>, usize, usize) {
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let (hw, hh) = (w.div_ceil(2), h.div_ceil(2));
+    let raw = img.as_raw();
+    let mut out = vec![[0.0f32; 3]; hw * hh];
+    out.par_chunks_mut(hw).enumerate().for_each(|(hy, row)| {
+        let ys = [2 * hy, (2 * hy + 1).min(h - 1)];
+        for (hx, o) in row.iter_mut().enumerate() {
+            let xs = [2 * hx, (2 * hx + 1).min(w - 1)];
+            let mut c = [0.0f32; 3];
+            for y in ys {
+                for x in xs {
+                    let p = &raw[(y * w + x) * 3..(y * w + x) * 3 + 3];
+                    c[0] += p[0] as f32;
+                    c[1] += p[1] as f32;
+                    c[2] += p[2] as f32;
+                }
+            }
+            *o = rgbf_to_luv(c.map(|v| v * 0.25));
+        }
+    });
+    (out, hw, hh)
+}
+
 pub fn luv_to_image(width: u32, height: u32, luv: &[Luv]) -> RgbImage {
     let raw: Vec<u8> = luv.par_iter().flat_map_iter(|&c| luv_to_rgb(c)).collect();
     RgbImage::from_raw(width, height, raw).expect("luv has width*height pixels")
@@ -82,6 +124,19 @@ pub fn luv_to_image(width: u32, height: u32, luv: &[Luv]) -> RgbImage {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fast_cube_root_is_accurate_over_the_luminance_range() {
+        let mut y = LT;
+        while y <= 1.0 {
+            let (a, b) = (cbrt(y), (y as f64).cbrt());
+            assert!(
+                ((a as f64 - b) / b).abs() < 3e-6,
+                "cbrt({y}) = {a}, not {b}"
+            );
+            y *= 1.0007;
+        }
+    }
 
     #[test]
     fn known_values() {

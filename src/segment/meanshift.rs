@@ -39,7 +39,7 @@ fn mean_in_window(
     let hs2 = bw.hs * bw.hs;
     let inv_r = 1.0 / (bw.hr * bw.hr);
     let wl = if y[2] > 80.0 { 4.0 } else { 1.0 };
-    let yc = y[1].round() as i64;
+    let yc = floor_i(y[1] + 0.5);
     let (y0, y1) = ((yc - r).max(0), (yc + r).min(h as i64 - 1));
     let mut sum = [0.0f32; 5];
     let mut n = 0.0f32;
@@ -51,8 +51,8 @@ fn mean_in_window(
         }
         // Samples strictly inside the disc: |dx| < sqrt(rem).
         let half = rem.sqrt();
-        let xa = ((y[0] - half).floor() as i64 + 1).max(0);
-        let xb = ((y[0] + half).ceil() as i64 - 1).min(w as i64 - 1);
+        let xa = (floor_i(y[0] - half) + 1).max(0);
+        let xb = (-floor_i(-(y[0] + half)) - 1).min(w as i64 - 1);
         if xa > xb {
             continue;
         }
@@ -75,6 +75,14 @@ fn mean_in_window(
         n += cnt;
     }
     (n > 0.0).then(|| sum.map(|s| s / n))
+}
+
+/// floor() without a libm call: baseline x86-64 has no rounding
+/// instruction, and floorf/ceilf calls were a tenth of the climbing time.
+#[inline]
+fn floor_i(v: f32) -> i64 {
+    let t = v as i64;
+    t - ((t as f32) > v) as i64
 }
 
 /// The converged joint-domain point of the pixel at (x, y).

@@ -79,24 +79,58 @@ pub enum SegmentError {
 pub struct Segmented {
     pub segmentation: Segmentation,
     pub map: RegionMap,
-    pub filtered: Vec<Luv>,
+    pub filtered: Filtered,
 }
 
-/// Seed spacing of the fast mode: one seed per f x f pixels, f about hs / 1.75
-/// (4 for the paper's hs = 7), so that several seeds fall in every kernel
-/// window and every region of at least `min_region` pixels holds seeds.
+/// The filtered image: each pixel's mode colour, kept at the resolution the
+/// modes were found at (full for exact mode, half for fast mode) so that
+/// fast mode never writes a full-size colour buffer nobody reads.
+#[derive(Clone, Debug)]
+pub struct Filtered {
+    /// Width of `luv`, in its own pixels.
+    pub width: usize,
+    /// Full-resolution pixels per `luv` pixel along each axis (1 or 2).
+    pub scale: usize,
+    pub luv: Vec<Luv>,
+}
+
+impl Filtered {
+    /// The mode colour of full-resolution pixel (x, y).
+    #[inline]
+    pub fn at(&self, x: usize, y: usize) -> Luv {
+        self.luv[(y / self.scale) * self.width + x / self.scale]
+    }
+
+    /// Back to RGB at full resolution, for people to look at.
+    pub fn to_image(&self, width: u32, height: u32) -> RgbImage {
+        let mut out = RgbImage::new(width, height);
+        for (x, y, p) in out.enumerate_pixels_mut() {
+            *p = image::Rgb(luv::luv_to_rgb(self.at(x as usize, y as usize)));
+        }
+        out
+    }
+}
+
+/// Seed spacing of the fast mode, in pixels of the image the seeds climb on:
+/// about 0.86 hs (3 for the half-size image's hs = 3.5), so that a window of
+/// radius hs always holds at least two seeds along each axis and every region
+/// of `min_region` pixels holds one. Measured on simulated scenes, spacing 2
+/// split rocks slightly less (1.21 against 1.38 regions per rock) at 1.4x
+/// the time; the edge-supported merging that follows absorbs the difference.
 pub fn fast_factor(hs: f64) -> usize {
-    ((hs / 1.75).floor() as usize).max(1)
+    ((hs * 0.86).floor() as usize).max(1)
 }
 
-/// Fast mode's filtered image: only one seed pixel per f x f block climbs
-/// to its mode, with the full bandwidths and the full-resolution data (the
-/// same kernel as exact mode, so faint rock/floor boundaries survive as they
-/// do there); every pixel then takes, of the modes of its four nearest
-/// seeds, the one closest to its own colour, so that region boundaries stay
-/// on the full-resolution edges. A smaller kernel on a downscaled image was
-/// tried first and merged pale rocks into the floor: the support of hs
-/// matters more than the number of climbs.
+/// The filtered image from seeds: only one pixel per f x f block climbs to
+/// its mode, with the full bandwidths over all the data (the same kernel as
+/// filtering every pixel); every pixel then takes, of the modes of its four
+/// nearest seeds, the one closest to its own colour, so that region
+/// boundaries stay on the image's own edges.
+///
+/// `mean_shift` runs it on the 2x2-averaged image with hs / 2: the kernel's
+/// support on the scene is unchanged (what keeps a pale rock apart from the
+/// floor; a 4x smaller image with hs / 4 merged them), and averaging four
+/// pixels lowers the sensor noise the range kernel sees.
 pub fn fast_modes(luv: &[Luv], w: usize, h: usize, hs: f64, hr: f64) -> Vec<Luv> {
     use rayon::prelude::*;
     let f = fast_factor(hs);
@@ -162,42 +196,47 @@ pub fn mean_shift(image: &RgbImage, p: &MeanShiftParams) -> Result<Segmented, Se
     }
     let (w, h) = (w as usize, h as usize);
     let t = std::time::Instant::now();
-    let luv = luv::image_to_luv(image);
-    let t_luv = t.elapsed();
-    let filtered = match p.mode {
-        Mode::Exact => meanshift::filter(
-            &luv,
-            w,
-            h,
-            Bandwidth {
+    let (labels, n, filtered, map) = match p.mode {
+        Mode::Exact => {
+            let luv = luv::image_to_luv(image);
+            let bw = Bandwidth {
                 hs: p.hs as f32,
                 hr: p.hr as f32,
-            },
-        ),
-        Mode::Fast => fast_modes(&luv, w, h, p.hs, p.hr),
+            };
+            let filtered = meanshift::filter(&luv, w, h, bw);
+            tracing::debug!("mean-shift exact {w}x{h}: filter {:?}", t.elapsed());
+            let (labels, n) = regions_of_modes(&filtered, w, h, p.hr as f32, p.min_region);
+            let map = RegionMap::build(&labels, w, n, |i| filtered[i]);
+            let filtered = Filtered {
+                width: w,
+                scale: 1,
+                luv: filtered,
+            };
+            (labels, n, filtered, map)
+        }
+        Mode::Fast => {
+            let (half, hw, hh) = luv::half_image_to_luv(image);
+            let modes = fast_modes(&half, hw, hh, p.hs / 2.0, p.hr);
+            tracing::debug!("mean-shift fast {w}x{h}: half-size modes {:?}", t.elapsed());
+            let (half_labels, n) =
+                regions_of_modes(&modes, hw, hh, p.hr as f32, p.min_region.div_ceil(4));
+            let labels = upsample(&half_labels, hw, w, h);
+            let map = if w == 2 * hw && h == 2 * hh {
+                RegionMap::of_replicated(&half_labels, hw, n, &modes)
+            } else {
+                // An odd last row or column is replicated once, not twice.
+                RegionMap::build(&labels, w, n, |i| modes[(i / w / 2) * hw + (i % w) / 2])
+            };
+            let filtered = Filtered {
+                width: hw,
+                scale: 2,
+                luv: modes,
+            };
+            (labels, n, filtered, map)
+        }
     };
-    let t_filter = t.elapsed();
-    let hr = p.hr as f32;
-    let (mut labels, mut n) = regions::fuse(&filtered, w, h);
-    let fused = n;
-    let t_fuse = t.elapsed();
-    let mut graph = regions::MergeGraph::new(&labels, w, n, &filtered);
-    graph.closure(hr);
-    let t_closure = t.elapsed();
-    graph.prune(p.min_region.max(1) as u64);
-    n = graph.relabel(&mut labels);
-    let t_prune = t.elapsed();
-    tracing::debug!(
-        "mean-shift {}x{}: L*u*v* {:?}, filter {:?}, fusion {:?} ({fused} regions), closure {:?}, pruning {:?} ({n} regions)",
-        w,
-        h,
-        t_luv,
-        t_filter - t_luv,
-        t_fuse - t_filter,
-        t_closure - t_fuse,
-        t_prune - t_closure
-    );
-    let map = RegionMap::build(&labels, w, n, &filtered);
+    tracing::debug!("mean-shift {w}x{h}: {n} regions after {:?}", t.elapsed());
+
     Ok(Segmented {
         segmentation: Segmentation {
             width: w as u32,
@@ -212,6 +251,44 @@ pub fn mean_shift(image: &RgbImage, p: &MeanShiftParams) -> Result<Segmented, Se
         map,
         filtered,
     })
+}
+
+/// Groups a filtered image into regions: fusion of neighbours with equal
+/// modes, EDISON's closure within hr, then pruning below `min_region` pixels.
+fn regions_of_modes(
+    filtered: &[Luv],
+    w: usize,
+    h: usize,
+    hr: f32,
+    min_region: u32,
+) -> (Vec<u32>, u32) {
+    let t = std::time::Instant::now();
+    let (mut labels, n) = regions::fuse(filtered, w, h);
+    let t_fuse = t.elapsed();
+    let mut graph = regions::MergeGraph::new(&labels, w, n, filtered);
+    graph.closure(hr);
+    let t_closure = t.elapsed();
+    graph.prune(min_region.max(1) as u64);
+    let kept = graph.relabel(&mut labels);
+    tracing::debug!(
+        "regions {w}x{h}: fusion {t_fuse:?} ({n}), closure {:?}, pruning {:?} ({kept})",
+        t_closure - t_fuse,
+        t.elapsed() - t_closure
+    );
+    (labels, kept)
+}
+
+/// Pixel replication of a half-size image to `w` x `h`: a connected region
+/// stays connected, and each boundary moves by at most one pixel.
+fn upsample<T: Copy + Send + Sync>(half: &[T], hw: usize, w: usize, h: usize) -> Vec<T> {
+    use rayon::prelude::*;
+    let mut out = Vec::with_capacity(w * h);
+    out.par_extend(
+        (0..w * h)
+            .into_par_iter()
+            .map(|i| half[(i / w / 2) * hw + (i % w) / 2]),
+    );
+    out
 }
 
 #[cfg(test)]

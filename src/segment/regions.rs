@@ -13,6 +13,7 @@
 //! per-region statistics the edge-merging stage consumes.
 
 use super::luv::Luv;
+use rayon::prelude::*;
 
 /// Statistics of one region (label = index + 1).
 #[derive(Clone, Debug, PartialEq)]
@@ -166,60 +167,114 @@ pub fn fuse(modes: &[Luv], w: usize, h: usize) -> (Vec<u32>, u32) {
     (labels, next)
 }
 
-/// Adjacent label pairs (a < b) with their boundary length, from a label image.
+/// Rows per work item of the parallel image passes.
+const STRIP_ROWS: usize = 64;
+
+/// Adjacent label pairs (a < b) with their boundary length, from a label
+/// image: each 4-neighbour pair of differing labels counts one. Strips of
+/// rows are counted in parallel and the counts summed.
 pub fn adjacency(labels: &[u32], w: usize) -> Vec<Adjacency> {
     let h = labels.len() / w;
-    let mut keys: Vec<u64> = Vec::new();
-    for y in 0..h {
-        for x in 0..w {
-            let i = y * w + x;
-            let a = labels[i];
-            let mut push = |b: u32| {
-                if a != b {
-                    keys.push(((a.min(b) as u64) << 32) | a.max(b) as u64);
+    let strips: Vec<Vec<(u64, u64)>> = (0..h.div_ceil(STRIP_ROWS))
+        .into_par_iter()
+        .map(|s| {
+            let mut keys: Vec<u64> = Vec::new();
+            for y in s * STRIP_ROWS..((s + 1) * STRIP_ROWS).min(h) {
+                for x in 0..w {
+                    let i = y * w + x;
+                    let a = labels[i];
+                    let mut push = |b: u32| {
+                        if a != b {
+                            keys.push(((a.min(b) as u64) << 32) | a.max(b) as u64);
+                        }
+                    };
+                    if x + 1 < w {
+                        push(labels[i + 1]);
+                    }
+                    if y + 1 < h {
+                        push(labels[i + w]);
+                    }
                 }
-            };
-            if x + 1 < w {
-                push(labels[i + 1]);
             }
-            if y + 1 < h {
-                push(labels[i + w]);
-            }
-        }
-    }
-    keys.sort_unstable();
-    let mut out: Vec<Adjacency> = Vec::new();
-    for k in keys {
-        let (a, b) = ((k >> 32) as u32, k as u32);
+            keys.sort_unstable();
+            run_lengths(keys.into_iter().map(|k| (k, 1)))
+        })
+        .collect();
+    let mut all: Vec<(u64, u64)> = strips.into_iter().flatten().collect();
+    all.sort_unstable_by_key(|e| e.0);
+    run_lengths(all.into_iter())
+        .into_iter()
+        .map(|(k, n)| Adjacency {
+            a: (k >> 32) as u32,
+            b: k as u32,
+            boundary_px: n as u32,
+        })
+        .collect()
+}
+
+/// Sums the counts of equal, consecutive keys.
+fn run_lengths(sorted: impl Iterator<Item = (u64, u64)>) -> Vec<(u64, u64)> {
+    let mut out: Vec<(u64, u64)> = Vec::new();
+    for (k, n) in sorted {
         match out.last_mut() {
-            Some(e) if e.a == a && e.b == b => e.boundary_px += 1,
-            _ => out.push(Adjacency {
-                a,
-                b,
-                boundary_px: 1,
-            }),
+            Some(e) if e.0 == k => e.1 += n,
+            _ => out.push((k, n)),
         }
     }
     out
 }
 
-/// Per-region area, mean colour (of `colours`) and bounding box.
-pub fn stats(labels: &[u32], w: usize, n: u32, colours: &[Luv]) -> Vec<RegionStats> {
-    let mut acc = vec![(0u64, [0.0f64; 3], [u32::MAX, u32::MAX, 0, 0]); n as usize];
-    for (i, (&l, c)) in labels.iter().zip(colours).enumerate() {
-        let (x, y) = ((i % w) as u32, (i / w) as u32);
-        let a = &mut acc[l as usize - 1];
-        a.0 += 1;
-        for k in 0..3 {
-            a.1[k] += c[k] as f64;
-        }
-        a.2 = [
-            a.2[0].min(x),
-            a.2[1].min(y),
-            a.2[2].max(x + 1),
-            a.2[3].max(y + 1),
-        ];
-    }
+/// Per-region area, mean colour (of `colours`) and bounding box; strips of
+/// rows in parallel.
+pub fn stats(
+    labels: &[u32],
+    w: usize,
+    n: u32,
+    colour: impl Fn(usize) -> Luv + Sync,
+) -> Vec<RegionStats> {
+    type Acc = Vec<(u64, [f64; 3], [u32; 4])>;
+    let empty = || -> Acc { vec![(0u64, [0.0f64; 3], [u32::MAX, u32::MAX, 0, 0]); n as usize] };
+    let acc = labels
+        .par_chunks(STRIP_ROWS * w)
+        .enumerate()
+        .map(|(s, ls)| {
+            let mut acc = empty();
+            for (j, &l) in ls.iter().enumerate() {
+                let i = s * STRIP_ROWS * w + j;
+                let c = colour(i);
+                let (x, y) = ((i % w) as u32, (i / w) as u32);
+                let a = &mut acc[l as usize - 1];
+                a.0 += 1;
+                for k in 0..3 {
+                    a.1[k] += c[k] as f64;
+                }
+                a.2 = [
+                    a.2[0].min(x),
+                    a.2[1].min(y),
+                    a.2[2].max(x + 1),
+                    a.2[3].max(y + 1),
+                ];
+            }
+            acc
+        })
+        .collect::<Vec<Acc>>()
+        .into_iter()
+        // Summed in strip order, so the means do not depend on scheduling.
+        .fold(empty(), |mut a, b| {
+            for (x, y) in a.iter_mut().zip(b) {
+                x.0 += y.0;
+                for k in 0..3 {
+                    x.1[k] += y.1[k];
+                }
+                x.2 = [
+                    x.2[0].min(y.2[0]),
+                    x.2[1].min(y.2[1]),
+                    x.2[2].max(y.2[2]),
+                    x.2[3].max(y.2[3]),
+                ];
+            }
+            a
+        });
     acc.into_iter()
         .map(|(area, s, bbox)| RegionStats {
             area,
@@ -382,9 +437,31 @@ impl MergeGraph {
 }
 
 impl RegionMap {
-    pub fn build(labels: &[u32], w: usize, n: u32, colours: &[Luv]) -> RegionMap {
+    /// The map of the 2x-replicated image, computed on the half-size one:
+    /// replication multiplies areas by 4, coordinates and boundary lengths
+    /// by 2, and keeps means, so nothing needs counting at full size.
+    pub fn of_replicated(half_labels: &[u32], hw: usize, n: u32, colours: &[Luv]) -> RegionMap {
+        let mut map = RegionMap::build(half_labels, hw, n, |i| colours[i]);
+        for s in &mut map.stats {
+            s.area *= 4;
+            s.bbox = s.bbox.map(|v| v * 2);
+        }
+        for a in &mut map.adjacency {
+            a.boundary_px *= 2;
+        }
+        map
+    }
+
+    /// `colour(i)` is the colour of pixel `i` (row-major) the statistics
+    /// average.
+    pub fn build(
+        labels: &[u32],
+        w: usize,
+        n: u32,
+        colour: impl Fn(usize) -> Luv + Sync,
+    ) -> RegionMap {
         RegionMap {
-            stats: stats(labels, w, n, colours),
+            stats: stats(labels, w, n, colour),
             adjacency: adjacency(labels, w),
         }
     }
@@ -393,6 +470,24 @@ impl RegionMap {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn map_of_replicated_labels_equals_the_full_size_count() {
+        let (hw, hh) = (13, 9);
+        let half: Vec<u32> = (0..hw * hh)
+            .map(|i| {
+                let (x, y) = (i % hw, i / hw);
+                1 + (x / 5 + 3 * (y / 4)) as u32 % 4
+            })
+            .collect();
+        let colours: Vec<Luv> = half.iter().map(|&l| [l as f32 * 10.0, 1.0, -2.0]).collect();
+        let (w, h) = (2 * hw, 2 * hh);
+        let full: Vec<u32> = (0..w * h)
+            .map(|i| half[(i / w / 2) * hw + (i % w) / 2])
+            .collect();
+        let direct = RegionMap::build(&full, w, 4, |i| colours[(i / w / 2) * hw + (i % w) / 2]);
+        assert_eq!(RegionMap::of_replicated(&half, hw, 4, &colours), direct);
+    }
 
     /// EDISON's fill as written: grow from each unlabelled pixel in raster
     /// order, comparing neighbours with the pixel being expanded.
@@ -481,7 +576,7 @@ mod tests {
         n = g.relabel(&mut labels);
         assert_eq!(n, 2, "the one-pixel region joins its closest neighbour");
         assert_eq!(labels[w + 1], labels[0]);
-        let map = RegionMap::build(&labels, w, n, &modes);
+        let map = RegionMap::build(&labels, w, n, |i| modes[i]);
         assert_eq!(
             map.adjacency,
             vec![Adjacency {

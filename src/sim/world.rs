@@ -163,7 +163,13 @@ impl Rock {
                 ]
             })
             .collect();
-        let shade = rng.gen_range(0.85..1.15);
+        // Freshly broken ore is darker (wet, sulphides) or paler (clean
+        // faces) than the dusty, compacted floor; rarely its twin.
+        let shade = if rng.gen_bool(0.5) {
+            rng.gen_range(0.5..0.75)
+        } else {
+            rng.gen_range(1.3..1.6)
+        };
         Rock {
             centre,
             radius: a * 1.05,
@@ -204,6 +210,8 @@ struct Pile {
 }
 
 impl Pile {
+    const FINES: u64 = u64::MAX;
+
     fn envelope(&self, p: Vector2<f64>) -> f64 {
         let d = p - self.centre;
         let theta = d.y.atan2(d.x) as f32;
@@ -217,11 +225,18 @@ impl Pile {
         }
     }
 
-    /// Height of the stones at `p` and the index of the stone on top.
+    /// Height of the pile at `p` and the index of the stone on top
+    /// (`FINES` between stones).
+    ///
+    /// Fines fill the mound up to a stone's lower third, and at least a
+    /// centimetre wherever the envelope stands: a heap of broken rock shows
+    /// no floor between its pieces, so the pile is one solid instance.
     fn height_at(&self, p: Vector2<f64>) -> (f64, u64) {
         let g = p / self.spacing;
         let (gx, gy) = (g.x.floor() as i64, g.y.floor() as i64);
-        let mut best = (0.0, 0u64);
+        let env = self.envelope(p);
+        let fines = (env - 0.35 * self.spacing).max(env.min(0.01));
+        let mut best = (fines, Self::FINES);
         for j in gy - 1..=gy + 1 {
             for i in gx - 1..=gx + 1 {
                 let jx = noise::hash2(self.seed, i, j) as f64;
@@ -436,7 +451,11 @@ impl World {
                             Object::Rock(r) => (r.height_at(p), r.tint, r.seed),
                             Object::Pile(pl) => {
                                 let (h, stone) = pl.height_at(p);
-                                let s = 0.8 + 0.4 * noise::hash2(pl.seed, stone as i64, 3);
+                                let s = if stone == Pile::FINES {
+                                    0.7
+                                } else {
+                                    0.8 + 0.4 * noise::hash2(pl.seed, stone as i64, 3)
+                                };
                                 (h, [s, s * 0.98, s * 0.95], pl.seed)
                             }
                         };
