@@ -6,6 +6,7 @@
 //! resolved against the folder of the config file, so an installed
 //! `/etc/oresight/oresight.toml` can say `calibration = "calibration.toml"`.
 
+use crate::segment::edges::{Curve, EdgeParams};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -135,6 +136,31 @@ pub struct EdgeConfig {
     pub min_edge_px: u32,
     /// A boundary pixel is edge-supported with an edge this close (pixels).
     pub boundary_tolerance_px: u32,
+    /// Ridge pixels under this (rank, confidence) curve are no edge
+    /// candidates; kinds: line, vertical, horizontal, arc, box.
+    pub nms: Curve,
+    /// Hysteresis: edges start above this curve...
+    pub hysteresis_high: Curve,
+    /// ...and grow through pixels above this one.
+    pub hysteresis_low: Curve,
+}
+
+impl EdgeConfig {
+    /// The merging stage's parameters.
+    pub fn merge_params(&self) -> crate::segment::MergeParams {
+        crate::segment::MergeParams {
+            edges: EdgeParams {
+                radius: self.gradient_window as usize,
+                nms: self.nms,
+                high: self.hysteresis_high,
+                low: self.hysteresis_low,
+                min_length: self.min_edge_px as usize,
+            },
+            tolerance: self.boundary_tolerance_px as usize,
+            t_c: self.t_c,
+            length: self.edge_length_px,
+        }
+    }
 }
 
 impl Default for EdgeConfig {
@@ -145,6 +171,9 @@ impl Default for EdgeConfig {
             edge_length_px: 50,
             min_edge_px: 5,
             boundary_tolerance_px: 2,
+            nms: EdgeParams::default().nms,
+            hysteresis_high: EdgeParams::default().high,
+            hysteresis_low: EdgeParams::default().low,
         }
     }
 }
@@ -330,6 +359,27 @@ impl Config {
         c.range("segment.min_region", self.segment.min_region, 1, 1_000_000)?;
         c.range("edges.gradient_window", self.edges.gradient_window, 1, 5)?;
         c.range("edges.t_c", self.edges.t_c, 0.0, 1.0)?;
+        for (keys, curve) in [
+            (["edges.nms.rank", "edges.nms.confidence"], &self.edges.nms),
+            (
+                [
+                    "edges.hysteresis_high.rank",
+                    "edges.hysteresis_high.confidence",
+                ],
+                &self.edges.hysteresis_high,
+            ),
+            (
+                [
+                    "edges.hysteresis_low.rank",
+                    "edges.hysteresis_low.confidence",
+                ],
+                &self.edges.hysteresis_low,
+            ),
+        ] {
+            // Zero would make a line or arc degenerate.
+            c.range(keys[0], curve.rank, 0.001, 1.0)?;
+            c.range(keys[1], curve.confidence, 0.001, 1.0)?;
+        }
         c.range("edges.edge_length_px", self.edges.edge_length_px, 1, 10_000)?;
         c.range("edges.min_edge_px", self.edges.min_edge_px, 1, 10_000)?;
         c.range(

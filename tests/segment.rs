@@ -37,6 +37,44 @@ fn segment_writes_labels_and_overlay_and_refuses_16_bit() {
         "boundary drawn"
     );
 
+    // The merged stage (the default) also writes the edge map.
+    let edges = tmp.path().join("e.png");
+    let out = oresight(&[
+        "segment",
+        input.to_str().unwrap(),
+        "--labels-out",
+        labels.to_str().unwrap(),
+        "--edges-out",
+        edges.to_str().unwrap(),
+    ]);
+    assert!(out.ok, "{}", out.stderr);
+    assert!(out.stderr.contains("2 regions"), "{}", out.stderr);
+    let e = image::open(&edges).unwrap().to_luma8();
+    assert_eq!(e.dimensions(), (120, 80));
+    let lit: Vec<u32> = e
+        .enumerate_pixels()
+        .filter(|p| p.2 .0[0] > 0)
+        .map(|p| p.0)
+        .collect();
+    assert!(lit.len() > 40, "the step is an edge: {} px", lit.len());
+    assert!(
+        lit.iter().all(|&x| (56..=63).contains(&x)),
+        "edges only at the step: {lit:?}"
+    );
+    let out = oresight(&[
+        "segment",
+        input.to_str().unwrap(),
+        "--stage",
+        "meanshift",
+        "--edges-out",
+        edges.to_str().unwrap(),
+    ]);
+    assert!(
+        !out.ok && out.stderr.contains("--stage merged"),
+        "{}",
+        out.stderr
+    );
+
     let deep = tmp.path().join("deep.png");
     image::ImageBuffer::<image::Rgb<u16>, Vec<u16>>::new(16, 16)
         .save(&deep)
@@ -170,4 +208,70 @@ fn segment_a_recording_and_score_its_labels_alone() {
         "{o}"
     );
     assert!(o["mean_regions_per_rock"].as_f64().unwrap() >= 1.0, "{o}");
+}
+
+/// Edge-supported merging on a simulated frame: fewer regions, still a
+/// partition into connected regions, with a consistent region map.
+#[test]
+fn merging_keeps_a_partition_of_connected_regions() {
+    use oresight::segment::{segment_merged, MeanShiftParams, MergeParams, Mode};
+    let src = oresight::source::ReplaySource::open(&sim_recording(), false, false).unwrap();
+    let e = oresight::recording::read_frames_csv(src.layout()).unwrap()[0];
+    let frame = src.read(&e).unwrap().rgb.image;
+    let p = MeanShiftParams {
+        hs: 7.0,
+        hr: 6.5,
+        min_region: 50,
+        mode: Mode::Fast,
+    };
+    let m = segment_merged(&frame, &p, &MergeParams::default()).unwrap();
+    let seg = &m.segmented.segmentation;
+    assert!(
+        seg.regions < m.regions_before,
+        "{} -> {}",
+        m.regions_before,
+        seg.regions
+    );
+    assert!(m.edges.edge_pixels() > 1000, "edges found");
+    let (w, h) = (seg.width as usize, seg.height as usize);
+    // Every label 1..=n appears, and each is one 8-connected component.
+    let n = seg.regions as usize;
+    let mut seen = vec![false; n + 1];
+    let mut components = vec![0u32; n + 1];
+    let mut visited = vec![false; w * h];
+    for start in 0..w * h {
+        if visited[start] {
+            continue;
+        }
+        let l = seg.labels[start] as usize;
+        assert!((1..=n).contains(&l), "label {l} out of 1..={n}");
+        seen[l] = true;
+        components[l] += 1;
+        visited[start] = true;
+        let mut stack = vec![start];
+        while let Some(i) = stack.pop() {
+            let (x, y) = ((i % w) as i64, (i / w) as i64);
+            for dy in -1..=1 {
+                for dx in -1..=1 {
+                    let (u, v) = (x + dx, y + dy);
+                    if u < 0 || v < 0 || u >= w as i64 || v >= h as i64 {
+                        continue;
+                    }
+                    let j = v as usize * w + u as usize;
+                    if !visited[j] && seg.labels[j] as usize == l {
+                        visited[j] = true;
+                        stack.push(j);
+                    }
+                }
+            }
+        }
+    }
+    assert!(seen[1..].iter().all(|&s| s), "every label is used");
+    assert!(
+        components[1..].iter().all(|&c| c == 1),
+        "regions are connected"
+    );
+    let area: u64 = m.segmented.map.stats.iter().map(|s| s.area).sum();
+    assert_eq!(area, (w * h) as u64, "region areas cover the image");
+    assert_eq!(m.edge_lengths.len(), n);
 }

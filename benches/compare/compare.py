@@ -35,15 +35,16 @@ def opencv_segment(bgr):
     return labels, n
 
 
-def oresight_segment(path, mode, out):
+def oresight_segment(path, mode, out, stage="meanshift"):
     # Median of 5 runs in one process: a daemon segments frame after frame,
     # so thread start-up and first-touch page faults are not per frame.
-    r = subprocess.run([ORESIGHT, "segment", path, "--mode", mode, "--labels-out", out, "--repeat", "5" if mode == "fast" else "1"], capture_output=True, text=True, check=True)
+    r = subprocess.run([ORESIGHT, "segment", path, "--mode", mode, "--labels-out", out, "--stage", stage, "--repeat", "5" if mode == "fast" else "1"], capture_output=True, text=True, check=True)
     secs = float(r.stderr.strip().split(" in ")[-1].split(" s")[0])
     return cv2.imread(out, cv2.IMREAD_UNCHANGED), secs
 
 
 rows = []
+canny_rows = []
 for path in IMAGES:
     # pymeanshift takes OpenCV's BGR order (as its own example passes
     # cv2.imread output); feeding it RGB swaps red and blue inside EDISON.
@@ -65,15 +66,30 @@ for path in IMAGES:
     print("  oresight...", file=sys.stderr, flush=True)
     ex, t_ex = oresight_segment(path, "exact", "/tmp/oresight-compare-ex.png")
     fa, t_fa = oresight_segment(path, "fast", "/tmp/oresight-compare-fa.png")
+    me, t_me = oresight_segment(path, "fast", "/tmp/oresight-compare-me.png", stage="merged")
+    # Yardstick for the edge stage: OpenCV's Canny on the same image (median of 5).
+    grey = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY)
+    canny = []
+    for _ in range(5):
+        t = time.time()
+        cv2.Canny(grey, 50, 150)
+        canny.append(time.time() - t)
+    canny_rows.append((os.path.basename(path), f"{w}x{h}", sorted(canny)[2], t_me - t_fa))
     for name, secs, labels, n in [
         ("EDISON speedup none", t_ed, ed, ed_n),
         ("EDISON speedup high", t_edh, edh, edh_n),
         ("OpenCV pyrMeanShift+label", t_cv, cvl, cv_n),
         ("oresight exact", t_ex, ex, len(np.unique(ex))),
         ("oresight fast", t_fa, fa, len(np.unique(fa))),
+        ("oresight fast + edge merging", t_me, me, len(np.unique(me))),
     ]:
         rows.append((os.path.basename(path), f"{w}x{h}", name, secs, mp / secs, n, ari(ed, labels), secs / t_fa))
 
-print(f"{'image':<16} {'size':>9} {'method':<27} {'seconds':>8} {'MP/s':>7} {'regions':>7} {'ARI vs EDISON':>13} {'x oresight fast':>15}")
+print(f"{'image':<16} {'size':>9} {'method':<29} {'seconds':>8} {'MP/s':>7} {'regions':>7} {'ARI vs EDISON':>13} {'x oresight fast':>15}")
 for r in rows:
-    print(f"{r[0]:<16} {r[1]:>9} {r[2]:<27} {r[3]:>8.3f} {r[4]:>7.2f} {r[5]:>7} {r[6]:>13.3f} {r[7]:>15.1f}")
+    print(f"{r[0]:<16} {r[1]:>9} {r[2]:<29} {r[3]:>8.3f} {r[4]:>7.2f} {r[5]:>7} {r[6]:>13.3f} {r[7]:>15.1f}")
+
+print()
+print(f"{'image':<16} {'size':>9} {'OpenCV Canny s':>14} {'oresight edges+merging s':>25}")
+for r in canny_rows:
+    print(f"{r[0]:<16} {r[1]:>9} {r[2]:>14.4f} {r[3]:>25.4f}")

@@ -4,13 +4,24 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use image::{ImageBuffer, Luma, Rgb, RgbImage};
 use oresight::config::{Config, SegmentMode};
-use oresight::segment::{mean_shift, MeanShiftParams, Mode};
+use oresight::segment::edges::EdgeMap;
+use oresight::segment::{
+    mean_shift, segment_merged, MeanShiftParams, MergeParams, Mode, Segmented,
+};
 use std::path::{Path, PathBuf};
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum ModeArg {
     Fast,
     Exact,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum StageArg {
+    /// Mean-shift regions alone.
+    Meanshift,
+    /// After edge-supported merging (the paper's segmentation).
+    Merged,
 }
 
 #[derive(Args, Debug)]
@@ -39,6 +50,13 @@ pub struct SegmentArgs {
     /// Configuration whose [segment] gives the defaults.
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// Which stage's regions to write [default: merged].
+    #[arg(long, value_enum, default_value_t = StageArg::Merged)]
+    pub stage: StageArg,
+    /// Write the edge map here (edge pixels at their confidence as grey
+    /// level, the rest black); for a recording, a directory.
+    #[arg(long)]
+    pub edges_out: Option<PathBuf>,
     /// Write the filtered image (every pixel in its mode's colour) here.
     #[arg(long)]
     pub filtered_out: Option<PathBuf>,
@@ -94,14 +112,44 @@ fn save_labels(p: &Path, seg: &oresight::segment::Segmentation) -> Result<()> {
         .with_context(|| format!("cannot write {}", p.display()))
 }
 
+/// One image through the chosen stage: its segmentation, and the edges when
+/// the merged stage ran.
+fn run_stage(
+    img: &RgbImage,
+    a: &SegmentArgs,
+    params: &MeanShiftParams,
+    merge: &MergeParams,
+) -> Result<(Segmented, Option<EdgeMap>, u32)> {
+    Ok(match a.stage {
+        StageArg::Meanshift => {
+            let s = mean_shift(img, params)?;
+            let n = s.segmentation.regions;
+            (s, None, n)
+        }
+        StageArg::Merged => {
+            let m = segment_merged(img, params, merge)?;
+            (m.segmented, Some(m.edges), m.regions_before)
+        }
+    })
+}
+
+fn save_edges(p: &Path, e: &EdgeMap, w: u32, h: u32) -> Result<()> {
+    oresight::segment::edges::to_image(e, w, h)
+        .save(p)
+        .with_context(|| format!("cannot write {}", p.display()))
+}
+
 /// Segments every RGB frame of a recording into `DIR/NNNNNN.png`.
-fn segment_recording(a: &SegmentArgs, params: &MeanShiftParams) -> Result<()> {
+fn segment_recording(a: &SegmentArgs, params: &MeanShiftParams, merge: &MergeParams) -> Result<()> {
     let src = oresight::source::ReplaySource::open(&a.image, false, false)?;
     let out = a
         .labels_out
         .as_ref()
         .context("a recording needs --labels-out DIR")?;
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    if let Some(d) = &a.edges_out {
+        std::fs::create_dir_all(d).with_context(|| format!("cannot create {}", d.display()))?;
+    }
     for e in oresight::recording::read_frames_csv(src.layout())? {
         let pair = match src.read(&e) {
             Ok(p) => p,
@@ -111,30 +159,48 @@ fn segment_recording(a: &SegmentArgs, params: &MeanShiftParams) -> Result<()> {
             }
         };
         let t = std::time::Instant::now();
-        let seg = mean_shift(&pair.rgb.image, params)?.segmentation;
+        let (seg, edges, before) = run_stage(&pair.rgb.image, a, params, merge)?;
+        let seg = seg.segmentation;
         eprintln!(
-            "frame {}: {} regions in {:.3} s",
+            "frame {}: {} regions ({} before merging) in {:.3} s",
             e.index,
             seg.regions,
+            before,
             t.elapsed().as_secs_f64()
         );
         save_labels(&out.join(format!("{:06}.png", e.index)), &seg)?;
+        if let (Some(d), Some(edges)) = (&a.edges_out, &edges) {
+            save_edges(
+                &d.join(format!("{:06}.png", e.index)),
+                edges,
+                seg.width,
+                seg.height,
+            )?;
+        }
     }
     Ok(())
 }
 
 pub fn segment(a: &SegmentArgs) -> Result<()> {
-    let defaults = match &a.config {
-        Some(p) => Config::load(p)?.segment,
+    let config = match &a.config {
+        Some(p) => Some(Config::load(p)?),
         None => {
             let p = super::default_config_path();
-            if p.exists() {
-                Config::load(&p)?.segment
-            } else {
-                Default::default()
-            }
+            p.exists().then(|| Config::load(&p)).transpose()?
         }
     };
+    let defaults = config
+        .as_ref()
+        .map(|c| c.segment.clone())
+        .unwrap_or_default();
+    let merge = config
+        .as_ref()
+        .map(|c| c.edges.clone())
+        .unwrap_or_default()
+        .merge_params();
+    if a.edges_out.is_some() && a.stage != StageArg::Merged {
+        bail!("--edges-out needs --stage merged (edges are detected for merging)");
+    }
     let mode = match a.mode {
         Some(ModeArg::Fast) => Mode::Fast,
         Some(ModeArg::Exact) => Mode::Exact,
@@ -150,7 +216,7 @@ pub fn segment(a: &SegmentArgs) -> Result<()> {
         mode,
     };
     if a.image.is_dir() {
-        return segment_recording(a, &params);
+        return segment_recording(a, &params, &merge);
     }
     let img = load_rgb(&a.image)?;
     let mut times = Vec::new();
@@ -158,21 +224,22 @@ pub fn segment(a: &SegmentArgs) -> Result<()> {
     for _ in 0..a.repeat {
         let t = std::time::Instant::now();
         out = Some(
-            mean_shift(&img, &params)
+            run_stage(&img, a, &params, &merge)
                 .with_context(|| format!("cannot segment {}", a.image.display()))?,
         );
         times.push(t.elapsed());
     }
     times.sort();
     let took = times[times.len() / 2];
-    let out = out.expect("repeat >= 1");
+    let (out, edges, before) = out.expect("repeat >= 1");
     let seg = &out.segmentation;
     eprintln!(
-        "{}: {}x{}, {} regions ({}, hs {}, hr {}, min region {}) in {:.3} s",
+        "{}: {}x{}, {} regions ({} before merging; {}, hs {}, hr {}, min region {}) in {:.3} s",
         a.image.display(),
         seg.width,
         seg.height,
         seg.regions,
+        before,
         seg.method,
         params.hs,
         params.hr,
@@ -181,6 +248,9 @@ pub fn segment(a: &SegmentArgs) -> Result<()> {
     );
     if let Some(p) = &a.labels_out {
         save_labels(p, seg)?;
+    }
+    if let (Some(p), Some(e)) = (&a.edges_out, &edges) {
+        save_edges(p, e, seg.width, seg.height)?;
     }
     if let Some(p) = &a.filtered_out {
         out.filtered

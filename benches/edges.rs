@@ -1,0 +1,50 @@
+//! Embedded-confidence edges and edge-supported merging on a full
+//! 2048x1536 simulated winze frame (the stage after mean-shift), with the
+//! mean-shift fast mode alone alongside as the reference in the same run.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use oresight::segment::{edges, mean_shift, merge, MeanShiftParams, MergeParams, Mode};
+use oresight::sim::{self, Rig, SceneParams};
+
+fn bench(c: &mut Criterion) {
+    let rig = Rig::from_seed(1, 5.0);
+    let img = sim::simulate_scene_frame(&rig, &SceneParams::default(), 3, 0)
+        .pair
+        .rgb;
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let ms = MeanShiftParams {
+        hs: 7.0,
+        hr: 6.5,
+        min_region: 50,
+        mode: Mode::Fast,
+    };
+    let mp = MergeParams::default();
+    let seg = mean_shift(&img, &ms).unwrap();
+    let mut g = c.benchmark_group("edges");
+    g.sample_size(10);
+    g.bench_function("mean-shift fast 2048x1536 (reference)", |b| {
+        b.iter(|| mean_shift(&img, &ms).unwrap())
+    });
+    g.bench_function("edges 2048x1536", |b| {
+        b.iter(|| {
+            let (half, hw, hh) = edges::half_grey(&img);
+            edges::detect(&half, hw, hh, &mp.edges)
+        })
+    });
+    g.bench_function("edges + merging 2048x1536", |b| {
+        b.iter(|| {
+            let (half, hw, hh) = edges::half_grey(&img);
+            let mut e = edges::detect(&half, hw, hh, &mp.edges);
+            e.scale = 2;
+            let near = merge::near_edges(&e, mp.tolerance, w, h);
+            let support = merge::boundary_support(&seg.segmentation.labels, w, &near);
+            let mut labels = seg.segmentation.labels.clone();
+            let (n, _) = merge::merge_weak_boundaries(&mut labels, &seg.map, &support, mp.t_c);
+            merge::edge_lengths(&labels, w, n, &e, mp.length)
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

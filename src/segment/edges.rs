@@ -1,0 +1,635 @@
+//! Edge detection with embedded confidence (Meer & Georgescu, PAMI 2001, the
+//! edge module of EDISON), written from the paper's definitions.
+//!
+//! Per pixel: the gradient from separable differentiation masks of radius r
+//! (binomial smoothing and its derivative: Sobel for r = 1, 5x5 for r = 2);
+//! the rank eta, the fraction of the image's pixels with a smaller gradient
+//! magnitude; the confidence rho, the correlation of the window's data with
+//! the ideal step edge oriented along the gradient. Non-maxima suppression
+//! along the gradient leaves one-pixel-wide ridges; hysteresis in the
+//! (eta, rho) plane seeds edges above a high curve and extends them,
+//! 8-connected, through pixels above a low curve; connected edge pixels form
+//! chains, and chains shorter than a minimum length are dropped.
+//!
+//! Pure: a grey image in, an edge map out.
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Shape of a decision curve in the (rank, confidence) plane.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CurveKind {
+    /// The straight line through (rank, 0) and (0, confidence).
+    Line,
+    /// eta = rank: magnitude alone decides.
+    Vertical,
+    /// rho = confidence: confidence alone decides.
+    Horizontal,
+    /// The quarter ellipse with semi-axes rank and confidence.
+    Arc,
+    /// Both eta >= rank and rho >= confidence.
+    Box,
+}
+
+/// A decision curve: a pixel passes when its (eta, rho) lies on or beyond it.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Curve {
+    pub kind: CurveKind,
+    pub rank: f64,
+    pub confidence: f64,
+}
+
+impl Curve {
+    pub const fn new(kind: CurveKind, rank: f64, confidence: f64) -> Curve {
+        Curve {
+            kind,
+            rank,
+            confidence,
+        }
+    }
+
+    pub fn passes(&self, eta: f32, rho: f32) -> bool {
+        let (r, c) = (self.rank as f32, self.confidence as f32);
+        match self.kind {
+            CurveKind::Line => eta * c + rho * r >= r * c,
+            CurveKind::Vertical => eta >= r,
+            CurveKind::Horizontal => rho >= c,
+            CurveKind::Arc => (eta * c).powi(2) + (rho * r).powi(2) >= (r * c).powi(2),
+            CurveKind::Box => eta >= r && rho >= c,
+        }
+    }
+}
+
+/// Parameters of the detector. The defaults are EDISON's.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EdgeParams {
+    /// Radius of the differentiation window (2 = 5x5).
+    pub radius: usize,
+    /// Ridge pixels below this curve are not edge candidates at all.
+    pub nms: Curve,
+    /// Seeds of the hysteresis.
+    pub high: Curve,
+    /// What an edge may grow through.
+    pub low: Curve,
+    /// Chains shorter than this (pixels) are dropped.
+    pub min_length: usize,
+}
+
+impl Default for EdgeParams {
+    fn default() -> Self {
+        EdgeParams {
+            radius: 2,
+            nms: Curve::new(CurveKind::Arc, 0.5, 0.5),
+            high: Curve::new(CurveKind::Box, 0.93, 0.96),
+            low: Curve::new(CurveKind::Arc, 0.99, 0.91),
+            min_length: 5,
+        }
+    }
+}
+
+/// The edges of one image.
+#[derive(Clone, Debug)]
+pub struct EdgeMap {
+    /// Size of the image the edges were detected on.
+    pub width: usize,
+    pub height: usize,
+    /// Full-resolution pixels per edge-map pixel along each axis (1, or 2
+    /// when detected on the 2x2-averaged image).
+    pub scale: usize,
+    /// rho of every ridge pixel (0 elsewhere).
+    pub confidence: Vec<f32>,
+    /// Chain id per pixel, 1-based; 0 = no edge.
+    pub chain: Vec<u32>,
+    /// Length in pixels of chain id `k + 1`.
+    pub chain_length: Vec<u32>,
+}
+
+impl EdgeMap {
+    pub fn is_edge(&self, i: usize) -> bool {
+        self.chain[i] != 0
+    }
+
+    pub fn edge_pixels(&self) -> usize {
+        self.chain.iter().filter(|&&c| c != 0).count()
+    }
+}
+
+/// Luminance on the 0-255 scale (Rec. 601 weights).
+pub fn grey(img: &image::RgbImage) -> Vec<f32> {
+    img.as_raw()
+        .par_chunks_exact(3)
+        .map(|p| 0.299 * p[0] as f32 + 0.587 * p[1] as f32 + 0.114 * p[2] as f32)
+        .collect()
+}
+
+/// Luminance of every 2x2 block (a lone last row or column averages what it
+/// has): the image edges are detected on, with its width and height.
+pub fn half_grey(img: &image::RgbImage) -> (Vec<f32>, usize, usize) {
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let (hw, hh) = (w.div_ceil(2), h.div_ceil(2));
+    let raw = img.as_raw();
+    let mut out = vec![0.0f32; hw * hh];
+    out.par_chunks_mut(hw).enumerate().for_each(|(hy, row)| {
+        let ys = [2 * hy, (2 * hy + 1).min(h - 1)];
+        for (hx, o) in row.iter_mut().enumerate() {
+            let xs = [2 * hx, (2 * hx + 1).min(w - 1)];
+            let mut v = 0.0;
+            for y in ys {
+                for x in xs {
+                    let p = &raw[(y * w + x) * 3..(y * w + x) * 3 + 3];
+                    v += 0.299 * p[0] as f32 + 0.587 * p[1] as f32 + 0.114 * p[2] as f32;
+                }
+            }
+            *o = v * 0.25;
+        }
+    });
+    (out, hw, hh)
+}
+
+/// Smoothing (binomial) and derivative masks of radius r, normalised so that
+/// smoothing sums to 1 and a unit ramp differentiates to 1.
+fn masks(r: usize) -> (Vec<f32>, Vec<f32>) {
+    let n = 2 * r;
+    let binom: Vec<f64> = (0..=n)
+        .map(|k| (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64))
+        .collect();
+    let total: f64 = binom.iter().sum();
+    let s: Vec<f32> = binom.iter().map(|b| (b / total) as f32).collect();
+    let d: Vec<f64> = binom
+        .iter()
+        .enumerate()
+        .map(|(k, b)| (k as f64 - r as f64) * b)
+        .collect();
+    let ramp: f64 = d
+        .iter()
+        .enumerate()
+        .map(|(k, v)| (k as f64 - r as f64) * v)
+        .sum();
+    (s, d.iter().map(|v| (v / ramp) as f32).collect())
+}
+
+/// Gradient (gx, gy) of every pixel; borders repeat the edge pixel.
+fn gradient(g: &[f32], w: usize, h: usize, r: usize) -> (Vec<f32>, Vec<f32>) {
+    let (s, d) = masks(r);
+    let mut hd = vec![0.0f32; w * h];
+    let mut hs = vec![0.0f32; w * h];
+    hd.par_chunks_mut(w)
+        .zip(hs.par_chunks_mut(w))
+        .enumerate()
+        .for_each(|(y, (od, os))| {
+            let row = &g[y * w..(y + 1) * w];
+            for x in 0..w {
+                let (mut a, mut b) = (0.0, 0.0);
+                for k in 0..=2 * r {
+                    let xx = (x + k).saturating_sub(r).min(w - 1);
+                    a += d[k] * row[xx];
+                    b += s[k] * row[xx];
+                }
+                od[x] = a;
+                os[x] = b;
+            }
+        });
+    let mut gx = vec![0.0f32; w * h];
+    let mut gy = vec![0.0f32; w * h];
+    gx.par_chunks_mut(w)
+        .zip(gy.par_chunks_mut(w))
+        .enumerate()
+        .for_each(|(y, (ox, oy))| {
+            for k in 0..=2 * r {
+                let yy = (y + k).saturating_sub(r).min(h - 1);
+                let (rd, rs) = (&hd[yy * w..(yy + 1) * w], &hs[yy * w..(yy + 1) * w]);
+                let (sk, dk) = (s[k], d[k]);
+                for x in 0..w {
+                    ox[x] += sk * rd[x];
+                    oy[x] += dk * rs[x];
+                }
+            }
+        });
+    (gx, gy)
+}
+
+/// eta of every magnitude: the share of pixels with a smaller magnitude, on
+/// a 4096-bin histogram of the image's magnitudes.
+fn ranks(mag: &[f32]) -> impl Fn(f32) -> f32 + '_ {
+    const BINS: usize = 4096;
+    let max = mag.iter().copied().fold(0.0f32, f32::max).max(1e-6);
+    let scale = (BINS - 1) as f32 / max;
+    let hist = mag
+        .par_chunks(1 << 16)
+        .map(|c| {
+            let mut h = vec![0u32; BINS];
+            for &m in c {
+                h[(m * scale) as usize] += 1;
+            }
+            h
+        })
+        .reduce(
+            || vec![0u32; BINS],
+            |mut a, b| {
+                a.iter_mut().zip(b).for_each(|(x, y)| *x += y);
+                a
+            },
+        );
+    let n = mag.len() as f32;
+    let mut below = vec![0.0f32; BINS];
+    let mut acc = 0u64;
+    for (b, &c) in hist.iter().enumerate() {
+        below[b] = acc as f32 / n;
+        acc += c as u64;
+    }
+    move |m| below[((m * scale) as usize).min(BINS - 1)]
+}
+
+/// Bilinear sample of `m` at (x, y), clamped to the image.
+fn bilinear(m: &[f32], w: usize, h: usize, x: f32, y: f32) -> f32 {
+    let x = x.clamp(0.0, (w - 1) as f32);
+    let y = y.clamp(0.0, (h - 1) as f32);
+    let (x0, y0) = (x as usize, y as usize);
+    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
+    let (fx, fy) = (x - x0 as f32, y - y0 as f32);
+    let top = m[y0 * w + x0] * (1.0 - fx) + m[y0 * w + x1] * fx;
+    let bottom = m[y1 * w + x0] * (1.0 - fx) + m[y1 * w + x1] * fx;
+    top * (1.0 - fy) + bottom * fy
+}
+
+/// rho at (x, y): the largest |correlation| between the window's data and an
+/// ideal step across the gradient direction (ux, uy), the step passing
+/// through the pixel's centre or half a pixel either side. The half-pixel
+/// steps matter: after non-maxima suppression a sharp edge between two
+/// pixels sits on one of them, and a centred template would score it 0.91.
+fn step_confidence(
+    g: &[f32],
+    w: usize,
+    h: usize,
+    x: usize,
+    y: usize,
+    r: usize,
+    u: (f32, f32),
+) -> f32 {
+    let ri = r as i64;
+    let n = ((2 * r + 1) * (2 * r + 1)) as f32;
+    let mut vals = [0.0f32; 121];
+    let mut proj = [0.0f32; 121];
+    let mut k = 0;
+    let mut mean = 0.0;
+    for dy in -ri..=ri {
+        let yy = (y as i64 + dy).clamp(0, h as i64 - 1) as usize;
+        for dx in -ri..=ri {
+            let xx = (x as i64 + dx).clamp(0, w as i64 - 1) as usize;
+            vals[k] = g[yy * w + xx];
+            proj[k] = dx as f32 * u.0 + dy as f32 * u.1;
+            mean += vals[k];
+            k += 1;
+        }
+    }
+    mean /= n;
+    let norm_a: f32 = vals[..k]
+        .iter()
+        .map(|v| (v - mean) * (v - mean))
+        .sum::<f32>()
+        .sqrt();
+    if norm_a < 1e-3 {
+        return 0.0;
+    }
+    let mut best = 0.0f32;
+    for shift in [-0.5f32, 0.0, 0.5] {
+        let (mut dot, mut sum_t, mut sum_t2) = (0.0f32, 0.0f32, 0.0f32);
+        for i in 0..k {
+            let p = proj[i] - shift;
+            let t = if p > 1e-4 {
+                1.0
+            } else if p < -1e-4 {
+                -1.0
+            } else {
+                0.0
+            };
+            dot += (vals[i] - mean) * t;
+            sum_t += t;
+            sum_t2 += t * t;
+        }
+        let norm_t = (sum_t2 - sum_t * sum_t / n).max(0.0).sqrt();
+        if norm_t > 0.0 {
+            best = best.max(dot.abs() / (norm_a * norm_t));
+        }
+    }
+    best.min(1.0)
+}
+
+/// Detects the edges of a grey image (`w` x `h`, values on any scale).
+pub fn detect(g: &[f32], w: usize, h: usize, p: &EdgeParams) -> EdgeMap {
+    assert_eq!(g.len(), w * h, "grey image is w x h");
+    let r = p.radius.clamp(1, 5);
+    let (gx, gy) = gradient(g, w, h, r);
+    let mag: Vec<f32> = gx
+        .par_iter()
+        .zip(&gy)
+        .map(|(a, b)| (a * a + b * b).sqrt())
+        .collect();
+    let eta = ranks(&mag);
+    // Ridges: local maxima of the magnitude along the gradient.
+    let mut ridge = vec![false; w * h];
+    ridge.par_chunks_mut(w).enumerate().for_each(|(y, out)| {
+        for (x, o) in out.iter_mut().enumerate() {
+            let i = y * w + x;
+            let m = mag[i];
+            if m <= 1e-6 {
+                continue;
+            }
+            let u = (gx[i] / m, gy[i] / m);
+            let (xf, yf) = (x as f32, y as f32);
+            let ahead = bilinear(&mag, w, h, xf + u.0, yf + u.1);
+            let behind = bilinear(&mag, w, h, xf - u.0, yf - u.1);
+            // Strict on one side: of two equal neighbours across a sharp
+            // step, exactly one is kept.
+            *o = m > ahead && m >= behind;
+        }
+    });
+    // 0 = not an edge candidate, 1 = weak (low curve), 2 = strong.
+    let mut class = vec![0u8; w * h];
+    let mut confidence = vec![0.0f32; w * h];
+    class
+        .par_chunks_mut(w)
+        .zip(confidence.par_chunks_mut(w))
+        .enumerate()
+        .for_each(|(y, (cls, conf))| {
+            for x in 0..w {
+                let i = y * w + x;
+                if !ridge[i] {
+                    continue;
+                }
+                let m = mag[i];
+                let u = (gx[i] / m, gy[i] / m);
+                // Interpolated suppression can leave two ridge pixels side
+                // by side where an oblique edge crosses a pixel boundary;
+                // along the normal's dominant axis only the larger stays, so
+                // lines are one pixel wide.
+                let (lo, hi) = if u.0.abs() >= u.1.abs() {
+                    ((x > 0).then(|| i - 1), (x + 1 < w).then(|| i + 1))
+                } else {
+                    ((y > 0).then(|| i - w), (y + 1 < h).then(|| i + w))
+                };
+                // Ties go to the pixel before (left or above).
+                let beaten = |j: Option<usize>, tie_wins: bool| {
+                    j.is_some_and(|j| ridge[j] && (mag[j] > m || (mag[j] == m && tie_wins)))
+                };
+                if beaten(lo, true) || beaten(hi, false) {
+                    continue;
+                }
+                let e = eta(m);
+                if !p.nms.passes(e, 1.0) {
+                    continue;
+                }
+                let rho = step_confidence(g, w, h, x, y, r, u);
+                conf[x] = rho;
+                if !p.nms.passes(e, rho) {
+                    continue;
+                }
+                cls[x] = if p.high.passes(e, rho) {
+                    2
+                } else if p.low.passes(e, rho) {
+                    1
+                } else {
+                    0
+                };
+            }
+        });
+    // Hysteresis: grow from strong pixels through 8-connected weak ones.
+    let mut keep = vec![false; w * h];
+    let mut stack = Vec::new();
+    for start in 0..w * h {
+        if class[start] != 2 || keep[start] {
+            continue;
+        }
+        keep[start] = true;
+        stack.push(start);
+        while let Some(i) = stack.pop() {
+            for j in neighbours8(i, w, h) {
+                if !keep[j] && class[j] > 0 {
+                    keep[j] = true;
+                    stack.push(j);
+                }
+            }
+        }
+    }
+    // Chains: 8-connected edge pixels; short ones are dropped.
+    let mut chain = vec![0u32; w * h];
+    let mut chain_length = Vec::new();
+    let mut members = Vec::new();
+    for start in 0..w * h {
+        if !keep[start] || chain[start] != 0 {
+            continue;
+        }
+        let id = chain_length.len() as u32 + 1;
+        members.clear();
+        chain[start] = id;
+        stack.push(start);
+        while let Some(i) = stack.pop() {
+            members.push(i);
+            for j in neighbours8(i, w, h) {
+                if keep[j] && chain[j] == 0 {
+                    chain[j] = id;
+                    stack.push(j);
+                }
+            }
+        }
+        if members.len() < p.min_length {
+            for &i in &members {
+                chain[i] = u32::MAX;
+            }
+        } else {
+            chain_length.push(members.len() as u32);
+        }
+    }
+    chain.par_iter_mut().for_each(|c| {
+        if *c == u32::MAX {
+            *c = 0;
+        }
+    });
+    EdgeMap {
+        width: w,
+        height: h,
+        scale: 1,
+        confidence,
+        chain,
+        chain_length,
+    }
+}
+
+fn neighbours8(i: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
+    let (x, y) = ((i % w) as i64, (i / w) as i64);
+    (-1i64..=1)
+        .flat_map(move |dy| (-1i64..=1).map(move |dx| (x + dx, y + dy)))
+        .filter(move |&(xx, yy)| {
+            (xx, yy) != (x, y) && xx >= 0 && yy >= 0 && xx < w as i64 && yy < h as i64
+        })
+        .map(move |(xx, yy)| yy as usize * w + xx as usize)
+}
+
+/// The edge map as a grey image for people, at full resolution (`w` x `h`):
+/// edge pixels at their confidence (brighter = more confident, at least 64
+/// so weak edges stay visible), everything else black.
+pub fn to_image(e: &EdgeMap, w: u32, h: u32) -> image::GrayImage {
+    let mut img = image::GrayImage::new(w, h);
+    for (x, y, p) in img.enumerate_pixels_mut() {
+        let (ex, ey) = (x as usize / e.scale, y as usize / e.scale);
+        if ex < e.width && ey < e.height {
+            let i = ey * e.width + ex;
+            if e.is_edge(i) {
+                p.0[0] = (64.0 + 191.0 * e.confidence[i]).round() as u8;
+            }
+        }
+    }
+    img
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// A step of 100 grey levels along the line through the image centre
+    /// at `angle`, with noise of `noise` levels.
+    fn step(w: usize, h: usize, angle: f32, noise: f32, seed: u64) -> Vec<f32> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let (c, s) = (angle.cos(), angle.sin());
+        let (cx, cy) = (w as f32 / 2.0 + 0.25, h as f32 / 2.0 + 0.25);
+        (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as f32 - cx, (i / w) as f32 - cy);
+                let v = if x * c + y * s > 0.0 { 150.0 } else { 50.0 };
+                v + rng.gen_range(-noise..=noise)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn masks_are_sobel_for_radius_one_and_normalised() {
+        let (s, d) = masks(1);
+        assert_eq!(s, vec![0.25, 0.5, 0.25]);
+        assert_eq!(d, vec![-0.5, 0.0, 0.5]);
+        let (s, d) = masks(2);
+        assert!((s.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+        let ramp: f32 = d
+            .iter()
+            .enumerate()
+            .map(|(k, v)| (k as f32 - 2.0) * v)
+            .sum();
+        assert!((ramp - 1.0).abs() < 1e-6, "{d:?}");
+    }
+
+    #[test]
+    fn step_edges_give_one_pixel_lines_of_high_confidence_at_any_orientation() {
+        let (w, h) = (64, 64);
+        for deg in [0.0f32, 30.0, 45.0, 60.0, 90.0, 135.0] {
+            let g = step(w, h, deg.to_radians(), 0.0, 1);
+            let e = detect(&g, w, h, &EdgeParams::default());
+            // Along the normal's dominant axis, every row (or column) away
+            // from the border crosses the edge in exactly one pixel, near
+            // the true line, with confidence near 1.
+            let (c, s) = (deg.to_radians().cos(), deg.to_radians().sin());
+            let along_rows = c.abs() >= s.abs();
+            for k in 8..56 {
+                // Where the line x c + y s = centre meets row/column k.
+                let centre = 32.25 * (c + s);
+                let at = if along_rows {
+                    (centre - (k as f32 + 0.0) * s) / c
+                } else {
+                    (centre - k as f32 * c) / s
+                };
+                if !(8.0..56.0).contains(&at) {
+                    continue;
+                }
+                let hits: Vec<usize> = (0..64)
+                    .map(|j| if along_rows { k * w + j } else { j * w + k })
+                    .filter(|&i| e.is_edge(i))
+                    .collect();
+                assert_eq!(
+                    hits.len(),
+                    1,
+                    "{deg} deg, line {k}: {} edge pixels",
+                    hits.len()
+                );
+                let j = if along_rows { hits[0] % w } else { hits[0] / w };
+                assert!(
+                    (j as f32 - at).abs() <= 1.5,
+                    "{deg} deg, line {k}: edge at {j}, true {at:.1}"
+                );
+                assert!(
+                    e.confidence[hits[0]] > 0.9,
+                    "{deg} deg: confidence {}",
+                    e.confidence[hits[0]]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn noise_gives_low_confidence_and_no_long_chains() {
+        let (w, h) = (128, 128);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let g: Vec<f32> = (0..w * h).map(|_| rng.gen_range(0.0..100.0)).collect();
+        let e = detect(&g, w, h, &EdgeParams::default());
+        let ridge: Vec<f32> = e.confidence.iter().copied().filter(|&c| c > 0.0).collect();
+        let mean = ridge.iter().sum::<f32>() / ridge.len() as f32;
+        assert!(mean < 0.6, "mean confidence on noise {mean}");
+        let longest = e.chain_length.iter().copied().max().unwrap_or(0);
+        assert!(longest < 20, "noise made a chain of {longest} px");
+    }
+
+    #[test]
+    fn hysteresis_keeps_a_weak_edge_joined_to_a_strong_one_only() {
+        // Left half: a strong step (100 levels) fading along its length
+        // into a weak one (6 levels); right half: an isolated weak step.
+        // The weak steps are real edges (confidence 1) of low rank; only
+        // growth from the strong one may keep them.
+        let (w, h) = (120, 100);
+        let g: Vec<f32> = (0..w * h)
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                if x < 60 {
+                    // Smoothstep from 100 (y <= 15) to 6 (y >= 55): no kink.
+                    let t = ((y as f32 - 15.0) / 40.0).clamp(0.0, 1.0);
+                    let lift = 100.0 - 94.0 * t * t * (3.0 - 2.0 * t);
+                    if x >= 30 {
+                        lift
+                    } else {
+                        0.0
+                    }
+                } else if x >= 90 {
+                    6.0
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let p = EdgeParams {
+            nms: Curve::new(CurveKind::Vertical, 0.1, 0.0),
+            high: Curve::new(CurveKind::Box, 0.98, 0.9),
+            low: Curve::new(CurveKind::Box, 0.5, 0.8),
+            ..EdgeParams::default()
+        };
+        let e = detect(&g, w, h, &p);
+        let column_has_edge =
+            |x0: usize, x1: usize, y: usize| (x0..x1).any(|x| e.is_edge(y * w + x));
+        assert!(column_has_edge(27, 33, 20), "strong part kept");
+        assert!(
+            column_has_edge(27, 33, 80),
+            "weak part joined to the strong one kept"
+        );
+        assert!(!column_has_edge(87, 93, 80), "isolated weak edge dropped");
+    }
+
+    #[test]
+    fn decision_curves() {
+        let line = Curve::new(CurveKind::Line, 0.5, 0.5);
+        assert!(line.passes(0.3, 0.3) && !line.passes(0.2, 0.2));
+        let arc = Curve::new(CurveKind::Arc, 0.5, 0.5);
+        assert!(arc.passes(0.4, 0.4) && !arc.passes(0.3, 0.3));
+        let bx = Curve::new(CurveKind::Box, 0.9, 0.9);
+        assert!(bx.passes(0.95, 0.95) && !bx.passes(1.0, 0.5));
+        assert!(Curve::new(CurveKind::Vertical, 0.9, 0.0).passes(0.95, 0.0));
+        assert!(!Curve::new(CurveKind::Horizontal, 0.0, 0.9).passes(1.0, 0.5));
+    }
+}

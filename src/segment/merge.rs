@@ -1,0 +1,434 @@
+//! Edge-supported region merging, the paper's answer to mean-shift's
+//! over-segmentation, and the edge-length feature that tells piles from ore.
+//!
+//! For two adjacent regions, n_w counts their common boundary (4-adjacent
+//! pixel pairs, one pixel in each) and n_e those of its pairs with an edge
+//! pixel within a small tolerance; p_r = n_e / n_w is the boundary's edge
+//! support.
+//!
+//! **The rule: merge when p_r <= t_c.** The source paper's text says "merge
+//! if p_r > t_c", which contradicts its own reasoning (and its conclusion's
+//! wording): a boundary lined with edges is a real boundary between two
+//! objects, and one without edges is mean-shift splitting one surface by
+//! shading or texture. oresight follows the reasoning.
+//!
+//! Pure: labels and edges in, labels and statistics out.
+
+use super::edges::EdgeMap;
+use super::regions::{Adjacency, RegionMap, RegionStats};
+use rayon::prelude::*;
+use std::collections::BTreeMap;
+
+/// Edge support of one boundary between regions `a < b` (labels).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Support {
+    pub a: u32,
+    pub b: u32,
+    /// Boundary length: 4-adjacent pixel pairs, one in each region.
+    pub n_w: u32,
+    /// Of those, pairs with an edge pixel within the tolerance.
+    pub n_e: u32,
+}
+
+impl Support {
+    pub fn p_r(&self) -> f64 {
+        self.n_e as f64 / self.n_w.max(1) as f64
+    }
+}
+
+/// Full-resolution pixels (`fw` x `fh`) within about `tol` full-resolution
+/// pixels (Chebyshev distance) of an edge pixel; on a half-size edge map the
+/// tolerance is rounded up to whole edge-map pixels.
+pub fn near_edges(edges: &EdgeMap, tol: usize, fw: usize, fh: usize) -> Vec<bool> {
+    let near = near_edges_own(edges, tol.div_ceil(edges.scale));
+    if edges.scale == 1 {
+        return near;
+    }
+    let (s, ew) = (edges.scale, edges.width);
+    let mut out = vec![false; fw * fh];
+    out.par_chunks_mut(fw).enumerate().for_each(|(y, row)| {
+        let ey = (y / s).min(edges.height - 1);
+        for (x, o) in row.iter_mut().enumerate() {
+            *o = near[ey * ew + (x / s).min(ew - 1)];
+        }
+    });
+    out
+}
+
+/// The same at the edge map's own resolution.
+fn near_edges_own(edges: &EdgeMap, tol: usize) -> Vec<bool> {
+    let (w, h) = (edges.width, edges.height);
+    let mut rows = vec![false; w * h];
+    rows.par_chunks_mut(w).enumerate().for_each(|(y, out)| {
+        let mut last: Option<usize> = None;
+        let row = &edges.chain[y * w..(y + 1) * w];
+        // Distance to the nearest edge on the left, then on the right.
+        for x in 0..w {
+            if row[x] != 0 {
+                last = Some(x);
+            }
+            out[x] = last.is_some_and(|l| x - l <= tol);
+        }
+        last = None;
+        for x in (0..w).rev() {
+            if row[x] != 0 {
+                last = Some(x);
+            }
+            out[x] |= last.is_some_and(|l| l - x <= tol);
+        }
+    });
+    let mut out = vec![false; w * h];
+    out.par_chunks_mut(w).enumerate().for_each(|(y, o)| {
+        let (y0, y1) = (y.saturating_sub(tol), (y + tol).min(h - 1));
+        for yy in y0..=y1 {
+            let r = &rows[yy * w..(yy + 1) * w];
+            for (a, &b) in o.iter_mut().zip(r) {
+                *a |= b;
+            }
+        }
+    });
+    out
+}
+
+/// n_w and n_e of every boundary of a label image, sorted by (a, b).
+///
+/// Each boundary pixel pair becomes one sortable key (a, b, supported), so
+/// the counting is a sort and a scan per strip of rows, in parallel.
+pub fn boundary_support(labels: &[u32], w: usize, near_edge: &[bool]) -> Vec<Support> {
+    let h = labels.len() / w;
+    const STRIP: usize = 64;
+    let pack =
+        |a: u32, b: u32, e: bool| ((a.min(b) as u64) << 33) | ((a.max(b) as u64) << 1) | e as u64;
+    let strips: Vec<Vec<Support>> = (0..h.div_ceil(STRIP))
+        .into_par_iter()
+        .map(|s| {
+            let mut keys: Vec<u64> = Vec::new();
+            for y in s * STRIP..((s + 1) * STRIP).min(h) {
+                for x in 0..w {
+                    let i = y * w + x;
+                    for (ok, j) in [(x + 1 < w, i + 1), (y + 1 < h, i + w)] {
+                        if ok && labels[i] != labels[j] {
+                            keys.push(pack(labels[i], labels[j], near_edge[i] || near_edge[j]));
+                        }
+                    }
+                }
+            }
+            keys.sort_unstable();
+            let mut out: Vec<Support> = Vec::new();
+            for k in keys {
+                let (a, b, e) = (
+                    (k >> 33) as u32,
+                    ((k >> 1) & 0xffff_ffff) as u32,
+                    (k & 1) as u32,
+                );
+                match out.last_mut() {
+                    Some(s) if s.a == a && s.b == b => {
+                        s.n_w += 1;
+                        s.n_e += e;
+                    }
+                    _ => out.push(Support {
+                        a,
+                        b,
+                        n_w: 1,
+                        n_e: e,
+                    }),
+                }
+            }
+            out
+        })
+        .collect();
+    let mut all: Vec<Support> = strips.into_iter().flatten().collect();
+    all.sort_unstable_by_key(|s| (s.a, s.b));
+    let mut out: Vec<Support> = Vec::with_capacity(all.len());
+    for s in all {
+        match out.last_mut() {
+            Some(o) if o.a == s.a && o.b == s.b => {
+                o.n_w += s.n_w;
+                o.n_e += s.n_e;
+            }
+            _ => out.push(s),
+        }
+    }
+    out
+}
+
+/// Merges adjacent regions whose boundary has p_r <= t_c, until none has.
+///
+/// Each round merges a matching of the qualifying pairs, weakest boundary
+/// first (ties: longer boundary first), then recomputes p_r of the merged
+/// boundaries by summing their counts, which is exact because n_w and n_e
+/// are counts of pixel pairs. Returns the new label count and region map;
+/// `labels` is rewritten in place (ids 1..=n in order of their smallest
+/// original id).
+pub fn merge_weak_boundaries(
+    labels: &mut [u32],
+    map: &RegionMap,
+    support: &[Support],
+    t_c: f64,
+) -> (u32, RegionMap) {
+    let n = map.stats.len();
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn find(p: &mut [usize], mut i: usize) -> usize {
+        while p[i] != i {
+            p[i] = p[p[i]];
+            i = p[i];
+        }
+        i
+    }
+    loop {
+        let mut merged: BTreeMap<(usize, usize), (u64, u64)> = BTreeMap::new();
+        for s in support {
+            let (a, b) = (
+                find(&mut parent, s.a as usize - 1),
+                find(&mut parent, s.b as usize - 1),
+            );
+            if a != b {
+                let e = merged.entry((a.min(b), a.max(b))).or_default();
+                e.0 += s.n_w as u64;
+                e.1 += s.n_e as u64;
+            }
+        }
+        let mut weak: Vec<((usize, usize), (u64, u64))> = merged
+            .into_iter()
+            .filter(|(_, (n_w, n_e))| (*n_e as f64) <= t_c * *n_w as f64)
+            .collect();
+        if weak.is_empty() {
+            break;
+        }
+        // p_r ascending (compared as fractions, exactly), longer first.
+        weak.sort_by(|(ka, (wa, ea)), (kb, (wb, eb))| {
+            (ea * wb).cmp(&(eb * wa)).then(wb.cmp(wa)).then(ka.cmp(kb))
+        });
+        let mut taken = vec![false; n];
+        for ((a, b), _) in weak {
+            if !taken[a] && !taken[b] {
+                taken[a] = true;
+                taken[b] = true;
+                // The smaller index stays the root: ids keep raster order.
+                parent[b.max(a)] = a.min(b);
+            }
+        }
+    }
+    let roots: Vec<usize> = (0..n).map(|i| find(&mut parent, i)).collect();
+    let mut new_id = vec![0u32; n];
+    let mut next = 0u32;
+    for i in 0..n {
+        if roots[i] == i {
+            next += 1;
+            new_id[i] = next;
+        }
+    }
+    let id_of: Vec<u32> = roots.iter().map(|&r| new_id[r]).collect();
+    labels
+        .par_iter_mut()
+        .for_each(|l| *l = id_of[*l as usize - 1]);
+
+    let mut stats: Vec<(u64, [f64; 3], [u32; 4])> =
+        vec![(0, [0.0; 3], [u32::MAX, u32::MAX, 0, 0]); next as usize];
+    for (i, s) in map.stats.iter().enumerate() {
+        let t = &mut stats[id_of[i] as usize - 1];
+        t.0 += s.area;
+        for k in 0..3 {
+            t.1[k] += s.mean[k] as f64 * s.area as f64;
+        }
+        t.2 = [
+            t.2[0].min(s.bbox[0]),
+            t.2[1].min(s.bbox[1]),
+            t.2[2].max(s.bbox[2]),
+            t.2[3].max(s.bbox[3]),
+        ];
+    }
+    let mut adjacency: BTreeMap<(u32, u32), u32> = BTreeMap::new();
+    for e in &map.adjacency {
+        let (a, b) = (id_of[e.a as usize - 1], id_of[e.b as usize - 1]);
+        if a != b {
+            *adjacency.entry((a.min(b), a.max(b))).or_default() += e.boundary_px;
+        }
+    }
+    let map = RegionMap {
+        stats: stats
+            .into_iter()
+            .map(|(area, sum, bbox)| RegionStats {
+                area,
+                mean: sum.map(|v| (v / area.max(1) as f64) as f32),
+                bbox,
+            })
+            .collect(),
+        adjacency: adjacency
+            .into_iter()
+            .map(|((a, b), boundary_px)| Adjacency { a, b, boundary_px })
+            .collect(),
+    };
+    (next, map)
+}
+
+/// Upper bounds (exclusive, pixels) of the chain-length histogram bins.
+pub const CHAIN_BINS: [u32; 6] = [10, 25, 50, 100, 200, u32::MAX];
+
+/// Edge pixels on and inside one region, by the length of their chain.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct EdgeLengths {
+    pub edge_px: u32,
+    /// Of those, on chains shorter than the length parameter L.
+    pub short_px: u32,
+    /// Edge pixels per chain-length bin (`CHAIN_BINS`).
+    pub histogram: [u32; 6],
+}
+
+impl EdgeLengths {
+    /// `edge_short_ratio` of the result spec; `None` without edges.
+    pub fn short_ratio(&self) -> Option<f64> {
+        (self.edge_px > 0).then(|| self.short_px as f64 / self.edge_px as f64)
+    }
+}
+
+/// Per region (labels 1..=n of a full-resolution label image `fw` wide),
+/// its edge pixels and how many lie on chains shorter than `length`
+/// full-resolution pixels. An edge pixel counts for every region within one
+/// pixel of it (its own and its 4-neighbours' at full resolution, over the
+/// block it covers), so a region's outline counts for it whichever side of
+/// the boundary the edge fell on. Counts are in edge-map pixels.
+pub fn edge_lengths(
+    labels: &[u32],
+    fw: usize,
+    n: u32,
+    edges: &EdgeMap,
+    length: u32,
+) -> Vec<EdgeLengths> {
+    let (w, h, s) = (edges.width, edges.height, edges.scale);
+    let fh = labels.len() / fw;
+    let mut out = vec![EdgeLengths::default(); n as usize];
+    let mut seen: Vec<u32> = Vec::with_capacity(8);
+    for i in 0..w * h {
+        let c = edges.chain[i];
+        if c == 0 {
+            continue;
+        }
+        let len = edges.chain_length[c as usize - 1] * s as u32;
+        let bin = CHAIN_BINS.iter().position(|&b| len < b).unwrap_or(5);
+        let (x0, y0) = ((i % w) * s, (i / w) * s);
+        seen.clear();
+        // The block of full-resolution pixels, grown by one (no corners).
+        for y in y0.saturating_sub(1)..(y0 + s + 1).min(fh) {
+            for x in x0.saturating_sub(1)..(x0 + s + 1).min(fw) {
+                let corner = (y + 1 == y0 || y == y0 + s) && (x + 1 == x0 || x == x0 + s);
+                let l = labels[y * fw + x];
+                if !corner && !seen.contains(&l) {
+                    seen.push(l);
+                }
+            }
+        }
+        for &l in &seen {
+            let e = &mut out[l as usize - 1];
+            e.edge_px += 1;
+            e.short_px += (len < length) as u32;
+            e.histogram[bin] += 1;
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::segment::edges::{detect, EdgeParams};
+    use crate::segment::regions::RegionMap;
+
+    /// Four regions in quadrants of a 60x60 image; the vertical boundary at
+    /// x = 30 is a real step in the grey image, the horizontal one at y = 30
+    /// is not (mean-shift split a flat patch there).
+    fn quadrants() -> (Vec<u32>, Vec<f32>, usize) {
+        let w = 60;
+        let labels = (0..w * w)
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                1 + (x >= 30) as u32 + 2 * (y >= 30) as u32
+            })
+            .collect();
+        let grey = (0..w * w)
+            .map(|i| if i % w >= 30 { 160.0 } else { 60.0 })
+            .collect();
+        (labels, grey, w)
+    }
+
+    fn merged(labels: &[u32], grey: &[f32], w: usize) -> (Vec<u32>, u32) {
+        let edges = detect(grey, w, grey.len() / w, &EdgeParams::default());
+        let near = near_edges(&edges, 2, w, grey.len() / w);
+        let support = boundary_support(labels, w, &near);
+        let n = *labels.iter().max().unwrap();
+        let map = RegionMap::build(labels, w, n, |_| [0.0; 3]);
+        let mut out = labels.to_vec();
+        let (k, _) = merge_weak_boundaries(&mut out, &map, &support, 0.3);
+        (out, k)
+    }
+
+    #[test]
+    fn a_boundary_with_strong_edges_survives_and_a_spurious_one_is_merged() {
+        let (labels, grey, w) = quadrants();
+        let (out, k) = merged(&labels, &grey, w);
+        assert_eq!(k, 2, "left and right halves");
+        let at = |x: usize, y: usize| out[y * w + x];
+        assert_eq!(at(5, 5), at(5, 55), "spurious boundary merged");
+        assert_eq!(at(55, 5), at(55, 55), "spurious boundary merged");
+        assert_ne!(at(5, 5), at(55, 5), "edge-backed boundary kept");
+    }
+
+    #[test]
+    fn merging_does_not_depend_on_label_order() {
+        let (labels, grey, w) = quadrants();
+        let (a, _) = merged(&labels, &grey, w);
+        let permuted: Vec<u32> = labels
+            .iter()
+            .map(|&l| [3, 4, 1, 2][l as usize - 1])
+            .collect();
+        let (b, _) = merged(&permuted, &grey, w);
+        // Same partition: a bijection between the two labellings.
+        let mut pairs = std::collections::BTreeMap::new();
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!(*pairs.entry(*x).or_insert(*y), *y);
+        }
+        let distinct: std::collections::BTreeSet<_> = pairs.values().collect();
+        assert_eq!(distinct.len(), pairs.len());
+    }
+
+    #[test]
+    fn support_counts_are_the_boundary_lengths() {
+        let (labels, _, w) = quadrants();
+        let none = vec![false; labels.len()];
+        let s = boundary_support(&labels, w, &none);
+        let map = RegionMap::build(&labels, w, 4, |_| [0.0; 3]);
+        assert_eq!(s.len(), map.adjacency.len());
+        for (s, a) in s.iter().zip(&map.adjacency) {
+            assert_eq!((s.a, s.b, s.n_w, s.n_e), (a.a, a.b, a.boundary_px, 0));
+        }
+    }
+
+    #[test]
+    fn many_short_chains_score_higher_than_one_long_outline() {
+        // Region 1: a square with a clean outline; region 2: speckled with
+        // small blobs, each a short chain.
+        let (w, h) = (200, 100);
+        let labels: Vec<u32> = (0..w * h).map(|i| 1 + (i % w >= 100) as u32).collect();
+        let grey: Vec<f32> = (0..w * h)
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                if x < 100 {
+                    if (20..80).contains(&x) && (20..80).contains(&y) {
+                        180.0
+                    } else {
+                        60.0
+                    }
+                } else if (x % 12) < 4 && (y % 12) < 4 && x > 105 {
+                    180.0
+                } else {
+                    60.0
+                }
+            })
+            .collect();
+        let edges = detect(&grey, w, h, &EdgeParams::default());
+        let f = edge_lengths(&labels, w, 2, &edges, 50);
+        let (ore, pile) = (f[0].short_ratio().unwrap(), f[1].short_ratio().unwrap());
+        assert!(ore < 0.2 && pile > 0.8, "ore {ore:.2}, pile {pile:.2}");
+        assert!(f[1].histogram[0] + f[1].histogram[1] > f[1].histogram[3..].iter().sum());
+    }
+}
