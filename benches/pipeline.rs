@@ -54,6 +54,7 @@ fn bench(c: &mut Criterion) {
             let opts = PipelineOptions {
                 queue_pairs: 2,
                 segment_threads: 0,
+                segmenter: pipeline::Segmenter::from_config(&cfg),
             };
             let s = pipeline::run(
                 Box::new(src),

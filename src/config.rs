@@ -100,9 +100,21 @@ pub enum SegmentMode {
     Exact,
 }
 
+/// What the pipeline's segmentation stage runs.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum SegmentMethod {
+    /// The whole frame as one region; rocks come from height alone.
+    WholeFrame,
+    /// Mean-shift with edge-supported merging; rocks from image regions.
+    MeanShift,
+}
+
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct SegmentConfig {
+    /// The pipeline's segmenter (`oresight segment` always runs mean-shift).
+    pub method: SegmentMethod,
     /// Mean-shift spatial bandwidth, pixels.
     pub hs: f64,
     /// Mean-shift range bandwidth, L*u*v* units.
@@ -115,6 +127,7 @@ pub struct SegmentConfig {
 impl Default for SegmentConfig {
     fn default() -> Self {
         SegmentConfig {
+            method: SegmentMethod::WholeFrame,
             hs: 7.0,
             hr: 6.5,
             min_region: 50,

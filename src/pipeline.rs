@@ -317,6 +317,48 @@ impl Summary {
 pub struct PipelineOptions {
     pub queue_pairs: usize,
     pub segment_threads: usize,
+    pub segmenter: Segmenter,
+}
+
+/// What the segmentation stage runs.
+#[derive(Clone, Copy, Debug)]
+pub enum Segmenter {
+    /// Mean-shift, embedded-confidence edges and edge-supported merging.
+    MeanShift {
+        mean_shift: segment::MeanShiftParams,
+        merge: segment::MergeParams,
+    },
+    /// The whole frame as one region (rocks then come from height alone).
+    WholeFrame,
+}
+
+impl Segmenter {
+    pub fn from_config(c: &crate::config::Config) -> Segmenter {
+        if c.segment.method == crate::config::SegmentMethod::WholeFrame {
+            return Segmenter::WholeFrame;
+        }
+        Segmenter::MeanShift {
+            mean_shift: segment::MeanShiftParams {
+                hs: c.segment.hs,
+                hr: c.segment.hr,
+                min_region: c.segment.min_region,
+                mode: match c.segment.mode {
+                    crate::config::SegmentMode::Fast => segment::Mode::Fast,
+                    crate::config::SegmentMode::Exact => segment::Mode::Exact,
+                },
+            },
+            merge: c.edges.merge_params(),
+        }
+    }
+
+    fn run(&self, image: &image::RgbImage) -> Result<Segmentation, segment::SegmentError> {
+        match self {
+            Segmenter::MeanShift { mean_shift, merge } => {
+                segment::segment_merged(image, mean_shift, merge).map(|m| m.segmented.segmentation)
+            }
+            Segmenter::WholeFrame => Ok(segment::whole_frame(image)),
+        }
+    }
 }
 
 /// Called by the publisher after each frame (progress display).
@@ -349,15 +391,20 @@ pub fn run(
         s.spawn(move || capture_stage(source, cap_tx, drain, &c, &st));
 
         let c = counters.clone();
+        let segmenter = opts.segmenter;
         s.spawn(move || {
             for pair in cap_rx {
                 match std::panic::catch_unwind(AssertUnwindSafe(|| {
-                    pool.install(|| segment::whole_frame(&pair.rgb.image))
+                    pool.install(|| segmenter.run(&pair.rgb.image))
                 })) {
-                    Ok(seg) => {
+                    Ok(Ok(seg)) => {
                         if seg_tx.send((pair, seg)).is_err() {
                             break;
                         }
+                    }
+                    Ok(Err(e)) => {
+                        c.failed.fetch_add(1, Ordering::Relaxed);
+                        tracing::error!("frame {}: cannot segment: {e}; frame skipped", pair.index);
                     }
                     Err(_) => {
                         c.failed.fetch_add(1, Ordering::Relaxed);

@@ -167,6 +167,7 @@ fn run_pipeline(live: bool) -> (pipeline::Summary, Vec<u64>) {
     let opts = PipelineOptions {
         queue_pairs: 2,
         segment_threads: 1,
+        segmenter: pipeline::Segmenter::WholeFrame,
     };
     let summary = pipeline::run(
         Box::new(Burst {

@@ -443,3 +443,62 @@ fn replay_results_are_reproducible() {
         .collect();
     assert_eq!(runs[0], runs[1]);
 }
+
+/// The paper's method end to end: mean-shift, edge merging and region
+/// classification. Results carry the edge-length feature, labels cover
+/// regions' own outlines, and the tallest rocks are found.
+#[test]
+fn replay_with_mean_shift_regions() {
+    let rec = sim_recording();
+    let dir = tempfile::tempdir().unwrap();
+    let (res, lab) = (dir.path().join("r.jsonl"), dir.path().join("lab"));
+    let out = oresight(&[
+        "replay",
+        rec.to_str().unwrap(),
+        "--segmenter",
+        "mean-shift",
+        "--results-out",
+        res.to_str().unwrap(),
+        "--labels-out",
+        lab.to_str().unwrap(),
+    ]);
+    assert!(out.ok, "{}", out.stderr);
+    let results = results(&res);
+    assert_eq!(results.len(), 3);
+    let layout = Layout::new(&rec);
+    let mut found = 0;
+    for r in &results {
+        let regions = r["regions"].as_array().unwrap();
+        assert!(!regions.is_empty(), "frame {} finds rocks", r["frame"]);
+        for g in regions {
+            let e = g["edge_short_ratio"].as_f64();
+            assert!(e.is_none_or(|e| (0.0..=1.0).contains(&e)), "{g}");
+        }
+        // The tallest true rock of the frame is mostly covered by one rock.
+        let idx = r["frame"].as_u64().unwrap();
+        let truth = recording::read_label_png(&layout.truth_labels(idx)).unwrap();
+        let ours = recording::read_label_png(&lab.join(format!("{idx:06}.png"))).unwrap();
+        let tallest = recording::read_truth(&layout, idx)
+            .unwrap()
+            .instances
+            .into_iter()
+            .max_by(|a, b| a.height_m.total_cmp(&b.height_m))
+            .unwrap();
+        let mut overlap: HashMap<u16, u64> = HashMap::new();
+        let mut size = 0;
+        for (t, o) in truth.pixels().zip(ours.pixels()) {
+            if t.0[0] as u32 == tallest.id {
+                size += 1;
+                if o.0[0] > 0 {
+                    *overlap.entry(o.0[0]).or_default() += 1;
+                }
+            }
+        }
+        let best = overlap.values().copied().max().unwrap_or(0);
+        found += (best * 2 > size) as u32;
+    }
+    assert!(
+        found >= 2,
+        "the tallest rock is found in {found} of 3 frames"
+    );
+}

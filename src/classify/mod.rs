@@ -12,6 +12,7 @@
 //! Pure: plain data in, plain data out.
 
 pub mod geometry;
+pub mod regions;
 
 use crate::cloud::{Plane, ProjectedCloud};
 use crate::result::{RegionResult, RockClass};
@@ -27,6 +28,7 @@ pub struct ClassifyParams {
     pub grid_px: u32,
     pub pile_height_to_size: f64,
     pub pile_min_size_m: f64,
+    pub edge_short_ratio_pile: f64,
     pub grizzly_aperture_m: Option<f64>,
 }
 
@@ -39,6 +41,7 @@ impl From<&crate::config::ClassifyConfig> for ClassifyParams {
             grid_px: c.grid_px,
             pile_height_to_size: c.pile_height_to_size,
             pile_min_size_m: c.pile_min_size_m,
+            edge_short_ratio_pile: c.edge_short_ratio_pile,
             grizzly_aperture_m: c.grizzly_aperture_m,
         }
     }
@@ -81,7 +84,22 @@ fn union_find_root(parent: &mut [u32], mut i: u32) -> u32 {
     i
 }
 
+/// Rocks of one frame: from image regions when the segmentation carries
+/// the edge stage's features (`regions::classify_regions`, the method), else
+/// from raised cells (the whole-frame stand-in's rule, above).
 pub fn classify(
+    seg: &Segmentation,
+    cloud: &ProjectedCloud,
+    floor: &Plane,
+    p: &ClassifyParams,
+) -> Classified {
+    match &seg.edge_lengths {
+        Some(e) => regions::classify_regions(seg, e, cloud, floor, p),
+        None => classify_cells(seg, cloud, floor, p),
+    }
+}
+
+fn classify_cells(
     seg: &Segmentation,
     cloud: &ProjectedCloud,
     floor: &Plane,
@@ -227,7 +245,7 @@ fn margin_confidence(value: f64, threshold: f64) -> f64 {
     0.5 + 0.5 * ((value - threshold).abs() / scale).min(1.0)
 }
 
-fn decide(id: u32, f: &Fragment, n_points: usize, p: &ClassifyParams) -> RegionResult {
+pub(crate) fn decide(id: u32, f: &Fragment, n_points: usize, p: &ClassifyParams) -> RegionResult {
     let longest = f.size_m[0].max(1e-6);
     let flatness = f.height_m / longest;
     let pile = flatness < p.pile_height_to_size && longest > p.pile_min_size_m;

@@ -88,6 +88,15 @@ pub struct CommonArgs {
     /// How the floor plane is found; overrides the config's `floor.mode`.
     #[arg(long, value_enum)]
     pub floor: Option<FloorArg>,
+    /// The pipeline's segmenter; overrides the config's `segment.method`.
+    #[arg(long, value_enum)]
+    pub segmenter: Option<SegmenterArg>,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum SegmenterArg {
+    WholeFrame,
+    MeanShift,
 }
 
 #[derive(Args, Debug)]
@@ -113,6 +122,12 @@ pub fn load_config(common: &CommonArgs) -> Result<Config> {
     let mut cfg = Config::load(&path)?;
     if let Some(c) = &common.calibration {
         cfg.calibration = c.clone();
+    }
+    if let Some(m) = common.segmenter {
+        cfg.segment.method = match m {
+            SegmenterArg::WholeFrame => oresight::config::SegmentMethod::WholeFrame,
+            SegmenterArg::MeanShift => oresight::config::SegmentMethod::MeanShift,
+        };
     }
     if let Some(f) = common.floor {
         cfg.floor.mode = f.into();

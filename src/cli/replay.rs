@@ -94,6 +94,7 @@ fn execute(source: ReplaySource, cfg: &Config, sinks: Vec<Box<dyn Sink>>) -> Res
     let opts = PipelineOptions {
         queue_pairs: cfg.pipeline.queue_pairs,
         segment_threads: cfg.pipeline.segment_threads,
+        segmenter: pipeline::Segmenter::from_config(&cfg),
     };
     let summary = pipeline::run(
         Box::new(source),

@@ -447,6 +447,7 @@ pub fn detect(g: &[f32], w: usize, h: usize, p: &EdgeParams) -> EdgeMap {
             *c = 0;
         }
     });
+    let (chain, chain_length) = split_at_junctions(&chain, w, h);
     EdgeMap {
         width: w,
         height: h,
@@ -455,6 +456,94 @@ pub fn detect(g: &[f32], w: usize, h: usize, p: &EdgeParams) -> EdgeMap {
         chain,
         chain_length,
     }
+}
+
+/// Chains as the paper's edge lists: connected edge pixels are cut at
+/// junctions (pixels with three or more edge neighbours that are not
+/// neighbours of each other), so a network of cracks or a pile's pieces
+/// gives many chains, not one component. Junction pixels join the longest
+/// chain they touch.
+fn split_at_junctions(edge: &[u32], w: usize, h: usize) -> (Vec<u32>, Vec<u32>) {
+    let is_edge = |i: usize| edge[i] != 0;
+    // A junction has three or more 8-neighbours in separate 4-connected
+    // runs around it (crossing number >= 3).
+    let junction: Vec<bool> = (0..w * h)
+        .into_par_iter()
+        .map(|i| {
+            if !is_edge(i) {
+                return false;
+            }
+            let (x, y) = ((i % w) as i64, (i / w) as i64);
+            let ring = [
+                (1, 0),
+                (1, 1),
+                (0, 1),
+                (-1, 1),
+                (-1, 0),
+                (-1, -1),
+                (0, -1),
+                (1, -1),
+            ];
+            let on: Vec<bool> = ring
+                .iter()
+                .map(|&(dx, dy)| {
+                    let (u, v) = (x + dx, y + dy);
+                    u >= 0
+                        && v >= 0
+                        && u < w as i64
+                        && v < h as i64
+                        && is_edge(v as usize * w + u as usize)
+                })
+                .collect();
+            let runs = (0..8).filter(|&k| on[k] && !on[(k + 7) % 8]).count();
+            runs >= 3
+        })
+        .collect();
+    let mut chain = vec![0u32; w * h];
+    let mut lengths: Vec<u32> = Vec::new();
+    let mut stack = Vec::new();
+    for start in 0..w * h {
+        if !is_edge(start) || junction[start] || chain[start] != 0 {
+            continue;
+        }
+        let id = lengths.len() as u32 + 1;
+        let mut len = 0;
+        chain[start] = id;
+        stack.push(start);
+        while let Some(i) = stack.pop() {
+            len += 1;
+            for j in neighbours8(i, w, h) {
+                // No diagonal step past the corner of another edge pixel:
+                // that would walk around a junction instead of stopping.
+                let (a, b) = (i / w * w + j % w, j / w * w + i % w);
+                let corner_cut = a != i && a != j && (is_edge(a) || is_edge(b));
+                if is_edge(j) && !junction[j] && chain[j] == 0 && !corner_cut {
+                    chain[j] = id;
+                    stack.push(j);
+                }
+            }
+        }
+        lengths.push(len);
+    }
+    for i in 0..w * h {
+        if junction[i] {
+            let best = neighbours8(i, w, h)
+                .map(|j| chain[j])
+                .filter(|&c| c != 0)
+                .max_by_key(|&c| lengths[c as usize - 1]);
+            match best {
+                Some(c) => {
+                    chain[i] = c;
+                    lengths[c as usize - 1] += 1;
+                }
+                None => {
+                    lengths.push(1);
+                    chain[i] = lengths.len() as u32;
+                }
+            }
+        }
+    }
+    (chain, lengths)
 }
 
 fn neighbours8(i: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
@@ -619,6 +708,29 @@ mod tests {
             "weak part joined to the strong one kept"
         );
         assert!(!column_has_edge(87, 93, 80), "isolated weak edge dropped");
+    }
+
+    #[test]
+    fn chains_are_cut_at_junctions() {
+        // A plus sign: four arms of 10 pixels meeting at one junction.
+        let (w, h) = (25, 25);
+        let edge: Vec<u32> = (0..w * h)
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                ((x == 12 && (2..=22).contains(&y)) || (y == 12 && (2..=22).contains(&x))) as u32
+            })
+            .collect();
+        let (chain, lengths) = split_at_junctions(&edge, w, h);
+        assert_eq!(lengths.len(), 4, "{lengths:?}");
+        let mut l = lengths.clone();
+        l.sort();
+        assert_eq!(l, vec![10, 10, 10, 11], "the junction joins one arm");
+        assert!(edge.iter().zip(&chain).all(|(e, c)| (*e != 0) == (*c != 0)));
+        // A plain line is one chain.
+        let line: Vec<u32> = (0..w * h)
+            .map(|i| (i / w == 5 && i % w > 2) as u32)
+            .collect();
+        assert_eq!(split_at_junctions(&line, w, h).1, vec![22]);
     }
 
     #[test]

@@ -23,6 +23,9 @@ pub struct Segmentation {
     pub regions: u32,
     /// Which segmenter produced it (for logs and results).
     pub method: &'static str,
+    /// Per region (label - 1), its edge-length feature, when the edge stage
+    /// ran.
+    pub edge_lengths: Option<Vec<merge::EdgeLengths>>,
 }
 
 impl Segmentation {
@@ -40,6 +43,7 @@ pub fn whole_frame(image: &RgbImage) -> Segmentation {
         labels: vec![1; (width * height) as usize],
         regions: 1,
         method: "whole-frame",
+        edge_lengths: None,
     }
 }
 
@@ -249,6 +253,7 @@ pub fn mean_shift(image: &RgbImage, p: &MeanShiftParams) -> Result<Segmented, Se
                 Mode::Exact => "mean-shift exact",
                 Mode::Fast => "mean-shift fast",
             },
+            edge_lengths: None,
         },
         map,
         filtered,
@@ -335,6 +340,7 @@ pub fn segment_merged(
         Mode::Fast => "mean-shift fast + edge merging",
     };
     seg.map = map;
+    seg.segmentation.edge_lengths = Some(edge_lengths.clone());
     Ok(Merged {
         segmented: seg,
         regions_before: before,

@@ -1,0 +1,277 @@
+//! Rocks from image regions (the paper's way): each segmentation region
+//! gathers the cloud points that project into it; a region is raised when
+//! most of its points stand above `height_threshold_m`; adjacent raised
+//! regions whose surfaces meet without a height step are one rock; every
+//! rock is measured and called ore or pile.
+//!
+//! Continuity rule: along the common boundary, points of both regions that
+//! fall in the same 8 px cell are compared (median height of each side in
+//! that cell); when the median of those differences is under
+//! `MAX_STEP_M`, the two regions are one surface. Two rocks side by side
+//! show a step (the nearer flank drops to the floor), one rock split by
+//! shading does not.
+//!
+//! Ore or pile: a pile's outline and surface are full of short edge chains
+//! (`edge_short_ratio` >= `edge_short_ratio_pile`) and it is a low, wide
+//! mound (height / longest extent under `pile_height_to_size`); each test
+//! that fires adds to the pile score, and both together decide; either alone
+//! decides only with a clear margin.
+
+use super::geometry::Fragment;
+use super::{decide, Classified, ClassifyParams};
+use crate::cloud::{Plane, ProjectedCloud};
+use crate::result::RockClass;
+use crate::segment::merge::EdgeLengths;
+use crate::segment::Segmentation;
+use nalgebra::Point3;
+use std::collections::BTreeMap;
+
+/// Largest median height difference across a boundary for one surface.
+pub const MAX_STEP_M: f64 = 0.04;
+const CELL_PX: u32 = 8;
+/// Points lower than this above the floor are not part of a rock's fragment.
+const FRAGMENT_MIN_HEIGHT_M: f64 = 0.03;
+/// Fewest points for a region's raised/floor vote.
+const MIN_REGION_POINTS: usize = 3;
+
+fn root(p: &mut [usize], mut i: usize) -> usize {
+    while p[i] != i {
+        p[i] = p[p[i]];
+        i = p[i];
+    }
+    i
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+pub fn classify_regions(
+    seg: &Segmentation,
+    edge_lengths: &[EdgeLengths],
+    cloud: &ProjectedCloud,
+    floor: &Plane,
+    p: &ClassifyParams,
+) -> Classified {
+    let (w, h) = (seg.width as usize, seg.height as usize);
+    let n = seg.regions as usize;
+    let heights: Vec<f64> = cloud
+        .points
+        .iter()
+        .map(|q| floor.height(&q.p.cast::<f64>()))
+        .collect();
+    let label_of_px = |x: usize, y: usize| seg.labels[y.min(h - 1) * w + x.min(w - 1)] as usize;
+    let mut members: Vec<Vec<u32>> = vec![Vec::new(); n + 1];
+    for (i, q) in cloud.points.iter().enumerate() {
+        members[label_of_px(q.pixel[0] as usize, q.pixel[1] as usize)].push(i as u32);
+    }
+    let up = |i: u32| heights[i as usize] > p.height_threshold_m;
+    let whole: Vec<bool> = members
+        .iter()
+        .map(|m| m.len() >= MIN_REGION_POINTS && 2 * m.iter().filter(|&&i| up(i)).count() > m.len())
+        .collect();
+
+    // Cells of CELL_PX pixels: their points, median height, and the unit
+    // they belong to. A unit is a whole mostly-raised region, or, inside a
+    // region that is mostly floor (mean-shift joined a faint rock to the
+    // floor), a 4-connected patch of raised cells.
+    let g = CELL_PX as usize;
+    let (cw, ch) = (w.div_ceil(g), h.div_ceil(g));
+    let mut cell_pts: Vec<Vec<u32>> = vec![Vec::new(); cw * ch];
+    for (i, q) in cloud.points.iter().enumerate() {
+        cell_pts[(q.pixel[1] as usize / g) * cw + q.pixel[0] as usize / g].push(i as u32);
+    }
+    let cell_label: Vec<usize> = (0..cw * ch)
+        .map(|c| label_of_px((c % cw) * g + g / 2, (c / cw) * g + g / 2))
+        .collect();
+    let cell_height: Vec<Option<f64>> = cell_pts
+        .iter()
+        .map(|m| {
+            (!m.is_empty()).then(|| {
+                let mut v: Vec<f64> = m.iter().map(|&i| heights[i as usize]).collect();
+                median(&mut v)
+            })
+        })
+        .collect();
+    let cell_up: Vec<bool> = cell_pts
+        .iter()
+        .map(|m| !m.is_empty() && 2 * m.iter().filter(|&&i| up(i)).count() > m.len())
+        .collect();
+    // Unit ids: 1..=n are regions; n+1.. are raised-cell patches.
+    let mut unit_of_cell = vec![0usize; cw * ch];
+    let mut next_unit = n + 1;
+    // The region each cell patch lies in (patch unit n + 1 + k -> [k]).
+    let mut patch_region: Vec<usize> = Vec::new();
+    for c in 0..cw * ch {
+        let l = cell_label[c];
+        if whole[l] {
+            unit_of_cell[c] = l;
+        } else if cell_up[c] && unit_of_cell[c] == 0 {
+            let mut stack = vec![c];
+            unit_of_cell[c] = next_unit;
+            while let Some(k) = stack.pop() {
+                let (x, y) = (k % cw, k / cw);
+                let nb = [
+                    (x > 0).then(|| k - 1),
+                    (x + 1 < cw).then(|| k + 1),
+                    (y > 0).then(|| k - cw),
+                    (y + 1 < ch).then(|| k + cw),
+                ];
+                for j in nb.into_iter().flatten() {
+                    if unit_of_cell[j] == 0 && cell_up[j] && cell_label[j] == l {
+                        unit_of_cell[j] = next_unit;
+                        stack.push(j);
+                    }
+                }
+            }
+            next_unit += 1;
+            patch_region.push(l);
+        }
+    }
+    // Units meeting without a height step (median over their touching
+    // cells) are one surface.
+    let mut steps: BTreeMap<(usize, usize), Vec<f64>> = BTreeMap::new();
+    for c in 0..cw * ch {
+        let (x, y) = (c % cw, c / cw);
+        for j in [(x + 1 < cw).then(|| c + 1), (y + 1 < ch).then(|| c + cw)]
+            .into_iter()
+            .flatten()
+        {
+            let (a, b) = (unit_of_cell[c], unit_of_cell[j]);
+            if a == 0 || b == 0 || a == b {
+                continue;
+            }
+            if let (Some(ha), Some(hb)) = (cell_height[c], cell_height[j]) {
+                steps
+                    .entry((a.min(b), a.max(b)))
+                    .or_default()
+                    .push((ha - hb).abs());
+            }
+        }
+    }
+    let mut parent: Vec<usize> = (0..next_unit).collect();
+    for ((a, b), mut d) in steps {
+        if median(&mut d) < MAX_STEP_M {
+            let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
+            if ra != rb {
+                parent[ra.max(rb)] = ra.min(rb);
+            }
+        }
+    }
+    // Each unit's points: a region's own, or its cells' points inside it.
+    let mut unit_pts: Vec<Vec<u32>> = vec![Vec::new(); next_unit];
+    for l in 1..=n {
+        if whole[l] {
+            unit_pts[l] = members[l].clone();
+        }
+    }
+    for c in 0..cw * ch {
+        let u = unit_of_cell[c];
+        if u > n {
+            let l = cell_label[c];
+            unit_pts[u].extend(cell_pts[c].iter().filter(|&&i| {
+                let q = &cloud.points[i as usize];
+                label_of_px(q.pixel[0] as usize, q.pixel[1] as usize) == l
+            }));
+        }
+    }
+    // Rocks: groups of units, measured.
+    let mut groups: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
+    for u in 1..next_unit {
+        if !unit_pts[u].is_empty() {
+            groups.entry(root(&mut parent, u)).or_default().push(u);
+        }
+    }
+    let mut rock_of_unit = vec![0u16; next_unit];
+    let mut regions = Vec::new();
+    for (_, us) in groups {
+        // The fragment is what stands on the floor: a region's outline may
+        // take in a rim of floor, whose points would widen the extent.
+        let pts: Vec<Point3<f64>> = us
+            .iter()
+            .flat_map(|&u| unit_pts[u].iter())
+            .filter(|&&i| heights[i as usize] > FRAGMENT_MIN_HEIGHT_M)
+            .map(|&i| cloud.points[i as usize].p.cast::<f64>())
+            .collect();
+        if pts.len() < p.min_points as usize || regions.len() >= u16::MAX as usize {
+            continue;
+        }
+        let frag = Fragment::measure(&pts, floor, p.height_percentile);
+        if frag.height_m < p.height_threshold_m {
+            continue;
+        }
+        let id = (regions.len() + 1) as u16;
+        let (mut edge_px, mut short_px) = (0u64, 0u64);
+        for &u in &us {
+            rock_of_unit[u] = id;
+            // Cell patches take the feature of the region they lie in.
+            let l = if u <= n { u } else { patch_region[u - n - 1] };
+            if let Some(e) = edge_lengths.get(l.wrapping_sub(1)) {
+                edge_px += e.edge_px as u64;
+                short_px += e.short_px as u64;
+            }
+        }
+        let short = (edge_px > 0).then(|| short_px as f64 / edge_px as f64);
+        let mut r = decide(id as u32, &frag, pts.len(), p);
+        r.edge_short_ratio = short;
+        if let Some(s) = short {
+            // The edge rule joins the flatness rule (see the module doc).
+            let by_edges = s >= p.edge_short_ratio_pile;
+            let by_shape = r.class == RockClass::Pile;
+            r.class = if by_edges == by_shape {
+                r.class
+            } else if (s - p.edge_short_ratio_pile).abs() > 0.15 {
+                if by_edges {
+                    RockClass::Pile
+                } else {
+                    RockClass::Ore
+                }
+            } else {
+                r.class
+            };
+            if by_edges != by_shape {
+                r.confidence *= 0.7;
+            }
+        }
+        regions.push(r);
+    }
+
+    let mut labels = vec![0u16; w * h];
+    let mut stats = vec![(0u64, [u32::MAX, u32::MAX, 0u32, 0u32], 0.0f64, 0.0f64); regions.len()];
+    for (i, l) in seg.labels.iter().enumerate() {
+        let l = *l as usize;
+        let (x, y) = (i % w, i / w);
+        let id = if whole[l] {
+            rock_of_unit[l]
+        } else {
+            let u = unit_of_cell[(y / g) * cw + x / g];
+            // A patch covers its cells' pixels inside its own region only.
+            if u > n && cell_label[(y / g) * cw + x / g] == l {
+                rock_of_unit[u]
+            } else {
+                0
+            }
+        };
+        labels[i] = id;
+        if id > 0 {
+            let (x, y) = ((i % w) as u32, (i / w) as u32);
+            let s = &mut stats[id as usize - 1];
+            s.0 += 1;
+            s.1 = [
+                s.1[0].min(x),
+                s.1[1].min(y),
+                s.1[2].max(x + 1),
+                s.1[3].max(y + 1),
+            ];
+            s.2 += x as f64;
+            s.3 += y as f64;
+        }
+    }
+    for (r, s) in regions.iter_mut().zip(stats) {
+        r.area_px = s.0;
+        r.bbox_px = s.1;
+        r.centroid_px = [s.2 / s.0.max(1) as f64, s.3 / s.0.max(1) as f64];
+    }
+    Classified { regions, labels }
+}
