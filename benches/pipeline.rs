@@ -1,6 +1,7 @@
 //! The whole per-pair work on one sim-frames pair: reading and decoding the
-//! recording, segmentation + projection + floor + classification, and the
-//! full threaded pipeline over the three committed pairs.
+//! recording, segmentation, the analysis (projection + floor +
+//! classification) for both segmenters, and the full threaded pipeline over
+//! the three committed pairs.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use oresight::classify::ClassifyParams;
@@ -38,14 +39,24 @@ fn bench(c: &mut Criterion) {
         let e = oresight::recording::read_frames_csv(s.layout()).unwrap()[0];
         b.iter(|| s.read(&e).unwrap())
     });
+    let segmenter = pipeline::Segmenter::from_config(&cfg);
+    g.bench_function("segment one pair (mean-shift + edges + merging)", |b| {
+        b.iter(|| segmenter.run(&pair.rgb.image).unwrap())
+    });
+    let seg = segmenter.run(&pair.rgb.image).unwrap();
     g.bench_function(
-        "process one pair (segment + project + floor + classify)",
+        "analyse one pair (project + floor + classify regions)",
         |b| {
             let mut a = analyser(&cfg);
-            b.iter(|| {
-                let seg = oresight::segment::whole_frame(&pair.rgb.image);
-                a.process(&pair, &seg)
-            })
+            b.iter(|| a.process(&pair, &seg))
+        },
+    );
+    let whole = oresight::segment::whole_frame(&pair.rgb.image);
+    g.bench_function(
+        "analyse one pair, whole-frame (project + floor + cells)",
+        |b| {
+            let mut a = analyser(&cfg);
+            b.iter(|| a.process(&pair, &whole))
         },
     );
     g.bench_function("threaded pipeline, 3 pairs from disk", |b| {

@@ -127,7 +127,7 @@ pub struct SegmentConfig {
 impl Default for SegmentConfig {
     fn default() -> Self {
         SegmentConfig {
-            method: SegmentMethod::WholeFrame,
+            method: SegmentMethod::MeanShift,
             hs: 7.0,
             hr: 6.5,
             min_region: 50,
@@ -258,7 +258,7 @@ impl Default for ClassifyConfig {
             grid_px: 4,
             pile_height_to_size: 0.3,
             pile_min_size_m: 0.7,
-            edge_short_ratio_pile: 0.5,
+            edge_short_ratio_pile: 0.3,
             grizzly_aperture_m: None,
         }
     }

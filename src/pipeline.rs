@@ -351,7 +351,7 @@ impl Segmenter {
         }
     }
 
-    fn run(&self, image: &image::RgbImage) -> Result<Segmentation, segment::SegmentError> {
+    pub fn run(&self, image: &image::RgbImage) -> Result<Segmentation, segment::SegmentError> {
         match self {
             Segmenter::MeanShift { mean_shift, merge } => {
                 segment::segment_merged(image, mean_shift, merge).map(|m| m.segmented.segmentation)

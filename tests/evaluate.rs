@@ -185,3 +185,43 @@ fn evaluate_without_inputs_says_what_it_needs() {
         out.stderr
     );
 }
+
+/// The edge-length feature, measured on the true instances of the
+/// committed recording, separates ore from piles.
+#[test]
+fn edge_feature_separates_ore_from_piles() {
+    let rec = sim_recording();
+    let tmp = tempfile::tempdir().unwrap();
+    let labels = tmp.path().join("lab");
+    let out = oresight(&[
+        "segment",
+        rec.to_str().unwrap(),
+        "--labels-out",
+        labels.to_str().unwrap(),
+    ]);
+    assert!(out.ok, "{}", out.stderr);
+    let out = oresight(&[
+        "evaluate",
+        "--recording",
+        rec.to_str().unwrap(),
+        "--labels",
+        labels.to_str().unwrap(),
+        "--edge-feature",
+    ]);
+    assert!(out.ok, "{}", out.stderr);
+    let line = out
+        .stdout
+        .lines()
+        .find(|l| l.contains("balanced accuracy"))
+        .unwrap_or_else(|| panic!("no separation line in:\n{}", out.stdout));
+    let acc: f64 = line.rsplit("balanced accuracy ").next().unwrap()[..5]
+        .parse()
+        .unwrap();
+    // Measured 1.000 (ore at most 0.12, piles at least 0.51, L = 50 px).
+    assert!(acc >= 0.9, "{line}");
+    assert!(
+        out.stdout.contains("edge_short_ratio of true piles: n 3"),
+        "{}",
+        out.stdout
+    );
+}

@@ -106,12 +106,11 @@ fn touches_another(
     })
 }
 
-/// The stand-in method must find the rocks the simulator put there: every
+/// The default method must find the rocks the simulator put there: every
 /// true instance taller than 15 cm that stands alone (no other instance
-/// within 3 px) has at least 40% of it covered by one listed region. The
-/// stand-in's regions are the parts above the height threshold, so a low,
-/// wide rock loses its flanks; rocks touching a neighbour are split by
-/// colour and edges, which the stand-in lacks.
+/// within 3 px) has at least 40% of it covered by one listed region.
+/// (40%, not more: where mean-shift joins a faint rock to the floor, the
+/// rock's outline comes from raised cells and misses its low flanks.)
 #[test]
 fn replay_finds_the_true_rocks() {
     let rec = sim_recording();

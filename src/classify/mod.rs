@@ -93,7 +93,7 @@ pub fn classify(
     floor: &Plane,
     p: &ClassifyParams,
 ) -> Classified {
-    match &seg.edge_lengths {
+    match &seg.edges {
         Some(e) => regions::classify_regions(seg, e, cloud, floor, p),
         None => classify_cells(seg, cloud, floor, p),
     }

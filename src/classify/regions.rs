@@ -13,16 +13,17 @@
 //!
 //! Ore or pile: a pile's outline and surface are full of short edge chains
 //! (`edge_short_ratio` >= `edge_short_ratio_pile`) and it is a low, wide
-//! mound (height / longest extent under `pile_height_to_size`); each test
-//! that fires adds to the pile score, and both together decide; either alone
-//! decides only with a clear margin.
+//! mound (height / longest extent under `pile_height_to_size`). Both rules
+//! agreeing decide; otherwise the edge rule wins when it is clear of its
+//! threshold by `EDGE_MARGIN`, and the disagreement lowers the confidence.
+//! The feature is measured on each rock's own label mask.
 
 use super::geometry::Fragment;
 use super::{decide, Classified, ClassifyParams};
 use crate::cloud::{Plane, ProjectedCloud};
 use crate::result::RockClass;
-use crate::segment::merge::EdgeLengths;
-use crate::segment::Segmentation;
+use crate::segment::merge::edge_lengths;
+use crate::segment::{EdgeEvidence, Segmentation};
 use nalgebra::Point3;
 use std::collections::BTreeMap;
 
@@ -31,6 +32,9 @@ pub const MAX_STEP_M: f64 = 0.04;
 const CELL_PX: u32 = 8;
 /// Points lower than this above the floor are not part of a rock's fragment.
 const FRAGMENT_MIN_HEIGHT_M: f64 = 0.03;
+/// How far past its threshold edge_short_ratio must be to overrule the
+/// flatness rule.
+const EDGE_MARGIN: f64 = 0.1;
 /// Fewest points for a region's raised/floor vote.
 const MIN_REGION_POINTS: usize = 3;
 
@@ -49,7 +53,7 @@ fn median(v: &mut [f64]) -> f64 {
 
 pub fn classify_regions(
     seg: &Segmentation,
-    edge_lengths: &[EdgeLengths],
+    edges: &EdgeEvidence,
     cloud: &ProjectedCloud,
     floor: &Plane,
     p: &ClassifyParams,
@@ -202,39 +206,10 @@ pub fn classify_regions(
             continue;
         }
         let id = (regions.len() + 1) as u16;
-        let (mut edge_px, mut short_px) = (0u64, 0u64);
         for &u in &us {
             rock_of_unit[u] = id;
-            // Cell patches take the feature of the region they lie in.
-            let l = if u <= n { u } else { patch_region[u - n - 1] };
-            if let Some(e) = edge_lengths.get(l.wrapping_sub(1)) {
-                edge_px += e.edge_px as u64;
-                short_px += e.short_px as u64;
-            }
         }
-        let short = (edge_px > 0).then(|| short_px as f64 / edge_px as f64);
-        let mut r = decide(id as u32, &frag, pts.len(), p);
-        r.edge_short_ratio = short;
-        if let Some(s) = short {
-            // The edge rule joins the flatness rule (see the module doc).
-            let by_edges = s >= p.edge_short_ratio_pile;
-            let by_shape = r.class == RockClass::Pile;
-            r.class = if by_edges == by_shape {
-                r.class
-            } else if (s - p.edge_short_ratio_pile).abs() > 0.15 {
-                if by_edges {
-                    RockClass::Pile
-                } else {
-                    RockClass::Ore
-                }
-            } else {
-                r.class
-            };
-            if by_edges != by_shape {
-                r.confidence *= 0.7;
-            }
-        }
-        regions.push(r);
+        regions.push(decide(id as u32, &frag, pts.len(), p));
     }
 
     let mut labels = vec![0u16; w * h];
@@ -272,6 +247,34 @@ pub fn classify_regions(
         r.area_px = s.0;
         r.bbox_px = s.1;
         r.centroid_px = [s.2 / s.0.max(1) as f64, s.3 / s.0.max(1) as f64];
+    }
+    // The edge feature of each rock over its own outline and surface (the
+    // floor is region 1 here), then the edge rule joins the flatness rule.
+    let as_regions: Vec<u32> = labels.iter().map(|&l| l as u32 + 1).collect();
+    let features = edge_lengths(
+        &as_regions,
+        w,
+        regions.len() as u32 + 1,
+        &edges.map,
+        edges.length,
+    );
+    for (k, r) in regions.iter_mut().enumerate() {
+        r.edge_short_ratio = features[k + 1].short_ratio();
+        let Some(s) = r.edge_short_ratio else {
+            continue;
+        };
+        let by_edges = s >= p.edge_short_ratio_pile;
+        let by_shape = r.class == RockClass::Pile;
+        if by_edges != by_shape {
+            if (s - p.edge_short_ratio_pile).abs() > EDGE_MARGIN {
+                r.class = if by_edges {
+                    RockClass::Pile
+                } else {
+                    RockClass::Ore
+                };
+            }
+            r.confidence *= 0.7;
+        }
     }
     Classified { regions, labels }
 }

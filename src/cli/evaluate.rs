@@ -35,6 +35,18 @@ pub struct EvaluateArgs {
     /// Also write the report as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Also detect edges on the recording's RGB frames (the config's
+    /// `[edges]`) and report how well edge_short_ratio, computed on each
+    /// true instance, separates ore from piles.
+    #[arg(long, requires = "recording")]
+    pub edge_feature: bool,
+    /// Chains shorter than this are short, for --edge-feature [default:
+    /// the config's edges.edge_length_px].
+    #[arg(long)]
+    pub edge_length_px: Option<u32>,
+    /// Configuration whose [edges] --edge-feature uses [default: as `run`].
+    #[arg(long)]
+    pub config: Option<PathBuf>,
 }
 
 pub fn evaluate(a: &EvaluateArgs) -> Result<()> {
@@ -119,6 +131,24 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: Option<&PathBuf>, lab: &PathBuf) 
     }
     let mut frames = Vec::new();
     let mut missing = Vec::new();
+    let edge_cfg = if a.edge_feature {
+        let path = a.config.clone().unwrap_or_else(super::default_config_path);
+        if path.exists() {
+            oresight::config::Config::load(&path)?.edges
+        } else {
+            Default::default()
+        }
+    } else {
+        Default::default()
+    };
+    let length = a.edge_length_px.unwrap_or(edge_cfg.edge_length_px);
+    let merge = edge_cfg.merge_params();
+    let source = if a.edge_feature {
+        Some(oresight::source::ReplaySource::open(rec, false, false)?)
+    } else {
+        None
+    };
+    let (mut ore_esr, mut pile_esr) = (Vec::new(), Vec::new());
     println!(
         "{:>6} {:>6} {:>6} {:>9} {:>9} {:>5} {:>6} {:>7} {:>7} {:>7} {:>7}",
         "frame",
@@ -150,6 +180,46 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: Option<&PathBuf>, lab: &PathBuf) 
                 })
             })
             .collect::<Result<_>>()?;
+        if let Some(src) = &source {
+            let rgb = src.read(e)?.rgb.image;
+            if rgb.dimensions() != truth_img.dimensions() {
+                bail!(
+                    "frame {}: RGB is {:?}, but the truth is {:?}",
+                    e.index,
+                    rgb.dimensions(),
+                    truth_img.dimensions()
+                );
+            }
+            let (half, hw, hh) = oresight::segment::edges::half_grey(&rgb);
+            let mut edges = oresight::segment::edges::detect(&half, hw, hh, &merge.edges);
+            edges.scale = 2;
+            // Truth instances as regions: id + 1 (the floor is region 1).
+            let regions: Vec<u32> = truth_img.as_raw().iter().map(|&t| t as u32 + 1).collect();
+            let n = regions.iter().copied().max().unwrap_or(1);
+            let f = oresight::segment::merge::edge_lengths(
+                &regions,
+                truth_img.width() as usize,
+                n,
+                &edges,
+                length,
+            );
+            for t in &truth {
+                let area = truth_img
+                    .as_raw()
+                    .iter()
+                    .filter(|&&v| v as u32 == t.id)
+                    .count() as u64;
+                if area < a.min_truth_px {
+                    continue;
+                }
+                if let Some(r) = f.get(t.id as usize).and_then(|e| e.short_ratio()) {
+                    match t.class {
+                        RockClass::Ore => ore_esr.push(r),
+                        RockClass::Pile => pile_esr.push(r),
+                    }
+                }
+            }
+        }
         let label_path = lab.join(format!("{:06}.png", e.index));
         let empty = FrameResult {
             schema: oresight::result::SCHEMA.into(),
@@ -235,6 +305,23 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: Option<&PathBuf>, lab: &PathBuf) 
         opt(o.mean_largest_region_cover, 1.0, 3),
         opt(o.mean_boundary_recall, 1.0, 3)
     );
+    if a.edge_feature {
+        use oresight::evaluate::feature::{best_threshold, Distribution};
+        let show = |name: &str, v: &[f64]| {
+            match Distribution::of(v) {
+            Some(d) => println!(
+                "  edge_short_ratio of true {name}: n {}, min {:.2}, p25 {:.2}, median {:.2}, p75 {:.2}, max {:.2}",
+                d.n, d.min, d.p25, d.median, d.p75, d.max
+            ),
+            None => println!("  edge_short_ratio of true {name}: none"),
+        }
+        };
+        show("ore", &ore_esr);
+        show("piles", &pile_esr);
+        if let Some((t, acc)) = best_threshold(&ore_esr, &pile_esr) {
+            println!("  best threshold (pile when >=) {t:.3}: balanced accuracy {acc:.3} (L = {length} px)");
+        }
+    }
     if labels_only {
         println!("  (labels only: detection, class and measurement figures need --results)");
     } else {

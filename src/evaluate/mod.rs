@@ -4,6 +4,7 @@
 //! result structs in, numbers out.
 
 pub mod calibration;
+pub mod feature;
 pub mod partition;
 pub mod scene;
 

@@ -90,7 +90,7 @@ impl Default for EdgeParams {
 }
 
 /// The edges of one image.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct EdgeMap {
     /// Size of the image the edges were detected on.
     pub width: usize,

@@ -23,9 +23,17 @@ pub struct Segmentation {
     pub regions: u32,
     /// Which segmenter produced it (for logs and results).
     pub method: &'static str,
-    /// Per region (label - 1), its edge-length feature, when the edge stage
-    /// ran.
-    pub edge_lengths: Option<Vec<merge::EdgeLengths>>,
+    /// The edges and the length parameter L, when the edge stage ran: the
+    /// classifier measures edge_short_ratio on its own regions.
+    pub edges: Option<EdgeEvidence>,
+}
+
+/// What the edge stage hands on.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EdgeEvidence {
+    pub map: edges::EdgeMap,
+    /// Chains shorter than this (full-resolution pixels) are short.
+    pub length: u32,
 }
 
 impl Segmentation {
@@ -43,7 +51,7 @@ pub fn whole_frame(image: &RgbImage) -> Segmentation {
         labels: vec![1; (width * height) as usize],
         regions: 1,
         method: "whole-frame",
-        edge_lengths: None,
+        edges: None,
     }
 }
 
@@ -253,7 +261,7 @@ pub fn mean_shift(image: &RgbImage, p: &MeanShiftParams) -> Result<Segmented, Se
                 Mode::Exact => "mean-shift exact",
                 Mode::Fast => "mean-shift fast",
             },
-            edge_lengths: None,
+            edges: None,
         },
         map,
         filtered,
@@ -340,7 +348,10 @@ pub fn segment_merged(
         Mode::Fast => "mean-shift fast + edge merging",
     };
     seg.map = map;
-    seg.segmentation.edge_lengths = Some(edge_lengths.clone());
+    seg.segmentation.edges = Some(EdgeEvidence {
+        map: edges.clone(),
+        length: mp.length,
+    });
     Ok(Merged {
         segmented: seg,
         regions_before: before,
