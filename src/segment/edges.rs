@@ -242,16 +242,58 @@ fn ranks(mag: &[f32]) -> impl Fn(f32) -> f32 + '_ {
     move |m| below[((m * scale) as usize).min(BINS - 1)]
 }
 
-/// Bilinear sample of `m` at (x, y), clamped to the image.
-fn bilinear(m: &[f32], w: usize, h: usize, x: f32, y: f32) -> f32 {
-    let x = x.clamp(0.0, (w - 1) as f32);
-    let y = y.clamp(0.0, (h - 1) as f32);
-    let (x0, y0) = (x as usize, y as usize);
-    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
-    let (fx, fy) = (x - x0 as f32, y - y0 as f32);
-    let top = m[y0 * w + x0] * (1.0 - fx) + m[y0 * w + x1] * fx;
-    let bottom = m[y1 * w + x0] * (1.0 - fx) + m[y1 * w + x1] * fx;
-    top * (1.0 - fy) + bottom * fy
+/// Ideal step templates for rho, precomputed for `BINS` gradient directions
+/// and the three step positions: each centred and of unit length, so rho is
+/// a dot product with the window's data divided by the data's spread.
+struct StepTemplates {
+    n: usize,
+    data: Vec<f32>,
+}
+
+impl StepTemplates {
+    const BINS: usize = 256;
+    const SHIFTS: [f32; 3] = [-0.5, 0.0, 0.5];
+
+    fn new(r: usize) -> StepTemplates {
+        let side = 2 * r + 1;
+        let n = side * side;
+        let mut data = Vec::with_capacity(Self::BINS * 3 * n);
+        for b in 0..Self::BINS {
+            let theta = (b as f32 + 0.5) * std::f32::consts::TAU / Self::BINS as f32;
+            let (ux, uy) = (theta.cos(), theta.sin());
+            for shift in Self::SHIFTS {
+                let t: Vec<f32> = (0..n)
+                    .map(|k| {
+                        let (dx, dy) = ((k % side) as f32 - r as f32, (k / side) as f32 - r as f32);
+                        let p = dx * ux + dy * uy - shift;
+                        if p > 1e-4 {
+                            1.0
+                        } else if p < -1e-4 {
+                            -1.0
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect();
+                let mean = t.iter().sum::<f32>() / n as f32;
+                let norm = t
+                    .iter()
+                    .map(|v| (v - mean) * (v - mean))
+                    .sum::<f32>()
+                    .sqrt();
+                data.extend(
+                    t.iter()
+                        .map(|v| if norm > 0.0 { (v - mean) / norm } else { 0.0 }),
+                );
+            }
+        }
+        StepTemplates { n, data }
+    }
+
+    fn bin(u: (f32, f32)) -> usize {
+        let a = u.1.atan2(u.0).rem_euclid(std::f32::consts::TAU);
+        ((a / std::f32::consts::TAU * Self::BINS as f32) as usize).min(Self::BINS - 1)
+    }
 }
 
 /// rho at (x, y): the largest |correlation| between the window's data and an
@@ -259,6 +301,7 @@ fn bilinear(m: &[f32], w: usize, h: usize, x: f32, y: f32) -> f32 {
 /// through the pixel's centre or half a pixel either side. The half-pixel
 /// steps matter: after non-maxima suppression a sharp edge between two
 /// pixels sits on one of them, and a centred template would score it 0.91.
+#[allow(clippy::too_many_arguments)]
 fn step_confidence(
     g: &[f32],
     w: usize,
@@ -267,54 +310,46 @@ fn step_confidence(
     y: usize,
     r: usize,
     u: (f32, f32),
+    templates: &StepTemplates,
 ) -> f32 {
     let ri = r as i64;
-    let n = ((2 * r + 1) * (2 * r + 1)) as f32;
+    let n = templates.n;
     let mut vals = [0.0f32; 121];
-    let mut proj = [0.0f32; 121];
     let mut k = 0;
-    let mut mean = 0.0;
+    let interior = x >= r && y >= r && x + r < w && y + r < h;
     for dy in -ri..=ri {
+        if interior {
+            let row = (y as i64 + dy) as usize * w;
+            vals[k..k + 2 * r + 1].copy_from_slice(&g[row + x - r..=row + x + r]);
+            k += 2 * r + 1;
+            continue;
+        }
         let yy = (y as i64 + dy).clamp(0, h as i64 - 1) as usize;
         for dx in -ri..=ri {
             let xx = (x as i64 + dx).clamp(0, w as i64 - 1) as usize;
             vals[k] = g[yy * w + xx];
-            proj[k] = dx as f32 * u.0 + dy as f32 * u.1;
-            mean += vals[k];
             k += 1;
         }
     }
-    mean /= n;
-    let norm_a: f32 = vals[..k]
+    let v = &vals[..n];
+    let mean = v.iter().sum::<f32>() / n as f32;
+    let norm_a = v
         .iter()
-        .map(|v| (v - mean) * (v - mean))
+        .map(|a| (a - mean) * (a - mean))
         .sum::<f32>()
         .sqrt();
     if norm_a < 1e-3 {
         return 0.0;
     }
+    let base = StepTemplates::bin(u) * 3 * n;
     let mut best = 0.0f32;
-    for shift in [-0.5f32, 0.0, 0.5] {
-        let (mut dot, mut sum_t, mut sum_t2) = (0.0f32, 0.0f32, 0.0f32);
-        for i in 0..k {
-            let p = proj[i] - shift;
-            let t = if p > 1e-4 {
-                1.0
-            } else if p < -1e-4 {
-                -1.0
-            } else {
-                0.0
-            };
-            dot += (vals[i] - mean) * t;
-            sum_t += t;
-            sum_t2 += t * t;
-        }
-        let norm_t = (sum_t2 - sum_t * sum_t / n).max(0.0).sqrt();
-        if norm_t > 0.0 {
-            best = best.max(dot.abs() / (norm_a * norm_t));
-        }
+    for s in 0..3 {
+        let t = &templates.data[base + s * n..base + (s + 1) * n];
+        // Templates are centred, so the data's mean drops out of the dot.
+        let dot: f32 = v.iter().zip(t).map(|(a, b)| a * b).sum();
+        best = best.max(dot.abs());
     }
-    best.min(1.0)
+    (best / norm_a).min(1.0)
 }
 
 /// Detects the edges of a grey image (`w` x `h`, values on any scale).
@@ -328,22 +363,45 @@ pub fn detect(g: &[f32], w: usize, h: usize, p: &EdgeParams) -> EdgeMap {
         .map(|(a, b)| (a * a + b * b).sqrt())
         .collect();
     let eta = ranks(&mag);
+    let templates = StepTemplates::new(r);
     // Ridges: local maxima of the magnitude along the gradient.
     let mut ridge = vec![false; w * h];
     ridge.par_chunks_mut(w).enumerate().for_each(|(y, out)| {
-        for (x, o) in out.iter_mut().enumerate() {
+        if y == 0 || y + 1 >= h {
+            return; // the window has no neighbour row: no ridge on the rim
+        }
+        for x in 1..w.saturating_sub(1) {
             let i = y * w + x;
             let m = mag[i];
             if m <= 1e-6 {
                 continue;
             }
-            let u = (gx[i] / m, gy[i] / m);
-            let (xf, yf) = (x as f32, y as f32);
-            let ahead = bilinear(&mag, w, h, xf + u.0, yf + u.1);
-            let behind = bilinear(&mag, w, h, xf - u.0, yf - u.1);
+            // The magnitude one step along the gradient and one step back,
+            // interpolated between the two neighbours the ray passes
+            // (Canny's scheme: the step is one pixel on the dominant axis).
+            let (ux, uy) = (gx[i], gy[i]);
+            let (ax, ay) = (ux.abs(), uy.abs());
+            let (sx, sy) = (
+                if ux >= 0.0 { 1 } else { -1 },
+                if uy >= 0.0 { 1 } else { -1 },
+            );
+            let at = |dx: i64, dy: i64| mag[(i as i64 + dy * w as i64 + dx) as usize];
+            let (ahead, behind) = if ax >= ay {
+                let t = ay / ax;
+                (
+                    (1.0 - t) * at(sx, 0) + t * at(sx, sy),
+                    (1.0 - t) * at(-sx, 0) + t * at(-sx, -sy),
+                )
+            } else {
+                let t = ax / ay;
+                (
+                    (1.0 - t) * at(0, sy) + t * at(sx, sy),
+                    (1.0 - t) * at(0, -sy) + t * at(-sx, -sy),
+                )
+            };
             // Strict on one side: of two equal neighbours across a sharp
             // step, exactly one is kept.
-            *o = m > ahead && m >= behind;
+            out[x] = m > ahead && m >= behind;
         }
     });
     // 0 = not an edge candidate, 1 = weak (low curve), 2 = strong.
@@ -381,7 +439,7 @@ pub fn detect(g: &[f32], w: usize, h: usize, p: &EdgeParams) -> EdgeMap {
                 if !p.nms.passes(e, 1.0) {
                     continue;
                 }
-                let rho = step_confidence(g, w, h, x, y, r, u);
+                let rho = step_confidence(g, w, h, x, y, r, u, &templates);
                 conf[x] = rho;
                 if !p.nms.passes(e, rho) {
                     continue;
