@@ -176,13 +176,19 @@ fn segment_a_recording_and_score_its_labels_alone() {
         "fast",
         "--labels-out",
         labels.to_str().unwrap(),
+        "--overlay-out",
+        tmp.path().join("ov").to_str().unwrap(),
+        "--edges-out",
+        tmp.path().join("edges").to_str().unwrap(),
     ]);
     assert!(out.ok, "{}", out.stderr);
-    assert_eq!(
-        std::fs::read_dir(&labels).unwrap().count(),
-        3,
-        "one label image per frame"
-    );
+    for dir in ["lab", "ov", "edges"] {
+        assert_eq!(
+            std::fs::read_dir(tmp.path().join(dir)).unwrap().count(),
+            3,
+            "one {dir} image per frame"
+        );
+    }
     let json = tmp.path().join("report.json");
     let out = oresight(&[
         "evaluate",

@@ -33,7 +33,8 @@ pub struct SegmentArgs {
     /// recording, a directory that receives NNNNNN.png per frame.
     #[arg(long)]
     pub labels_out: Option<PathBuf>,
-    /// Write the image with region boundaries drawn on it here.
+    /// Write the image with region boundaries drawn on it here; for a
+    /// recording, a directory.
     #[arg(long)]
     pub overlay_out: Option<PathBuf>,
     /// Spatial bandwidth, pixels [default: segment.hs of the config, 7].
@@ -147,7 +148,7 @@ fn segment_recording(a: &SegmentArgs, params: &MeanShiftParams, merge: &MergePar
         .as_ref()
         .context("a recording needs --labels-out DIR")?;
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    if let Some(d) = &a.edges_out {
+    for d in [&a.edges_out, &a.overlay_out].into_iter().flatten() {
         std::fs::create_dir_all(d).with_context(|| format!("cannot create {}", d.display()))?;
     }
     for e in oresight::recording::read_frames_csv(src.layout())? {
@@ -176,6 +177,12 @@ fn segment_recording(a: &SegmentArgs, params: &MeanShiftParams, merge: &MergePar
                 seg.width,
                 seg.height,
             )?;
+        }
+        if let Some(d) = &a.overlay_out {
+            let p = d.join(format!("{:06}.png", e.index));
+            boundaries(&pair.rgb.image, &seg.labels)
+                .save(&p)
+                .with_context(|| format!("cannot write {}", p.display()))?;
         }
     }
     Ok(())
