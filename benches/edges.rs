@@ -3,7 +3,7 @@
 //! mean-shift fast mode alone alongside as the reference in the same run.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use oresight::segment::{edges, mean_shift, merge, MeanShiftParams, MergeParams, Mode};
+use oresight::segment::{self, edges, mean_shift, MeanShiftParams, MergeParams, Mode};
 use oresight::sim::{self, Rig, SceneParams};
 
 fn bench(c: &mut Criterion) {
@@ -11,7 +11,6 @@ fn bench(c: &mut Criterion) {
     let img = sim::simulate_scene_frame(&rig, &SceneParams::default(), 3, 0)
         .pair
         .rgb;
-    let (w, h) = (img.width() as usize, img.height() as usize);
     let ms = MeanShiftParams {
         hs: 7.0,
         hr: 6.5,
@@ -31,18 +30,10 @@ fn bench(c: &mut Criterion) {
             edges::detect(&half, hw, hh, &mp.edges)
         })
     });
-    g.bench_function("edges + merging 2048x1536", |b| {
-        b.iter(|| {
-            let (half, hw, hh) = edges::half_grey(&img);
-            let mut e = edges::detect(&half, hw, hh, &mp.edges);
-            e.scale = 2;
-            let near = merge::near_edges(&e, mp.tolerance, w, h);
-            let support = merge::boundary_support(&seg.segmentation.labels, w, &near);
-            let mut labels = seg.segmentation.labels.clone();
-            let (n, _) = merge::merge_weak_boundaries(&mut labels, &seg.map, &support, mp.t_c);
-            merge::edge_lengths(&labels, w, n, &e, mp.length)
-        })
-    });
+    g.bench_function(
+        "edges + merging + feature 2048x1536 (segment_merged minus mean-shift)",
+        |b| b.iter(|| segment::merge_by_edges(&img, seg.clone(), &mp)),
+    );
     g.finish();
 }
 

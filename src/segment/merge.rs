@@ -55,8 +55,8 @@ pub fn near_edges(edges: &EdgeMap, tol: usize, fw: usize, fh: usize) -> Vec<bool
     out
 }
 
-/// The same at the edge map's own resolution.
-fn near_edges_own(edges: &EdgeMap, tol: usize) -> Vec<bool> {
+/// The same at the edge map's own resolution, `tol` in its pixels.
+pub fn near_edges_own(edges: &EdgeMap, tol: usize) -> Vec<bool> {
     let (w, h) = (edges.width, edges.height);
     let mut rows = vec![false; w * h];
     rows.par_chunks_mut(w).enumerate().for_each(|(y, out)| {

@@ -312,13 +312,18 @@ pub fn segment_merged(
     ms: &MeanShiftParams,
     mp: &MergeParams,
 ) -> Result<Merged, SegmentError> {
-    let mut seg = mean_shift(image, ms)?;
     if !(mp.t_c.is_finite() && (0.0..=1.0).contains(&mp.t_c)) {
         return Err(SegmentError::BadParameter {
             name: "t_c",
             value: mp.t_c,
         });
     }
+    let seg = mean_shift(image, ms)?;
+    Ok(merge_by_edges(image, seg, mp))
+}
+
+/// The stage after mean-shift alone: edges, merging, the edge feature.
+pub fn merge_by_edges(image: &RgbImage, mut seg: Segmented, mp: &MergeParams) -> Merged {
     let t = std::time::Instant::now();
     let (w, h) = (image.width() as usize, image.height() as usize);
     // Edges on the 2x2-averaged image: at full resolution the 5x5 window
@@ -328,8 +333,20 @@ pub fn segment_merged(
     let mut edges = edges::detect(&half, hw, hh, &mp.edges);
     edges.scale = 2;
     let t_edges = t.elapsed();
-    let near = merge::near_edges(&edges, mp.tolerance, w, h);
-    let support = merge::boundary_support(&seg.segmentation.labels, w, &near);
+    let support = if seg.filtered.scale == 2 && w == 2 * hw && h == 2 * hh {
+        // Fast mode's labels are 2x2 blocks: the boundary and its edge
+        // support are counted on the half-size grid the edges live on (each
+        // count is half the full-size one, so p_r is the same) at a quarter
+        // of the cost.
+        let half_labels: Vec<u32> = (0..hw * hh)
+            .map(|i| seg.segmentation.labels[(i / hw) * 2 * w + (i % hw) * 2])
+            .collect();
+        let near = merge::near_edges_own(&edges, mp.tolerance.div_ceil(2));
+        merge::boundary_support(&half_labels, hw, &near)
+    } else {
+        let near = merge::near_edges(&edges, mp.tolerance, w, h);
+        merge::boundary_support(&seg.segmentation.labels, w, &near)
+    };
     let before = seg.segmentation.regions;
     let (n, map) =
         merge::merge_weak_boundaries(&mut seg.segmentation.labels, &seg.map, &support, mp.t_c);
@@ -343,21 +360,22 @@ pub fn segment_merged(
         t.elapsed() - t_merge
     );
     seg.segmentation.regions = n;
-    seg.segmentation.method = match ms.mode {
-        Mode::Exact => "mean-shift exact + edge merging",
-        Mode::Fast => "mean-shift fast + edge merging",
+    seg.segmentation.method = if seg.filtered.scale == 2 {
+        "mean-shift fast + edge merging"
+    } else {
+        "mean-shift exact + edge merging"
     };
     seg.map = map;
     seg.segmentation.edges = Some(EdgeEvidence {
         map: edges.clone(),
         length: mp.length,
     });
-    Ok(Merged {
+    Merged {
         segmented: seg,
         regions_before: before,
         edges,
         edge_lengths,
-    })
+    }
 }
 
 /// Groups a filtered image into regions: fusion of neighbours with equal
