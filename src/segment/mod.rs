@@ -172,15 +172,22 @@ pub fn fast_modes(luv: &[Luv], w: usize, h: usize, hs: f64, hr: f64) -> Vec<Luv>
             *o = [p[2], p[3], p[4]];
         }
     });
+    // The seed columns (and rows) either side of each pixel, once.
+    let nearest = |n: usize, seeds: usize| -> Vec<(usize, usize)> {
+        (0..n)
+            .map(|x| {
+                let fx = ((x as f32 + 0.5) / f as f32 - 0.5).max(0.0);
+                let x0 = (fx as usize).min(seeds - 1);
+                (x0, (x0 + 1).min(seeds - 1))
+            })
+            .collect()
+    };
+    let (cols, rows) = (nearest(w, sw), nearest(h, sh));
     let mut out = vec![[0.0f32; 3]; w * h];
     out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-        let fy = ((y as f32 + 0.5) / f as f32 - 0.5).max(0.0);
-        let y0 = (fy as usize).min(sh - 1);
-        let y1 = (y0 + 1).min(sh - 1);
+        let (y0, y1) = rows[y];
         for (x, o) in row.iter_mut().enumerate() {
-            let fx = ((x as f32 + 0.5) / f as f32 - 0.5).max(0.0);
-            let x0 = (fx as usize).min(sw - 1);
-            let x1 = (x0 + 1).min(sw - 1);
+            let (x0, x1) = cols[x];
             let own = luv[y * w + x];
             let mut best = (f32::INFINITY, own);
             for &(cx, cy) in &[(x0, y0), (x1, y0), (x0, y1), (x1, y1)] {
@@ -407,12 +414,13 @@ fn regions_of_modes(
 /// stays connected, and each boundary moves by at most one pixel.
 fn upsample<T: Copy + Send + Sync>(half: &[T], hw: usize, w: usize, h: usize) -> Vec<T> {
     use rayon::prelude::*;
-    let mut out = Vec::with_capacity(w * h);
-    out.par_extend(
-        (0..w * h)
-            .into_par_iter()
-            .map(|i| half[(i / w / 2) * hw + (i % w) / 2]),
-    );
+    let mut out = vec![half[0]; w * h];
+    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        let src = &half[(y / 2) * hw..(y / 2) * hw + hw];
+        for (x, o) in row.iter_mut().enumerate() {
+            *o = src[x / 2];
+        }
+    });
     out
 }
 
