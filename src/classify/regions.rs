@@ -4,12 +4,12 @@
 //! regions whose surfaces meet without a height step are one rock; every
 //! rock is measured and called ore or pile.
 //!
-//! Continuity rule: along the common boundary, points of both regions that
-//! fall in the same 8 px cell are compared (median height of each side in
-//! that cell); when the median of those differences is under
-//! `MAX_STEP_M`, the two regions are one surface. Two rocks side by side
-//! show a step (the nearer flank drops to the floor), one rock split by
-//! shading does not.
+//! Continuity rule: along the common boundary of two units, the median
+//! heights of touching 8 px cells are compared; the units are one surface
+//! when the median step is under `MAX_STEP_M` and the boundary is no crease
+//! (both sides rising away from it by more than `MIN_CREASE_M`, as where two
+//! rocks touch). One rock split by shading or along a facet ridge shows
+//! neither.
 //!
 //! Ore or pile: a pile's outline and surface are full of short edge chains
 //! (`edge_short_ratio` >= `edge_short_ratio_pile`) and it is a low, wide
@@ -29,6 +29,11 @@ use std::collections::BTreeMap;
 
 /// Largest median height difference across a boundary for one surface.
 pub const MAX_STEP_M: f64 = 0.04;
+/// Two rocks touching meet in a crease: going `CREASE_CELLS` cells away from
+/// the boundary, both surfaces rise by more than this (median). One rock
+/// split along a facet ridge falls away or stays level instead.
+pub const MIN_CREASE_M: f64 = 0.015;
+const CREASE_CELLS: usize = 3;
 const CELL_PX: u32 = 8;
 /// Points lower than this above the floor are not part of a rock's fragment.
 const FRAGMENT_MIN_HEIGHT_M: f64 = 0.03;
@@ -133,30 +138,41 @@ pub fn classify_regions(
             patch_region.push(l);
         }
     }
-    // Units meeting without a height step (median over their touching
-    // cells) are one surface.
-    let mut steps: BTreeMap<(usize, usize), Vec<f64>> = BTreeMap::new();
+    // Units meeting without a height step and without a crease (median
+    // over their touching cells) are one surface.
+    let mut meets: BTreeMap<(usize, usize), (Vec<f64>, Vec<f64>)> = BTreeMap::new();
     for c in 0..cw * ch {
         let (x, y) = (c % cw, c / cw);
-        for j in [(x + 1 < cw).then(|| c + 1), (y + 1 < ch).then(|| c + cw)]
-            .into_iter()
-            .flatten()
-        {
+        for (j, d) in [
+            ((x + 1 < cw).then(|| c + 1), 1),
+            ((y + 1 < ch).then(|| c + cw), cw),
+        ] {
+            let Some(j) = j else { continue };
             let (a, b) = (unit_of_cell[c], unit_of_cell[j]);
             if a == 0 || b == 0 || a == b {
                 continue;
             }
-            if let (Some(ha), Some(hb)) = (cell_height[c], cell_height[j]) {
-                steps
-                    .entry((a.min(b), a.max(b)))
-                    .or_default()
-                    .push((ha - hb).abs());
+            let (Some(ha), Some(hb)) = (cell_height[c], cell_height[j]) else {
+                continue;
+            };
+            let e = meets.entry((a.min(b), a.max(b))).or_default();
+            e.0.push((ha - hb).abs());
+            // How much each side rises going away from the boundary.
+            let away = CREASE_CELLS * d;
+            let inside = |k: Option<usize>, u: usize| {
+                k.filter(|&k| k < cw * ch && unit_of_cell[k] == u)
+                    .and_then(|k| cell_height[k])
+            };
+            let (far_a, far_b) = (inside(c.checked_sub(away), a), inside(Some(j + away), b));
+            if let (Some(fa), Some(fb)) = (far_a, far_b) {
+                e.1.push((fa - ha).min(fb - hb));
             }
         }
     }
     let mut parent: Vec<usize> = (0..next_unit).collect();
-    for ((a, b), mut d) in steps {
-        if median(&mut d) < MAX_STEP_M {
+    for ((a, b), (mut step, mut rise)) in meets {
+        let crease = !rise.is_empty() && median(&mut rise) > MIN_CREASE_M;
+        if median(&mut step) < MAX_STEP_M && !crease {
             let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
             if ra != rb {
                 parent[ra.max(rb)] = ra.min(rb);
@@ -277,4 +293,102 @@ pub fn classify_regions(
         }
     }
     Classified { regions, labels }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cloud::ProjectedPoint;
+    use crate::segment::edges::EdgeMap;
+    use nalgebra::{Point2, Point3, Vector3};
+
+    const W: u32 = 200;
+    const H: u32 = 100;
+    const F: f32 = 400.0;
+
+    /// The segmentation's split, on a cell boundary (8 px cells), so that
+    /// the step rule sees no cell mixing both sides.
+    const SPLIT: f32 = 104.0;
+
+    /// A 200x100 view straight down from 5 m (1 px = 1.25 cm) of the surface
+    /// `height(x_px, y_px)`, split by the segmentation at `SPLIT`.
+    fn scene(height: impl Fn(f32, f32) -> f32) -> (Segmentation, EdgeEvidence, ProjectedCloud) {
+        let labels = (0..W * H)
+            .map(|i| 1 + ((i % W) as f32 >= SPLIT) as u32)
+            .collect();
+        let seg = Segmentation {
+            width: W,
+            height: H,
+            labels,
+            regions: 2,
+            method: "test",
+            edges: None,
+        };
+        let n = (W * H) as usize;
+        let edges = EdgeEvidence {
+            map: EdgeMap {
+                width: W as usize,
+                height: H as usize,
+                scale: 1,
+                confidence: vec![0.0; n],
+                chain: vec![0; n],
+                chain_length: Vec::new(),
+            },
+            length: 50,
+        };
+        let points = (0..n)
+            .map(|i| {
+                let (u, v) = ((i as u32 % W) as f32, (i as u32 / W) as f32);
+                let z = 5.0 - height(u, v);
+                ProjectedPoint {
+                    px: Point2::new(u, v),
+                    pixel: [u as u32, v as u32],
+                    p: Point3::new((u - 100.0) * z / F, (v - 50.0) * z / F, z),
+                }
+            })
+            .collect();
+        let cloud = ProjectedCloud {
+            width: W,
+            height: H,
+            points,
+            outside: 0,
+            occluded: 0,
+        };
+        (seg, edges, cloud)
+    }
+
+    fn rocks(height: impl Fn(f32, f32) -> f32) -> usize {
+        let (seg, edges, cloud) = scene(height);
+        let floor = Plane {
+            normal: Vector3::new(0.0, 0.0, -1.0),
+            d: 5.0,
+        };
+        let p = ClassifyParams::from(&crate::config::ClassifyConfig::default());
+        classify_regions(&seg, &edges, &cloud, &floor, &p)
+            .regions
+            .len()
+    }
+
+    #[test]
+    fn two_touching_domes_are_two_rocks_and_a_ridge_is_one() {
+        // Domes 30 cm high, 52 px in radius, either side of the split: they
+        // meet on it at the same height (no step) in a crease 12 cm deep.
+        let dome = |u: f32, v: f32, cx: f32| {
+            let r2 = ((u - cx).powi(2) + (v - 50.0).powi(2)) / (52.0 * 52.0);
+            0.3 * (1.0 - r2).max(0.0).sqrt()
+        };
+        let two = |u: f32, v: f32| dome(u, v, SPLIT - 48.0).max(dome(u, v, SPLIT + 48.0));
+        assert_eq!(rocks(two), 2);
+        // One tent-shaped rock whose ridge runs along the split: level
+        // across it, falling away on both sides.
+        let tent = |u: f32, v: f32| {
+            let r = ((v - 50.0) / 45.0).abs().max(((u - SPLIT) / 95.0).abs());
+            if r < 1.0 {
+                0.35 - 0.15 * ((u - SPLIT).abs() / 95.0)
+            } else {
+                0.0
+            }
+        };
+        assert_eq!(rocks(tent), 1);
+    }
 }
