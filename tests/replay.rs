@@ -501,3 +501,47 @@ fn replay_with_mean_shift_regions() {
         "the tallest rock is found in {found} of 3 frames"
     );
 }
+
+/// A recording whose own calibration differs from the one in use is
+/// replayed, with a warning that names the file and says what to pass.
+#[test]
+fn replay_warns_when_the_recording_is_from_another_rig() {
+    let tmp = tempfile::tempdir().unwrap();
+    let rec = tmp.path().join("rec");
+    copy_dir(&sim_recording(), &rec);
+    let same = oresight(&[
+        "replay",
+        rec.to_str().unwrap(),
+        "--results-out",
+        "/dev/null",
+    ]);
+    assert!(same.ok, "{}", same.stderr);
+    assert!(!same.stderr.contains("another rig"), "{}", same.stderr);
+    // Move the ToF camera 15 cm: another rig.
+    let cal = rec.join("truth/calibration.toml");
+    let text = std::fs::read_to_string(&cal).unwrap();
+    let moved: String = text
+        .lines()
+        .map(|l| {
+            if l.starts_with("t_mm") {
+                "t_mm = [151.58, 54.69, 4.04]".to_string()
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    std::fs::write(&cal, moved).unwrap();
+    let other = oresight(&[
+        "replay",
+        rec.to_str().unwrap(),
+        "--results-out",
+        "/dev/null",
+    ]);
+    assert!(other.ok, "{}", other.stderr);
+    assert!(
+        other.stderr.contains("another rig") && other.stderr.contains("calibration.toml"),
+        "{}",
+        other.stderr
+    );
+}

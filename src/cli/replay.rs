@@ -74,9 +74,44 @@ fn stop_on_signal() -> Arc<AtomicBool> {
     stop
 }
 
+/// A recording that carries its rig's calibration (`truth/calibration.toml`)
+/// replayed with a different one gives misplaced rocks without any error:
+/// say so, with the figure and the fix.
+fn warn_if_other_rig(analyser: &Analyser, source: &ReplaySource, cfg: &Config) {
+    let path = source.layout().truth_calibration();
+    let Ok(own) = oresight::calib::load_calibration(&path) else {
+        return;
+    };
+    let m = source.meta();
+    let score = oresight::evaluate::score_calibration(
+        &own,
+        &analyser.calibration,
+        (m.rgb.width, m.rgb.height),
+    );
+    let worst = score
+        .misalignment_rms_px
+        .iter()
+        .map(|&(_, px)| px)
+        .fold(0.0, f64::max);
+    if worst > OTHER_RIG_PX {
+        tracing::warn!(
+            "recording's {} differs from the calibration in use ({}): ToF points land {worst:.1} px apart (rotation {:.2} deg, translation {:.1} mm); if the recording is from another rig, pass its calibration with --calibration",
+            path.display(),
+            cfg.calibration.display(),
+            score.rotation_err_deg,
+            score.translation_err_mm
+        );
+    }
+}
+
+/// Misalignment (RMS px at 3-6 m) above which two calibrations are of
+/// different rigs rather than two estimates of one.
+const OTHER_RIG_PX: f64 = 5.0;
+
 fn execute(source: ReplaySource, cfg: &Config, sinks: Vec<Box<dyn Sink>>) -> Result<()> {
     let analyser = analyser(cfg)?;
     check_geometry(&analyser, &source, cfg)?;
+    warn_if_other_rig(&analyser, &source, cfg);
     let expected = source.expected_frames();
     let bar = if std::io::stderr().is_terminal() {
         let bar = expected.map_or_else(ProgressBar::new_spinner, ProgressBar::new);
