@@ -182,10 +182,19 @@ fn gradient(g: &[f32], w: usize, h: usize, r: usize) -> (Vec<f32>, Vec<f32>) {
             let row = &g[y * w..(y + 1) * w];
             for x in 0..w {
                 let (mut a, mut b) = (0.0, 0.0);
-                for k in 0..=2 * r {
-                    let xx = (x + k).saturating_sub(r).min(w - 1);
-                    a += d[k] * row[xx];
-                    b += s[k] * row[xx];
+                if x >= r && x + r < w {
+                    // Interior: no clamping, so the taps vectorise.
+                    let win = &row[x - r..=x + r];
+                    for k in 0..=2 * r {
+                        a += d[k] * win[k];
+                        b += s[k] * win[k];
+                    }
+                } else {
+                    for k in 0..=2 * r {
+                        let xx = (x + k).saturating_sub(r).min(w - 1);
+                        a += d[k] * row[xx];
+                        b += s[k] * row[xx];
+                    }
                 }
                 od[x] = a;
                 os[x] = b;
@@ -291,8 +300,36 @@ impl StepTemplates {
     }
 
     fn bin(u: (f32, f32)) -> usize {
-        let a = u.1.atan2(u.0).rem_euclid(std::f32::consts::TAU);
+        let a = fast_atan2(u.1, u.0).rem_euclid(std::f32::consts::TAU);
         ((a / std::f32::consts::TAU * Self::BINS as f32) as usize).min(Self::BINS - 1)
+    }
+}
+
+/// atan2 within 0.0015 rad (a sixteenth of a template bin), without libm:
+/// a polynomial on the octant, then the quadrant.
+fn fast_atan2(y: f32, x: f32) -> f32 {
+    use std::f32::consts::{FRAC_PI_2, PI};
+    let (ax, ay) = (x.abs(), y.abs());
+    let (num, den) = if ax >= ay { (ay, ax) } else { (ax, ay) };
+    if den == 0.0 {
+        return 0.0;
+    }
+    let t = num / den;
+    let t2 = t * t;
+    // Minimax-style fit of atan on [0, 1].
+    let mut a = t
+        * (0.999_866
+            + t2 * (-0.330_299_5 + t2 * (0.180_141 + t2 * (-0.085_133 + t2 * 0.020_835_1))));
+    if ay > ax {
+        a = FRAC_PI_2 - a;
+    }
+    if x < 0.0 {
+        a = PI - a;
+    }
+    if y < 0.0 {
+        -a
+    } else {
+        a
     }
 }
 
@@ -766,6 +803,17 @@ mod tests {
             "weak part joined to the strong one kept"
         );
         assert!(!column_has_edge(87, 93, 80), "isolated weak edge dropped");
+    }
+
+    #[test]
+    fn fast_atan2_is_within_a_sixteenth_of_a_bin() {
+        for k in 0..3600 {
+            let th = k as f32 * std::f32::consts::TAU / 3600.0 - std::f32::consts::PI;
+            let (y, x) = (th.sin() * 3.0, th.cos() * 3.0);
+            let d = (fast_atan2(y, x) - y.atan2(x)).abs();
+            let d = d.min((d - std::f32::consts::TAU).abs());
+            assert!(d < 0.0015, "atan2({y}, {x}): off by {d}");
+        }
     }
 
     #[test]
