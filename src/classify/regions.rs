@@ -25,6 +25,7 @@ use crate::result::RockClass;
 use crate::segment::merge::edge_lengths;
 use crate::segment::{EdgeEvidence, Segmentation};
 use nalgebra::Point3;
+use rayon::prelude::*;
 use std::collections::BTreeMap;
 
 /// Largest median height difference across a boundary for one surface.
@@ -228,45 +229,71 @@ pub fn classify_regions(
         regions.push(decide(id as u32, &frag, pts.len(), p));
     }
 
+    // The label image and pixel statistics, strips of rows in parallel;
+    // integer sums, so the result does not depend on scheduling.
+    type Stat = (u64, [u32; 4], u64, u64);
+    let empty: Stat = (0, [u32::MAX, u32::MAX, 0, 0], 0, 0);
+    const STRIP: usize = 64;
     let mut labels = vec![0u16; w * h];
-    let mut stats = vec![(0u64, [u32::MAX, u32::MAX, 0u32, 0u32], 0.0f64, 0.0f64); regions.len()];
-    for (i, l) in seg.labels.iter().enumerate() {
-        let l = *l as usize;
-        let (x, y) = (i % w, i / w);
-        let id = if whole[l] {
-            rock_of_unit[l]
-        } else {
-            let u = unit_of_cell[(y / g) * cw + x / g];
-            // A patch covers its cells' pixels inside its own region only.
-            if u > n && cell_label[(y / g) * cw + x / g] == l {
-                rock_of_unit[u]
-            } else {
-                0
+    let strips: Vec<Vec<Stat>> = labels
+        .par_chunks_mut(STRIP * w)
+        .enumerate()
+        .map(|(k, out)| {
+            let mut stats = vec![empty; regions.len()];
+            for (j, o) in out.iter_mut().enumerate() {
+                let i = k * STRIP * w + j;
+                let l = seg.labels[i] as usize;
+                let (x, y) = (i % w, i / w);
+                let c = (y / g) * cw + x / g;
+                let id = if whole[l] {
+                    rock_of_unit[l]
+                } else if unit_of_cell[c] > n && cell_label[c] == l {
+                    // A patch covers its cells' pixels inside its own region only.
+                    rock_of_unit[unit_of_cell[c]]
+                } else {
+                    0
+                };
+                *o = id;
+                if id > 0 {
+                    let (x, y) = (x as u32, y as u32);
+                    let s = &mut stats[id as usize - 1];
+                    s.0 += 1;
+                    s.1 = [
+                        s.1[0].min(x),
+                        s.1[1].min(y),
+                        s.1[2].max(x + 1),
+                        s.1[3].max(y + 1),
+                    ];
+                    s.2 += x as u64;
+                    s.3 += y as u64;
+                }
             }
-        };
-        labels[i] = id;
-        if id > 0 {
-            let (x, y) = ((i % w) as u32, (i / w) as u32);
-            let s = &mut stats[id as usize - 1];
-            s.0 += 1;
-            s.1 = [
-                s.1[0].min(x),
-                s.1[1].min(y),
-                s.1[2].max(x + 1),
-                s.1[3].max(y + 1),
+            stats
+        })
+        .collect();
+    let mut stats = vec![empty; regions.len()];
+    for strip in strips {
+        for (t, s) in stats.iter_mut().zip(strip) {
+            t.0 += s.0;
+            t.1 = [
+                t.1[0].min(s.1[0]),
+                t.1[1].min(s.1[1]),
+                t.1[2].max(s.1[2]),
+                t.1[3].max(s.1[3]),
             ];
-            s.2 += x as f64;
-            s.3 += y as f64;
+            t.2 += s.2;
+            t.3 += s.3;
         }
     }
     for (r, s) in regions.iter_mut().zip(stats) {
+        let n = s.0.max(1) as f64;
         r.area_px = s.0;
         r.bbox_px = s.1;
-        r.centroid_px = [s.2 / s.0.max(1) as f64, s.3 / s.0.max(1) as f64];
+        r.centroid_px = [s.2 as f64 / n, s.3 as f64 / n];
     }
     // The edge feature of each rock over its own outline and surface (the
     // floor is region 1 here), then the edge rule joins the flatness rule.
-    let as_regions: Vec<u32> = labels.iter().map(|&l| l as u32 + 1).collect();
+    let as_regions: Vec<u32> = labels.par_iter().map(|&l| l as u32 + 1).collect();
     let features = edge_lengths(
         &as_regions,
         w,
