@@ -238,7 +238,7 @@ fn merging_keeps_a_partition_of_connected_regions() {
         m.regions_before,
         seg.regions
     );
-    assert!(m.edges.edge_pixels() > 1000, "edges found");
+    assert!(m.edges().edge_pixels() > 1000, "edges found");
     let (w, h) = (seg.width as usize, seg.height as usize);
     // Every label 1..=n appears, and each is one 8-connected component.
     let n = seg.regions as usize;

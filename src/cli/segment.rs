@@ -113,25 +113,29 @@ fn save_labels(p: &Path, seg: &oresight::segment::Segmentation) -> Result<()> {
         .with_context(|| format!("cannot write {}", p.display()))
 }
 
-/// One image through the chosen stage: its segmentation, and the edges when
-/// the merged stage ran.
+/// One image through the chosen stage: its segmentation (with the edges
+/// when the merged stage ran) and the region count before merging.
 fn run_stage(
     img: &RgbImage,
     a: &SegmentArgs,
     params: &MeanShiftParams,
     merge: &MergeParams,
-) -> Result<(Segmented, Option<EdgeMap>, u32)> {
+) -> Result<(Segmented, u32)> {
     Ok(match a.stage {
         StageArg::Meanshift => {
             let s = mean_shift(img, params)?;
             let n = s.segmentation.regions;
-            (s, None, n)
+            (s, n)
         }
         StageArg::Merged => {
             let m = segment_merged(img, params, merge)?;
-            (m.segmented, Some(m.edges), m.regions_before)
+            (m.segmented, m.regions_before)
         }
     })
+}
+
+fn edges_of(s: &Segmented) -> Option<&EdgeMap> {
+    s.segmentation.edges.as_ref().map(|e| &e.map)
 }
 
 fn save_edges(p: &Path, e: &EdgeMap, w: u32, h: u32) -> Result<()> {
@@ -160,8 +164,8 @@ fn segment_recording(a: &SegmentArgs, params: &MeanShiftParams, merge: &MergePar
             }
         };
         let t = std::time::Instant::now();
-        let (seg, edges, before) = run_stage(&pair.rgb.image, a, params, merge)?;
-        let seg = seg.segmentation;
+        let (segmented, before) = run_stage(&pair.rgb.image, a, params, merge)?;
+        let seg = &segmented.segmentation;
         eprintln!(
             "frame {}: {} regions ({} before merging) in {:.3} s",
             e.index,
@@ -169,8 +173,8 @@ fn segment_recording(a: &SegmentArgs, params: &MeanShiftParams, merge: &MergePar
             before,
             t.elapsed().as_secs_f64()
         );
-        save_labels(&out.join(format!("{:06}.png", e.index)), &seg)?;
-        if let (Some(d), Some(edges)) = (&a.edges_out, &edges) {
+        save_labels(&out.join(format!("{:06}.png", e.index)), seg)?;
+        if let (Some(d), Some(edges)) = (&a.edges_out, edges_of(&segmented)) {
             save_edges(
                 &d.join(format!("{:06}.png", e.index)),
                 edges,
@@ -238,7 +242,7 @@ pub fn segment(a: &SegmentArgs) -> Result<()> {
     }
     times.sort();
     let took = times[times.len() / 2];
-    let (out, edges, before) = out.expect("repeat >= 1");
+    let (out, before) = out.expect("repeat >= 1");
     let seg = &out.segmentation;
     eprintln!(
         "{}: {}x{}, {} regions ({} before merging; {}, hs {}, hr {}, min region {}) in {:.3} s",
@@ -256,7 +260,7 @@ pub fn segment(a: &SegmentArgs) -> Result<()> {
     if let Some(p) = &a.labels_out {
         save_labels(p, seg)?;
     }
-    if let (Some(p), Some(e)) = (&a.edges_out, &edges) {
+    if let (Some(p), Some(e)) = (&a.edges_out, edges_of(&out)) {
         save_edges(p, e, seg.width, seg.height)?;
     }
     if let Some(p) = &a.filtered_out {

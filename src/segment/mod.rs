@@ -306,13 +306,25 @@ pub struct Merged {
     pub segmented: Segmented,
     /// Regions mean-shift produced before merging.
     pub regions_before: u32,
-    pub edges: edges::EdgeMap,
     /// Per merged region (label - 1).
     pub edge_lengths: Vec<merge::EdgeLengths>,
 }
 
+impl Merged {
+    /// The edges the merging used (kept once, in the segmentation).
+    pub fn edges(&self) -> &edges::EdgeMap {
+        &self
+            .segmented
+            .segmentation
+            .edges
+            .as_ref()
+            .expect("merge_by_edges sets the edges")
+            .map
+    }
+}
+
 /// The paper's segmentation: mean-shift, embedded-confidence edges on the
-/// full-resolution grey image, merging of regions whose common boundary
+/// 2x2-averaged grey image, merging of regions whose common boundary
 /// lacks edge support, and the edge-length feature of each result.
 pub fn segment_merged(
     image: &RgbImage,
@@ -374,13 +386,12 @@ pub fn merge_by_edges(image: &RgbImage, mut seg: Segmented, mp: &MergeParams) ->
     };
     seg.map = map;
     seg.segmentation.edges = Some(EdgeEvidence {
-        map: edges.clone(),
+        map: edges,
         length: mp.length,
     });
     Merged {
         segmented: seg,
         regions_before: before,
-        edges,
         edge_lengths,
     }
 }
