@@ -513,6 +513,31 @@ mod tests {
     }
 
     #[test]
+    fn decision_curves_are_validated() {
+        let parse = |curve: &str| {
+            Config::parse(Path::new("x.toml"), &format!("{MINIMAL}[edges]\n{curve}\n"))
+                .map(|c| c.edges)
+                .map_err(|e| e.to_string())
+        };
+        let ok =
+            parse(r#"hysteresis_low = { kind = "line", rank = 0.8, confidence = 0.7 }"#).unwrap();
+        assert_eq!(
+            ok.hysteresis_low.kind,
+            crate::segment::edges::CurveKind::Line
+        );
+        let e = parse(r#"nms = { kind = "box", rank = 0.0, confidence = 0.5 }"#).unwrap_err();
+        assert!(
+            e.contains("`edges.nms.rank`") && e.contains("allowed range"),
+            "{e}"
+        );
+        let e = parse(r#"hysteresis_high = { kind = "ellipse", rank = 0.9, confidence = 0.9 }"#)
+            .unwrap_err();
+        assert!(e.contains("ellipse") && e.contains("arc"), "{e}");
+        let e = parse(r#"hysteresis_high = { kind = "box", rank = 0.9 }"#).unwrap_err();
+        assert!(e.contains("confidence"), "{e}");
+    }
+
+    #[test]
     fn wrong_type_is_named() {
         let text = format!("{MINIMAL}[classify]\nmin_points = \"many\"\n");
         let e = Config::parse(Path::new("x.toml"), &text)
