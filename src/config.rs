@@ -100,6 +100,15 @@ pub enum SegmentMode {
     Exact,
 }
 
+impl From<SegmentMode> for crate::segment::Mode {
+    fn from(m: SegmentMode) -> Self {
+        match m {
+            SegmentMode::Fast => crate::segment::Mode::Fast,
+            SegmentMode::Exact => crate::segment::Mode::Exact,
+        }
+    }
+}
+
 /// What the pipeline's segmentation stage runs.
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "kebab-case")]

@@ -342,10 +342,7 @@ impl Segmenter {
                 hs: c.segment.hs,
                 hr: c.segment.hr,
                 min_region: c.segment.min_region,
-                mode: match c.segment.mode {
-                    crate::config::SegmentMode::Fast => segment::Mode::Fast,
-                    crate::config::SegmentMode::Exact => segment::Mode::Exact,
-                },
+                mode: c.segment.mode.into(),
             },
             merge: c.edges.merge_params(),
         }

@@ -184,7 +184,7 @@ pub fn classify_regions(
     let mut unit_pts: Vec<Vec<u32>> = vec![Vec::new(); next_unit];
     for l in 1..=n {
         if whole[l] {
-            unit_pts[l] = members[l].clone();
+            unit_pts[l] = std::mem::take(&mut members[l]);
         }
     }
     for c in 0..cw * ch {

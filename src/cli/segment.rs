@@ -3,7 +3,7 @@
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use image::{ImageBuffer, Luma, Rgb, RgbImage};
-use oresight::config::{Config, SegmentMode};
+use oresight::config::Config;
 use oresight::segment::edges::EdgeMap;
 use oresight::segment::{
     mean_shift, segment_merged, MeanShiftParams, MergeParams, Mode, Segmented,
@@ -215,10 +215,7 @@ pub fn segment(a: &SegmentArgs) -> Result<()> {
     let mode = match a.mode {
         Some(ModeArg::Fast) => Mode::Fast,
         Some(ModeArg::Exact) => Mode::Exact,
-        None => match defaults.mode {
-            SegmentMode::Fast => Mode::Fast,
-            SegmentMode::Exact => Mode::Exact,
-        },
+        None => defaults.mode.into(),
     };
     let params = MeanShiftParams {
         hs: a.hs.unwrap_or(defaults.hs),

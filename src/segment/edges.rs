@@ -124,28 +124,10 @@ pub fn grey(img: &image::RgbImage) -> Vec<f32> {
         .collect()
 }
 
-/// Luminance of every 2x2 block (a lone last row or column averages what it
-/// has): the image edges are detected on, with its width and height.
+/// Luminance of every 2x2 block: the image edges are detected on, with its
+/// width and height.
 pub fn half_grey(img: &image::RgbImage) -> (Vec<f32>, usize, usize) {
-    let (w, h) = (img.width() as usize, img.height() as usize);
-    let (hw, hh) = (w.div_ceil(2), h.div_ceil(2));
-    let raw = img.as_raw();
-    let mut out = vec![0.0f32; hw * hh];
-    out.par_chunks_mut(hw).enumerate().for_each(|(hy, row)| {
-        let ys = [2 * hy, (2 * hy + 1).min(h - 1)];
-        for (hx, o) in row.iter_mut().enumerate() {
-            let xs = [2 * hx, (2 * hx + 1).min(w - 1)];
-            let mut v = 0.0;
-            for y in ys {
-                for x in xs {
-                    let p = &raw[(y * w + x) * 3..(y * w + x) * 3 + 3];
-                    v += 0.299 * p[0] as f32 + 0.587 * p[1] as f32 + 0.114 * p[2] as f32;
-                }
-            }
-            *o = v * 0.25;
-        }
-    });
-    (out, hw, hh)
+    super::half::map_blocks(img, |c| 0.299 * c[0] + 0.587 * c[1] + 0.114 * c[2])
 }
 
 /// Smoothing (binomial) and derivative masks of radius r, normalised so that

@@ -90,30 +90,10 @@ pub fn image_to_luv(img: &RgbImage) -> Vec<Luv> {
         .collect()
 }
 
-/// The image at half resolution in L*u*v*: the mean RGB of every 2x2 block
-/// (a lone last row or column averages what it has), then converted.
+/// The image at half resolution in L*u*v*: each 2x2 block's mean RGB,
+/// converted.
 pub fn half_image_to_luv(img: &RgbImage) -> (Vec<Luv>, usize, usize) {
-    let (w, h) = (img.width() as usize, img.height() as usize);
-    let (hw, hh) = (w.div_ceil(2), h.div_ceil(2));
-    let raw = img.as_raw();
-    let mut out = vec![[0.0f32; 3]; hw * hh];
-    out.par_chunks_mut(hw).enumerate().for_each(|(hy, row)| {
-        let ys = [2 * hy, (2 * hy + 1).min(h - 1)];
-        for (hx, o) in row.iter_mut().enumerate() {
-            let xs = [2 * hx, (2 * hx + 1).min(w - 1)];
-            let mut c = [0.0f32; 3];
-            for y in ys {
-                for x in xs {
-                    let p = &raw[(y * w + x) * 3..(y * w + x) * 3 + 3];
-                    c[0] += p[0] as f32;
-                    c[1] += p[1] as f32;
-                    c[2] += p[2] as f32;
-                }
-            }
-            *o = rgbf_to_luv(c.map(|v| v * 0.25));
-        }
-    });
-    (out, hw, hh)
+    super::half::map_blocks(img, rgbf_to_luv)
 }
 
 pub fn luv_to_image(width: u32, height: u32, luv: &[Luv]) -> RgbImage {

@@ -7,6 +7,7 @@
 //! This module never touches the ToF cloud, the network or the disk.
 
 pub mod edges;
+pub mod half;
 pub mod luv;
 pub mod meanshift;
 pub mod merge;
