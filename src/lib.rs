@@ -4,12 +4,14 @@
 //! `source` (replay, cameras) -> `segment` -> `cloud` + `classify` ->
 //! `publish`, wired by `pipeline`. `calib` holds the camera models, `frame`
 //! the frame types, `recording` the on-disk format, `record` its writer,
-//! `result` the published contract, `sim` the synthetic winze.
+//! `result` the published contract, `sim` the synthetic winze, `draw` the
+//! marks on pictures.
 
 pub mod calib;
 pub mod classify;
 pub mod cloud;
 pub mod config;
+pub mod draw;
 pub mod evaluate;
 pub mod frame;
 pub mod pipeline;

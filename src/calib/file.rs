@@ -37,6 +37,40 @@ pub struct CalibrationFile {
     /// RGB image size `[width, height]` the intrinsics were estimated for.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub image_size: Option<[u32; 2]>,
+    /// How `calibrate` made it; absent in hand-written and truth files.
+    #[serde(default, flatten, skip_serializing_if = "Option::is_none")]
+    pub provenance: Option<Provenance>,
+}
+
+/// What `oresight calibrate` adds: the evidence behind the numbers.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Provenance {
+    /// RMS reprojection error of the RGB intrinsics, pixels.
+    pub rms_px: f64,
+    /// RMS error of the ToF circle centres mapped into the RGB image, pixels.
+    pub rig_rms_px: f64,
+    pub views_used: usize,
+    pub points_used: usize,
+    /// ToF-RGB correspondences the rig pose rests on.
+    pub rig_points_used: usize,
+    /// UTC, RFC 3339.
+    pub created: String,
+    pub rgb_serial: String,
+    pub tof_serial: String,
+    pub board: String,
+    /// One standard deviation of each estimate.
+    pub sigma: Sigmas,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Sigmas {
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+    pub dist: [f64; 5],
+    pub rotation_deg: f64,
+    pub translation_mm: f64,
 }
 
 fn mat3(m: &[[f64; 3]; 3]) -> Matrix3<f64> {
@@ -53,6 +87,7 @@ impl CalibrationFile {
             r: std::array::from_fn(|i| std::array::from_fn(|j| r[(i, j)])),
             t_mm: [t.x, t.y, t.z],
             image_size: c.image_size.map(|(w, h)| [w, h]),
+            provenance: None,
         }
     }
 
@@ -142,6 +177,19 @@ pub fn load_calibration(path: &Path) -> Result<Calibration, CalibrationError> {
 
 pub fn calibration_toml(c: &Calibration) -> String {
     toml::to_string(&CalibrationFile::from_calibration(c)).expect("calibration serialises")
+}
+
+/// Writes a calibration file; a file that would not load back is an error.
+pub fn write_calibration(path: &Path, file: &CalibrationFile) -> Result<(), CalibrationError> {
+    let text = toml::to_string(file).map_err(|e| CalibrationError::Parse {
+        path: path.to_path_buf(),
+        msg: e.to_string(),
+    })?;
+    parse_calibration(path, &text)?;
+    std::fs::write(path, text).map_err(|source| CalibrationError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 #[cfg(test)]

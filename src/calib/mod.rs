@@ -1,12 +1,27 @@
 //! Camera models and the RGB/ToF rig: RGB intrinsics with OpenCV's
-//! distortion, the rigid ToF-to-RGB transform, and the calibration file.
+//! distortion, the rigid ToF-to-RGB transform, the calibration file, and the
+//! cross-calibration that estimates them from views of a circle-grid board.
 //!
-//! The estimation (circle grids, Zhang, PnP) lands here with the
-//! calibration issue; what exists now is the model every other stage uses.
-//! `model` is pure geometry; `file` is the only part that reads or writes.
+//! Pipeline of `calibrate`: `blobs` (circle candidates) -> `grid` (ordered
+//! circles) -> `zhang` (RGB intrinsics) and `tof` (3D circle centres from the
+//! ToF cloud) -> `pnp` (ToF-to-RGB pose over all views) -> `rig` (the whole
+//! solve, and the figures for the report). Everything here is pure: images
+//! and points in, numbers out; only `file` reads or writes.
 
+pub mod blobs;
+pub mod board;
 pub mod file;
+pub mod grid;
+pub mod homography;
+pub mod lm;
 pub mod model;
+pub mod pnp;
+pub mod report;
+pub mod rig;
+pub mod tof;
+pub mod zhang;
 
-pub use file::{load_calibration, CalibrationError, CalibrationFile};
+pub use file::{
+    load_calibration, write_calibration, CalibrationError, CalibrationFile, Provenance, Sigmas,
+};
 pub use model::{Calibration, Distortion, Intrinsics};

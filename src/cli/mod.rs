@@ -1,5 +1,6 @@
 //! Command-line interface: argument types and dispatch.
 
+mod calibrate;
 mod evaluate;
 pub mod logging;
 mod replay;
@@ -41,8 +42,8 @@ pub enum Command {
     Simulate(simulate::SimulateCommand),
     /// Score a replay run against a recording's truth, or a calibration against the true rig.
     Evaluate(evaluate::EvaluateArgs),
-    /// Calibrate the RGB camera and the ToF-to-RGB transform (not built yet).
-    Calibrate(Passthrough),
+    /// Calibrate the RGB intrinsics and the ToF-to-RGB transform from views of a circle-grid board.
+    Calibrate(calibrate::CalibrateArgs),
     /// Fit the winze floor plane from a recording (not built yet).
     FitFloor(Passthrough),
     /// Record frame pairs from the live cameras (not built yet).
@@ -143,7 +144,7 @@ pub fn dispatch(cli: Cli) -> Result<()> {
         Command::CheckConfig { file } => check_config(&file),
         Command::Simulate(cmd) => simulate::simulate(cmd),
         Command::Evaluate(args) => evaluate::evaluate(&args),
-        Command::Calibrate(_) => not_built("calibrate", "the cross-calibration issue"),
+        Command::Calibrate(args) => calibrate::calibrate(&args),
         Command::FitFloor(_) => not_built(
             "fit-floor",
             "the regions-to-rocks issue (meanwhile `--floor auto` fits the floor on every frame)",

@@ -55,6 +55,11 @@ impl ReplaySource {
         &self.layout
     }
 
+    /// The frames `frames.csv` lists.
+    pub fn entries(&self) -> &[FrameEntry] {
+        &self.entries
+    }
+
     pub fn len(&self) -> usize {
         self.entries.len()
     }

@@ -1,0 +1,457 @@
+//! Ordering circle candidates into the board's grid.
+//!
+//! Both grid kinds are square lattices in the image: the symmetric grid
+//! directly, the asymmetric one rotated by 45 degrees (its nearest neighbours
+//! are diagonal). So one procedure serves both: grow a lattice from a seed
+//! blob by stepping to the blob where each neighbour is predicted, updating
+//! the step vectors as it goes (perspective shrinks them smoothly across the
+//! board), then look for the board's pattern in the lattice under the
+//! rotations of the square. A grown lattice that does not contain the whole
+//! pattern is "not found", never a partial or guessed grid; a pattern that
+//! fits in two places is refused as ambiguous.
+
+use super::blobs::Blob;
+use super::board::{BoardSpec, GridKind};
+use super::homography::{homography, Homography};
+use nalgebra::{Matrix2, Point2, Vector2};
+use std::collections::{HashMap, VecDeque};
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum GridError {
+    #[error("board not found: {0}")]
+    NotFound(String),
+    #[error("board ambiguous: the {0} pattern fits more than one set of circles")]
+    Ambiguous(String),
+}
+
+/// The board's circles in the image, in the board's order.
+#[derive(Clone, Debug)]
+pub struct GridDetection {
+    pub centres: Vec<Point2<f64>>,
+    /// Median circle radius, pixels.
+    pub radius_px: f64,
+    /// Median distance between lattice neighbours, pixels.
+    pub step_px: f64,
+    /// Board lattice (units of the spacing) to image.
+    pub homography: Homography,
+}
+
+/// The 2x2 integer rotations of the square (no mirrors: the board is seen
+/// from its printed face, so its handedness in the image is fixed).
+const ROTATIONS: [[i32; 4]; 4] = [[1, 0, 0, 1], [0, -1, 1, 0], [-1, 0, 0, -1], [0, 1, -1, 0]];
+
+fn rotate(m: &[i32; 4], (a, b): (i32, i32)) -> (i32, i32) {
+    (m[0] * a + m[1] * b, m[2] * a + m[3] * b)
+}
+
+/// Lattice coordinates (square lattice steps) to pattern cells.
+fn to_cell(kind: GridKind, (a, b): (i32, i32)) -> (i32, i32) {
+    match kind {
+        GridKind::Circles => (a, b),
+        GridKind::Acircles => (a + b, b - a),
+    }
+}
+
+/// Index permutations that map the board's pattern onto itself by a
+/// rotation: for each, `perm[k]` is the circle that takes circle k's place.
+/// A 7x5 symmetric grid has two (identity and half turn); an asymmetric grid
+/// with an odd number of rows has only the identity.
+pub fn symmetries(board: &BoardSpec) -> Vec<Vec<usize>> {
+    let cells = board.cells();
+    let index: HashMap<(i32, i32), usize> =
+        cells.iter().enumerate().map(|(i, &c)| (c, i)).collect();
+    let mut out = Vec::new();
+    for m in ROTATIONS {
+        let rotated: Vec<(i32, i32)> = cells.iter().map(|&c| rotate(&m, c)).collect();
+        let lo = |pts: &[(i32, i32)]| {
+            pts.iter()
+                .fold((i32::MAX, i32::MAX), |a, c| (a.0.min(c.0), a.1.min(c.1)))
+        };
+        let (min, omin) = (lo(&rotated), lo(&cells));
+        // Translated so the rotated pattern's bounding box is the original's.
+        let perm: Option<Vec<usize>> = rotated
+            .iter()
+            .map(|c| {
+                index
+                    .get(&(c.0 - min.0 + omin.0, c.1 - min.1 + omin.1))
+                    .copied()
+            })
+            .collect();
+        if let Some(p) = perm {
+            out.push(p);
+        }
+    }
+    out
+}
+
+struct Node {
+    blob: usize,
+    /// Local lattice steps along +a and +b.
+    u: Vector2<f64>,
+    v: Vector2<f64>,
+}
+
+/// Grows a lattice from `seed` with initial steps `u`, `v`.
+fn grow(
+    blobs: &[Blob],
+    seed: usize,
+    u: Vector2<f64>,
+    v: Vector2<f64>,
+) -> HashMap<(i32, i32), usize> {
+    let mut nodes: HashMap<(i32, i32), Node> = HashMap::new();
+    let mut used = vec![false; blobs.len()];
+    used[seed] = true;
+    nodes.insert((0, 0), Node { blob: seed, u, v });
+    let mut queue = VecDeque::from([(0, 0)]);
+    let r0 = blobs[seed].radius;
+    while let Some((a, b)) = queue.pop_front() {
+        let (p, nu, nv, rp) = {
+            let n = &nodes[&(a, b)];
+            (blobs[n.blob].centre, n.u, n.v, blobs[n.blob].radius)
+        };
+        for (da, db) in [(1, 0), (-1, 0), (0, 1), (0, -1)] {
+            let key = (a + da, b + db);
+            if nodes.contains_key(&key) {
+                continue;
+            }
+            // Extrapolate from the node behind when there is one: it follows
+            // the perspective change of the step better than the inherited one.
+            let step = match nodes.get(&(a - da, b - db)) {
+                Some(back) => p - blobs[back.blob].centre,
+                None => nu * da as f64 + nv * db as f64,
+            };
+            let target = p + step;
+            let tol = 0.3 * step.norm();
+            let best = blobs
+                .iter()
+                .enumerate()
+                .filter(|(i, bl)| {
+                    // Neighbouring circles are nearly the same size even on
+                    // a steeply tilted board; clutter and noise rarely are.
+                    !used[*i]
+                        && (bl.centre - target).norm() < tol
+                        && bl.radius < 1.4 * rp + 0.6
+                        && bl.radius > rp / 1.4 - 0.6
+                        && bl.radius < 2.5 * r0 + 1.0
+                        && bl.radius > r0 / 2.5 - 1.0
+                })
+                .min_by(|x, y| {
+                    (x.1.centre - target)
+                        .norm()
+                        .total_cmp(&(y.1.centre - target).norm())
+                });
+            if let Some((i, bl)) = best {
+                used[i] = true;
+                let actual = bl.centre - p;
+                let (u2, v2) = if da != 0 {
+                    (actual * da as f64, nv)
+                } else {
+                    (nu, actual * db as f64)
+                };
+                nodes.insert(
+                    key,
+                    Node {
+                        blob: i,
+                        u: u2,
+                        v: v2,
+                    },
+                );
+                queue.push_back(key);
+            }
+        }
+    }
+    nodes.into_iter().map(|(k, n)| (k, n.blob)).collect()
+}
+
+/// Finds the board's grid among the blobs.
+pub fn find_grid(blobs: &[Blob], board: &BoardSpec) -> Result<GridDetection, GridError> {
+    let need = board.len();
+    if blobs.len() < need {
+        return Err(GridError::NotFound(format!(
+            "{} circle-like blobs in the image, the {} board has {need}",
+            blobs.len(),
+            board
+        )));
+    }
+    let cells = board.cells();
+    let mut tried = vec![false; blobs.len()];
+    let mut largest = 0usize;
+    // Seeds in order of how typical their size is: clutter is rarely the
+    // size of most circles.
+    let mut radii: Vec<f64> = blobs.iter().map(|b| b.radius).collect();
+    radii.sort_by(f64::total_cmp);
+    let typical = radii[radii.len() / 2];
+    let mut order: Vec<usize> = (0..blobs.len()).collect();
+    order.sort_by(|&a, &b| {
+        (blobs[a].radius - typical)
+            .abs()
+            .total_cmp(&(blobs[b].radius - typical).abs())
+    });
+    for &seed in order.iter().take(200) {
+        if tried[seed] {
+            continue;
+        }
+        for (u, v) in initial_steps(blobs, seed) {
+            let lattice = grow(blobs, seed, u, v);
+            largest = largest.max(lattice.len());
+            if lattice.len() < need {
+                continue;
+            }
+            if let Some(d) = match_pattern(blobs, &lattice, board, &cells)? {
+                return Ok(d);
+            }
+            // A lattice much larger than the board is clutter-ridden: its
+            // blobs need not seed again. (A board-sized one may have grown
+            // on a sheared basis, so its blobs stay seeds.)
+            if lattice.len() > 2 * need {
+                for &i in lattice.values() {
+                    tried[i] = true;
+                }
+            }
+        }
+    }
+    Err(GridError::NotFound(format!(
+        "{} circle-like blobs; the largest regular lattice among them has {largest} of the {need} circles of the {board} board",
+        blobs.len()
+    )))
+}
+
+/// Candidate lattice steps at a seed: pairs of near neighbours roughly at
+/// right angles and of similar length, the shortest first. More than one,
+/// because in a tilted asymmetric grid a row neighbour (two spacings away)
+/// can look as near, and as square, as the true diagonal one.
+fn initial_steps(blobs: &[Blob], seed: usize) -> Vec<(Vector2<f64>, Vector2<f64>)> {
+    let p = blobs[seed].centre;
+    let mut near: Vec<(f64, Vector2<f64>)> = blobs
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| *i != seed)
+        .map(|(_, b)| {
+            let d = b.centre - p;
+            (d.norm(), d)
+        })
+        .collect();
+    near.sort_by(|a, b| a.0.total_cmp(&b.0));
+    near.truncate(6);
+    let mut out = Vec::new();
+    for (a, &(lu, u)) in near.iter().enumerate().take(2) {
+        if lu < 2.0 * blobs[seed].radius {
+            continue;
+        }
+        for &(l, d) in near.iter().skip(a + 1) {
+            let cos = u.dot(&d) / (lu * l);
+            if cos.abs() < 0.75 && l < 1.8 * lu && out.len() < 8 {
+                // Right-handed in the image (y down): v is u turned clockwise on screen.
+                let v = if u.x * d.y - u.y * d.x > 0.0 { d } else { -d };
+                out.push((u, v));
+            }
+        }
+    }
+    out
+}
+
+fn match_pattern(
+    blobs: &[Blob],
+    lattice: &HashMap<(i32, i32), usize>,
+    board: &BoardSpec,
+    cells: &[(i32, i32)],
+) -> Result<Option<GridDetection>, GridError> {
+    let mut found: Vec<(Vec<usize>, f64)> = Vec::new();
+    for m in ROTATIONS {
+        let mapped: HashMap<(i32, i32), usize> = lattice
+            .iter()
+            .map(|(&k, &i)| (to_cell(board.kind, rotate(&m, k)), i))
+            .collect();
+        for &origin in mapped.keys() {
+            let o = (origin.0 - cells[0].0, origin.1 - cells[0].1);
+            let ids: Option<Vec<usize>> = cells
+                .iter()
+                .map(|c| mapped.get(&(c.0 + o.0, c.1 + o.1)).copied())
+                .collect();
+            let Some(ids) = ids else { continue };
+            // How close the board's +x direction is to the image's +x: the
+            // convention that picks one of a symmetric grid's orderings, the
+            // same way in the RGB and the ToF image of one view.
+            let a = affine(blobs, &ids, cells);
+            found.push((ids, a[(0, 0)] + a[(1, 1)]));
+        }
+    }
+    if found.is_empty() {
+        return Ok(None);
+    }
+    let mut sets: Vec<Vec<usize>> = found
+        .iter()
+        .map(|(ids, _)| {
+            let mut s = ids.clone();
+            s.sort_unstable();
+            s
+        })
+        .collect();
+    sets.sort();
+    sets.dedup();
+    if sets.len() > 1 {
+        return Err(GridError::Ambiguous(board.to_string()));
+    }
+    let (ids, _) = found
+        .into_iter()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .expect("non-empty");
+    let centres: Vec<Point2<f64>> = ids.iter().map(|&i| blobs[i].centre).collect();
+    let lattice_pts: Vec<Point2<f64>> = cells
+        .iter()
+        .map(|&(x, y)| Point2::new(x as f64, y as f64))
+        .collect();
+    let h = homography(&lattice_pts, &centres).ok_or_else(|| {
+        GridError::NotFound("the circles found are degenerate (collinear)".into())
+    })?;
+    // A true board maps onto its circles by one homography; a lattice that
+    // wandered onto clutter does not.
+    let step = {
+        let mut s: Vec<f64> = cells
+            .iter()
+            .map(|&(x, y)| {
+                (h.apply(&Point2::new(x as f64 + 1.0, y as f64))
+                    - h.apply(&Point2::new(x as f64, y as f64)))
+                .norm()
+            })
+            .collect();
+        s.sort_by(f64::total_cmp);
+        s[s.len() / 2]
+    };
+    let worst = lattice_pts
+        .iter()
+        .zip(&centres)
+        .map(|(l, c)| (h.apply(l) - c).norm())
+        .fold(0.0, f64::max);
+    // Loose enough for the barrel distortion of a wide lens near the image
+    // edge; a lattice grown over clutter misses by a large part of a step.
+    if worst > 0.3 * step + 0.5 {
+        return Ok(None);
+    }
+    let mut radii: Vec<f64> = ids.iter().map(|&i| blobs[i].radius).collect();
+    radii.sort_by(f64::total_cmp);
+    Ok(Some(GridDetection {
+        centres,
+        radius_px: radii[radii.len() / 2],
+        step_px: step,
+        homography: h,
+    }))
+}
+
+/// Least-squares linear part of the map from pattern cells to image points.
+fn affine(blobs: &[Blob], ids: &[usize], cells: &[(i32, i32)]) -> Matrix2<f64> {
+    let n = ids.len() as f64;
+    let mc = cells.iter().fold(Vector2::zeros(), |a, &(x, y)| {
+        a + Vector2::new(x as f64, y as f64)
+    }) / n;
+    let mp = ids
+        .iter()
+        .fold(Vector2::zeros(), |a, &i| a + blobs[i].centre.coords)
+        / n;
+    let (mut cc, mut pc) = (Matrix2::zeros(), Matrix2::zeros());
+    for (&i, &(x, y)) in ids.iter().zip(cells) {
+        let c = Vector2::new(x as f64, y as f64) - mc;
+        let p = blobs[i].centre.coords - mp;
+        cc += c * c.transpose();
+        pc += p * c.transpose();
+    }
+    pc * cc.try_inverse().unwrap_or_else(Matrix2::identity)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::calib::board::BoardSpec;
+
+    fn blobs_from(pts: &[Point2<f64>], r: f64) -> Vec<Blob> {
+        pts.iter()
+            .map(|&c| Blob {
+                centre: c,
+                radius: r,
+                repeats: 5,
+            })
+            .collect()
+    }
+
+    /// The board's circles through a projective map, plus clutter.
+    fn view(board: &BoardSpec, h: &Homography) -> Vec<Point2<f64>> {
+        board
+            .cells()
+            .iter()
+            .map(|&(x, y)| h.apply(&Point2::new(x as f64, y as f64)))
+            .collect()
+    }
+
+    fn tilted() -> Homography {
+        Homography::from_matrix(nalgebra::Matrix3::new(
+            38.0, -9.0, 300.0, 7.0, 35.0, 200.0, 0.0004, 0.0009, 1.0,
+        ))
+    }
+
+    #[test]
+    fn orders_both_kinds_under_perspective_and_clutter() {
+        for spec in ["circles:7x5:60", "acircles:4x11:40"] {
+            let board = BoardSpec::parse(spec).unwrap();
+            let truth = view(&board, &tilted());
+            let mut pts = truth.clone();
+            // Clutter: stray blobs around, one close to the board.
+            pts.extend([
+                Point2::new(100.0, 80.0),
+                Point2::new(620.0, 90.0),
+                Point2::new(250.0, 600.0),
+            ]);
+            pts.reverse();
+            let d = find_grid(&blobs_from(&pts, 6.0), &board).unwrap();
+            for (k, (a, b)) in d.centres.iter().zip(&truth).enumerate() {
+                assert!(
+                    (a - b).norm() < 1e-9,
+                    "{spec}: circle {k} at {a:?}, expected {b:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn half_turned_symmetric_board_keeps_the_image_convention() {
+        let board = BoardSpec::parse("circles:7x5:60").unwrap();
+        assert_eq!(symmetries(&board).len(), 2);
+        assert_eq!(
+            symmetries(&BoardSpec::parse("acircles:4x11:40").unwrap()).len(),
+            1
+        );
+        // The same board rotated by 180 degrees in the image: the order is
+        // still the one whose first circle is at the top left.
+        let h = tilted();
+        let turned = Homography::from_matrix(
+            h.matrix() * nalgebra::Matrix3::new(-1.0, 0.0, 6.0, 0.0, -1.0, 4.0, 0.0, 0.0, 1.0),
+        );
+        let pts = view(&board, &turned);
+        let d = find_grid(&blobs_from(&pts, 6.0), &board).unwrap();
+        let perm = &symmetries(&board)[1];
+        for k in 0..board.len() {
+            assert!((d.centres[k] - pts[perm[k]]).norm() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn missing_circle_or_no_board_is_not_found() {
+        let board = BoardSpec::parse("circles:7x5:60").unwrap();
+        let mut pts = view(&board, &tilted());
+        pts.remove(17);
+        let e = find_grid(&blobs_from(&pts, 6.0), &board).unwrap_err();
+        assert!(matches!(e, GridError::NotFound(_)), "{e}");
+        // A 6x6 lattice cannot hold a 7x5 board; an 8x5 one holds it twice.
+        let square = BoardSpec::parse("circles:6x6:60").unwrap();
+        let pts = view(&square, &tilted());
+        assert!(find_grid(&blobs_from(&pts, 6.0), &board).is_err());
+        let wide = BoardSpec::parse("circles:8x5:60").unwrap();
+        let pts = view(&wide, &tilted());
+        let e = find_grid(&blobs_from(&pts, 6.0), &board).unwrap_err();
+        assert!(matches!(e, GridError::Ambiguous(_)), "{e}");
+        // Random scatter.
+        let scatter: Vec<Point2<f64>> = (0..60)
+            .map(|i| Point2::new((i * 37 % 101) as f64 * 6.0, (i * 53 % 89) as f64 * 7.0))
+            .collect();
+        assert!(find_grid(&blobs_from(&scatter, 4.0), &board).is_err());
+    }
+}

@@ -1,0 +1,247 @@
+//! The whole cross-calibration from views already in memory: detect the
+//! board in each RGB and ToF image, calibrate the RGB intrinsics from the
+//! RGB detections, lift the ToF detections to 3D, and solve one PnP over
+//! the correspondences of every view for the ToF-to-RGB transform.
+//!
+//! A view whose board is not found in one camera is kept for what the other
+//! camera gives (an RGB-only view still helps the intrinsics) and named in
+//! the outcome; too few usable views is an error that says how many.
+
+use super::blobs::{detect_blobs, detect_blobs_coarse, BlobParams};
+use super::board::BoardSpec;
+use super::grid::{find_grid, symmetries, GridDetection, GridError};
+use super::model::{Calibration, Intrinsics};
+use super::pnp::{solve_pnp, PnpError, PnpParams, PnpSolution};
+use super::tof::{board_points, fit_rays, intensity_image, BoardPoints, TofRays};
+use super::zhang::{calibrate_intrinsics, IntrinsicsError, IntrinsicsEstimate, K3};
+use crate::frame::TofCloud;
+use image::GrayImage;
+use nalgebra::{Point2, Point3};
+
+/// Finds the board in an 8-bit image. When nothing is found and most blobs
+/// are tiny, the error says the board is too small or too far.
+///
+/// Images over 1.5 megapixels are searched at half size first (a quarter
+/// of the work: 2048x1536 in about 50 ms), with the centres refined at full
+/// size; if the board is not found there, the full-size search decides.
+pub fn detect_board(img: &GrayImage, board: &BoardSpec) -> Result<GridDetection, GridError> {
+    let params = BlobParams {
+        dark: board.dark_on_light,
+        ..BlobParams::default()
+    };
+    if img.width() as u64 * img.height() as u64 > 1_500_000 {
+        if let Ok(d) = find_grid(&detect_blobs_coarse(img, &params), board) {
+            return Ok(d);
+        }
+    }
+    let blobs = detect_blobs(img, &params);
+    find_grid(&blobs, board).map_err(|e| match e {
+        GridError::NotFound(msg) => {
+            let tiny = blobs.iter().filter(|b| b.radius < 1.6).count();
+            if tiny * 2 >= board.len() {
+                GridError::NotFound(format!(
+                    "{msg}; {tiny} of the blobs are under 3 px across: the board is too small or too far in this {}x{} image, bring it closer or use a board with larger circles",
+                    img.width(),
+                    img.height()
+                ))
+            } else {
+                GridError::NotFound(msg)
+            }
+        }
+        other => other,
+    })
+}
+
+/// What one view gave.
+#[derive(Clone, Debug)]
+pub struct ViewDetection {
+    pub rgb: Result<GridDetection, String>,
+    pub tof: Result<BoardPoints, String>,
+    /// The ToF detection in the intensity image, for the report.
+    pub tof_grid: Option<GridDetection>,
+    pub rays: Option<TofRays>,
+}
+
+/// Detects the board in one view (RGB as grey, ToF cloud).
+pub fn detect_view(
+    rgb: &GrayImage,
+    tof: &TofCloud,
+    board: &BoardSpec,
+    circle_radius_m: f64,
+) -> ViewDetection {
+    let rgb_det = detect_board(rgb, board).map_err(|e| format!("RGB: {e}"));
+    let rays = fit_rays(tof).map_err(|e| format!("ToF: {e}"));
+    let grid = detect_board(&intensity_image(tof), board).map_err(|e| format!("ToF: {e}"));
+    let tof_pts = match (&rays, &grid) {
+        (Ok(r), Ok(g)) => {
+            board_points(tof, r, g, board, circle_radius_m).map_err(|e| format!("ToF: {e}"))
+        }
+        (Err(e), _) | (_, Err(e)) => Err(e.clone()),
+    };
+    ViewDetection {
+        rgb: rgb_det,
+        tof: tof_pts,
+        tof_grid: grid.ok(),
+        rays: rays.ok(),
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum RigError {
+    #[error("RGB intrinsics: {0}")]
+    Intrinsics(#[from] IntrinsicsError),
+    #[error("ToF-to-RGB pose: {views} views have the board in both cameras, at least {needed} are needed")]
+    TooFewPairs { views: usize, needed: usize },
+    #[error("ToF-to-RGB pose: {0}")]
+    Pnp(#[from] PnpError),
+}
+
+/// The outcome of a calibration, with everything the report shows.
+#[derive(Clone, Debug)]
+pub struct RigCalibration {
+    pub calibration: Calibration,
+    pub intrinsics: IntrinsicsEstimate,
+    pub pnp: PnpSolution,
+    /// Per view: the ToF centres' reprojection error in the RGB image
+    /// (pixels, RMS), where the view took part in the pose.
+    pub view_pose_rms_px: Vec<Option<f64>>,
+    /// Per view: the ToF centres projected into the RGB image by the result.
+    pub tof_reprojected: Vec<Option<Vec<Point2<f64>>>>,
+    pub pairs_used: usize,
+    pub warnings: Vec<String>,
+}
+
+/// Calibrates intrinsics and the rig from detected views.
+pub fn solve_rig(
+    board: &BoardSpec,
+    views: &[ViewDetection],
+    image_size: (u32, u32),
+    circle_radius_m: f64,
+    k3: K3,
+) -> Result<RigCalibration, RigError> {
+    let object = board.object_points();
+    let detected: Vec<Option<Vec<Point2<f64>>>> = views
+        .iter()
+        .map(|v| v.rgb.as_ref().ok().map(|d| d.centres.clone()))
+        .collect();
+    let intr = calibrate_intrinsics(&object, &detected, image_size, Some(circle_radius_m), k3)?;
+    // The circle centres as the RGB camera sees them, centroid bias removed.
+    let rgb_views = intr.corrected.clone();
+    let k = intr.intrinsics;
+    let pairs: Vec<usize> = (0..views.len())
+        .filter(|&i| intr.poses[i].is_some() && views[i].tof.is_ok())
+        .collect();
+    if pairs.len() < 2 {
+        return Err(RigError::TooFewPairs {
+            views: pairs.len(),
+            needed: 2,
+        });
+    }
+    let syms = symmetries(board);
+    let mut perm: Vec<usize> = vec![0; views.len()];
+    let stack = |perm: &[usize]| {
+        let (mut w, mut m) = (Vec::new(), Vec::new());
+        for &i in &pairs {
+            let tof = &views[i].tof.as_ref().expect("paired").centres;
+            let rgb = rgb_views[i].as_ref().expect("paired");
+            let p = &syms[perm[i]];
+            for (c, obs) in rgb.iter().enumerate() {
+                w.push(tof[p[c]]);
+                m.push(*obs);
+            }
+        }
+        (w, m)
+    };
+    let params = PnpParams::default();
+    let (w, m) = stack(&perm);
+    let mut sol = solve_pnp(&k, &w, &m, &params)?;
+    let mut warnings = intr.warnings.clone();
+    // A symmetric board may have been ordered one way in the RGB image and
+    // the other in the ToF image; the first pose tells which.
+    if syms.len() > 1 {
+        let mut changed = false;
+        for &i in &pairs {
+            let best = (0..syms.len())
+                .min_by(|&a, &b| {
+                    view_error(&k, &sol, views, &rgb_views, i, &syms[a])
+                        .total_cmp(&view_error(&k, &sol, views, &rgb_views, i, &syms[b]))
+                })
+                .expect("identity");
+            if best != perm[i] {
+                perm[i] = best;
+                changed = true;
+                warnings.push(format!(
+                    "view {i}: the symmetric board was ordered differently in the two cameras; reordered"
+                ));
+            }
+        }
+        if changed {
+            let (w, m) = stack(&perm);
+            sol = solve_pnp(&k, &w, &m, &params)?;
+        }
+    }
+    let mut view_pose_rms = vec![None; views.len()];
+    let mut tof_reprojected = vec![None; views.len()];
+    for &i in &pairs {
+        let e = view_error(&k, &sol, views, &rgb_views, i, &syms[perm[i]]);
+        view_pose_rms[i] = Some(e);
+        let tof = &views[i].tof.as_ref().expect("paired").centres;
+        tof_reprojected[i] = Some(
+            syms[perm[i]]
+                .iter()
+                .map(|&j| {
+                    k.project(&(sol.pose * tof[j]))
+                        .unwrap_or(Point2::new(f64::NAN, f64::NAN))
+                })
+                .collect(),
+        );
+    }
+    let outliers = sol.inliers.iter().filter(|i| !**i).count();
+    if outliers > 0 {
+        warnings.push(format!(
+            "{outliers} of {} ToF-RGB correspondences were outliers (over {} px) and left out of the pose",
+            sol.inliers.len(),
+            params.threshold_px
+        ));
+    }
+    if sol.sigma_rotation_deg > 0.05 || sol.sigma_translation_mm > 2.0 {
+        warnings.push(format!(
+            "the rig pose is poorly determined (sigma {:.3} deg, {:.1} mm): add views nearer the cameras and at different depths",
+            sol.sigma_rotation_deg, sol.sigma_translation_mm
+        ));
+    }
+    let rot = sol.pose.rotation.to_rotation_matrix();
+    let mut calibration =
+        Calibration::new(k.k, k.dist.to_array(), rot, sol.pose.translation.vector);
+    calibration.image_size = Some(image_size);
+    Ok(RigCalibration {
+        calibration,
+        pairs_used: pairs.len(),
+        intrinsics: intr,
+        pnp: sol,
+        view_pose_rms_px: view_pose_rms,
+        tof_reprojected,
+        warnings,
+    })
+}
+
+fn view_error(
+    k: &Intrinsics,
+    sol: &PnpSolution,
+    views: &[ViewDetection],
+    rgb_views: &[Option<Vec<Point2<f64>>>],
+    i: usize,
+    perm: &[usize],
+) -> f64 {
+    let tof: &[Point3<f64>] = &views[i].tof.as_ref().expect("paired").centres;
+    let rgb = rgb_views[i].as_ref().expect("paired");
+    let sum: f64 = rgb
+        .iter()
+        .enumerate()
+        .map(|(c, obs)| {
+            k.project(&(sol.pose * tof[perm[c]]))
+                .map_or(1e6, |p| (p - obs).norm_squared())
+        })
+        .sum();
+    (sum / rgb.len() as f64).sqrt()
+}

@@ -1,0 +1,71 @@
+//! Marks drawn on report pictures and overlays: crosses, rings and line
+//! segments, clipped to the image. Nothing here reads or writes files.
+
+use image::{Rgb, RgbImage};
+
+fn put(img: &mut RgbImage, x: i64, y: i64, c: Rgb<u8>) {
+    if x >= 0 && y >= 0 && x < img.width() as i64 && y < img.height() as i64 {
+        img.put_pixel(x as u32, y as u32, c);
+    }
+}
+
+/// A `+` of half-size `r` at (x, y).
+pub fn cross(img: &mut RgbImage, x: f64, y: f64, r: i64, c: Rgb<u8>) {
+    let (cx, cy) = (x.round() as i64, y.round() as i64);
+    for d in -r..=r {
+        put(img, cx + d, cy, c);
+        put(img, cx, cy + d, c);
+    }
+}
+
+/// A one-pixel ring of radius `r`.
+pub fn ring(img: &mut RgbImage, x: f64, y: f64, r: f64, c: Rgb<u8>) {
+    let steps = (r * 8.0).ceil().max(16.0) as usize;
+    for k in 0..steps {
+        let a = k as f64 / steps as f64 * std::f64::consts::TAU;
+        put(
+            img,
+            (x + r * a.cos()).round() as i64,
+            (y + r * a.sin()).round() as i64,
+            c,
+        );
+    }
+}
+
+/// A straight segment from (x0, y0) to (x1, y1).
+pub fn line(img: &mut RgbImage, x0: f64, y0: f64, x1: f64, y1: f64, c: Rgb<u8>) {
+    let n = (x1 - x0).abs().max((y1 - y0).abs()).ceil().max(1.0) as usize;
+    for k in 0..=n {
+        let t = k as f64 / n as f64;
+        put(
+            img,
+            (x0 + t * (x1 - x0)).round() as i64,
+            (y0 + t * (y1 - y0)).round() as i64,
+            c,
+        );
+    }
+}
+
+/// A colour that tells `t` in 0..1 apart along a blue-green-red ramp.
+pub fn ramp(t: f64) -> Rgb<u8> {
+    let t = t.clamp(0.0, 1.0);
+    let r = (2.0 * t - 1.0).clamp(0.0, 1.0);
+    let b = (1.0 - 2.0 * t).clamp(0.0, 1.0);
+    let g = 1.0 - r - b;
+    Rgb([(255.0 * r) as u8, (255.0 * g) as u8, (255.0 * b) as u8])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn marks_clip_at_the_border() {
+        let mut img = RgbImage::new(10, 10);
+        cross(&mut img, 0.0, 0.0, 3, Rgb([255, 0, 0]));
+        line(&mut img, -5.0, 5.0, 20.0, 5.0, Rgb([0, 255, 0]));
+        ring(&mut img, 5.0, 5.0, 30.0, Rgb([0, 0, 255]));
+        assert_eq!(img.get_pixel(3, 0), &Rgb([255, 0, 0]));
+        assert!((0..10).all(|x| img.get_pixel(x, 5) == &Rgb([0, 255, 0])));
+    }
+}

@@ -1,0 +1,358 @@
+//! Cross-calibration: circle-grid detection on real photographs and on
+//! simulated views, RGB-only calibration against OpenCV's reference figures,
+//! and `oresight calibrate` end to end on a simulated calibration recording
+//! scored against its true rig.
+
+mod common;
+
+use common::{oresight, root};
+use nalgebra::{Point2, Point3};
+use oresight::calib::board::BoardSpec;
+use oresight::calib::grid::GridError;
+use oresight::calib::rig::detect_board;
+use oresight::frame::{TofFrame, TofScale};
+use oresight::sim::{self, board::Board, board::BoardKind, Rig};
+use std::path::PathBuf;
+
+fn real(dir: &str) -> PathBuf {
+    root().join("tests/data/real-calib").join(dir)
+}
+
+fn grey(path: &std::path::Path) -> image::GrayImage {
+    image::open(path).unwrap().to_luma8()
+}
+
+#[test]
+fn every_real_photograph_shows_its_board() {
+    let sets: [(&str, &[(&str, &str)]); 3] = [
+        ("acircles_4x11_1280x720", &[("grid_", "acircles:4x11")]),
+        ("opencv_circles", &[("circles", "circles:7x7")]),
+        (
+            "opencv_asymmetric_circles_640x480",
+            &[
+                ("acircles1", "acircles:7x13"),
+                ("acircles2", "acircles:7x13"),
+                ("acircles3", "acircles:7x13"),
+                ("acircles4", "acircles:5x5"),
+                ("acircles5", "acircles:5x5"),
+                ("acircles6", "acircles:5x5"),
+                ("acircles7", "acircles:3x9"),
+                ("acircles8", "acircles:3x9"),
+                ("acircles9", "acircles:3x9"),
+            ],
+        ),
+    ];
+    let mut seen = 0;
+    for (dir, boards) in sets {
+        for entry in std::fs::read_dir(real(dir)).unwrap() {
+            let path = entry.unwrap().path();
+            let name = path.file_name().unwrap().to_string_lossy().to_string();
+            let Some((_, spec)) = boards.iter().find(|(p, _)| name.starts_with(p)) else {
+                continue;
+            };
+            let board = BoardSpec::parse(spec).unwrap();
+            let d = detect_board(&grey(&path), &board).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!(d.centres.len(), board.len());
+            // In board order, neighbours along a row are one lattice step
+            // apart: a scrambled order would break this.
+            let step = d.step_px;
+            for (k, c) in d.centres.iter().enumerate() {
+                let l = board.cells()[k];
+                let h = d.homography.apply(&Point2::new(l.0 as f64, l.1 as f64));
+                assert!(
+                    (h - c).norm() < 0.3 * step,
+                    "{name}: circle {k} is off its lattice place"
+                );
+            }
+            seen += 1;
+        }
+    }
+    assert_eq!(seen, 10 + 14 + 9, "every photograph was looked at");
+}
+
+#[test]
+fn a_picture_without_a_board_is_not_found() {
+    // The lower-left of a real photograph: a room, a hand, no board.
+    let img = grey(&real("opencv_circles").join("circles14.png"));
+    let crop = image::imageops::crop_imm(&img, 0, 240, 320, 240).to_image();
+    let e = detect_board(&crop, &BoardSpec::parse("circles:7x7").unwrap()).unwrap_err();
+    assert!(matches!(e, GridError::NotFound(_)), "{e}");
+    // A simulated winze floor with rocks.
+    let rig = Rig::from_seed(1, 5.0);
+    let frame = sim::simulate_scene_frame(&rig, &sim::SceneParams::default(), 2, 0);
+    let floor = image::DynamicImage::ImageRgb8(frame.pair.rgb).to_luma8();
+    for spec in ["circles:7x5", "acircles:4x11"] {
+        let e = detect_board(&floor, &BoardSpec::parse(spec).unwrap()).unwrap_err();
+        assert!(matches!(e, GridError::NotFound(_)), "{spec}: {e}");
+    }
+}
+
+#[test]
+fn rgb_only_calibration_of_real_photographs_matches_opencv() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("r.json");
+    let out = dir.path().join("intrinsics.toml");
+    let report = dir.path().join("report");
+    let images = real("acircles_4x11_1280x720");
+    let o = oresight(&[
+        "calibrate",
+        "--rgb-only",
+        images.to_str().unwrap(),
+        "--board",
+        "acircles:4x11:20",
+        "--k3",
+        "estimated",
+        "--json",
+        json.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    assert!(o.ok, "{}", o.stderr);
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    // OpenCV 5.1 on the same photographs: all 10 views, RMS 0.355 px,
+    // fx 985.8, sigmas about 27 (fx), 25 (fy), 5 (cx), 22 (cy) px.
+    assert_eq!(v["views_found"], 10);
+    let rms = v["rms_px"].as_f64().unwrap();
+    assert!(rms <= 0.356, "RMS {rms} px is worse than OpenCV's 0.355");
+    let fx = v["K"][0][0].as_f64().unwrap();
+    assert!(
+        (fx - 985.8).abs() < 27.0,
+        "fx {fx} is more than one of OpenCV's sigmas from its estimate"
+    );
+    let s = &v["sigma"];
+    for (k, cv) in [("fx", 27.0), ("fy", 25.0), ("cx", 5.0), ("cy", 22.0)] {
+        let sig = s[k].as_f64().unwrap();
+        assert!(
+            sig > 0.7 * cv && sig < 1.3 * cv,
+            "sigma {k} = {sig}, OpenCV's is about {cv}"
+        );
+    }
+    let warnings = v["warnings"].to_string();
+    assert!(
+        warnings.contains("focal length poorly determined"),
+        "{warnings}"
+    );
+    assert!(
+        o.stdout.contains("fx") && o.stdout.contains("+-"),
+        "the report prints sigmas: {}",
+        o.stdout
+    );
+    let file = std::fs::read_to_string(&out).unwrap();
+    assert!(
+        file.contains("K = [[") && file.contains("[sigma]"),
+        "{file}"
+    );
+    assert!(report.join("residuals.png").is_file() && report.join("view-09.png").is_file());
+}
+
+#[test]
+fn rgb_only_bad_input_is_named_and_not_fatal() {
+    let dir = tempfile::tempdir().unwrap();
+    let images = dir.path().join("imgs");
+    std::fs::create_dir(&images).unwrap();
+    let o = oresight(&[
+        "calibrate",
+        "--rgb-only",
+        images.to_str().unwrap(),
+        "--board",
+        "acircles:4x11",
+    ]);
+    assert!(!o.ok && o.stderr.contains("no PNG or JPEG"), "{}", o.stderr);
+    // Two good photographs and a corrupt one: the corrupt one is named and
+    // skipped, and two views are too few.
+    for n in ["grid_01.png", "grid_02.png"] {
+        std::fs::copy(real("acircles_4x11_1280x720").join(n), images.join(n)).unwrap();
+    }
+    std::fs::write(images.join("grid_03.png"), b"\x89PNG\r\n\x1a\nnot really").unwrap();
+    let o = oresight(&[
+        "calibrate",
+        "--rgb-only",
+        images.to_str().unwrap(),
+        "--board",
+        "acircles:4x11",
+    ]);
+    assert!(!o.ok, "two views calibrated");
+    assert!(
+        o.stderr.contains("grid_03.png") && o.stderr.contains("skipped"),
+        "{}",
+        o.stderr
+    );
+    assert!(o.stderr.contains("at least 3 views"), "{}", o.stderr);
+    let o = oresight(&[
+        "calibrate",
+        "--rgb-only",
+        images.to_str().unwrap(),
+        "--board",
+        "hexagons:4x11",
+    ]);
+    assert!(!o.ok && o.stderr.contains("hexagons:4x11"), "{}", o.stderr);
+    // A scene recording is not a calibration recording.
+    let rec = common::sim_recording();
+    let o = oresight(&[
+        "calibrate",
+        rec.to_str().unwrap(),
+        "--out",
+        dir.path().join("c.toml").to_str().unwrap(),
+    ]);
+    assert!(
+        !o.ok && o.stderr.contains("[board]") && o.stderr.contains("recording.toml"),
+        "{}",
+        o.stderr
+    );
+}
+
+#[test]
+fn simulated_views_are_detected_in_board_order_in_both_cameras() {
+    let rig = Rig::from_seed(4, 5.0);
+    for kind in [BoardKind::Circles, BoardKind::Acircles] {
+        let sboard = Board::standard(kind);
+        let spec = BoardSpec::from_meta(
+            kind.name(),
+            sboard.cols,
+            sboard.rows,
+            sboard.spacing_m * 1000.0,
+            true,
+        )
+        .unwrap();
+        let pose = sim::board::poses(&sboard, &rig, 3, 11)[2];
+        let view = sim::simulate_calibration_view(&rig, &sboard, pose, 11, 2);
+        let truth: Vec<Point3<f64>> = spec
+            .object_points()
+            .iter()
+            .map(|o| pose * Point3::new(o.x, o.y, 0.0))
+            .collect();
+        let grey = image::DynamicImage::ImageRgb8(view.pair.rgb).to_luma8();
+        let d = detect_board(&grey, &spec).unwrap();
+        for (k, (c, t)) in d.centres.iter().zip(&truth).enumerate() {
+            let px = rig.calibration.rgb.project(t).unwrap();
+            assert!(
+                (c - px).norm() < 0.5,
+                "{kind:?} RGB circle {k}: {c:?} against {px:?}"
+            );
+        }
+        let tof = TofFrame {
+            frame_id: 0,
+            ts_ns: 0,
+            width: 640,
+            height: 480,
+            raw: view.pair.tof,
+            scale: TofScale::default(),
+        }
+        .decode();
+        let dt = detect_board(&oresight::calib::tof::intensity_image(&tof), &spec).unwrap();
+        let to_tof = rig.calibration.tof_to_rgb.inverse();
+        for (k, (c, t)) in dt.centres.iter().zip(&truth).enumerate() {
+            let q = to_tof * t;
+            let px = Point2::new(
+                rig.tof_fx * q.x / q.z + rig.tof_cx,
+                rig.tof_fy * q.y / q.z + rig.tof_cy,
+            );
+            assert!(
+                (c - px).norm() < 0.6,
+                "{kind:?} ToF circle {k}: {c:?} against {px:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn calibrate_recovers_the_simulated_rig() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("calib");
+    let o = oresight(&[
+        "simulate",
+        "calibration",
+        "--out",
+        rec.to_str().unwrap(),
+        "--views",
+        "8",
+        "--seed",
+        "3",
+        "--rig-seed",
+        "2",
+    ]);
+    assert!(o.ok, "{}", o.stderr);
+    let cal = dir.path().join("calibration.toml");
+    let report = dir.path().join("report");
+    let json = dir.path().join("c.json");
+    let o = oresight(&[
+        "calibrate",
+        rec.to_str().unwrap(),
+        "--out",
+        cal.to_str().unwrap(),
+        "--report",
+        report.to_str().unwrap(),
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(o.ok, "{}", o.stderr);
+    let c = oresight::calib::load_calibration(&cal).expect("the written file loads");
+    assert_eq!(c.image_size, Some((2048, 1536)));
+    let text = std::fs::read_to_string(&cal).unwrap();
+    for key in [
+        "rms_px",
+        "rig_rms_px",
+        "views_used",
+        "created",
+        "rgb_serial",
+        "[sigma]",
+    ] {
+        assert!(text.contains(key), "{key} missing from\n{text}");
+    }
+    for f in [
+        "residuals.png",
+        "tof-overlay.jpg",
+        "view-00.png",
+        "report.txt",
+    ] {
+        assert!(report.join(f).is_file(), "report lacks {f}");
+    }
+    let truth = rec.join("truth/calibration.toml");
+    let score = dir.path().join("score.json");
+    let o = oresight(&[
+        "evaluate",
+        "--calibration-truth",
+        truth.to_str().unwrap(),
+        "--calibration",
+        cal.to_str().unwrap(),
+        "--json",
+        score.to_str().unwrap(),
+    ]);
+    assert!(o.ok, "{}", o.stderr);
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&score).unwrap()).unwrap();
+    // Twice the targets (15 views): 8 views here, and a broken
+    // solver misses these by degrees and centimetres.
+    let rot = s["rotation_err_deg"].as_f64().unwrap();
+    let t = s["translation_err_mm"].as_f64().unwrap();
+    let fx = s["fx_rel_err"].as_f64().unwrap();
+    let pp = s["principal_point_err_px"].as_f64().unwrap();
+    assert!(rot < 0.1, "rotation error {rot} deg");
+    assert!(t < 4.0, "translation error {t} mm");
+    assert!(fx < 0.002, "fx relative error {fx}");
+    assert!(pp < 2.5, "principal point error {pp} px");
+    for m in s["misalignment_rms_px"].as_array().unwrap() {
+        let px = m[1].as_f64().unwrap();
+        assert!(px < 1.0, "misalignment {px} px at {} m", m[0]);
+    }
+    // A calibration with too few usable views says how many it had.
+    let short = dir.path().join("short");
+    common::copy_dir(&rec, &short);
+    let csv = std::fs::read_to_string(short.join("frames.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().take(3).collect();
+    std::fs::write(short.join("frames.csv"), lines.join("\n") + "\n").unwrap();
+    let o = oresight(&[
+        "calibrate",
+        short.to_str().unwrap(),
+        "--out",
+        dir.path().join("x.toml").to_str().unwrap(),
+    ]);
+    assert!(
+        !o.ok && o.stderr.contains("at least 3 views"),
+        "{}",
+        o.stderr
+    );
+}
