@@ -71,10 +71,26 @@ pub fn view_picture(
     out
 }
 
-/// Residual vectors (reprojected - detected), magnified by `gain`, drawn
-/// at their place in an image of `size`, one colour per view.
 /// Detected and reprojected centres of one view.
 pub type ViewPoints = (Vec<Point2<f64>>, Vec<Point2<f64>>);
+
+/// The magnification that draws the 95th-percentile residual 20 px long.
+pub fn residual_gain(views: &[ViewPoints]) -> f64 {
+    let mut r: Vec<f64> = views
+        .iter()
+        .flat_map(|(d, p)| d.iter().zip(p).map(|(a, b)| (b - a).norm()))
+        .filter(|v| v.is_finite())
+        .collect();
+    if r.is_empty() {
+        return 100.0;
+    }
+    r.sort_by(f64::total_cmp);
+    let p95 = r[(r.len() * 95 / 100).min(r.len() - 1)];
+    (20.0 / p95.max(1e-6)).clamp(10.0, 10_000.0).round()
+}
+
+/// Residual vectors (reprojected - detected), magnified by `gain`, drawn
+/// at their place in an image of `size`, one colour per view.
 
 pub fn residual_plot(size: (u32, u32), views: &[ViewPoints], gain: f64) -> RgbImage {
     let shrink = (size.0.max(size.1) as f64 / 1024.0).max(1.0);
@@ -101,31 +117,85 @@ pub fn residual_plot(size: (u32, u32), views: &[ViewPoints], gain: f64) -> RgbIm
     out
 }
 
-/// The ToF cloud projected into the RGB image by `cal`, coloured by depth
-/// (blue near, red far), over the image at half size.
-pub fn cloud_overlay(rgb: &RgbImage, cloud: &TofCloud, cal: &Calibration) -> RgbImage {
-    let mut out = imageops::resize(
-        rgb,
-        rgb.width() / 2,
-        rgb.height() / 2,
-        imageops::FilterType::Triangle,
+/// Where the ToF camera saw dark: the board's circles in its own eyes.
+pub const TOF_DARK: Rgb<u8> = Rgb([255, 0, 255]);
+
+/// The ToF cloud projected into the RGB image by `cal`, within `region`
+/// (x0, y0, x1, y1 in RGB pixels, scaled to 1000 px wide) or the whole
+/// image. Points the ToF camera saw as dark (the board's circles) are
+/// magenta crosses: on a good calibration they sit on the RGB image's
+/// circles. Of the others every fourth is drawn, by depth (blue near, red far).
+pub fn cloud_overlay(
+    rgb: &RgbImage,
+    cloud: &TofCloud,
+    cal: &Calibration,
+    region: Option<[f64; 4]>,
+) -> RgbImage {
+    let (w, h) = (rgb.width() as f64, rgb.height() as f64);
+    let [x0, y0, x1, y1] = region
+        .map(|[a, b, c, d]| {
+            [
+                a.max(0.0).floor(),
+                b.max(0.0).floor(),
+                c.min(w - 1.0).ceil(),
+                d.min(h - 1.0).ceil(),
+            ]
+        })
+        .unwrap_or([0.0, 0.0, w - 1.0, h - 1.0]);
+    let (cw, ch) = (
+        (x1 - x0 + 1.0).max(1.0) as u32,
+        (y1 - y0 + 1.0).max(1.0) as u32,
     );
-    let pts: Vec<Point3<f64>> = cloud.valid_points().map(|(_, p)| p.cast::<f64>()).collect();
+    let scale = 1000.0 / cw as f64;
+    let crop = imageops::crop_imm(rgb, x0 as u32, y0 as u32, cw, ch).to_image();
+    let (ow, oh) = (
+        (cw as f64 * scale).round().max(1.0) as u32,
+        (ch as f64 * scale).round().max(1.0) as u32,
+    );
+    let filter = if scale > 1.0 {
+        imageops::FilterType::Nearest
+    } else {
+        imageops::FilterType::Triangle
+    };
+    let mut out = imageops::resize(&crop, ow, oh, filter);
+    let mut bright: Vec<u16> = cloud.intensity.clone();
+    let top = if bright.is_empty() {
+        1.0
+    } else {
+        let k = (bright.len() - 1) * 995 / 1000;
+        *bright.select_nth_unstable(k).1 as f64
+    };
+    let pts: Vec<(usize, Point3<f64>)> = cloud
+        .valid_points()
+        .map(|(i, p)| (i, p.cast::<f64>()))
+        .collect();
     let (mut lo, mut hi) = (f64::MAX, f64::MIN);
-    for p in &pts {
+    for (_, p) in &pts {
         lo = lo.min(p.z);
         hi = hi.max(p.z);
     }
-    for (k, p) in pts.iter().enumerate() {
-        // Every fourth point keeps the image underneath visible.
-        if k % 4 != 0 {
+    for (n, (i, p)) in pts.iter().enumerate() {
+        let dark = (cloud.intensity[*i] as f64) < 0.4 * top;
+        if !dark && n % 4 != 0 {
             continue;
         }
-        if let Some(px) = cal.rgb.project(&cal.to_rgb(p)) {
-            let (x, y) = (px.x / 2.0, px.y / 2.0);
-            if x >= 0.0 && y >= 0.0 && x < out.width() as f64 && y < out.height() as f64 {
-                out.put_pixel(x as u32, y as u32, ramp((p.z - lo) / (hi - lo).max(1e-6)));
-            }
+        let Some(px) = cal.rgb.project(&cal.to_rgb(p)) else {
+            continue;
+        };
+        let (x, y) = (
+            (px.x - x0 + 0.5) * scale - 0.5,
+            (px.y - y0 + 0.5) * scale - 0.5,
+        );
+        if dark {
+            cross(
+                &mut out,
+                x,
+                y,
+                (scale / 2.0).clamp(1.0, 4.0) as i64,
+                TOF_DARK,
+            );
+        } else if x >= 0.0 && y >= 0.0 && x < ow as f64 && y < oh as f64 {
+            out.put_pixel(x as u32, y as u32, ramp((p.z - lo) / (hi - lo).max(1e-6)));
         }
     }
     out

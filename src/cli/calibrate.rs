@@ -7,7 +7,9 @@ use clap::{Args, ValueEnum};
 use image::GrayImage;
 use indicatif::{ProgressBar, ProgressStyle};
 use oresight::calib::board::BoardSpec;
-use oresight::calib::report::{cloud_overlay, residual_plot, view_picture, FROM_TOF, REPROJECTED};
+use oresight::calib::report::{
+    cloud_overlay, residual_gain, residual_plot, view_picture, FROM_TOF, REPROJECTED,
+};
 use oresight::calib::rig::{detect_board, detect_view, solve_rig, RigCalibration, ViewDetection};
 use oresight::calib::zhang::{calibrate_intrinsics, IntrinsicsEstimate, K3};
 use oresight::calib::{write_calibration, CalibrationFile, Provenance, Sigmas};
@@ -195,11 +197,12 @@ fn rgb_only(a: &CalibrateArgs, dir: &Path, board: BoardSpec) -> Result<()> {
             .zip(&est.reprojected)
             .filter_map(|(v, r)| Some((v.clone()?, r.clone()?)))
             .collect();
-        save(
-            &residual_plot(size, &res, 100.0),
-            &dir.join("residuals.png"),
+        let gain = residual_gain(&res);
+        save(&residual_plot(size, &res, gain), &dir.join("residuals.png"))?;
+        std::fs::write(
+            dir.join("report.txt"),
+            format!("{text}\npictures: view-NN.png green rings = detected circle centres, red crosses = reprojected by the intrinsics; residuals.png residual vectors x{gain} (one colour per view)\n"),
         )?;
-        std::fs::write(dir.join("report.txt"), &text)?;
         eprintln!("report in {}", dir.display());
     }
     if let Some(j) = &a.json {
@@ -447,7 +450,7 @@ fn write_report(
             )?;
         }
         if first_pair.is_none() && rig.tof_reprojected[k].is_some() {
-            first_pair = Some(pair);
+            first_pair = Some((pair, k));
         }
     }
     let res: Vec<_> = views
@@ -455,19 +458,36 @@ fn write_report(
         .zip(&rig.intrinsics.reprojected)
         .filter_map(|(v, r)| Some((v.rgb.as_ref().ok()?.centres.clone(), r.clone()?)))
         .collect();
-    save(
-        &residual_plot(size, &res, 100.0),
-        &dir.join("residuals.png"),
-    )?;
-    if let Some(p) = first_pair {
+    let gain = residual_gain(&res);
+    save(&residual_plot(size, &res, gain), &dir.join("residuals.png"))?;
+    if let Some((p, k)) = first_pair {
+        let cloud = p.tof.decode();
+        let cal = &rig.calibration;
         save(
-            &cloud_overlay(&p.rgb.image, &p.tof.decode(), &rig.calibration),
+            &cloud_overlay(&p.rgb.image, &cloud, cal, None),
             &dir.join("tof-overlay.jpg"),
         )?;
+        if let Ok(d) = &views[k].rgb {
+            let m = 2.0 * d.step_px;
+            let (lo, hi) = d
+                .centres
+                .iter()
+                .fold(([f64::MAX; 2], [f64::MIN; 2]), |(lo, hi), c| {
+                    (
+                        [lo[0].min(c.x), lo[1].min(c.y)],
+                        [hi[0].max(c.x), hi[1].max(c.y)],
+                    )
+                });
+            let region = [lo[0] - m, lo[1] - m, hi[0] + m, hi[1] + m];
+            save(
+                &cloud_overlay(&p.rgb.image, &cloud, cal, Some(region)),
+                &dir.join("tof-overlay-board.png"),
+            )?;
+        }
     }
     std::fs::write(
         dir.join("report.txt"),
-        format!("{text}\npictures: view-NN.png green rings = detected circle centres, red crosses = reprojected by the intrinsics, blue crosses = ToF centres mapped by the rig; tof-NN.png the ToF detections; residuals.png residual vectors x100 (one colour per view); tof-overlay.jpg the ToF cloud of one view on its RGB image (blue near, red far).\n"),
+        format!("{text}\npictures: view-NN.png green rings = detected circle centres, red crosses = reprojected by the intrinsics, blue crosses = ToF centres mapped by the rig; tof-NN.png the ToF detections; residuals.png residual vectors x{gain} (one colour per view); tof-overlay.jpg the ToF cloud of one view on its RGB image (magenta = what the ToF saw dark, i.e. the circles; the rest by depth, blue near, red far); tof-overlay-board.png the same enlarged on the board.\n"),
     )?;
     Ok(())
 }
