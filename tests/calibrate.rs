@@ -71,6 +71,28 @@ fn every_real_photograph_shows_its_board() {
 }
 
 #[test]
+fn light_circles_on_a_dark_board_are_found_too() {
+    let dark = BoardSpec::parse("acircles:4x11").unwrap();
+    let light = BoardSpec {
+        dark_on_light: false,
+        ..dark
+    };
+    for n in ["grid_01.png", "grid_05.png"] {
+        let mut img = grey(&real("acircles_4x11_1280x720").join(n));
+        image::imageops::invert(&mut img);
+        let d = detect_board(&img, &light).unwrap_or_else(|e| panic!("{n} inverted: {e}"));
+        let original = detect_board(&grey(&real("acircles_4x11_1280x720").join(n)), &dark).unwrap();
+        for (a, b) in d.centres.iter().zip(&original.centres) {
+            assert!((a - b).norm() < 0.05, "{n}: {a:?} against {b:?}");
+        }
+        assert!(
+            detect_board(&img, &dark).is_err(),
+            "{n}: dark circles found on an inverted board"
+        );
+    }
+}
+
+#[test]
 fn a_picture_without_a_board_is_not_found() {
     // The lower-left of a real photograph: a room, a hand, no board.
     let img = grey(&real("opencv_circles").join("circles14.png"));

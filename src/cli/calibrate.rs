@@ -39,6 +39,9 @@ pub struct CalibrateArgs {
     /// for a recording it overrides its `[board]`.
     #[arg(long)]
     pub board: Option<String>,
+    /// With --board: the circles are lighter than the board.
+    #[arg(long, requires = "board")]
+    pub light_circles: bool,
     /// Also write the figures as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -69,7 +72,11 @@ pub fn calibrate(a: &CalibrateArgs) -> Result<()> {
         .as_deref()
         .map(BoardSpec::parse)
         .transpose()
-        .context("--board")?;
+        .context("--board")?
+        .map(|b| BoardSpec {
+            dark_on_light: !a.light_circles,
+            ..b
+        });
     match (&a.rgb_only, &a.recording) {
         (Some(dir), _) => rgb_only(a, dir, board.expect("clap requires --board")),
         (None, Some(rec)) => recording(a, rec, board),
