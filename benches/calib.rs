@@ -47,7 +47,7 @@ fn bench(c: &mut Criterion) {
         })
     });
     g.bench_function("detect view (RGB + ToF)", |b| {
-        b.iter(|| detect_view(&grey, &cloud, &board, 0.015))
+        b.iter(|| detect_view(&grey, &cloud, &board, 0.015, None))
     });
     // 15 views of exactly projected points with 0.1 px of deterministic jitter.
     let cal = rig.calibration;

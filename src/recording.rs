@@ -77,6 +77,12 @@ pub struct TofMeta {
     pub scale_mm: [f32; 3],
     pub offset_mm: [f32; 3],
     pub invalid_raw: u16,
+    /// oresight's extension: the Helios2's factory intrinsics
+    /// (`CalibFocalLengthX/Y`, `CalibOpticalCenterX/Y`), when recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calib_focal_length_px: Option<[f64; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calib_optical_center_px: Option<[f64; 2]>,
 }
 
 impl TofMeta {

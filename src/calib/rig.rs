@@ -12,7 +12,7 @@ use super::board::BoardSpec;
 use super::grid::{find_grid, symmetries, GridDetection, GridError};
 use super::model::{Calibration, Intrinsics};
 use super::pnp::{solve_pnp, PnpError, PnpParams, PnpSolution};
-use super::tof::{board_points, fit_rays, intensity_image, BoardPoints, TofRays};
+use super::tof::{board_points, factory_rays, fit_rays, intensity_image, BoardPoints, TofRays};
 use super::zhang::{calibrate_intrinsics, IntrinsicsError, IntrinsicsEstimate, K3};
 use crate::frame::TofCloud;
 use image::GrayImage;
@@ -62,15 +62,21 @@ pub struct ViewDetection {
     pub rays: Option<TofRays>,
 }
 
-/// Detects the board in one view (RGB as grey, ToF cloud).
+/// Detects the board in one view (RGB as grey, ToF cloud). The ToF rays
+/// come from `factory` intrinsics (focal, centre) when the recording has
+/// them, else from the cloud.
 pub fn detect_view(
     rgb: &GrayImage,
     tof: &TofCloud,
     board: &BoardSpec,
     circle_radius_m: f64,
+    factory: Option<([f64; 2], [f64; 2])>,
 ) -> ViewDetection {
     let rgb_det = detect_board(rgb, board).map_err(|e| format!("RGB: {e}"));
-    let rays = fit_rays(tof).map_err(|e| format!("ToF: {e}"));
+    let rays = match factory {
+        Some((f, c)) => Ok(factory_rays(tof, f, c)),
+        None => fit_rays(tof).map_err(|e| format!("ToF: {e}")),
+    };
     let grid = detect_board(&intensity_image(tof), board).map_err(|e| format!("ToF: {e}"));
     let tof_pts = match (&rays, &grid) {
         (Ok(r), Ok(g)) => {

@@ -94,6 +94,34 @@ pub fn fit_rays(cloud: &TofCloud) -> Result<TofRays, TofError> {
     })
 }
 
+/// Rays from the camera's factory intrinsics (the Helios2's
+/// `CalibFocalLengthX/Y`, `CalibOpticalCenterX/Y`), with their RMS
+/// disagreement with the cloud as the check.
+pub fn factory_rays(cloud: &TofCloud, focal: [f64; 2], centre: [f64; 2]) -> TofRays {
+    let w = cloud.width as usize;
+    let (mut ss, mut n) = (0.0, 0usize);
+    for (i, p) in cloud.valid_points().step_by(7) {
+        if p.z <= 0.0 {
+            continue;
+        }
+        let du = focal[0] * p.x as f64 / p.z as f64 + centre[0] - (i % w) as f64;
+        let dv = focal[1] * p.y as f64 / p.z as f64 + centre[1] - (i / w) as f64;
+        ss += du * du + dv * dv;
+        n += 1;
+    }
+    TofRays {
+        fx: focal[0],
+        fy: focal[1],
+        cx: centre[0],
+        cy: centre[1],
+        rms_px: if n > 0 {
+            (ss / n as f64).sqrt()
+        } else {
+            f64::NAN
+        },
+    }
+}
+
 /// The Y channel as 8 bits, scaled so the brightest 0.5% saturate: the
 /// board's white is then near the top of the range at any distance.
 ///
@@ -266,4 +294,56 @@ pub fn board_points(
         plane_rms_m: fit.rms_m,
         plane_points: fit.inliers,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A tilted plane seen by a pinhole ToF camera, every fifth pixel missing.
+    fn plane_cloud(fx: f64, fy: f64, cx: f64, cy: f64) -> TofCloud {
+        let (w, h) = (160u32, 120u32);
+        let mut points = Vec::new();
+        for v in 0..h {
+            for u in 0..w {
+                let ray = Vector3::new((u as f64 - cx) / fx, (v as f64 - cy) / fy, 1.0);
+                // z = 3 + 0.2 x: solve along the ray.
+                let t = 3.0 / (1.0 - 0.2 * ray.x);
+                let p = ray * t;
+                points.push(
+                    ((u + v) % 5 != 0).then(|| Point3::new(p.x as f32, p.y as f32, p.z as f32)),
+                );
+            }
+        }
+        TofCloud {
+            width: w,
+            height: h,
+            intensity: vec![1000; (w * h) as usize],
+            points,
+        }
+    }
+
+    #[test]
+    fn rays_are_recovered_from_the_cloud_and_factory_values_checked() {
+        let cloud = plane_cloud(116.0, 118.0, 79.5, 59.5);
+        let r = fit_rays(&cloud).unwrap();
+        assert!(
+            (r.fx - 116.0).abs() < 0.01 && (r.cy - 59.5).abs() < 0.01,
+            "{r:?}"
+        );
+        assert!(r.rms_px < 0.01);
+        let good = factory_rays(&cloud, [116.0, 118.0], [79.5, 59.5]);
+        let bad = factory_rays(&cloud, [116.0, 118.0], [82.0, 59.5]);
+        assert!(
+            good.rms_px < 0.01 && bad.rms_px > 2.0,
+            "{} {}",
+            good.rms_px,
+            bad.rms_px
+        );
+        let empty = TofCloud {
+            points: vec![None; cloud.points.len()],
+            ..cloud
+        };
+        assert_eq!(fit_rays(&empty).unwrap_err(), TofError::TooFewPoints(0));
+    }
 }

@@ -280,6 +280,10 @@ fn recording(a: &CalibrateArgs, rec: &Path, board: Option<BoardSpec>) -> Result<
         ),
     };
     let size = (meta.rgb.width, meta.rgb.height);
+    let factory = meta
+        .tof
+        .calib_focal_length_px
+        .zip(meta.tof.calib_optical_center_px);
     let entries = src.entries().to_vec();
     let bar = progress(entries.len(), "views");
     let start = Instant::now();
@@ -290,7 +294,7 @@ fn recording(a: &CalibrateArgs, rec: &Path, board: Option<BoardSpec>) -> Result<
             let v = src.read(e).map_err(|e| e.to_string()).map(|pair| {
                 let grey = image::DynamicImage::ImageRgb8(pair.rgb.image).to_luma8();
                 let t = Instant::now();
-                let d = detect_view(&grey, &pair.tof.decode(), &board, radius_m);
+                let d = detect_view(&grey, &pair.tof.decode(), &board, radius_m, factory);
                 (d, t.elapsed().as_secs_f64())
             });
             bar.inc(1);

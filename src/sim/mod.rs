@@ -53,6 +53,8 @@ pub fn recording_meta(
             scale_mm: s.scale_mm,
             offset_mm: s.offset_mm,
             invalid_raw: s.invalid_raw,
+            calib_focal_length_px: None,
+            calib_optical_center_px: None,
         },
         board: None,
     }
