@@ -218,6 +218,9 @@ pub struct FloorConfig {
     pub d_m: Option<f64>,
     /// `points`: ToF pixel positions `[col, row]` of the floor marks.
     pub marks_px: Vec<[u32; 2]>,
+    /// `points`: 3D positions of floor marks in the RGB frame, metres
+    /// (surveyed, or read off a cloud); used with or instead of `marks_px`.
+    pub marks_m: Vec<[f64; 3]>,
     /// `auto`: a point within this distance of the plane is an inlier.
     pub ransac_threshold_m: f64,
     pub ransac_iterations: u32,
@@ -230,6 +233,7 @@ impl Default for FloorConfig {
             normal: None,
             d_m: None,
             marks_px: Vec::new(),
+            marks_m: Vec::new(),
             ransac_threshold_m: 0.02,
             ransac_iterations: 200,
         }
@@ -434,11 +438,18 @@ impl Config {
             })?;
             c.range("floor.d_m", d, 0.1, 50.0)?;
         }
-        if f.mode == FloorMode::Points && f.marks_px.len() < 3 {
+        if f.mode == FloorMode::Points && f.marks_px.len() + f.marks_m.len() < 3 {
             return Err(c.fail(
                 "floor.marks_px",
-                format!("{} marks", f.marks_px.len()),
-                "mode = \"points\" needs at least 3 marked floor points",
+                format!("{} + {} marks", f.marks_px.len(), f.marks_m.len()),
+                "mode = \"points\" needs at least 3 marked floor points (marks_px and marks_m together)",
+            ));
+        }
+        if f.marks_m.iter().flatten().any(|v| !v.is_finite()) {
+            return Err(c.fail(
+                "floor.marks_m",
+                format!("{:?}", f.marks_m),
+                "every coordinate must be a finite number",
             ));
         }
         let k = &self.classify;

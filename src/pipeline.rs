@@ -95,8 +95,11 @@ pub fn capture_stage(
 #[derive(Clone, Debug)]
 pub enum FloorSource {
     Fixed(Plane),
-    /// ToF pixel positions of marks on the floor.
-    Points(Vec<[u32; 2]>),
+    /// Marks on the floor: ToF pixel positions, and 3D positions (RGB frame).
+    Points {
+        px: Vec<[u32; 2]>,
+        m: Vec<[f64; 3]>,
+    },
     Auto(FloorParams),
 }
 
@@ -107,7 +110,10 @@ impl FloorSource {
                 normal: Vector3::from(c.normal.unwrap_or([0.0, 0.0, -1.0])).normalize(),
                 d: c.d_m.unwrap_or(1.0),
             }),
-            FloorMode::Points => FloorSource::Points(c.marks_px.clone()),
+            FloorMode::Points => FloorSource::Points {
+                px: c.marks_px.clone(),
+                m: c.marks_m.clone(),
+            },
             FloorMode::Auto => FloorSource::Auto(FloorParams {
                 threshold_m: c.ransac_threshold_m,
                 iterations: c.ransac_iterations,
@@ -117,6 +123,32 @@ impl FloorSource {
             }),
         }
     }
+}
+
+/// The floor point under a ToF pixel mark: per axis, the median of the
+/// valid points in the 5x5 window around it (ToF frame).
+fn mark_point(cloud: &crate::frame::TofCloud, [u, v]: [u32; 2]) -> Option<Point3<f64>> {
+    let (w, h) = (cloud.width as i64, cloud.height as i64);
+    let mut xs: Vec<[f64; 3]> = Vec::new();
+    for dy in -2i64..=2 {
+        for dx in -2i64..=2 {
+            let (x, y) = (u as i64 + dx, v as i64 + dy);
+            if x >= 0 && y >= 0 && x < w && y < h {
+                if let Some(p) = cloud.points[(y * w + x) as usize] {
+                    xs.push([p.x as f64, p.y as f64, p.z as f64]);
+                }
+            }
+        }
+    }
+    if xs.len() < 3 {
+        return None;
+    }
+    let med = |k: usize| {
+        let mut c: Vec<f64> = xs.iter().map(|p| p[k]).collect();
+        c.sort_by(f64::total_cmp);
+        c[c.len() / 2]
+    };
+    Some(Point3::new(med(0), med(1), med(2)))
 }
 
 /// The projection + classification stage, with its state across frames
@@ -138,7 +170,7 @@ impl Analyser {
         }
     }
 
-    fn floor_plane(
+    pub fn floor_plane(
         &mut self,
         pair: &FramePair,
         cloud: &crate::frame::TofCloud,
@@ -163,18 +195,21 @@ impl Analyser {
                     inliers: in_rgb.len(),
                 })
             }
-            FloorSource::Points(marks) => {
-                let pts: Vec<Point3<f64>> = marks
+            FloorSource::Points { px, m } => {
+                // A mark's point is the median of the valid points in the 5x5
+                // window around it: one pixel's depth is too noisy to trust.
+                let mut pts: Vec<Point3<f64>> = px
                     .iter()
-                    .filter(|m| m[0] < cloud.width && m[1] < cloud.height)
-                    .filter_map(|m| cloud.points[(m[1] * cloud.width + m[0]) as usize])
-                    .map(|p| self.calibration.to_rgb(&p.cast::<f64>()))
+                    .filter_map(|mark| mark_point(cloud, *mark))
+                    .map(|p| self.calibration.to_rgb(&p))
                     .collect();
+                let with_depth = pts.len();
+                pts.extend(m.iter().map(|v| Point3::from(*v)));
                 cloud::floor::fit_lsq(&pts).map_err(|e| {
                     format!(
-                        "{e} (floor.marks_px: {} of {} marks have depth)",
-                        pts.len(),
-                        marks.len()
+                        "{e} (floor.marks_px: {with_depth} of {} marks have depth; floor.marks_m: {})",
+                        px.len(),
+                        m.len()
                     )
                 })
             }

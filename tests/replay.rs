@@ -334,7 +334,7 @@ fn run_replays_the_embedded_default_and_prints_results() {
 
 #[test]
 fn subcommands_not_built_say_so() {
-    for cmd in ["fit-floor", "record", "cameras"] {
+    for cmd in ["record", "cameras"] {
         let out = oresight(&[cmd]);
         assert!(!out.ok);
         assert!(

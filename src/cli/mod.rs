@@ -2,6 +2,7 @@
 
 mod calibrate;
 mod evaluate;
+mod fit_floor;
 pub mod logging;
 mod replay;
 mod segment;
@@ -44,8 +45,8 @@ pub enum Command {
     Evaluate(evaluate::EvaluateArgs),
     /// Calibrate the RGB intrinsics and the ToF-to-RGB transform from views of a circle-grid board.
     Calibrate(calibrate::CalibrateArgs),
-    /// Fit the winze floor plane from a recording (not built yet).
-    FitFloor(Passthrough),
+    /// Fit the winze floor plane from a recording of the empty winze or of floor marks.
+    FitFloor(fit_floor::FitFloorArgs),
     /// Record frame pairs from the live cameras (not built yet).
     Record(Passthrough),
     /// List and check the GigE Vision cameras (not built yet).
@@ -145,10 +146,7 @@ pub fn dispatch(cli: Cli) -> Result<()> {
         Command::Simulate(cmd) => simulate::simulate(cmd),
         Command::Evaluate(args) => evaluate::evaluate(&args),
         Command::Calibrate(args) => calibrate::calibrate(&args),
-        Command::FitFloor(_) => not_built(
-            "fit-floor",
-            "the regions-to-rocks issue (meanwhile `--floor auto` fits the floor on every frame)",
-        ),
+        Command::FitFloor(args) => fit_floor::fit_floor(&args),
         Command::Record(_) => not_built("record", "the live-camera work"),
         Command::Cameras(_) => not_built("cameras", "the live-camera work"),
         Command::Segment(args) => segment::segment(&args),

@@ -38,7 +38,7 @@ pub struct ReplayArgs {
     pub common: CommonArgs,
 }
 
-fn analyser(cfg: &Config) -> Result<Analyser> {
+pub(super) fn analyser(cfg: &Config) -> Result<Analyser> {
     let calibration = oresight::calib::load_calibration(&cfg.calibration)?;
     Ok(Analyser::new(
         calibration,

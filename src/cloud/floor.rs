@@ -173,6 +173,46 @@ pub fn fit_floor(
     Ok(fit)
 }
 
+/// One plane from many frames of the same floor (an empty winze): each
+/// frame's RANSAC inliers, pooled, refined by least squares. Also returns
+/// the largest angle (radians) between a frame's own plane and the pooled one.
+pub fn fit_floor_frames(
+    frames: &[Vec<Point3<f64>>],
+    params: &FloorParams,
+) -> Result<(FloorFit, f64), FloorError> {
+    let mut planes = Vec::new();
+    let mut pooled: Vec<Point3<f64>> = Vec::new();
+    let mut last_err = FloorError::TooFewPoints(0);
+    for (k, pts) in frames.iter().enumerate() {
+        let p = FloorParams {
+            seed: params.seed.wrapping_add(k as u64),
+            ..*params
+        };
+        match fit_floor(pts, &p, None) {
+            Ok(fit) => {
+                let step = (pts.len() / 20_000).max(1);
+                pooled.extend(
+                    pts.iter()
+                        .step_by(step)
+                        .filter(|q| fit.plane.height(q).abs() <= 2.5 * fit.rms_m.max(1e-4))
+                        .copied(),
+                );
+                planes.push(fit.plane);
+            }
+            Err(e) => last_err = e,
+        }
+    }
+    if planes.is_empty() {
+        return Err(last_err);
+    }
+    let fit = fit_lsq(&pooled)?;
+    let spread = planes
+        .iter()
+        .map(|p| p.angle_to(&fit.plane))
+        .fold(0.0, f64::max);
+    Ok((fit, spread))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -231,6 +271,17 @@ mod tests {
         // by its distance as well as by its tilt.
         let with = fit_floor(&pts, &params(), Some(&truth)).unwrap();
         assert!((with.plane.d - truth.d).abs() < 0.005, "{with:?}");
+    }
+
+    #[test]
+    fn many_frames_pool_into_one_plane() {
+        let frames: Vec<Vec<Point3<f64>>> = (0..4).map(|s| floor_points(3000, 10 + s).1).collect();
+        let (truth, _) = floor_points(1, 0);
+        let (fit, spread) = fit_floor_frames(&frames, &params()).unwrap();
+        assert!(fit.plane.angle_to(&truth).to_degrees() < 0.05);
+        assert!((fit.plane.d - truth.d).abs() < 0.002);
+        assert!(spread.to_degrees() < 0.2 && fit.rms_m < 0.004);
+        assert!(fit_floor_frames(&[vec![Point3::origin()]], &params()).is_err());
     }
 
     #[test]

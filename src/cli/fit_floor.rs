@@ -1,0 +1,151 @@
+//! `oresight fit-floor`: the winze floor plane from a recording of the empty
+//! winze (`--floor auto`, the default) or of the marked floor points
+//! (`--floor points`, the config's `floor.marks_px` / `floor.marks_m`),
+//! written as a `[floor]` section with `mode = "fixed"` for the config.
+
+use super::{load_config, CommonArgs};
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use nalgebra::Point3;
+use oresight::cloud::floor::{fit_floor_frames, fit_lsq, FloorFit};
+use oresight::config::FloorMode;
+use oresight::pipeline::FloorSource;
+use oresight::source::replay::ReplaySource;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+#[derive(Args, Debug)]
+pub struct FitFloorArgs {
+    /// A recording of the empty winze (or of the floor marks).
+    pub recording: PathBuf,
+    /// Where to write the `[floor]` section.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub common: CommonArgs,
+}
+
+pub fn fit_floor(a: &FitFloorArgs) -> Result<()> {
+    let cfg = load_config(&a.common)?;
+    let mut analyser = super::replay::analyser(&cfg)?;
+    let calibration = analyser.calibration;
+    let src = ReplaySource::open(&a.recording, false, false)?;
+    let entries = src.entries().to_vec();
+    let bar = if std::io::stderr().is_terminal() {
+        ProgressBar::new(entries.len() as u64)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template("fitting {bar:40} {pos}/{len} frames [{elapsed_precise}]")
+            .expect("template"),
+    );
+    let mut clouds: Vec<Vec<Point3<f64>>> = Vec::new();
+    let mut per_mark_fits: Vec<FloorFit> = Vec::new();
+    for e in &entries {
+        bar.inc(1);
+        let pair = match src.read(e) {
+            Ok(p) => p,
+            Err(err) => {
+                eprintln!("frame {}: skipped: {err}", e.index);
+                continue;
+            }
+        };
+        let cloud = pair.tof.decode();
+        let in_rgb: Vec<Point3<f64>> = cloud
+            .valid_points()
+            .map(|(_, p)| calibration.to_rgb(&p.cast::<f64>()))
+            .collect();
+        match cfg.floor.mode {
+            FloorMode::Auto => clouds.push(in_rgb),
+            FloorMode::Points => match analyser.floor_plane(&pair, &cloud, &in_rgb) {
+                Ok(f) => per_mark_fits.push(f),
+                Err(err) => eprintln!("frame {}: skipped: {err}", e.index),
+            },
+            FloorMode::Fixed => bail!(
+                "fit-floor fits the plane: use --floor auto (an empty winze) or --floor points (the config's marks), not the fixed plane of the config"
+            ),
+        }
+    }
+    bar.finish_and_clear();
+    let (fit, spread, frames) = match cfg.floor.mode {
+        FloorMode::Points => {
+            if per_mark_fits.is_empty() {
+                bail!(
+                    "{}: no frame gave a plane through the marks",
+                    a.recording.display()
+                );
+            }
+            // The marks' planes of every frame, pooled: three points per
+            // plane (its foot and two steps along it) per frame.
+            let pts: Vec<Point3<f64>> = per_mark_fits
+                .iter()
+                .flat_map(|f| {
+                    let n = f.plane.normal;
+                    let e1 = n.cross(&nalgebra::Vector3::x()).normalize();
+                    let e2 = n.cross(&e1);
+                    let foot = Point3::from(-n * f.plane.d);
+                    [foot, foot + e1, foot + e2]
+                })
+                .collect();
+            let pooled = fit_lsq(&pts)?;
+            let spread = per_mark_fits
+                .iter()
+                .map(|f| f.plane.angle_to(&pooled.plane))
+                .fold(0.0, f64::max);
+            let rms = (per_mark_fits.iter().map(|f| f.rms_m.powi(2)).sum::<f64>()
+                / per_mark_fits.len() as f64)
+                .sqrt();
+            (
+                FloorFit {
+                    rms_m: rms,
+                    ..pooled
+                },
+                spread,
+                per_mark_fits.len(),
+            )
+        }
+        _ => {
+            let params = match FloorSource::from_config(&cfg.floor) {
+                FloorSource::Auto(p) => p,
+                _ => unreachable!("auto mode"),
+            };
+            let (fit, spread) = fit_floor_frames(&clouds, &params)
+                .with_context(|| format!("{}: no floor plane found", a.recording.display()))?;
+            (fit, spread, clouds.len())
+        }
+    };
+    let n = fit.plane.normal;
+    let text = format!(
+        "# oresight fit-floor {} ({:?} mode): {frames} frames, RMS residual {:.1} mm,\n\
+         # largest angle between one frame's plane and this one {:.3} deg.\n\
+         # Paste into oresight.toml in place of its [floor] section.\n\
+         [floor]\nmode = \"fixed\"\nnormal = [{:?}, {:?}, {:?}]\nd_m = {:?}\n",
+        a.recording.display(),
+        cfg.floor.mode,
+        fit.rms_m * 1000.0,
+        spread.to_degrees(),
+        n.x,
+        n.y,
+        n.z,
+        fit.plane.d
+    );
+    write(&a.out, &text)?;
+    println!(
+        "floor: normal [{:.5}, {:.5}, {:.5}], d {:.4} m, RMS {:.1} mm over {} inliers, {frames} frames, spread {:.3} deg",
+        n.x,
+        n.y,
+        n.z,
+        fit.plane.d,
+        fit.rms_m * 1000.0,
+        fit.inliers,
+        spread.to_degrees()
+    );
+    eprintln!("wrote {}", a.out.display());
+    Ok(())
+}
+
+fn write(path: &Path, text: &str) -> Result<()> {
+    std::fs::write(path, text).with_context(|| format!("--out {}: cannot write", path.display()))
+}
