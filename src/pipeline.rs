@@ -241,10 +241,7 @@ impl Analyser {
         let tof = pair.tof.decode();
         // Every valid point in the RGB frame, once: projection and the floor
         // fit both work there.
-        let in_rgb: Vec<Point3<f64>> = tof
-            .valid_points()
-            .map(|(_, p)| self.calibration.to_rgb(&p.cast::<f64>()))
-            .collect();
+        let in_rgb = self.calibration.points_to_rgb(&tof);
         let projected = cloud::project_points(&in_rgb, &self.calibration.rgb, w, h);
         if in_rgb.is_empty() {
             warnings.push("ToF frame has no valid points".to_string());

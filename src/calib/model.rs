@@ -117,6 +117,19 @@ impl Calibration {
     pub fn to_rgb(&self, p_tof: &Point3<f64>) -> Point3<f64> {
         self.tof_to_rgb * p_tof
     }
+
+    /// Every valid point of a ToF cloud in the RGB frame, in pixel order;
+    /// with the rotation as a matrix and rows in parallel (300k points a frame).
+    pub fn points_to_rgb(&self, cloud: &crate::frame::TofCloud) -> Vec<Point3<f64>> {
+        use rayon::prelude::*;
+        let r = self.tof_to_rgb.rotation.to_rotation_matrix().into_inner();
+        let t = self.tof_to_rgb.translation.vector;
+        cloud
+            .points
+            .par_iter()
+            .filter_map(|p| p.map(|p| Point3::from(r * p.cast::<f64>().coords + t)))
+            .collect()
+    }
 }
 
 #[cfg(test)]

@@ -22,7 +22,7 @@ use super::geometry::Fragment;
 use super::{decide, Classified, ClassifyParams};
 use crate::cloud::{Plane, ProjectedCloud};
 use crate::result::RockClass;
-use crate::segment::merge::edge_lengths;
+use crate::segment::merge::edge_lengths_by;
 use crate::segment::{EdgeEvidence, Segmentation};
 use nalgebra::Point3;
 use rayon::prelude::*;
@@ -43,6 +43,36 @@ const FRAGMENT_MIN_HEIGHT_M: f64 = 0.03;
 const EDGE_MARGIN: f64 = 0.1;
 /// Fewest points for a region's raised/floor vote.
 const MIN_REGION_POINTS: usize = 3;
+
+/// Point indices grouped by a key (cell or region), in one allocation:
+/// a counting sort, where a `Vec` per cell cost 50k allocations a frame.
+struct Buckets {
+    start: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl Buckets {
+    fn new(n: usize, keys: impl Iterator<Item = usize> + Clone) -> Buckets {
+        let mut start = vec![0u32; n + 1];
+        for k in keys.clone() {
+            start[k + 1] += 1;
+        }
+        for i in 0..n {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut items = vec![0u32; start[n] as usize];
+        for (i, k) in keys.enumerate() {
+            items[fill[k] as usize] = i as u32;
+            fill[k] += 1;
+        }
+        Buckets { start, items }
+    }
+
+    fn get(&self, k: usize) -> &[u32] {
+        &self.items[self.start[k] as usize..self.start[k + 1] as usize]
+    }
+}
 
 fn root(p: &mut [usize], mut i: usize) -> usize {
     while p[i] != i {
@@ -72,13 +102,16 @@ pub fn classify_regions(
         .map(|q| floor.height(&q.p.cast::<f64>()))
         .collect();
     let label_of_px = |x: usize, y: usize| seg.labels[y.min(h - 1) * w + x.min(w - 1)] as usize;
-    let mut members: Vec<Vec<u32>> = vec![Vec::new(); n + 1];
-    for (i, q) in cloud.points.iter().enumerate() {
-        members[label_of_px(q.pixel[0] as usize, q.pixel[1] as usize)].push(i as u32);
-    }
+    let members = Buckets::new(
+        n + 1,
+        cloud
+            .points
+            .iter()
+            .map(|q| label_of_px(q.pixel[0] as usize, q.pixel[1] as usize)),
+    );
     let up = |i: u32| heights[i as usize] > p.height_threshold_m;
-    let whole: Vec<bool> = members
-        .iter()
+    let whole: Vec<bool> = (0..=n)
+        .map(|l| members.get(l))
         .map(|m| m.len() >= MIN_REGION_POINTS && 2 * m.iter().filter(|&&i| up(i)).count() > m.len())
         .collect();
 
@@ -88,24 +121,29 @@ pub fn classify_regions(
     // floor), a 4-connected patch of raised cells.
     let g = CELL_PX as usize;
     let (cw, ch) = (w.div_ceil(g), h.div_ceil(g));
-    let mut cell_pts: Vec<Vec<u32>> = vec![Vec::new(); cw * ch];
-    for (i, q) in cloud.points.iter().enumerate() {
-        cell_pts[(q.pixel[1] as usize / g) * cw + q.pixel[0] as usize / g].push(i as u32);
-    }
+    let cell_pts = Buckets::new(
+        cw * ch,
+        cloud
+            .points
+            .iter()
+            .map(|q| (q.pixel[1] as usize / g) * cw + q.pixel[0] as usize / g),
+    );
     let cell_label: Vec<usize> = (0..cw * ch)
         .map(|c| label_of_px((c % cw) * g + g / 2, (c / cw) * g + g / 2))
         .collect();
-    let cell_height: Vec<Option<f64>> = cell_pts
-        .iter()
-        .map(|m| {
+    let mut scratch: Vec<f64> = Vec::new();
+    let cell_height: Vec<Option<f64>> = (0..cw * ch)
+        .map(|c| {
+            let m = cell_pts.get(c);
             (!m.is_empty()).then(|| {
-                let mut v: Vec<f64> = m.iter().map(|&i| heights[i as usize]).collect();
-                median(&mut v)
+                scratch.clear();
+                scratch.extend(m.iter().map(|&i| heights[i as usize]));
+                median(&mut scratch)
             })
         })
         .collect();
-    let cell_up: Vec<bool> = cell_pts
-        .iter()
+    let cell_up: Vec<bool> = (0..cw * ch)
+        .map(|c| cell_pts.get(c))
         .map(|m| !m.is_empty() && 2 * m.iter().filter(|&&i| up(i)).count() > m.len())
         .collect();
     // Unit ids: 1..=n are regions; n+1.. are raised-cell patches.
@@ -184,14 +222,14 @@ pub fn classify_regions(
     let mut unit_pts: Vec<Vec<u32>> = vec![Vec::new(); next_unit];
     for l in 1..=n {
         if whole[l] {
-            unit_pts[l] = std::mem::take(&mut members[l]);
+            unit_pts[l] = members.get(l).to_vec();
         }
     }
     for c in 0..cw * ch {
         let u = unit_of_cell[c];
         if u > n {
             let l = cell_label[c];
-            unit_pts[u].extend(cell_pts[c].iter().filter(|&&i| {
+            unit_pts[u].extend(cell_pts.get(c).iter().filter(|&&i| {
                 let q = &cloud.points[i as usize];
                 label_of_px(q.pixel[0] as usize, q.pixel[1] as usize) == l
             }));
@@ -240,32 +278,44 @@ pub fn classify_regions(
         .enumerate()
         .map(|(k, out)| {
             let mut stats = vec![empty; regions.len()];
-            for (j, o) in out.iter_mut().enumerate() {
-                let i = k * STRIP * w + j;
-                let l = seg.labels[i] as usize;
-                let (x, y) = (i % w, i / w);
-                let c = (y / g) * cw + x / g;
-                let id = if whole[l] {
-                    rock_of_unit[l]
-                } else if unit_of_cell[c] > n && cell_label[c] == l {
-                    // A patch covers its cells' pixels inside its own region only.
-                    rock_of_unit[unit_of_cell[c]]
-                } else {
-                    0
-                };
-                *o = id;
-                if id > 0 {
-                    let (x, y) = (x as u32, y as u32);
-                    let s = &mut stats[id as usize - 1];
-                    s.0 += 1;
-                    s.1 = [
-                        s.1[0].min(x),
-                        s.1[1].min(y),
-                        s.1[2].max(x + 1),
-                        s.1[3].max(y + 1),
-                    ];
-                    s.2 += x as u64;
-                    s.3 += y as u64;
+            // Row by row, so no division per pixel: this loop sees 3 Mpx.
+            for (r, row) in out.chunks_mut(w).enumerate() {
+                let y = k * STRIP + r;
+                let seg_row = &seg.labels[y * w..(y + 1) * w];
+                let cy = (y / g) * cw;
+                // Runs of one label within one cell share their rock id.
+                let mut last = (usize::MAX, usize::MAX, 0u16);
+                for (x, o) in row.iter_mut().enumerate() {
+                    let l = seg_row[x] as usize;
+                    let c = cy + x / g;
+                    let id = if (l, c) == (last.0, last.1) {
+                        last.2
+                    } else {
+                        let id = if whole[l] {
+                            rock_of_unit[l]
+                        } else if unit_of_cell[c] > n && cell_label[c] == l {
+                            // A patch covers its cells' pixels inside its own region only.
+                            rock_of_unit[unit_of_cell[c]]
+                        } else {
+                            0
+                        };
+                        last = (l, c, id);
+                        id
+                    };
+                    *o = id;
+                    if id > 0 {
+                        let (x, y) = (x as u32, y as u32);
+                        let s = &mut stats[id as usize - 1];
+                        s.0 += 1;
+                        s.1 = [
+                            s.1[0].min(x),
+                            s.1[1].min(y),
+                            s.1[2].max(x + 1),
+                            s.1[3].max(y + 1),
+                        ];
+                        s.2 += x as u64;
+                        s.3 += y as u64;
+                    }
                 }
             }
             stats
@@ -293,10 +343,10 @@ pub fn classify_regions(
     }
     // The edge feature of each rock over its own outline and surface (the
     // floor is region 1 here), then the edge rule joins the flatness rule.
-    let as_regions: Vec<u32> = labels.par_iter().map(|&l| l as u32 + 1).collect();
-    let features = edge_lengths(
-        &as_regions,
+    let features = edge_lengths_by(
+        |i| labels[i] as u32 + 1,
         w,
+        h,
         regions.len() as u32 + 1,
         &edges.map,
         edges.length,

@@ -151,8 +151,12 @@ pub fn fit_floor(
             total: sample.len(),
         });
     }
+    // Least squares on at most ~60k points: the plane is as good, and the
+    // refinement is a third of the floor's cost.
+    let stride = (points.len() / 60_000).max(1);
     let inliers: Vec<Point3<f64>> = points
         .iter()
+        .step_by(stride)
         .filter(|p| plane.height(p).abs() <= params.threshold_m)
         .copied()
         .collect();

@@ -43,23 +43,23 @@ pub fn project_points(
     width: u32,
     height: u32,
 ) -> ProjectedCloud {
-    let mut candidates = Vec::with_capacity(points_rgb.len());
-    let mut outside = 0;
-    for p in points_rgb {
-        let pixel = intr.project(p).and_then(|px| {
+    use rayon::prelude::*;
+    // The lens model per point is the cost here: in parallel, order kept.
+    let mut candidates: Vec<ProjectedPoint> = points_rgb
+        .par_iter()
+        .filter_map(|p| {
+            let px = intr.project(p)?;
             let (u, v) = ((px.x + 0.5).floor(), (px.y + 0.5).floor());
-            (u >= 0.0 && v >= 0.0 && u < width as f64 && v < height as f64)
-                .then_some((px, [u as u32, v as u32]))
-        });
-        match pixel {
-            Some((px, pixel)) => candidates.push(ProjectedPoint {
-                px: px.cast::<f32>(),
-                pixel,
-                p: p.cast::<f32>(),
-            }),
-            None => outside += 1,
-        }
-    }
+            (u >= 0.0 && v >= 0.0 && u < width as f64 && v < height as f64).then(|| {
+                ProjectedPoint {
+                    px: px.cast::<f32>(),
+                    pixel: [u as u32, v as u32],
+                    p: p.cast::<f32>(),
+                }
+            })
+        })
+        .collect();
+    let outside = points_rgb.len() - candidates.len();
     let gw = width.div_ceil(ZBUFFER_PX) as usize;
     let gh = height.div_ceil(ZBUFFER_PX) as usize;
     let cell = |q: &ProjectedPoint| {

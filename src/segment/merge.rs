@@ -295,8 +295,21 @@ pub fn edge_lengths(
     edges: &EdgeMap,
     length: u32,
 ) -> Vec<EdgeLengths> {
+    edge_lengths_by(|i| labels[i], fw, labels.len() / fw, n, edges, length)
+}
+
+/// `edge_lengths` over any labelling of the `fw` x `fh` image: `label(i)`
+/// is pixel i's label (1..=n). Only edge pixels are looked at, so callers
+/// with labels of another type need not convert the whole image.
+pub fn edge_lengths_by(
+    label: impl Fn(usize) -> u32,
+    fw: usize,
+    fh: usize,
+    n: u32,
+    edges: &EdgeMap,
+    length: u32,
+) -> Vec<EdgeLengths> {
     let (w, h, s) = (edges.width, edges.height, edges.scale);
-    let fh = labels.len() / fw;
     let mut out = vec![EdgeLengths::default(); n as usize];
     let mut seen: Vec<u32> = Vec::with_capacity(8);
     for i in 0..w * h {
@@ -312,7 +325,7 @@ pub fn edge_lengths(
         for y in y0.saturating_sub(1)..(y0 + s + 1).min(fh) {
             for x in x0.saturating_sub(1)..(x0 + s + 1).min(fw) {
                 let corner = (y + 1 == y0 || y == y0 + s) && (x + 1 == x0 || x == x0 + s);
-                let l = labels[y * fw + x];
+                let l = label(y * fw + x);
                 if !corner && !seen.contains(&l) {
                     seen.push(l);
                 }
