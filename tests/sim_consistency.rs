@@ -116,11 +116,38 @@ fn board_circle_centres_project_onto_the_rendered_circles() {
             let px = intr.project(&centre).unwrap();
             let r = (intr.project(&edge).unwrap() - intr.project(&centre).unwrap()).norm();
             let seen = imaged_centre(&view.pair.rgb, px, r);
-            worst = worst.max((seen - px).norm());
+            // What a dark disc's centroid should be: the area centroid of
+            // its projected outline (perspective and the lens move it off
+            // the projected centre by up to a tenth of a pixel near a corner).
+            let outline: Vec<nalgebra::Point2<f64>> = (0..64)
+                .map(|k| {
+                    let a = k as f64 / 64.0 * std::f64::consts::TAU;
+                    let q = nalgebra::Point3::new(
+                        c.x + board.diameter_m / 2.0 * a.cos(),
+                        c.y + board.diameter_m / 2.0 * a.sin(),
+                        0.0,
+                    );
+                    intr.project(&(pose * q)).unwrap()
+                })
+                .collect();
+            let (mut area, mut mx, mut my) = (0.0, 0.0, 0.0);
+            for k in 0..64 {
+                let (p, q) = (outline[k], outline[(k + 1) % 64]);
+                let cr = p.x * q.y - q.x * p.y;
+                area += cr;
+                mx += (p.x + q.x) * cr;
+                my += (p.y + q.y) * cr;
+            }
+            let expected = nalgebra::Point2::new(mx / (3.0 * area), my / (3.0 * area));
+            worst = worst.max((seen - expected).norm());
         }
         eprintln!("{kind:?}: worst centre offset {worst:.4} px");
+        // Boards now reach the image corners, where the lamp's fall-off and
+        // the vignetting shade one side of a circle more than the other and
+        // move this grey-weighted measurement by up to a tenth of a pixel; a
+        // renderer off by half a pixel (a convention error) still fails.
         assert!(
-            worst < 0.1,
+            worst < 0.15,
             "{kind:?} board at {:.2} m: worst centre offset {worst:.3} px",
             pose.translation.vector.norm()
         );

@@ -357,15 +357,17 @@ pub fn detect_blobs(img: &GrayImage, p: &BlobParams) -> Vec<Blob> {
         .collect();
     // A dark speck inside a circle is a blob of its own at low thresholds;
     // circles of a board never overlap, so a much smaller blob whose centre
-    // lies inside a larger one is part of it. (Two neighbouring circles
-    // merged at a high threshold make a blob only sqrt(2) times as wide:
-    // that one must not swallow them.)
+    // lies inside a larger one is part of it. Not any smaller one: two
+    // neighbouring circles merged at a high threshold make a blob only
+    // sqrt(2) times as wide, and the board's shadow is a dark blob twenty
+    // times a circle's size beside them; neither may swallow circles.
+    // (The distance test takes the larger blob as a disc of its area.)
     found.sort_by(|a, b| b.1.total_cmp(&a.1));
     let mut kept: Vec<(Point2<f64>, f64, u32)> = Vec::with_capacity(found.len());
     for f in found {
         if kept
             .iter()
-            .all(|k| f.1 > 0.5 * k.1 || (k.0 - f.0).norm() > k.1 + 0.5)
+            .all(|k| f.1 > 0.5 * k.1 || f.1 < 0.1 * k.1 || (k.0 - f.0).norm() > k.1 + 0.5)
         {
             kept.push(f);
         }
@@ -521,6 +523,29 @@ mod tests {
         assert!(detect_blobs(&ring, &small_image()).is_empty());
         let bar = ellipse(80, 80, c, 30.0, 2.0, 0.3);
         assert!(detect_blobs(&bar, &small_image()).is_empty());
+    }
+
+    #[test]
+    fn a_board_shadow_beside_circles_does_not_swallow_them() {
+        // Two circles, and a dark square 20 times their size whose
+        // equal-area disc reaches over them (as a board's shadow does).
+        let (a, b) = (Point2::new(95.3, 35.0), Point2::new(112.2, 35.4));
+        let c1 = ellipse(200, 200, a, 2.5, 2.5, 0.0);
+        let c2 = ellipse(200, 200, b, 2.5, 2.5, 0.0);
+        let img = GrayImage::from_fn(200, 200, |x, y| {
+            if (40..160).contains(&x) && (40..160).contains(&y) {
+                image::Luma([40])
+            } else {
+                image::Luma([c1.get_pixel(x, y)[0].min(c2.get_pixel(x, y)[0])])
+            }
+        });
+        let blobs = detect_blobs(&img, &small_image());
+        for c in [a, b] {
+            assert!(
+                blobs.iter().any(|bl| (bl.centre - c).norm() < 0.1),
+                "circle at {c:?} lost: {blobs:?}"
+            );
+        }
     }
 
     #[test]

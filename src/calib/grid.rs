@@ -104,59 +104,73 @@ fn grow(
     nodes.insert((0, 0), Node { blob: seed, u, v });
     let mut queue = VecDeque::from([(0, 0)]);
     let r0 = blobs[seed].radius;
-    while let Some((a, b)) = queue.pop_front() {
-        let (p, nu, nv, rp) = {
-            let n = &nodes[&(a, b)];
-            (blobs[n.blob].centre, n.u, n.v, blobs[n.blob].radius)
-        };
-        for (da, db) in [(1, 0), (-1, 0), (0, 1), (0, -1)] {
-            let key = (a + da, b + db);
-            if nodes.contains_key(&key) {
-                continue;
-            }
-            // Extrapolate from the node behind when there is one: it follows
-            // the perspective change of the step better than the inherited one.
-            let step = match nodes.get(&(a - da, b - db)) {
-                Some(back) => p - blobs[back.blob].centre,
-                None => nu * da as f64 + nv * db as f64,
+    // Two passes: the second retries, from the lattice grown so far, the
+    // places the first could not predict well (a steep corner of the board).
+    for pass in 0..2 {
+        if pass == 1 {
+            queue.extend(nodes.keys().copied());
+        }
+        while let Some((a, b)) = queue.pop_front() {
+            let (p, nu, nv, rp) = {
+                let n = &nodes[&(a, b)];
+                (blobs[n.blob].centre, n.u, n.v, blobs[n.blob].radius)
             };
-            let target = p + step;
-            let tol = 0.3 * step.norm();
-            let best = blobs
-                .iter()
-                .enumerate()
-                .filter(|(i, bl)| {
-                    // Neighbouring circles are nearly the same size even on
-                    // a steeply tilted board; clutter and noise rarely are.
-                    !used[*i]
-                        && (bl.centre - target).norm() < tol
-                        && bl.radius < 1.4 * rp + 0.6
-                        && bl.radius > rp / 1.4 - 0.6
-                        && bl.radius < 2.5 * r0 + 1.0
-                        && bl.radius > r0 / 2.5 - 1.0
-                })
-                .min_by(|x, y| {
-                    (x.1.centre - target)
-                        .norm()
-                        .total_cmp(&(y.1.centre - target).norm())
+            for (da, db) in [(1, 0), (-1, 0), (0, 1), (0, -1)] {
+                let key = (a + da, b + db);
+                if nodes.contains_key(&key) {
+                    continue;
+                }
+                // Extrapolate from the node behind when there is one: it follows
+                // the perspective change of the step better than the inherited
+                // one. Else complete a parallelogram with a side neighbour that
+                // already has its own step in this direction.
+                let at = |k: (i32, i32)| nodes.get(&k).map(|n| blobs[n.blob].centre);
+                let side = [(db, da), (-db, -da)].into_iter().find_map(|(ea, eb)| {
+                    Some(at((a + ea + da, b + eb + db))? - at((a + ea, b + eb))?)
                 });
-            if let Some((i, bl)) = best {
-                used[i] = true;
-                let actual = bl.centre - p;
-                let (u2, v2) = if da != 0 {
-                    (actual * da as f64, nv)
-                } else {
-                    (nu, actual * db as f64)
+                let step = match (nodes.get(&(a - da, b - db)), side) {
+                    (Some(back), _) => p - blobs[back.blob].centre,
+                    (None, Some(s)) => s,
+                    (None, None) => nu * da as f64 + nv * db as f64,
                 };
-                nodes.insert(
-                    key,
-                    Node {
-                        blob: i,
-                        u: u2,
-                        v: v2,
-                    },
-                );
-                queue.push_back(key);
+                let target = p + step;
+                let tol = 0.3 * step.norm();
+                let best = blobs
+                    .iter()
+                    .enumerate()
+                    .filter(|(i, bl)| {
+                        // Neighbouring circles are nearly the same size even on
+                        // a steeply tilted board; clutter and noise rarely are.
+                        !used[*i]
+                            && (bl.centre - target).norm() < tol
+                            && bl.radius < 1.4 * rp + 0.6
+                            && bl.radius > rp / 1.4 - 0.6
+                            && bl.radius < 2.5 * r0 + 1.0
+                            && bl.radius > r0 / 2.5 - 1.0
+                    })
+                    .min_by(|x, y| {
+                        (x.1.centre - target)
+                            .norm()
+                            .total_cmp(&(y.1.centre - target).norm())
+                    });
+                if let Some((i, bl)) = best {
+                    used[i] = true;
+                    let actual = bl.centre - p;
+                    let (u2, v2) = if da != 0 {
+                        (actual * da as f64, nv)
+                    } else {
+                        (nu, actual * db as f64)
+                    };
+                    nodes.insert(
+                        key,
+                        Node {
+                            blob: i,
+                            u: u2,
+                            v: v2,
+                        },
+                    );
+                    queue.push_back(key);
+                }
             }
         }
     }
@@ -232,7 +246,7 @@ fn initial_steps(blobs: &[Blob], seed: usize) -> Vec<(Vector2<f64>, Vector2<f64>
         })
         .collect();
     near.sort_by(|a, b| a.0.total_cmp(&b.0));
-    near.truncate(6);
+    near.truncate(8);
     let mut out = Vec::new();
     for (a, &(lu, u)) in near.iter().enumerate().take(2) {
         if lu < 2.0 * blobs[seed].radius {

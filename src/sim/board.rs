@@ -203,7 +203,10 @@ pub fn random_pose(board: &Board, rig: &Rig, rng: &mut ChaCha8Rng) -> Isometry3<
             rng.gen_range(-20f64..20.0).to_radians(),
         );
         let (w, h) = (RGB_SIZE.0 as f64, RGB_SIZE.1 as f64);
-        let px = Point2::new(rng.gen_range(0.25..0.75) * w, rng.gen_range(0.25..0.75) * h);
+        // Over the whole view, corners included, as calibration practice
+        // asks: boards kept to the middle half leave the principal point
+        // and the distortion to one pixel of uncertainty.
+        let px = Point2::new(rng.gen_range(0.1..0.9) * w, rng.gen_range(0.1..0.9) * h);
         let ray = rig.calibration.rgb.unproject(&px);
         let target = Vector3::new(ray.x, ray.y, 1.0) * z;
         // Place the plate's centre on the chosen ray at depth z.
