@@ -52,19 +52,21 @@ struct Buckets {
 }
 
 impl Buckets {
-    fn new(n: usize, keys: impl Iterator<Item = usize> + Clone) -> Buckets {
+    fn new(n: usize, keys: impl Iterator<Item = usize>) -> Buckets {
+        // Keys once: a key may be a lookup in a 3 Mpx label image.
+        let keys: Vec<u32> = keys.map(|k| k as u32).collect();
         let mut start = vec![0u32; n + 1];
-        for k in keys.clone() {
-            start[k + 1] += 1;
+        for &k in &keys {
+            start[k as usize + 1] += 1;
         }
         for i in 0..n {
             start[i + 1] += start[i];
         }
         let mut fill = start.clone();
         let mut items = vec![0u32; start[n] as usize];
-        for (i, k) in keys.enumerate() {
-            items[fill[k] as usize] = i as u32;
-            fill[k] += 1;
+        for (i, &k) in keys.iter().enumerate() {
+            items[fill[k as usize] as usize] = i as u32;
+            fill[k as usize] += 1;
         }
         Buckets { start, items }
     }
