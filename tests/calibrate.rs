@@ -360,6 +360,31 @@ fn calibrate_recovers_the_simulated_rig() {
         let px = m[1].as_f64().unwrap();
         assert!(px < 1.0, "misalignment {px} px at {} m", m[0]);
     }
+    // A view whose image is corrupt is named and skipped; the others still
+    // calibrate, and the report's pictures keep their view numbers.
+    let damaged = dir.path().join("damaged");
+    common::copy_dir(&rec, &damaged);
+    std::fs::write(
+        damaged.join("rgb/000002.png"),
+        b"\x89PNG\r\n\x1a\ncut short",
+    )
+    .unwrap();
+    let rep2 = dir.path().join("report2");
+    let o = oresight(&[
+        "calibrate",
+        damaged.to_str().unwrap(),
+        "--out",
+        dir.path().join("d.toml").to_str().unwrap(),
+        "--report",
+        rep2.to_str().unwrap(),
+    ]);
+    assert!(o.ok, "{}", o.stderr);
+    assert!(
+        o.stderr.contains("view 2: skipped") && o.stderr.contains("000002.png"),
+        "{}",
+        o.stderr
+    );
+    assert!(!rep2.join("view-02.png").exists() && rep2.join("view-03.png").is_file());
     // A calibration with too few usable views says how many it had.
     let short = dir.path().join("short");
     common::copy_dir(&rec, &short);

@@ -375,7 +375,13 @@ fn recording(a: &CalibrateArgs, rec: &Path, board: Option<BoardSpec>) -> Result<
     write_calibration(out, &file)?;
     eprintln!("wrote {}", out.display());
     if let Some(dir) = &a.report {
-        write_report(dir, &src, &entries, &usable, &rig, size, &text)?;
+        // The views that were read, in the order `usable` holds them.
+        let read: Vec<_> = entries
+            .iter()
+            .filter(|e| index.contains(&e.index))
+            .cloned()
+            .collect();
+        write_report(dir, &src, &read, &usable, &rig, size, &text)?;
         eprintln!("report in {}", dir.display());
     }
     if let Some(j) = &a.json {
