@@ -98,19 +98,20 @@ pub fn classify_regions(
 ) -> Classified {
     let (w, h) = (seg.width as usize, seg.height as usize);
     let n = seg.regions as usize;
+    // Per point, in parallel: its height, and its region (a read of the
+    // 3 Mpx label image per point, the costliest lookup here).
     let heights: Vec<f64> = cloud
         .points
-        .iter()
+        .par_iter()
         .map(|q| floor.height(&q.p.cast::<f64>()))
         .collect();
     let label_of_px = |x: usize, y: usize| seg.labels[y.min(h - 1) * w + x.min(w - 1)] as usize;
-    let members = Buckets::new(
-        n + 1,
-        cloud
-            .points
-            .iter()
-            .map(|q| label_of_px(q.pixel[0] as usize, q.pixel[1] as usize)),
-    );
+    let region_of: Vec<u32> = cloud
+        .points
+        .par_iter()
+        .map(|q| label_of_px(q.pixel[0] as usize, q.pixel[1] as usize) as u32)
+        .collect();
+    let members = Buckets::new(n + 1, region_of.iter().map(|&l| l as usize));
     let up = |i: u32| heights[i as usize] > p.height_threshold_m;
     let whole: Vec<bool> = (0..=n)
         .map(|l| members.get(l))
@@ -133,18 +134,19 @@ pub fn classify_regions(
     let cell_label: Vec<usize> = (0..cw * ch)
         .map(|c| label_of_px((c % cw) * g + g / 2, (c / cw) * g + g / 2))
         .collect();
-    let mut scratch: Vec<f64> = Vec::new();
     let cell_height: Vec<Option<f64>> = (0..cw * ch)
-        .map(|c| {
+        .into_par_iter()
+        .map_init(Vec::new, |scratch: &mut Vec<f64>, c| {
             let m = cell_pts.get(c);
             (!m.is_empty()).then(|| {
                 scratch.clear();
                 scratch.extend(m.iter().map(|&i| heights[i as usize]));
-                median(&mut scratch)
+                median(scratch)
             })
         })
         .collect();
     let cell_up: Vec<bool> = (0..cw * ch)
+        .into_par_iter()
         .map(|c| cell_pts.get(c))
         .map(|m| !m.is_empty() && 2 * m.iter().filter(|&&i| up(i)).count() > m.len())
         .collect();
@@ -274,50 +276,62 @@ pub fn classify_regions(
     type Stat = (u64, [u32; 4], u64, u64);
     let empty: Stat = (0, [u32::MAX, u32::MAX, 0, 0], 0, 0);
     const STRIP: usize = 64;
+    let mut has_patch = vec![false; n + 1];
+    for (k, &l) in patch_region.iter().enumerate() {
+        has_patch[l] |= rock_of_unit[n + 1 + k] > 0;
+    }
     let mut labels = vec![0u16; w * h];
     let strips: Vec<Vec<Stat>> = labels
         .par_chunks_mut(STRIP * w)
         .enumerate()
         .map(|(k, out)| {
             let mut stats = vec![empty; regions.len()];
-            // Row by row, so no division per pixel: this loop sees 3 Mpx.
+            // Runs of one label, row by row: this loop sees 3 Mpx, most of
+            // them floor. A whole region's run is one rock; a run in a region
+            // holding raised patches is split at cell borders.
             for (r, row) in out.chunks_mut(w).enumerate() {
                 let y = k * STRIP + r;
                 let seg_row = &seg.labels[y * w..(y + 1) * w];
                 let cy = (y / g) * cw;
-                // Runs of one label within one cell share their rock id.
-                let mut last = (usize::MAX, usize::MAX, 0u16);
-                for (x, o) in row.iter_mut().enumerate() {
+                let mut x = 0;
+                while x < w {
                     let l = seg_row[x] as usize;
-                    let c = cy + x / g;
-                    let id = if (l, c) == (last.0, last.1) {
-                        last.2
-                    } else {
-                        let id = if whole[l] {
-                            rock_of_unit[l]
-                        } else if unit_of_cell[c] > n && cell_label[c] == l {
-                            // A patch covers its cells' pixels inside its own region only.
-                            rock_of_unit[unit_of_cell[c]]
-                        } else {
-                            0
-                        };
-                        last = (l, c, id);
-                        id
-                    };
-                    *o = id;
-                    if id > 0 {
-                        let (x, y) = (x as u32, y as u32);
-                        let s = &mut stats[id as usize - 1];
-                        s.0 += 1;
-                        s.1 = [
-                            s.1[0].min(x),
-                            s.1[1].min(y),
-                            s.1[2].max(x + 1),
-                            s.1[3].max(y + 1),
-                        ];
-                        s.2 += x as u64;
-                        s.3 += y as u64;
+                    let mut e = x + 1;
+                    while e < w && seg_row[e] as usize == l {
+                        e += 1;
                     }
+                    let mut put = |a: usize, b: usize, id: u16| {
+                        if id == 0 {
+                            return;
+                        }
+                        row[a..b].fill(id);
+                        let (a, b, yy) = (a as u64, b as u64, y as u64);
+                        let s = &mut stats[id as usize - 1];
+                        s.0 += b - a;
+                        s.1 = [
+                            s.1[0].min(a as u32),
+                            s.1[1].min(y as u32),
+                            s.1[2].max(b as u32),
+                            s.1[3].max(y as u32 + 1),
+                        ];
+                        s.2 += (a + b - 1) * (b - a) / 2;
+                        s.3 += yy * (b - a);
+                    };
+                    if whole[l] {
+                        put(x, e, rock_of_unit[l]);
+                    } else if has_patch[l] {
+                        let mut a = x;
+                        while a < e {
+                            let b = ((a / g + 1) * g).min(e);
+                            let c = cy + a / g;
+                            // A patch covers its cells' pixels inside its own region only.
+                            if unit_of_cell[c] > n && cell_label[c] == l {
+                                put(a, b, rock_of_unit[unit_of_cell[c]]);
+                            }
+                            a = b;
+                        }
+                    }
+                    x = e;
                 }
             }
             stats
