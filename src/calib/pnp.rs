@@ -273,9 +273,10 @@ pub fn solve_pnp(
                 .filter(|v| *v < params.threshold_px)
                 .collect();
             let score = inl.iter().map(|v| v * v).sum::<f64>();
-            if best.as_ref().map_or(true, |b| {
-                inl.len() > b.0 || (inl.len() == b.0 && score < b.1)
-            }) {
+            if best
+                .as_ref()
+                .is_none_or(|b| inl.len() > b.0 || (inl.len() == b.0 && score < b.1))
+            {
                 best = Some((inl.len(), score, pose));
             }
         }

@@ -91,7 +91,6 @@ pub fn residual_gain(views: &[ViewPoints]) -> f64 {
 
 /// Residual vectors (reprojected - detected), magnified by `gain`, drawn
 /// at their place in an image of `size`, one colour per view.
-
 pub fn residual_plot(size: (u32, u32), views: &[ViewPoints], gain: f64) -> RgbImage {
     let shrink = (size.0.max(size.1) as f64 / 1024.0).max(1.0);
     let (w, h) = (
