@@ -1,6 +1,9 @@
 //! Rocks from image regions (the paper's way): each segmentation region
 //! gathers the cloud points that project into it; a region is raised when
-//! most of its points stand above `height_threshold_m`; adjacent raised
+//! most of its points stand off the floor (3 cm) and its `height_percentile`
+//! height clears `height_threshold_m` (inside a region that is mostly floor,
+//! patches of raised 8 px cells stand for a rock the segmentation missed);
+//! adjacent raised
 //! regions whose surfaces meet without a height step are one rock; every
 //! rock is measured and called ore or pile.
 //!
@@ -113,13 +116,30 @@ pub fn classify_regions(
         .collect();
     let members = Buckets::new(n + 1, region_of.iter().map(|&l| l as usize));
     let up = |i: u32| heights[i as usize] > p.height_threshold_m;
+    // A region is a unit of its own when it stands off the floor (most of
+    // its points above the fragment level) and its top, a high percentile,
+    // clears the height threshold: a low rock's flanks are below the
+    // threshold, so a majority vote at the threshold would call it floor.
     let whole: Vec<bool> = (0..=n)
         .map(|l| members.get(l))
-        .map(|m| m.len() >= MIN_REGION_POINTS && 2 * m.iter().filter(|&&i| up(i)).count() > m.len())
+        .map(|m| {
+            if m.len() < MIN_REGION_POINTS
+                || 2 * m
+                    .iter()
+                    .filter(|&&i| heights[i as usize] > FRAGMENT_MIN_HEIGHT_M)
+                    .count()
+                    <= m.len()
+            {
+                return false;
+            }
+            let mut hs: Vec<f64> = m.iter().map(|&i| heights[i as usize]).collect();
+            let k = ((hs.len() - 1) as f64 * p.height_percentile / 100.0).round() as usize;
+            *hs.select_nth_unstable_by(k, f64::total_cmp).1 > p.height_threshold_m
+        })
         .collect();
 
     // Cells of CELL_PX pixels: their points, median height, and the unit
-    // they belong to. A unit is a whole mostly-raised region, or, inside a
+    // they belong to. A unit is a whole raised region, or, inside a
     // region that is mostly floor (mean-shift joined a faint rock to the
     // floor), a 4-connected patch of raised cells.
     let g = CELL_PX as usize;
@@ -483,5 +503,33 @@ mod tests {
             }
         };
         assert_eq!(rocks(tent), 1);
+    }
+
+    #[test]
+    fn a_low_rock_is_taken_whole_not_just_its_top() {
+        // The left region is one low, flat rock 8 cm high with a knob to
+        // 13 cm: its top clears the 10 cm threshold, most of it does not.
+        let low = |u: f32, v: f32| {
+            if u < SPLIT {
+                let r = ((u - 50.0).powi(2) + (v - 50.0).powi(2)).sqrt();
+                0.08 + 0.05 * (1.0 - r / 25.0).max(0.0)
+            } else {
+                0.0
+            }
+        };
+        let (seg, edges, cloud) = scene(low);
+        let floor = Plane {
+            normal: Vector3::new(0.0, 0.0, -1.0),
+            d: 5.0,
+        };
+        let p = ClassifyParams::from(&crate::config::ClassifyConfig::default());
+        let c = classify_regions(&seg, &edges, &cloud, &floor, &p);
+        assert_eq!(c.regions.len(), 1, "{:?}", c.regions);
+        let area = c.regions[0].area_px as f32;
+        assert!(
+            area > 0.9 * SPLIT * H as f32,
+            "only {area} px of the rock's {} taken",
+            SPLIT * H as f32
+        );
     }
 }
