@@ -91,7 +91,6 @@ fn bench(c: &mut Criterion) {
                     plane_points: 100,
                 }),
                 tof_grid: None,
-                rays: None,
             }
         })
         .collect();

@@ -157,13 +157,7 @@ pub fn cloud_overlay(
         imageops::FilterType::Triangle
     };
     let mut out = imageops::resize(&crop, ow, oh, filter);
-    let mut bright: Vec<u16> = cloud.intensity.clone();
-    let top = if bright.is_empty() {
-        1.0
-    } else {
-        let k = (bright.len() - 1) * 995 / 1000;
-        *bright.select_nth_unstable(k).1 as f64
-    };
+    let top = super::tof::bright_level(&cloud.intensity);
     let pts: Vec<(usize, Point3<f64>)> = cloud
         .valid_points()
         .map(|(i, p)| (i, p.cast::<f64>()))

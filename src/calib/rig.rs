@@ -12,7 +12,7 @@ use super::board::BoardSpec;
 use super::grid::{find_grid, symmetries, GridDetection, GridError};
 use super::model::{Calibration, Intrinsics};
 use super::pnp::{solve_pnp, PnpError, PnpParams, PnpSolution};
-use super::tof::{board_points, factory_rays, fit_rays, intensity_image, BoardPoints, TofRays};
+use super::tof::{board_points, factory_rays, fit_rays, intensity_image, BoardPoints};
 use super::zhang::{calibrate_intrinsics, IntrinsicsError, IntrinsicsEstimate, K3};
 use crate::frame::TofCloud;
 use image::GrayImage;
@@ -59,7 +59,6 @@ pub struct ViewDetection {
     pub tof: Result<BoardPoints, String>,
     /// The ToF detection in the intensity image, for the report.
     pub tof_grid: Option<GridDetection>,
-    pub rays: Option<TofRays>,
 }
 
 /// Detects the board in one view (RGB as grey, ToF cloud). The ToF rays
@@ -88,7 +87,6 @@ pub fn detect_view(
         rgb: rgb_det,
         tof: tof_pts,
         tof_grid: grid.ok(),
-        rays: rays.ok(),
     }
 }
 

@@ -164,21 +164,23 @@ pub fn intensity_image(cloud: &TofCloud) -> GrayImage {
             }
         }
     }
-    let cloud = &TofCloud {
-        intensity: filled,
-        ..cloud.clone()
-    };
-    let mut v: Vec<u16> = cloud.intensity.clone();
-    if v.is_empty() {
-        return GrayImage::new(cloud.width, cloud.height);
-    }
-    let k = (((v.len() as f64) * 0.995) as usize).min(v.len() - 1);
-    let top = *v.select_nth_unstable(k).1 as f64;
+    let top = bright_level(&filled);
     let scale = if top > 0.0 { 255.0 / top } else { 1.0 };
     GrayImage::from_fn(cloud.width, cloud.height, |x, y| {
-        let i = cloud.intensity[(y * cloud.width + x) as usize] as f64;
+        let i = filled[(y * cloud.width + x) as usize] as f64;
         image::Luma([(i * scale).round().min(255.0) as u8])
     })
+}
+
+/// The intensity the brightest 0.5% of pixels reach (0 for no pixels): the
+/// board's white at any distance, without a few hot pixels.
+pub fn bright_level(intensity: &[u16]) -> f64 {
+    if intensity.is_empty() {
+        return 0.0;
+    }
+    let mut v = intensity.to_vec();
+    let k = (((v.len() as f64) * 0.995) as usize).min(v.len() - 1);
+    *v.select_nth_unstable(k).1 as f64
 }
 
 /// The board in one ToF view.
