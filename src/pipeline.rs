@@ -238,7 +238,12 @@ impl Analyser {
     pub fn process(&mut self, pair: &FramePair, seg: &Segmentation) -> Processed {
         let (w, h) = pair.rgb.image.dimensions();
         let mut warnings = Vec::new();
-        let tof = pair.tof.decode();
+        let mut tof = pair.tof.decode();
+        let specks = cloud::speckle::drop_isolated(&mut tof);
+        tracing::trace!(
+            "frame {}: {specks} isolated ToF returns dropped",
+            pair.index
+        );
         // Every valid point in the RGB frame, once: projection and the floor
         // fit both work there.
         let in_rgb = self.calibration.points_to_rgb(&tof);

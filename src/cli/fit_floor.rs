@@ -52,11 +52,10 @@ pub fn fit_floor(a: &FitFloorArgs) -> Result<()> {
                 continue;
             }
         };
-        let cloud = pair.tof.decode();
-        let in_rgb: Vec<Point3<f64>> = cloud
-            .valid_points()
-            .map(|(_, p)| calibration.to_rgb(&p.cast::<f64>()))
-            .collect();
+        // The same cloud the daemon fits its floor to: specks dropped.
+        let mut cloud = pair.tof.decode();
+        oresight::cloud::speckle::drop_isolated(&mut cloud);
+        let in_rgb = calibration.points_to_rgb(&cloud);
         match cfg.floor.mode {
             FloorMode::Auto => clouds.push(in_rgb),
             FloorMode::Points => match analyser.floor_plane(&pair, &cloud, &in_rgb) {

@@ -1,9 +1,11 @@
 //! The ToF cloud in the RGB camera's view: projection into the RGB image with
-//! occlusion handling (`project`) and the winze floor plane (`floor`).
+//! occlusion handling (`project`), the winze floor plane (`floor`) and the
+//! removal of isolated returns such as dust (`speckle`).
 //! Pure geometry: no I/O, no configuration parsing.
 
 pub mod floor;
 pub mod project;
+pub mod speckle;
 
 pub use floor::{fit_floor, FloorError, FloorFit, FloorParams, Plane};
 pub use project::{project_points, ProjectedCloud, ProjectedPoint};

@@ -1,0 +1,103 @@
+//! Isolated ToF returns: airborne dust after blasting or tipping returns
+//! single pixels from close to the camera, and such a point, far in front of
+//! every neighbour, would stand for a rock metres above the floor. A surface
+//! is seen by neighbouring pixels at nearly the same depth; a speck is not.
+//! Pure: a cloud in, the same cloud with its specks invalid out.
+
+use crate::frame::TofCloud;
+use rayon::prelude::*;
+
+/// Neighbours (of 8) that must see the same surface for a point to stay.
+pub const MIN_AGREEING: usize = 2;
+/// Depth difference still called the same surface: this much, or
+/// `AGREE_RELATIVE` of the depth, whichever is larger (noise and slope grow
+/// with range).
+pub const AGREE_M: f32 = 0.05;
+pub const AGREE_RELATIVE: f32 = 0.02;
+
+/// Invalidates points with fewer than `MIN_AGREEING` valid 8-neighbours
+/// within the agreement depth; returns how many were dropped.
+pub fn drop_isolated(cloud: &mut TofCloud) -> usize {
+    let (w, h) = (cloud.width as usize, cloud.height as usize);
+    if w == 0 || h == 0 || cloud.points.len() != w * h {
+        return 0;
+    }
+    let pts = &cloud.points;
+    let isolated: Vec<bool> = (0..w * h)
+        .into_par_iter()
+        .map(|i| {
+            let Some(p) = pts[i] else { return false };
+            let (x, y) = (i % w, i / w);
+            let tol = AGREE_M.max(AGREE_RELATIVE * p.z);
+            let mut agree = 0;
+            for yy in y.saturating_sub(1)..=(y + 1).min(h - 1) {
+                for xx in x.saturating_sub(1)..=(x + 1).min(w - 1) {
+                    let j = yy * w + xx;
+                    if j != i && pts[j].is_some_and(|q| (q.z - p.z).abs() <= tol) {
+                        agree += 1;
+                    }
+                }
+            }
+            agree < MIN_AGREEING
+        })
+        .collect();
+    let mut dropped = 0;
+    for (p, iso) in cloud.points.iter_mut().zip(isolated) {
+        if iso {
+            *p = None;
+            dropped += 1;
+        }
+    }
+    dropped
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Point3;
+
+    fn plane(w: u32, h: u32, z: f32) -> TofCloud {
+        TofCloud {
+            width: w,
+            height: h,
+            points: (0..w * h)
+                .map(|i| Some(Point3::new((i % w) as f32 * 0.01, (i / w) as f32 * 0.01, z)))
+                .collect(),
+            intensity: vec![0; (w * h) as usize],
+        }
+    }
+
+    #[test]
+    fn a_dust_speck_goes_and_a_surface_with_a_step_stays() {
+        let mut c = plane(20, 10, 5.0);
+        // A rock: a 4x4 patch 40 cm nearer (a step, not a speck).
+        for y in 3..7 {
+            for x in 12..16 {
+                c.points[y * 20 + x].as_mut().unwrap().z = 4.6;
+            }
+        }
+        // Dust: one pixel 1.5 m from the camera, another in a 2-pixel clump.
+        c.points[2 * 20 + 4].as_mut().unwrap().z = 1.5;
+        c.points[7 * 20 + 5].as_mut().unwrap().z = 1.2;
+        c.points[7 * 20 + 6].as_mut().unwrap().z = 1.21;
+        let dropped = drop_isolated(&mut c);
+        assert_eq!(dropped, 3, "the speck and the clump of two");
+        assert!(c.points[2 * 20 + 4].is_none());
+        assert!(c.points[7 * 20 + 5].is_none() && c.points[7 * 20 + 6].is_none());
+        // Every rock pixel, corners included, and the floor around it stay.
+        assert_eq!(c.points.iter().filter(|p| p.is_some()).count(), 200 - 3);
+    }
+
+    #[test]
+    fn a_point_among_dropouts_goes() {
+        let mut c = plane(5, 5, 5.0);
+        for (i, p) in c.points.iter_mut().enumerate() {
+            if i != 12 {
+                *p = None;
+            }
+        }
+        assert_eq!(drop_isolated(&mut c), 1);
+        let mut empty = plane(0, 0, 5.0);
+        assert_eq!(drop_isolated(&mut empty), 0);
+    }
+}
