@@ -3,17 +3,23 @@
 //! Volume: the fragment is binned into `COLUMN_M` columns on the floor plane;
 //! each column holds the solid from the floor up to its highest point (the
 //! occluded underside is filled down to the floor, as a rock on the floor
-//! is). Centroid: of that solid. Extent: the columns' principal axes on the
+//! is), and half of the shadow behind each point, seen from the cameras at
+//! the RGB frame's origin, is taken as rock (the hidden flank lies between
+//! a vertical drop and the grazing ray). Centroid: of that solid. Extent: the columns' principal axes on the
 //! floor, plus the height. Crack point: straight above the centroid on the
 //! top surface, at the median height of the points within `CRACK_RADIUS_M`
 //! of that vertical; its normal is the fragment's local plane there.
 
 use crate::cloud::Plane;
 use nalgebra::{Matrix2, Matrix3, Point3, SymmetricEigen, Vector2, Vector3};
-use std::collections::BTreeMap;
 
 pub const COLUMN_M: f64 = 0.02;
 pub const CRACK_RADIUS_M: f64 = 0.04;
+/// Share of each point's shadow (away from the cameras) taken as rock.
+pub const SHADOW_FILL: f64 = 0.5;
+/// Points this far above the `height_percentile` top are outliers (airborne
+/// dust in front of the rock) and add no column.
+pub const OUTLIER_M: f64 = 0.02;
 const NORMAL_RADIUS_M: f64 = 0.10;
 
 #[derive(Clone, Debug, PartialEq)]
@@ -62,25 +68,92 @@ impl Fragment {
         let mut hs: Vec<f64> = local.iter().map(|l| l.1).collect();
         let height = percentile(&mut hs, height_percentile).max(0.0);
 
-        // Ordered, so that the float sums below come out the same on every run.
-        let mut columns: BTreeMap<(i64, i64), f64> = BTreeMap::new();
-        for (ab, h) in &local {
-            let key = (
+        // Dust far above the fragment's top adds no column.
+        let kept = |h: f64| h <= height + OUTLIER_M;
+        let key = |ab: Vector2<f64>| {
+            (
                 (ab.x / COLUMN_M).floor() as i64,
                 (ab.y / COLUMN_M).floor() as i64,
-            );
-            let c = columns.entry(key).or_insert(0.0);
-            *c = c.max(h.clamp(0.0, height));
+            )
+        };
+        // The hidden side: behind each point, away from the cameras, lies
+        // its shadow, where the rock's flank is somewhere between a vertical
+        // drop (nothing filled) and the grazing ray (all of it). Half the
+        // shadow is filled, under the ray; where something was seen, it is
+        // above the ray, so only hidden columns change.
+        let shadows: Vec<Option<(Vector2<f64>, f64, f64)>> = points
+            .iter()
+            .zip(&local)
+            .map(|(p, (_, h))| {
+                let d = p.coords.normalize();
+                let fall = -d.dot(&n);
+                let dab = Vector2::new(d.dot(&e1), d.dot(&e2));
+                if fall <= 1e-6 || *h <= 0.0 || !kept(*h) || dab.norm() < 1e-9 {
+                    return None;
+                }
+                // Floor distance the ray covers per metre it falls.
+                let run = dab.norm() / fall;
+                Some((dab / dab.norm(), run, h.min(height) * run * SHADOW_FILL))
+            })
+            .collect();
+        // Columns on a dense grid over the fragment and its shadow, walked in
+        // index order so that the float sums come out the same on every run.
+        let reach = shadows.iter().flatten().map(|s| s.2).fold(0.0, f64::max);
+        let margin = (reach / COLUMN_M).ceil() as i64 + 1;
+        let (mut lo, mut hi) = ((i64::MAX, i64::MAX), (i64::MIN, i64::MIN));
+        for (ab, h) in &local {
+            if kept(*h) {
+                let k = key(*ab);
+                lo = (lo.0.min(k.0), lo.1.min(k.1));
+                hi = (hi.0.max(k.0), hi.1.max(k.1));
+            }
         }
-        let area = COLUMN_M * COLUMN_M;
         let (mut vol, mut moment) = (0.0, Vector3::zeros());
-        let mut centres = Vec::with_capacity(columns.len());
-        for (&(i, j), &h) in &columns {
-            let ab = Vector2::new((i as f64 + 0.5) * COLUMN_M, (j as f64 + 0.5) * COLUMN_M);
-            centres.push(ab);
-            let v = h * area;
-            vol += v;
-            moment += (origin + e1 * ab.x + e2 * ab.y + n * (h / 2.0)) * v;
+        let centre = |(i, j): (i64, i64)| {
+            Vector2::new((i as f64 + 0.5) * COLUMN_M, (j as f64 + 0.5) * COLUMN_M)
+        };
+        // The extent is the footprint that was seen, without the shadow.
+        let mut centres: Vec<Vector2<f64>> = Vec::new();
+        if lo.0 <= hi.0 {
+            let (i0, j0) = (lo.0 - margin, lo.1 - margin);
+            let (ni, nj) = (
+                (hi.0 - lo.0 + 1 + 2 * margin) as usize,
+                (hi.1 - lo.1 + 1 + 2 * margin) as usize,
+            );
+            let at = |k: (i64, i64)| (k.0 - i0) as usize * nj + (k.1 - j0) as usize;
+            let mut column = vec![f64::NAN; ni * nj];
+            let raise = |c: &mut f64, v: f64| *c = if c.is_nan() { v } else { c.max(v) };
+            for (ab, h) in &local {
+                if kept(*h) {
+                    raise(&mut column[at(key(*ab))], h.clamp(0.0, height));
+                }
+            }
+            for (k, c) in column.iter().enumerate() {
+                if !c.is_nan() {
+                    centres.push(centre((i0 + (k / nj) as i64, j0 + (k % nj) as i64)));
+                }
+            }
+            for ((ab, h), s) in local.iter().zip(&shadows) {
+                let Some((dir, run, reach)) = *s else {
+                    continue;
+                };
+                let h = h.min(height);
+                let steps = (reach / (COLUMN_M * 0.5)).ceil() as usize;
+                for k in 1..=steps {
+                    let d = reach * k as f64 / steps as f64;
+                    raise(&mut column[at(key(ab + dir * d))], h - d / run);
+                }
+            }
+            let area = COLUMN_M * COLUMN_M;
+            for (k, &h) in column.iter().enumerate() {
+                if h.is_nan() {
+                    continue;
+                }
+                let ab = centre((i0 + (k / nj) as i64, j0 + (k % nj) as i64));
+                let v = h * area;
+                vol += v;
+                moment += (origin + e1 * ab.x + e2 * ab.y + n * (h / 2.0)) * v;
+            }
         }
         let centroid = if vol > 0.0 {
             moment / vol
@@ -209,8 +282,10 @@ mod tests {
         let pts = sample(|x, y| (x.abs() < 0.4 && y.abs() < 0.2).then_some(0.3), 0.6);
         let f = Fragment::measure(&pts, &floor(), 98.0);
         assert!((f.height_m - 0.3).abs() < 1e-6);
+        // Its sides are hidden from the cameras above: half their shadow
+        // (1.3 cm all round at these rays) is taken as rock, +5%.
         assert!(
-            (f.volume_m3 - 0.096).abs() / 0.096 < 0.06,
+            (f.volume_m3 - 0.096).abs() / 0.096 < 0.08,
             "{}",
             f.volume_m3
         );
@@ -225,6 +300,56 @@ mod tests {
             "crack point on the top face: {:?}",
             f.crack_point_m
         );
+    }
+
+    #[test]
+    fn the_hidden_side_of_a_rock_off_axis_is_filled_away_from_the_cameras() {
+        // A dome 2 m to the side of the cameras: its far flank is hidden.
+        // Points are what the cameras see: surface points whose ray from
+        // the origin meets nothing nearer.
+        let (cx, r, top) = (2.5, 0.25, 0.5);
+        let surface = |x: f64, y: f64| {
+            let q = 1.0 - ((x - cx) / r).powi(2) - (y / r).powi(2);
+            (q > 0.0).then(|| top * q.sqrt())
+        };
+        let visible = |x: f64, y: f64, h: f64| {
+            // March from the point towards the origin; hidden if under the dome.
+            (1..40).all(|k| {
+                let t = k as f64 / 40.0 * 0.5;
+                let (px, py, pz) = (x * (1.0 - t), y * (1.0 - t), (5.0 - h) * (1.0 - t));
+                surface(px, py).is_none_or(|s| 5.0 - pz > s + 1e-9)
+            })
+        };
+        let mut pts = Vec::new();
+        for i in -40..=40 {
+            for j in -40..=40 {
+                let (x, y) = (cx + i as f64 * 0.01, j as f64 * 0.01);
+                if let Some(h) = surface(x, y).filter(|&h| h > 0.03) {
+                    if visible(x, y, h) {
+                        pts.push(Point3::new(x, y, 5.0 - h));
+                    }
+                }
+            }
+        }
+        let all = sample(|x, y| surface(x + cx, y).filter(|&h| h > 0.03), 0.3);
+        assert!(pts.len() + 100 < all.len(), "some of the dome is hidden");
+        let f = Fragment::measure(&pts, &floor(), 98.0);
+        // The true centroid is on the axis (x = 2.5):
+        // what was seen alone sits nearer the cameras; the fill moves it back.
+        let seen_only = pts.iter().fold(0.0, |a, p| a + p.x) / pts.len() as f64;
+        assert!(
+            seen_only < cx - 0.02,
+            "the visible points lean to the cameras: {seen_only}"
+        );
+        assert!(
+            (f.centroid_m[0] - cx).abs() < 0.01,
+            "centroid {:?} within 1 cm of the axis",
+            f.centroid_m
+        );
+        let v = 2.0 / 3.0 * std::f64::consts::PI * r * r * top;
+        // Half the shadow is more than this steep dome hides (its flank
+        // drops nearly straight): the estimate errs high, within 15%.
+        assert!((f.volume_m3 - v).abs() / v < 0.15, "{} vs {v}", f.volume_m3);
     }
 
     #[test]
