@@ -265,7 +265,7 @@ pub struct ClassifyConfig {
 impl Default for ClassifyConfig {
     fn default() -> Self {
         ClassifyConfig {
-            height_threshold_m: 0.10,
+            height_threshold_m: 0.07,
             height_percentile: 98.0,
             min_points: 20,
             grid_px: 4,

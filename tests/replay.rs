@@ -108,9 +108,9 @@ fn touches_another(
 
 /// The default method must find the rocks the simulator put there: every
 /// true instance taller than 15 cm that stands alone (no other instance
-/// within 3 px) has at least 40% of it covered by one listed region.
-/// (40%, not more: where mean-shift joins a faint rock to the floor, the
-/// rock's outline comes from raised cells and misses its low flanks.)
+/// within 3 px) has at least 80% of it covered by one listed region.
+/// (Where mean-shift joins a faint rock to the floor, its outline comes from
+/// 8 px cells of the height map: blocky, but down to its flanks.)
 #[test]
 fn replay_finds_the_true_rocks() {
     let rec = sim_recording();
@@ -146,7 +146,7 @@ fn replay_finds_the_true_rocks() {
                 .max()
                 .unwrap_or(0);
             assert!(
-                best * 5 > size * 2,
+                best * 5 > size * 4,
                 "frame {idx}: instance {} ({}) is covered {best} of {size} px",
                 inst.id,
                 inst.class
@@ -446,6 +446,51 @@ fn replay_results_are_reproducible() {
 /// The paper's method end to end: mean-shift, edge merging and region
 /// classification. Results carry the edge-length feature, labels cover
 /// regions' own outlines, and the tallest rocks are found.
+/// Issue 7's targets on the committed recording (the default method, floor
+/// in `auto` mode), each loosened a little so that a change of scheduling
+/// or platform does not flake: measured 0.966 ore F1, 1.0 pile F1, 1.0
+/// class accuracy, 0.903 IoU, 0.91 cm, 8.0%, 9.3 mm, 0.002 deg, 0.0 mm.
+#[test]
+fn replay_meets_the_rock_targets_on_the_committed_recording() {
+    let rec = sim_recording();
+    let run = replay_to_temp(&rec);
+    assert!(run.out.ok, "{}", run.out.stderr);
+    let json = run.dir.path().join("score.json");
+    let out = oresight(&[
+        "evaluate",
+        "--recording",
+        rec.to_str().unwrap(),
+        "--results",
+        run.results().to_str().unwrap(),
+        "--labels",
+        run.labels().to_str().unwrap(),
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(out.ok, "{}", out.stderr);
+    let score: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let o = &score["overall"];
+    let f = |k: &str| o[k].as_f64().unwrap_or_else(|| panic!("{k} in {o}"));
+    for (k, lo) in [
+        ("ore_f1", 0.9),
+        ("pile_f1", 0.85),
+        ("class_accuracy", 0.95),
+        ("mean_iou_matched_ore", 0.87),
+    ] {
+        assert!(f(k) >= lo, "{k} = {} < {lo}", f(k));
+    }
+    for (k, hi) in [
+        ("ore_height_mae_m", 0.02),
+        ("ore_volume_mean_rel_err", 0.12),
+        ("ore_centroid_floor_mean_err_m", 0.015),
+        ("floor_mean_angle_deg", 0.2),
+        ("floor_mean_dist_m", 0.005),
+    ] {
+        assert!(f(k) <= hi, "{k} = {} > {hi}", f(k));
+    }
+}
+
 #[test]
 fn replay_with_mean_shift_regions() {
     let rec = sim_recording();

@@ -1,35 +1,46 @@
-//! Rocks from image regions (the paper's way): each segmentation region
-//! gathers the cloud points that project into it; a region is raised when
-//! most of its points stand off the floor (3 cm) and its `height_percentile`
-//! height clears `height_threshold_m` (inside a region that is mostly floor,
-//! patches of raised 8 px cells stand for a rock the segmentation missed);
-//! adjacent raised
-//! regions whose surfaces meet without a height step are one rock; every
-//! rock is measured and called ore or pile.
+//! Rocks from image regions (the paper's way), made whole by the height map.
 //!
-//! Continuity rule: along the common boundary of two units, the median
-//! heights of touching 8 px cells are compared; the units are one surface
-//! when the median step is under `MAX_STEP_M` and the boundary is no crease
-//! (both sides rising away from it by more than `MIN_CREASE_M`, as where two
-//! rocks touch). One rock split by shading or along a facet ridge shows
-//! neither.
+//! 1. Units. Each segmentation region gathers the cloud points that project
+//!    into it. A region is a unit of its own (whole) when most of its points
+//!    stand off the floor (3 cm) and its `height_percentile` height clears
+//!    `height_threshold_m`. Inside a region that is mostly floor (mean-shift
+//!    joined a faint rock to it), 4-connected patches of 8 px cells whose
+//!    points are mostly above the threshold are units.
+//! 2. Flanks. Every unit grows, highest cell first, into the cells of
+//!    floor-ish regions while their median height is above 3 cm: a rock's
+//!    flanks are below the threshold, and where the colour outline gave them
+//!    to the floor only the height says they are rock.
+//! 3. Continuity. Along the common boundary of two units, the median heights
+//!    of touching cells are compared; the units are one surface when the
+//!    median step is under `MAX_STEP_M` and the boundary is no crease (both
+//!    sides rising away from it by more than `MIN_CREASE_M`, as where two
+//!    rocks touch). One rock split by shading or along a facet ridge shows
+//!    neither.
+//! 4. Saddles. A group of units is split where its height map holds two tops
+//!    apart: a watershed from the top down, where two tops stay two rocks
+//!    only when the saddle between them is deeper than `SADDLE_DEPTH_M` and
+//!    `SADDLE_SHARE` of the lower top (rocks that touch, or one colour region
+//!    over several rocks of one colour).
+//! 5. Hugging pieces. A rock at most `HUG_AREA` the size of a neighbour that
+//!    shares `HUG_SHARE` of its outline with it (a rim, a sliver) joins it.
 //!
 //! Ore or pile: a pile's outline and surface are full of short edge chains
 //! (`edge_short_ratio` >= `edge_short_ratio_pile`) and it is a low, wide
 //! mound (height / longest extent under `pile_height_to_size`). Both rules
 //! agreeing decide; otherwise the edge rule wins when it is clear of its
-//! threshold by `EDGE_MARGIN`, and the disagreement lowers the confidence.
+//! threshold by `EDGE_MARGIN` (and never makes a pile of a rock narrower
+//! than `pile_min_size_m`), and the disagreement lowers the confidence.
 //! The feature is measured on each rock's own label mask.
 
 use super::geometry::Fragment;
 use super::{decide, Classified, ClassifyParams};
 use crate::cloud::{Plane, ProjectedCloud};
-use crate::result::RockClass;
+use crate::result::{RegionResult, RockClass};
 use crate::segment::merge::edge_lengths_by;
 use crate::segment::{EdgeEvidence, Segmentation};
 use nalgebra::Point3;
 use rayon::prelude::*;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BinaryHeap};
 
 /// Largest median height difference across a boundary for one surface.
 pub const MAX_STEP_M: f64 = 0.04;
@@ -85,6 +96,53 @@ fn root(p: &mut [usize], mut i: usize) -> usize {
         i = p[i];
     }
     i
+}
+
+/// A rock's pixel statistics: area, bounding box, sums of x and of y.
+type Stat = (u64, [u32; 4], u64, u64);
+
+fn add_stat(t: &mut Stat, s: &Stat) {
+    t.0 += s.0;
+    t.1 = [
+        t.1[0].min(s.1[0]),
+        t.1[1].min(s.1[1]),
+        t.1[2].max(s.1[2]),
+        t.1[3].max(s.1[3]),
+    ];
+    t.2 += s.2;
+    t.3 += s.3;
+}
+
+/// The 4 neighbours of cell `c` inside a `cw` x `ch` grid.
+fn neighbours4(c: usize, cw: usize, ch: usize) -> impl Iterator<Item = usize> {
+    let (x, y) = (c % cw, c / cw);
+    [
+        (x > 0).then(|| c - 1),
+        (x + 1 < cw).then(|| c + 1),
+        (y > 0).then(|| c - cw),
+        (y + 1 < ch).then(|| c + cw),
+    ]
+    .into_iter()
+    .flatten()
+}
+
+/// The 8 neighbours of cell `c` inside a `cw` x `ch` grid.
+fn neighbours8(c: usize, cw: usize, ch: usize) -> impl Iterator<Item = usize> {
+    let (x, y) = ((c % cw) as isize, (c / cw) as isize);
+    [
+        (-1, 0),
+        (1, 0),
+        (0, -1),
+        (0, 1),
+        (-1, -1),
+        (1, -1),
+        (-1, 1),
+        (1, 1),
+    ]
+    .into_iter()
+    .map(move |(dx, dy)| (x + dx, y + dy))
+    .filter(move |&(xx, yy)| xx >= 0 && yy >= 0 && (xx as usize) < cw && (yy as usize) < ch)
+    .map(move |(xx, yy)| yy as usize * cw + xx as usize)
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -173,8 +231,6 @@ pub fn classify_regions(
     // Unit ids: 1..=n are regions; n+1.. are raised-cell patches.
     let mut unit_of_cell = vec![0usize; cw * ch];
     let mut next_unit = n + 1;
-    // The region each cell patch lies in (patch unit n + 1 + k -> [k]).
-    let mut patch_region: Vec<usize> = Vec::new();
     for c in 0..cw * ch {
         let l = cell_label[c];
         if whole[l] {
@@ -183,14 +239,7 @@ pub fn classify_regions(
             let mut stack = vec![c];
             unit_of_cell[c] = next_unit;
             while let Some(k) = stack.pop() {
-                let (x, y) = (k % cw, k / cw);
-                let nb = [
-                    (x > 0).then(|| k - 1),
-                    (x + 1 < cw).then(|| k + 1),
-                    (y > 0).then(|| k - cw),
-                    (y + 1 < ch).then(|| k + cw),
-                ];
-                for j in nb.into_iter().flatten() {
+                for j in neighbours4(k, cw, ch) {
                     if unit_of_cell[j] == 0 && cell_up[j] && cell_label[j] == l {
                         unit_of_cell[j] = next_unit;
                         stack.push(j);
@@ -198,9 +247,37 @@ pub fn classify_regions(
                 }
             }
             next_unit += 1;
-            patch_region.push(l);
         }
     }
+    // Every unit then grows, highest cell first, into the cells of regions
+    // that are mostly floor while they stand above the fragment level: a
+    // rock's flanks are below the height threshold, and where mean-shift
+    // gave them to the floor only the height says they are rock. Growing
+    // from the top down (a priority flood) stops two touching rocks at the
+    // saddle between them, where the continuity rule then judges them.
+    let open = |c: usize| !whole[cell_label[c]];
+    let mut heap: BinaryHeap<(u64, usize)> = BinaryHeap::new();
+    let key = |h: Option<f64>| h.map_or(0, |h| (h.max(0.0) * 1e6) as u64);
+    for c in 0..cw * ch {
+        if unit_of_cell[c] != 0 {
+            heap.push((key(cell_height[c]), c));
+        }
+    }
+    while let Some((_, k)) = heap.pop() {
+        for j in neighbours4(k, cw, ch) {
+            if unit_of_cell[j] == 0
+                && open(j)
+                && cell_height[j].is_some_and(|v| v > FRAGMENT_MIN_HEIGHT_M)
+            {
+                unit_of_cell[j] = unit_of_cell[k];
+                heap.push((key(cell_height[j]), j));
+            }
+        }
+    }
+    // Cells whose pixels in floor-ish regions a unit claims.
+    let claimed: Vec<bool> = (0..cw * ch)
+        .map(|c| unit_of_cell[c] != 0 && open(c))
+        .collect();
     // Units meeting without a height step and without a crease (median
     // over their touching cells) are one surface.
     let mut meets: BTreeMap<(usize, usize), (Vec<f64>, Vec<f64>)> = BTreeMap::new();
@@ -250,13 +327,13 @@ pub fn classify_regions(
         }
     }
     for c in 0..cw * ch {
-        let u = unit_of_cell[c];
-        if u > n {
-            let l = cell_label[c];
-            unit_pts[u].extend(cell_pts.get(c).iter().filter(|&&i| {
-                let q = &cloud.points[i as usize];
-                label_of_px(q.pixel[0] as usize, q.pixel[1] as usize) == l
-            }));
+        if claimed[c] {
+            unit_pts[unit_of_cell[c]].extend(
+                cell_pts
+                    .get(c)
+                    .iter()
+                    .filter(|&&i| !whole[region_of[i as usize] as usize]),
+            );
         }
     }
     // Rocks: groups of units, measured.
@@ -268,38 +345,108 @@ pub fn classify_regions(
     }
     let mut rock_of_unit = vec![0u16; next_unit];
     let mut regions = Vec::new();
-    for (_, us) in groups {
-        // The fragment is what stands on the floor: a region's outline may
-        // take in a rim of floor, whose points would widen the extent.
-        let pts: Vec<Point3<f64>> = us
+    // Each rock's fragment, as point indices (a hugging piece joins it below).
+    let mut rock_pts: Vec<Vec<u32>> = Vec::new();
+    let measure = |idx: &[u32]| {
+        let pts: Vec<Point3<f64>> = idx
             .iter()
-            .flat_map(|&u| unit_pts[u].iter())
-            .filter(|&&i| heights[i as usize] > FRAGMENT_MIN_HEIGHT_M)
             .map(|&i| cloud.points[i as usize].p.cast::<f64>())
             .collect();
-        if pts.len() < p.min_points as usize || regions.len() >= u16::MAX as usize {
-            continue;
-        }
-        let frag = Fragment::measure(&pts, floor, p.height_percentile);
-        if frag.height_m < p.height_threshold_m {
-            continue;
-        }
-        let id = (regions.len() + 1) as u16;
+        (
+            Fragment::measure(&pts, floor, p.height_percentile),
+            pts.len(),
+        )
+    };
+    // Per cell, the rock its pixels outside whole regions (and, in a split
+    // group, all its pixels) belong to.
+    let mut cell_rock = vec![0u16; cw * ch];
+    let mut split_unit = vec![false; next_unit];
+    let mut in_group = vec![usize::MAX; next_unit];
+    let cell_of = |i: u32| {
+        let q = &cloud.points[i as usize];
+        (q.pixel[1] as usize / g) * cw + q.pixel[0] as usize / g
+    };
+    for (gi, (_, us)) in groups.into_iter().enumerate() {
         for &u in &us {
-            rock_of_unit[u] = id;
+            in_group[u] = gi;
         }
-        regions.push(decide(id as u32, &frag, pts.len(), p));
+        // The group's cells, split where its surface holds two tops apart.
+        let cells: Vec<usize> = (0..cw * ch)
+            .filter(|&c| unit_of_cell[c] != 0 && in_group[unit_of_cell[c]] == gi)
+            .collect();
+        let basin = split_at_saddles(&cells, &cell_height, cw, ch);
+        let basins = basin
+            .iter()
+            .copied()
+            .filter(|&b| b != u32::MAX)
+            .max()
+            .map_or(1, |m| m as usize + 1);
+        let mut basin_of_cell: std::collections::HashMap<usize, u32> = cells
+            .iter()
+            .copied()
+            .zip(basin.iter().copied())
+            .filter(|&(_, b)| b != u32::MAX)
+            .collect();
+        // A point whose cell is another unit's (a cell goes by its centre)
+        // takes a neighbouring cell's basin, or the first.
+        let basin_of_point = |i: u32, map: &std::collections::HashMap<usize, u32>| {
+            let c = cell_of(i);
+            if let Some(&b) = map.get(&c) {
+                return b;
+            }
+            neighbours8(c, cw, ch)
+                .find_map(|j| map.get(&j).copied())
+                .unwrap_or(0)
+        };
+        let mut idx_by_basin: Vec<Vec<u32>> = vec![Vec::new(); basins];
+        for &u in &us {
+            for &i in &unit_pts[u] {
+                // The fragment is what stands on the floor: a region's outline
+                // may take in a rim of floor, whose points would widen the extent.
+                if heights[i as usize] > FRAGMENT_MIN_HEIGHT_M {
+                    let b = if basins > 1 {
+                        basin_of_point(i, &basin_of_cell)
+                    } else {
+                        0
+                    };
+                    idx_by_basin[b as usize].push(i);
+                }
+            }
+        }
+        let mut id_of_basin = vec![0u16; basins];
+        for (b, idx) in idx_by_basin.into_iter().enumerate() {
+            if idx.len() < p.min_points as usize || regions.len() >= u16::MAX as usize {
+                continue;
+            }
+            let (frag, count) = measure(&idx);
+            if frag.height_m < p.height_threshold_m {
+                continue;
+            }
+            let id = (regions.len() + 1) as u16;
+            id_of_basin[b] = id;
+            regions.push(decide(id as u32, &frag, count, p));
+            rock_pts.push(idx);
+        }
+        // Pixels of the group's regions outside every basin cell go to the
+        // first basin that stands as a rock.
+        let first = id_of_basin.iter().copied().find(|&id| id > 0).unwrap_or(0);
+        for &u in &us {
+            rock_of_unit[u] = first;
+            split_unit[u] = basins > 1;
+        }
+        for (c, b) in basin_of_cell.drain() {
+            cell_rock[c] = if id_of_basin[b as usize] > 0 {
+                id_of_basin[b as usize]
+            } else {
+                first
+            };
+        }
     }
 
     // The label image and pixel statistics, strips of rows in parallel;
     // integer sums, so the result does not depend on scheduling.
-    type Stat = (u64, [u32; 4], u64, u64);
     let empty: Stat = (0, [u32::MAX, u32::MAX, 0, 0], 0, 0);
     const STRIP: usize = 64;
-    let mut has_patch = vec![false; n + 1];
-    for (k, &l) in patch_region.iter().enumerate() {
-        has_patch[l] |= rock_of_unit[n + 1 + k] > 0;
-    }
     let mut labels = vec![0u16; w * h];
     let strips: Vec<Vec<Stat>> = labels
         .par_chunks_mut(STRIP * w)
@@ -337,16 +484,25 @@ pub fn classify_regions(
                         s.2 += (a + b - 1) * (b - a) / 2;
                         s.3 += yy * (b - a);
                     };
-                    if whole[l] {
+                    if whole[l] && !split_unit[l] {
                         put(x, e, rock_of_unit[l]);
-                    } else if has_patch[l] {
+                    } else {
                         let mut a = x;
                         while a < e {
                             let b = ((a / g + 1) * g).min(e);
                             let c = cy + a / g;
-                            // A patch covers its cells' pixels inside its own region only.
-                            if unit_of_cell[c] > n && cell_label[c] == l {
-                                put(a, b, rock_of_unit[unit_of_cell[c]]);
+                            if whole[l] {
+                                // A split region: each cell of its group's
+                                // rocks; others (a cell goes by its centre)
+                                // its first rock.
+                                let r = cell_rock[c];
+                                let own = r > 0
+                                    && unit_of_cell[c] != 0
+                                    && in_group[unit_of_cell[c]] == in_group[l];
+                                put(a, b, if own { r } else { rock_of_unit[l] });
+                            } else if claimed[c] {
+                                // A claimed cell covers its pixels outside whole regions.
+                                put(a, b, cell_rock[c]);
                             }
                             a = b;
                         }
@@ -360,16 +516,54 @@ pub fn classify_regions(
     let mut stats = vec![empty; regions.len()];
     for strip in strips {
         for (t, s) in stats.iter_mut().zip(strip) {
-            t.0 += s.0;
-            t.1 = [
-                t.1[0].min(s.1[0]),
-                t.1[1].min(s.1[1]),
-                t.1[2].max(s.1[2]),
-                t.1[3].max(s.1[3]),
-            ];
-            t.2 += s.2;
-            t.3 += s.3;
+            add_stat(t, &s);
         }
+    }
+    // A piece that hugs a larger rock (a shaded rim, a lit knob, a sliver
+    // of its flank the segmentation cut off) is part of it.
+    let into = hugging(
+        &labels,
+        w,
+        h,
+        &stats.iter().map(|s| s.0).collect::<Vec<_>>(),
+    );
+    if into.iter().enumerate().any(|(k, &t)| t != k) {
+        let mut merged: Vec<Option<(RegionResult, Vec<u32>, Stat)>> = regions
+            .into_iter()
+            .zip(rock_pts)
+            .zip(stats)
+            .map(|((r, q), s)| Some((r, q, s)))
+            .collect();
+        for k in 0..merged.len() {
+            let t = into[k];
+            if t != k {
+                let (_, q, s) = merged[k].take().expect("a rock joins once");
+                let target = merged[t].as_mut().expect("hugging targets stay");
+                target.1.extend(q);
+                add_stat(&mut target.2, &s);
+            }
+        }
+        let mut new_id = vec![0u16; merged.len() + 1];
+        regions = Vec::new();
+        stats = Vec::new();
+        for (k, m) in merged.into_iter().enumerate() {
+            if let Some((r, q, s)) = m {
+                let id = (regions.len() + 1) as u16;
+                new_id[k + 1] = id;
+                let r = if q.len() as u32 == r.points {
+                    RegionResult { id: id as u32, ..r }
+                } else {
+                    let (frag, count) = measure(&q);
+                    decide(id as u32, &frag, count, p)
+                };
+                regions.push(r);
+                stats.push(s);
+            }
+        }
+        for k in 0..into.len() {
+            new_id[k + 1] = new_id[into[k] + 1];
+        }
+        labels.par_iter_mut().for_each(|l| *l = new_id[*l as usize]);
     }
     for (r, s) in regions.iter_mut().zip(stats) {
         let n = s.0.max(1) as f64;
@@ -395,7 +589,10 @@ pub fn classify_regions(
         let by_edges = s >= p.edge_short_ratio_pile;
         let by_shape = r.class == RockClass::Pile;
         if by_edges != by_shape {
-            if (s - p.edge_short_ratio_pile).abs() > EDGE_MARGIN {
+            // A heap of small pieces is wider than `pile_min_size_m`: a
+            // smaller rock's outline is all short chains by its size alone.
+            let too_small_for_pile = by_edges && r.size_m[0] < p.pile_min_size_m;
+            if (s - p.edge_short_ratio_pile).abs() > EDGE_MARGIN && !too_small_for_pile {
                 r.class = if by_edges {
                     RockClass::Pile
                 } else {
@@ -406,6 +603,177 @@ pub fn classify_regions(
         }
     }
     Classified { regions, labels }
+}
+
+/// Two tops of one group of cells are two rocks when the saddle between
+/// them lies at least this far below the lower top, and at least
+/// `SADDLE_SHARE` of its height: rocks that touch meet well down their
+/// flanks, while a rock's facets and a pile's stones dip a few centimetres.
+pub const SADDLE_DEPTH_M: f64 = 0.06;
+pub const SADDLE_SHARE: f64 = 0.3;
+/// A top holding fewer cells than this above its saddle (a knob, a flying
+/// pixel) is part of its neighbour, however deep the saddle.
+const SADDLE_MIN_CELLS: u32 = 12;
+
+/// Watershed of a group of cells by height, tops merged unless they are
+/// separate by the saddle rule: the basin (0..k) of each of `cells`, in
+/// order; `u32::MAX` for cells without a height. Plain data in, plain data
+/// out.
+fn split_at_saddles(cells: &[usize], height: &[Option<f64>], cw: usize, ch: usize) -> Vec<u32> {
+    let mut slot = std::collections::HashMap::with_capacity(cells.len());
+    for (k, &c) in cells.iter().enumerate() {
+        slot.insert(c, k);
+    }
+    let mut order: Vec<usize> = (0..cells.len())
+        .filter(|&k| height[cells[k]].is_some())
+        .collect();
+    order.sort_by(|&a, &b| {
+        height[cells[b]]
+            .unwrap()
+            .total_cmp(&height[cells[a]].unwrap())
+            .then(a.cmp(&b))
+    });
+    // Union-find over cells; a root carries its top's height and size.
+    let mut parent: Vec<usize> = (0..cells.len()).collect();
+    let mut top = vec![0.0f64; cells.len()];
+    let mut size = vec![0u32; cells.len()];
+    let mut done = vec![false; cells.len()];
+    for &k in &order {
+        let h = height[cells[k]].unwrap();
+        let mut roots: Vec<usize> = Vec::new();
+        for j in neighbours8(cells[k], cw, ch) {
+            if let Some(&j) = slot.get(&j) {
+                if done[j] {
+                    let r = root(&mut parent, j);
+                    if !roots.contains(&r) {
+                        roots.push(r);
+                    }
+                }
+            }
+        }
+        done[k] = true;
+        if roots.is_empty() {
+            top[k] = h;
+            size[k] = 1;
+            continue;
+        }
+        // The highest top takes the cell; lower tops join it unless the
+        // saddle here keeps them apart.
+        roots.sort_by(|&a, &b| top[b].total_cmp(&top[a]).then(a.cmp(&b)));
+        let main = roots[0];
+        for &r in &roots[1..] {
+            let dip = top[r] - h;
+            let apart = dip >= SADDLE_DEPTH_M.max(SADDLE_SHARE * top[r])
+                && size[r] >= SADDLE_MIN_CELLS
+                && size[main] >= SADDLE_MIN_CELLS;
+            if !apart {
+                parent[r] = main;
+                size[main] += size[r];
+            }
+        }
+        parent[k] = main;
+        size[main] += 1;
+    }
+    // Basins numbered by their first cell in `cells` order.
+    let mut number = std::collections::HashMap::new();
+    (0..cells.len())
+        .map(|k| {
+            if !done[k] {
+                return u32::MAX;
+            }
+            let r = root(&mut parent, k);
+            let next = number.len() as u32;
+            *number.entry(r).or_insert(next)
+        })
+        .collect()
+}
+
+/// A rock at most `HUG_AREA` the size of a neighbour, whose label-image
+/// outline lies at least `HUG_SHARE` along it, is part of it: a shaded rim,
+/// a lit knob or a sliver of flank the segmentation cut off shares a third
+/// to a half of its outline with its rock. Two rocks of a size side by
+/// side are never joined by this.
+pub const HUG_SHARE: f64 = 0.25;
+pub const HUG_AREA: f64 = 0.1;
+
+/// For each rock (index = id - 1), the rock it is part of (itself when none):
+/// the much larger rock along which at least `HUG_SHARE` of its outline runs,
+/// followed to the end so that every index points at a rock that stays.
+fn hugging(labels: &[u16], w: usize, h: usize, area: &[u64]) -> Vec<usize> {
+    let n = area.len();
+    // Outline length per rock, and length shared per pair, in strips.
+    let (outline, shared) = (0..h)
+        .into_par_iter()
+        .fold(
+            || (vec![0u64; n + 1], BTreeMap::<(u16, u16), u64>::new()),
+            |(mut out, mut sh), y| {
+                let row = &labels[y * w..(y + 1) * w];
+                let below = (y + 1 < h).then(|| &labels[(y + 1) * w..(y + 2) * w]);
+                let mut meet = |a: u16, b: u16| {
+                    if a == b {
+                        return;
+                    }
+                    out[a as usize] += 1;
+                    out[b as usize] += 1;
+                    if a > 0 && b > 0 {
+                        *sh.entry((a.min(b), a.max(b))).or_default() += 1;
+                    }
+                };
+                for x in 0..w {
+                    if x + 1 < w {
+                        meet(row[x], row[x + 1]);
+                    }
+                    if let Some(b) = below {
+                        meet(row[x], b[x]);
+                    }
+                }
+                (out, sh)
+            },
+        )
+        .reduce(
+            || (vec![0u64; n + 1], BTreeMap::new()),
+            |(mut a, mut sa), (b, sb)| {
+                for (x, y) in a.iter_mut().zip(b) {
+                    *x += y;
+                }
+                for (k, v) in sb {
+                    *sa.entry(k).or_default() += v;
+                }
+                (a, sa)
+            },
+        );
+    let mut into: Vec<usize> = (0..n).collect();
+    // Per small rock, the larger neighbour it shares most with.
+    let mut best: Vec<(u64, usize)> = vec![(0, usize::MAX); n];
+    for (&(a, b), &len) in &shared {
+        let (a, b) = (a as usize - 1, b as usize - 1);
+        let (small, big) = if (area[a], a) < (area[b], b) {
+            (a, b)
+        } else {
+            (b, a)
+        };
+        if len > best[small].0 {
+            best[small] = (len, big);
+        }
+    }
+    for k in 0..n {
+        let (len, big) = best[k];
+        if big != usize::MAX
+            && len as f64 >= HUG_SHARE * outline[k + 1] as f64
+            && area[k] as f64 <= HUG_AREA * area[big] as f64
+        {
+            into[k] = big;
+        }
+    }
+    // Chains end at a rock that stays: each step goes to a larger rock.
+    for k in 0..n {
+        let mut t = into[k];
+        while into[t] != t {
+            t = into[t];
+        }
+        into[k] = t;
+    }
+    into
 }
 
 #[cfg(test)]
@@ -531,5 +899,114 @@ mod tests {
             "only {area} px of the rock's {} taken",
             SPLIT * H as f32
         );
+    }
+}
+
+#[cfg(test)]
+mod split_tests {
+    use super::*;
+
+    /// Basins of a cw x ch height map given per cell (None = no points).
+    fn basins(cw: usize, ch: usize, h: impl Fn(usize, usize) -> Option<f64>) -> Vec<u32> {
+        let height: Vec<Option<f64>> = (0..cw * ch).map(|c| h(c % cw, c / cw)).collect();
+        let cells: Vec<usize> = (0..cw * ch).filter(|&c| height[c].is_some()).collect();
+        let mut grid = vec![u32::MAX; cw * ch];
+        for (&c, b) in cells.iter().zip(split_at_saddles(&cells, &height, cw, ch)) {
+            grid[c] = b;
+        }
+        grid
+    }
+
+    fn count(b: &[u32]) -> usize {
+        let mut v: Vec<u32> = b.iter().copied().filter(|&x| x != u32::MAX).collect();
+        v.sort();
+        v.dedup();
+        v.len()
+    }
+
+    fn dome(x: usize, y: usize, cx: f64, cy: f64, r: f64, top: f64) -> f64 {
+        let d2 = ((x as f64 - cx).powi(2) + (y as f64 - cy).powi(2)) / (r * r);
+        top * (1.0 - d2).max(0.0).sqrt()
+    }
+
+    #[test]
+    fn two_touching_rocks_are_two_basins_and_facets_or_a_knob_are_one() {
+        // Two domes 30 and 25 cm high whose flanks meet 12 cm up.
+        let two = basins(40, 20, |x, y| {
+            let h = dome(x, y, 10.0, 10.0, 10.0, 0.30).max(dome(x, y, 27.0, 10.0, 9.0, 0.25));
+            (h > 0.03).then_some(h)
+        });
+        assert_eq!(count(&two), 2);
+        // The left dome's cells are one basin, the right's another.
+        assert_ne!(two[10 * 40 + 10], two[10 * 40 + 27]);
+        // One rock with a ridge of two facet tops 3 cm apart in height and
+        // a dip of 4 cm between them: one basin.
+        let ridge = basins(40, 20, |x, y| {
+            let d = dome(x, y, 20.0, 10.0, 16.0, 0.30);
+            let dip = 0.04 * (1.0 - ((x as f64 - 20.0).abs() / 3.0).min(1.0));
+            let h = d - dip - if x > 20 { 0.03 } else { 0.0 };
+            (h > 0.03).then_some(h)
+        });
+        assert_eq!(count(&ridge), 1);
+        // A knob of a few cells 10 cm above a saddle: part of its rock.
+        let knob = basins(40, 20, |x, y| {
+            let h = dome(x, y, 15.0, 10.0, 12.0, 0.30).max(dome(x, y, 28.0, 10.0, 1.5, 0.25));
+            (h > 0.03).then_some(h)
+        });
+        assert_eq!(count(&knob), 1);
+    }
+
+    #[test]
+    fn a_pile_of_stones_is_one_basin() {
+        // A mound 30 cm high of stones 6 cm apart, each 3 cm proud.
+        let pile = basins(60, 60, |x, y| {
+            let m = dome(x, y, 30.0, 30.0, 28.0, 0.30);
+            let s = 0.03 * ((x as f64 * 1.0).sin() * (y as f64 * 1.0).sin()).abs();
+            (m > 0.03).then_some(m + s)
+        });
+        assert_eq!(count(&pile), 1);
+    }
+
+    /// A label image of `w` x `h` from a function.
+    fn image(w: usize, h: usize, f: impl Fn(usize, usize) -> u16) -> Vec<u16> {
+        (0..w * h).map(|i| f(i % w, i / w)).collect()
+    }
+
+    fn areas(labels: &[u16], n: usize) -> Vec<u64> {
+        let mut a = vec![0u64; n];
+        for &l in labels {
+            if l > 0 {
+                a[l as usize - 1] += 1;
+            }
+        }
+        a
+    }
+
+    #[test]
+    fn a_sliver_along_a_rock_joins_it_and_a_neighbour_rock_does_not() {
+        // Rock 1: a 60x60 square; rock 2: a 3 px sliver along its lower
+        // edge; rock 3: a 20x20 rock touching rock 1's right side over 8 px.
+        let labels = image(120, 80, |x, y| {
+            if (10..70).contains(&x) && (10..70).contains(&y) {
+                1
+            } else if (10..70).contains(&x) && (70..73).contains(&y) {
+                2
+            } else if (70..90).contains(&x) && (62..82).contains(&y) && y < 80 {
+                3
+            } else {
+                0
+            }
+        });
+        let into = hugging(&labels, 120, 80, &areas(&labels, 3));
+        assert_eq!(into, vec![0, 0, 2], "the sliver joins rock 1, rock 3 stays");
+        // Two rocks of a size side by side never join, however long they touch.
+        let pair = image(100, 40, |x, y| {
+            if (5..95).contains(&x) && (5..35).contains(&y) {
+                1 + (x >= 50) as u16
+            } else {
+                0
+            }
+        });
+        assert_eq!(hugging(&pair, 100, 40, &areas(&pair, 2)), vec![0, 1]);
     }
 }
