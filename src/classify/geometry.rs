@@ -32,6 +32,14 @@ pub struct Fragment {
     pub crack_normal: [f64; 3],
 }
 
+/// `x.floor() as i64` inline: the shadow fill takes a floor per step, and
+/// without SSE4.1 `f64::floor` is a libm call.
+#[inline]
+fn floor_i64(x: f64) -> i64 {
+    let t = x as i64;
+    t - ((t as f64) > x) as i64
+}
+
 /// An orthonormal basis (e1, e2) of the floor plane.
 fn floor_basis(n: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
     let helper = if n.x.abs() < 0.9 {
@@ -70,12 +78,7 @@ impl Fragment {
 
         // Dust far above the fragment's top adds no column.
         let kept = |h: f64| h <= height + OUTLIER_M;
-        let key = |ab: Vector2<f64>| {
-            (
-                (ab.x / COLUMN_M).floor() as i64,
-                (ab.y / COLUMN_M).floor() as i64,
-            )
-        };
+        let key = |ab: Vector2<f64>| (floor_i64(ab.x / COLUMN_M), floor_i64(ab.y / COLUMN_M));
         // The hidden side: behind each point, away from the cameras, lies
         // its shadow, where the rock's flank is somewhere between a vertical
         // drop (nothing filled) and the grazing ray (all of it). Half the

@@ -344,18 +344,14 @@ pub fn classify_regions(
         }
     }
     let mut rock_of_unit = vec![0u16; next_unit];
-    let mut regions = Vec::new();
-    // Each rock's fragment, as point indices (a hugging piece joins it below).
+    // Each rock's fragment, as point indices (a hugging piece joins it
+    // below); rocks are measured once, at the end, in parallel.
     let mut rock_pts: Vec<Vec<u32>> = Vec::new();
-    let measure = |idx: &[u32]| {
-        let pts: Vec<Point3<f64>> = idx
-            .iter()
-            .map(|&i| cloud.points[i as usize].p.cast::<f64>())
-            .collect();
-        (
-            Fragment::measure(&pts, floor, p.height_percentile),
-            pts.len(),
-        )
+    // The `height_percentile` top of a fragment, from the heights at hand.
+    let top = |idx: &[u32]| {
+        let mut hs: Vec<f64> = idx.iter().map(|&i| heights[i as usize]).collect();
+        let k = ((hs.len() - 1) as f64 * p.height_percentile / 100.0).round() as usize;
+        *hs.select_nth_unstable_by(k, f64::total_cmp).1
     };
     // Per cell, the rock its pixels outside whole regions (and, in a split
     // group, all its pixels) belong to.
@@ -366,14 +362,23 @@ pub fn classify_regions(
         let q = &cloud.points[i as usize];
         (q.pixel[1] as usize / g) * cw + q.pixel[0] as usize / g
     };
-    for (gi, (_, us)) in groups.into_iter().enumerate() {
-        for &u in &us {
+    let groups: Vec<Vec<usize>> = groups.into_values().collect();
+    for (gi, us) in groups.iter().enumerate() {
+        for &u in us {
             in_group[u] = gi;
         }
+    }
+    // Cells by group (the last bucket: cells of no group).
+    let group_cells = Buckets::new(
+        groups.len() + 1,
+        (0..cw * ch).map(|c| match unit_of_cell[c] {
+            0 => groups.len(),
+            u => in_group[u].min(groups.len()),
+        }),
+    );
+    for (gi, us) in groups.into_iter().enumerate() {
         // The group's cells, split where its surface holds two tops apart.
-        let cells: Vec<usize> = (0..cw * ch)
-            .filter(|&c| unit_of_cell[c] != 0 && in_group[unit_of_cell[c]] == gi)
-            .collect();
+        let cells: Vec<usize> = group_cells.get(gi).iter().map(|&c| c as usize).collect();
         let basin = split_at_saddles(&cells, &cell_height, cw, ch);
         let basins = basin
             .iter()
@@ -415,16 +420,13 @@ pub fn classify_regions(
         }
         let mut id_of_basin = vec![0u16; basins];
         for (b, idx) in idx_by_basin.into_iter().enumerate() {
-            if idx.len() < p.min_points as usize || regions.len() >= u16::MAX as usize {
+            if idx.len() < p.min_points as usize
+                || rock_pts.len() >= u16::MAX as usize
+                || top(&idx) < p.height_threshold_m
+            {
                 continue;
             }
-            let (frag, count) = measure(&idx);
-            if frag.height_m < p.height_threshold_m {
-                continue;
-            }
-            let id = (regions.len() + 1) as u16;
-            id_of_basin[b] = id;
-            regions.push(decide(id as u32, &frag, count, p));
+            id_of_basin[b] = (rock_pts.len() + 1) as u16;
             rock_pts.push(idx);
         }
         // Pixels of the group's regions outside every basin cell go to the
@@ -452,7 +454,7 @@ pub fn classify_regions(
         .par_chunks_mut(STRIP * w)
         .enumerate()
         .map(|(k, out)| {
-            let mut stats = vec![empty; regions.len()];
+            let mut stats = vec![empty; rock_pts.len()];
             // Runs of one label, row by row: this loop sees 3 Mpx, most of
             // them floor. A whole region's run is one rock; a run in a region
             // holding raised patches is split at cell borders.
@@ -513,7 +515,7 @@ pub fn classify_regions(
             stats
         })
         .collect();
-    let mut stats = vec![empty; regions.len()];
+    let mut stats = vec![empty; rock_pts.len()];
     for strip in strips {
         for (t, s) in stats.iter_mut().zip(strip) {
             add_stat(t, &s);
@@ -526,37 +528,26 @@ pub fn classify_regions(
         w,
         h,
         &stats.iter().map(|s| s.0).collect::<Vec<_>>(),
+        &stats.iter().map(|s| s.1).collect::<Vec<_>>(),
     );
     if into.iter().enumerate().any(|(k, &t)| t != k) {
-        let mut merged: Vec<Option<(RegionResult, Vec<u32>, Stat)>> = regions
-            .into_iter()
-            .zip(rock_pts)
-            .zip(stats)
-            .map(|((r, q), s)| Some((r, q, s)))
-            .collect();
+        let mut merged: Vec<Option<(Vec<u32>, Stat)>> =
+            rock_pts.into_iter().zip(stats).map(Some).collect();
         for k in 0..merged.len() {
             let t = into[k];
             if t != k {
-                let (_, q, s) = merged[k].take().expect("a rock joins once");
+                let (q, s) = merged[k].take().expect("a rock joins once");
                 let target = merged[t].as_mut().expect("hugging targets stay");
-                target.1.extend(q);
-                add_stat(&mut target.2, &s);
+                target.0.extend(q);
+                add_stat(&mut target.1, &s);
             }
         }
         let mut new_id = vec![0u16; merged.len() + 1];
-        regions = Vec::new();
-        stats = Vec::new();
+        (rock_pts, stats) = (Vec::new(), Vec::new());
         for (k, m) in merged.into_iter().enumerate() {
-            if let Some((r, q, s)) = m {
-                let id = (regions.len() + 1) as u16;
-                new_id[k + 1] = id;
-                let r = if q.len() as u32 == r.points {
-                    RegionResult { id: id as u32, ..r }
-                } else {
-                    let (frag, count) = measure(&q);
-                    decide(id as u32, &frag, count, p)
-                };
-                regions.push(r);
+            if let Some((q, s)) = m {
+                new_id[k + 1] = (rock_pts.len() + 1) as u16;
+                rock_pts.push(q);
                 stats.push(s);
             }
         }
@@ -565,12 +556,24 @@ pub fn classify_regions(
         }
         labels.par_iter_mut().for_each(|l| *l = new_id[*l as usize]);
     }
-    for (r, s) in regions.iter_mut().zip(stats) {
-        let n = s.0.max(1) as f64;
-        r.area_px = s.0;
-        r.bbox_px = s.1;
-        r.centroid_px = [s.2 as f64 / n, s.3 as f64 / n];
-    }
+    let mut regions: Vec<RegionResult> = rock_pts
+        .par_iter()
+        .zip(&stats)
+        .enumerate()
+        .map(|(k, (idx, s))| {
+            let pts: Vec<Point3<f64>> = idx
+                .iter()
+                .map(|&i| cloud.points[i as usize].p.cast::<f64>())
+                .collect();
+            let frag = Fragment::measure(&pts, floor, p.height_percentile);
+            let mut r = decide(k as u32 + 1, &frag, pts.len(), p);
+            let n = s.0.max(1) as f64;
+            r.area_px = s.0;
+            r.bbox_px = s.1;
+            r.centroid_px = [s.2 as f64 / n, s.3 as f64 / n];
+            r
+        })
+        .collect();
     // The edge feature of each rock over its own outline and surface (the
     // floor is region 1 here), then the edge rule joins the flatness rule.
     let features = edge_lengths_by(
@@ -699,8 +702,26 @@ pub const HUG_AREA: f64 = 0.1;
 /// For each rock (index = id - 1), the rock it is part of (itself when none):
 /// the much larger rock along which at least `HUG_SHARE` of its outline runs,
 /// followed to the end so that every index points at a rock that stays.
-fn hugging(labels: &[u16], w: usize, h: usize, area: &[u64]) -> Vec<usize> {
+fn hugging(labels: &[u16], w: usize, h: usize, area: &[u64], bbox: &[[u32; 4]]) -> Vec<usize> {
     let n = area.len();
+    // Only columns within a rock's box (one pixel wider) can hold a boundary
+    // touching it: per row, the merged column spans of the boxes there.
+    let spans = |y: usize| {
+        let mut v: Vec<(usize, usize)> = bbox
+            .iter()
+            .filter(|b| (b[1] as usize) <= y + 1 && y < b[3] as usize)
+            .map(|b| ((b[0] as usize).saturating_sub(1), (b[2] as usize).min(w)))
+            .collect();
+        v.sort_unstable();
+        let mut out: Vec<(usize, usize)> = Vec::with_capacity(v.len());
+        for (a, b) in v {
+            match out.last_mut() {
+                Some(l) if a <= l.1 => l.1 = l.1.max(b),
+                _ => out.push((a, b)),
+            }
+        }
+        out
+    };
     // Outline length per rock, and length shared per pair, in strips.
     let (outline, shared) = (0..h)
         .into_par_iter()
@@ -719,12 +740,14 @@ fn hugging(labels: &[u16], w: usize, h: usize, area: &[u64]) -> Vec<usize> {
                         *sh.entry((a.min(b), a.max(b))).or_default() += 1;
                     }
                 };
-                for x in 0..w {
-                    if x + 1 < w {
-                        meet(row[x], row[x + 1]);
-                    }
-                    if let Some(b) = below {
-                        meet(row[x], b[x]);
+                for (a, b) in spans(y) {
+                    for x in a..b {
+                        if x + 1 < w {
+                            meet(row[x], row[x + 1]);
+                        }
+                        if let Some(b) = below {
+                            meet(row[x], b[x]);
+                        }
                     }
                 }
                 (out, sh)
@@ -972,14 +995,24 @@ mod split_tests {
         (0..w * h).map(|i| f(i % w, i / w)).collect()
     }
 
-    fn areas(labels: &[u16], n: usize) -> Vec<u64> {
+    /// `hugging` with each rock's area and bounding box counted here.
+    fn hug(labels: &[u16], w: usize, n: usize) -> Vec<usize> {
         let mut a = vec![0u64; n];
-        for &l in labels {
+        let mut b = vec![[u32::MAX, u32::MAX, 0, 0]; n];
+        for (i, &l) in labels.iter().enumerate() {
             if l > 0 {
-                a[l as usize - 1] += 1;
+                let (x, y) = ((i % w) as u32, (i / w) as u32);
+                let k = l as usize - 1;
+                a[k] += 1;
+                b[k] = [
+                    b[k][0].min(x),
+                    b[k][1].min(y),
+                    b[k][2].max(x + 1),
+                    b[k][3].max(y + 1),
+                ];
             }
         }
-        a
+        hugging(labels, w, labels.len() / w, &a, &b)
     }
 
     #[test]
@@ -997,7 +1030,7 @@ mod split_tests {
                 0
             }
         });
-        let into = hugging(&labels, 120, 80, &areas(&labels, 3));
+        let into = hug(&labels, 120, 3);
         assert_eq!(into, vec![0, 0, 2], "the sliver joins rock 1, rock 3 stays");
         // Two rocks of a size side by side never join, however long they touch.
         let pair = image(100, 40, |x, y| {
@@ -1007,6 +1040,6 @@ mod split_tests {
                 0
             }
         });
-        assert_eq!(hugging(&pair, 100, 40, &areas(&pair, 2)), vec![0, 1]);
+        assert_eq!(hug(&pair, 100, 2), vec![0, 1]);
     }
 }

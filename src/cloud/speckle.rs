@@ -22,23 +22,37 @@ pub fn drop_isolated(cloud: &mut TofCloud) -> usize {
     if w == 0 || h == 0 || cloud.points.len() != w * h {
         return 0;
     }
-    let pts = &cloud.points;
-    let isolated: Vec<bool> = (0..w * h)
-        .into_par_iter()
-        .map(|i| {
-            let Some(p) = pts[i] else { return false };
-            let (x, y) = (i % w, i / w);
-            let tol = AGREE_M.max(AGREE_RELATIVE * p.z);
-            let mut agree = 0;
-            for yy in y.saturating_sub(1)..=(y + 1).min(h - 1) {
-                for xx in x.saturating_sub(1)..=(x + 1).min(w - 1) {
-                    let j = yy * w + xx;
-                    if j != i && pts[j].is_some_and(|q| (q.z - p.z).abs() <= tol) {
-                        agree += 1;
+    // Depths alone, NaN where invalid (a NaN never agrees): a dense array
+    // the neighbour tests read without unpacking options.
+    let z: Vec<f32> = cloud
+        .points
+        .par_iter()
+        .map(|p| p.map_or(f32::NAN, |p| p.z))
+        .collect();
+    let isolated: Vec<bool> = z
+        .par_chunks(w)
+        .enumerate()
+        .flat_map_iter(|(y, row)| {
+            let z = &z;
+            let rows = [y.checked_sub(1), Some(y), (y + 1 < h).then_some(y + 1)];
+            (0..w).map(move |x| {
+                let v = row[x];
+                if v.is_nan() {
+                    return false;
+                }
+                let tol = AGREE_M.max(AGREE_RELATIVE * v);
+                let (x0, x1) = (x.saturating_sub(1), (x + 1).min(w - 1));
+                let mut agree = 0;
+                for yy in rows.iter().flatten() {
+                    let r = &z[yy * w..(yy + 1) * w];
+                    for (xx, &q) in r.iter().enumerate().take(x1 + 1).skip(x0) {
+                        if (xx != x || *yy != y) && (q - v).abs() <= tol {
+                            agree += 1;
+                        }
                     }
                 }
-            }
-            agree < MIN_AGREEING
+                agree < MIN_AGREEING
+            })
         })
         .collect();
     let mut dropped = 0;
