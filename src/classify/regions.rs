@@ -23,6 +23,9 @@
 //!    over several rocks of one colour).
 //! 5. Hugging pieces. A rock at most `HUG_AREA` the size of a neighbour that
 //!    shares `HUG_SHARE` of its outline with it (a rim, a sliver) joins it.
+//! 6. Holes. Seen from above a rock encloses no floor: unlabelled pixels it
+//!    encloses (floor-coloured crevices between a pile's stones) are its own,
+//!    and so is a cell without points that its unit surrounds on three sides.
 //!
 //! Ore or pile: a pile's outline and surface are full of short edge chains
 //! (`edge_short_ratio` >= `edge_short_ratio_pile`) and it is a low, wide
@@ -96,6 +99,39 @@ fn root(p: &mut [usize], mut i: usize) -> usize {
         i = p[i];
     }
     i
+}
+
+/// Unlabelled pixels inside rock `id`'s box that the rock encloses: not
+/// reached from the box's border without crossing the rock (4-connected).
+fn enclosed(labels: &[u16], w: usize, id: u16, bbox: [u32; 4]) -> Vec<usize> {
+    let [x0, y0, x1, y1] = bbox.map(|v| v as usize);
+    if x1 <= x0 + 2 || y1 <= y0 + 2 {
+        return Vec::new();
+    }
+    let (bw, bh) = (x1 - x0, y1 - y0);
+    let at = |x: usize, y: usize| labels[(y0 + y) * w + x0 + x];
+    let mut outside = vec![false; bw * bh];
+    let mut stack: Vec<usize> = Vec::new();
+    for y in 0..bh {
+        for x in 0..bw {
+            if (x == 0 || y == 0 || x == bw - 1 || y == bh - 1) && at(x, y) != id {
+                outside[y * bw + x] = true;
+                stack.push(y * bw + x);
+            }
+        }
+    }
+    while let Some(k) = stack.pop() {
+        for j in neighbours4(k, bw, bh) {
+            if !outside[j] && at(j % bw, j / bw) != id {
+                outside[j] = true;
+                stack.push(j);
+            }
+        }
+    }
+    (0..bw * bh)
+        .filter(|&k| !outside[k] && at(k % bw, k / bw) == 0)
+        .map(|k| (y0 + k / bw) * w + x0 + k % bw)
+        .collect()
 }
 
 /// A rock's pixel statistics: area, bounding box, sums of x and of y.
@@ -273,6 +309,19 @@ pub fn classify_regions(
                 heap.push((key(cell_height[j]), j));
             }
         }
+    }
+    // A cell no point fell in (a dropout, a deep crevice) surrounded by one
+    // unit on three sides is that unit's, not a hole in it.
+    let fill: Vec<(usize, usize)> = (0..cw * ch)
+        .filter(|&c| unit_of_cell[c] == 0 && cell_height[c].is_none() && open(c))
+        .filter_map(|c| {
+            let around: Vec<usize> = neighbours4(c, cw, ch).map(|j| unit_of_cell[j]).collect();
+            let u = *around.iter().max()?;
+            (u != 0 && around.iter().filter(|&&v| v == u).count() >= 3).then_some((c, u))
+        })
+        .collect();
+    for (c, u) in fill {
+        unit_of_cell[c] = u;
     }
     // Cells whose pixels in floor-ish regions a unit claims.
     let claimed: Vec<bool> = (0..cw * ch)
@@ -555,6 +604,23 @@ pub fn classify_regions(
             new_id[k + 1] = new_id[into[k] + 1];
         }
         labels.par_iter_mut().for_each(|l| *l = new_id[*l as usize]);
+    }
+    // Floor-coloured crevices between a pile's stones belong to the floor's
+    // region, and would be holes in the pile: seen from above a rock
+    // encloses no floor, so what it encloses is its own.
+    let holes: Vec<Vec<usize>> = stats
+        .par_iter()
+        .enumerate()
+        .map(|(k, s)| enclosed(&labels, w, (k + 1) as u16, s.1))
+        .collect();
+    for (k, hole) in holes.into_iter().enumerate() {
+        let s = &mut stats[k];
+        for i in hole {
+            labels[i] = (k + 1) as u16;
+            s.0 += 1;
+            s.2 += (i % w) as u64;
+            s.3 += (i / w) as u64;
+        }
     }
     let mut regions: Vec<RegionResult> = rock_pts
         .par_iter()
@@ -1013,6 +1079,35 @@ mod split_tests {
             }
         }
         hugging(labels, w, labels.len() / w, &a, &b)
+    }
+
+    #[test]
+    fn what_a_rock_encloses_is_filled_and_an_open_bay_is_not() {
+        // Rock 1: a 20x20 ring with a 6x6 hole holding a pixel of rock 2;
+        // rock 3: a C open to the right.
+        let labels = image(60, 30, |x, y| {
+            let ring = (2..22).contains(&x) && (2..22).contains(&y);
+            let hole = (9..15).contains(&x) && (9..15).contains(&y);
+            let c = (30..50).contains(&x) && (2..22).contains(&y);
+            let bay = (36..50).contains(&x) && (9..15).contains(&y);
+            if ring && hole {
+                if (x, y) == (11, 11) {
+                    2
+                } else {
+                    0
+                }
+            } else if ring {
+                1
+            } else if c && !bay {
+                3
+            } else {
+                0
+            }
+        });
+        let filled = enclosed(&labels, 60, 1, [2, 2, 22, 22]);
+        assert_eq!(filled.len(), 35, "the hole but not rock 2's pixel");
+        assert!(filled.iter().all(|&i| labels[i] == 0));
+        assert!(enclosed(&labels, 60, 3, [30, 2, 50, 22]).is_empty());
     }
 
     #[test]
