@@ -449,7 +449,7 @@ fn replay_results_are_reproducible() {
 /// Issue 7's targets on the committed recording (the default method, floor
 /// in `auto` mode), each loosened a little so that a change of scheduling
 /// or platform does not flake: measured 0.966 ore F1, 1.0 pile F1, 1.0
-/// class accuracy, 0.903 IoU, 0.91 cm, 8.0%, 9.3 mm, 0.002 deg, 0.0 mm.
+/// class accuracy, 0.905 IoU, 0.91 cm, 8.0%, 9.3 mm, 0.002 deg, 0.0 mm.
 #[test]
 fn replay_meets_the_rock_targets_on_the_committed_recording() {
     let rec = sim_recording();
