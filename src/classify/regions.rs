@@ -238,13 +238,12 @@ pub fn classify_regions(
     // floor), a 4-connected patch of raised cells.
     let g = CELL_PX as usize;
     let (cw, ch) = (w.div_ceil(g), h.div_ceil(g));
-    let cell_pts = Buckets::new(
-        cw * ch,
-        cloud
-            .points
-            .iter()
-            .map(|q| (q.pixel[1] as usize / g) * cw + q.pixel[0] as usize / g),
-    );
+    // The cell a point falls in.
+    let cell_of = |i: u32| {
+        let q = &cloud.points[i as usize];
+        (q.pixel[1] as usize / g) * cw + q.pixel[0] as usize / g
+    };
+    let cell_pts = Buckets::new(cw * ch, (0..cloud.points.len() as u32).map(cell_of));
     let cell_label: Vec<usize> = (0..cw * ch)
         .map(|c| label_of_px((c % cw) * g + g / 2, (c / cw) * g + g / 2))
         .collect();
@@ -407,10 +406,6 @@ pub fn classify_regions(
     let mut cell_rock = vec![0u16; cw * ch];
     let mut split_unit = vec![false; next_unit];
     let mut in_group = vec![usize::MAX; next_unit];
-    let cell_of = |i: u32| {
-        let q = &cloud.points[i as usize];
-        (q.pixel[1] as usize / g) * cw + q.pixel[0] as usize / g
-    };
     let groups: Vec<Vec<usize>> = groups.into_values().collect();
     for (gi, us) in groups.iter().enumerate() {
         for &u in us {
