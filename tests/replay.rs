@@ -110,7 +110,7 @@ fn touches_another(
 /// true instance taller than 15 cm that stands alone (no other instance
 /// within 3 px) has at least 80% of it covered by one listed region.
 /// (Where mean-shift joins a faint rock to the floor, its outline comes from
-/// 8 px cells of the height map: blocky, but down to its flanks.)
+/// 6 px cells of the height map: blocky, but down to its flanks.)
 #[test]
 fn replay_finds_the_true_rocks() {
     let rec = sim_recording();
@@ -449,7 +449,7 @@ fn replay_results_are_reproducible() {
 /// Issue 7's targets on the committed recording (the default method, floor
 /// in `auto` mode), each loosened a little so that a change of scheduling
 /// or platform does not flake: measured 0.966 ore F1, 1.0 pile F1, 1.0
-/// class accuracy, 0.905 IoU, 0.91 cm, 8.0%, 9.3 mm, 0.002 deg, 0.0 mm.
+/// class accuracy, 0.915 IoU, 0.91 cm, 8.5%, 9.1 mm, 0.002 deg, 0.0 mm.
 #[test]
 fn replay_meets_the_rock_targets_on_the_committed_recording() {
     let rec = sim_recording();

@@ -4,7 +4,7 @@
 //!    into it. A region is a unit of its own (whole) when most of its points
 //!    stand off the floor (3 cm) and its `height_percentile` height clears
 //!    `height_threshold_m`. Inside a region that is mostly floor (mean-shift
-//!    joined a faint rock to it), 4-connected patches of 8 px cells whose
+//!    joined a faint rock to it), 4-connected patches of `CELL_PX` cells whose
 //!    points are mostly above the threshold are units.
 //! 2. Flanks. Every unit grows, highest cell first, into the cells of
 //!    floor-ish regions while their median height is above 3 cm: a rock's
@@ -51,8 +51,13 @@ pub const MAX_STEP_M: f64 = 0.04;
 /// the boundary, both surfaces rise by more than this (median). One rock
 /// split along a facet ridge falls away or stays level instead.
 pub const MIN_CREASE_M: f64 = 0.015;
-const CREASE_CELLS: usize = 3;
-const CELL_PX: u32 = 8;
+const CREASE_CELLS: usize = CREASE_PX / CELL_PX as usize;
+const CREASE_PX: usize = 24;
+/// Cells of the height map over the RGB image: about 3.5 ToF points each
+/// with the Helios2 over a 2048x1536 Triton image (8 px blocked the outline
+/// of a rock whose flanks come from the height map: matched-ore IoU 0.905
+/// against 0.914 at 6 px on winze-a, and lower on all nine test recordings).
+const CELL_PX: u32 = 6;
 /// Points lower than this above the floor are not part of a rock's fragment.
 const FRAGMENT_MIN_HEIGHT_M: f64 = 0.03;
 /// How far past its threshold edge_short_ratio must be to overrule the
@@ -677,7 +682,8 @@ pub const SADDLE_DEPTH_M: f64 = 0.06;
 pub const SADDLE_SHARE: f64 = 0.3;
 /// A top holding fewer cells than this above its saddle (a knob, a flying
 /// pixel) is part of its neighbour, however deep the saddle.
-const SADDLE_MIN_CELLS: u32 = 12;
+const SADDLE_MIN_CELLS: u32 = (SADDLE_MIN_PX / (CELL_PX * CELL_PX)) as u32;
+const SADDLE_MIN_PX: u32 = 768;
 
 /// Watershed of a group of cells by height, tops merged unless they are
 /// separate by the saddle rule: the basin (0..k) of each of `cells`, in
@@ -871,9 +877,9 @@ mod tests {
     const H: u32 = 100;
     const F: f32 = 400.0;
 
-    /// The segmentation's split, on a cell boundary (8 px cells), so that
+    /// The segmentation's split, on a cell boundary (6 px cells), so that
     /// the step rule sees no cell mixing both sides.
-    const SPLIT: f32 = 104.0;
+    const SPLIT: f32 = 102.0;
 
     /// A 200x100 view straight down from 5 m (1 px = 1.25 cm) of the surface
     /// `height(x_px, y_px)`, split by the segmentation at `SPLIT`.
