@@ -74,11 +74,10 @@ struct Buckets {
 }
 
 impl Buckets {
-    fn new(n: usize, keys: impl Iterator<Item = usize>) -> Buckets {
-        // Keys once: a key may be a lookup in a 3 Mpx label image.
-        let keys: Vec<u32> = keys.map(|k| k as u32).collect();
+    /// Item `i` goes to bucket `keys[i]` (< n).
+    fn new(n: usize, keys: &[u32]) -> Buckets {
         let mut start = vec![0u32; n + 1];
-        for &k in &keys {
+        for &k in keys {
             start[k as usize + 1] += 1;
         }
         for i in 0..n {
@@ -213,13 +212,14 @@ pub fn classify_regions(
         .par_iter()
         .map(|q| label_of_px(q.pixel[0] as usize, q.pixel[1] as usize) as u32)
         .collect();
-    let members = Buckets::new(n + 1, region_of.iter().map(|&l| l as usize));
+    let members = Buckets::new(n + 1, &region_of);
     let up = |i: u32| heights[i as usize] > p.height_threshold_m;
     // A region is a unit of its own when it stands off the floor (most of
     // its points above the fragment level) and its top, a high percentile,
     // clears the height threshold: a low rock's flanks are below the
     // threshold, so a majority vote at the threshold would call it floor.
     let whole: Vec<bool> = (0..=n)
+        .into_par_iter()
         .map(|l| members.get(l))
         .map(|m| {
             if m.len() < MIN_REGION_POINTS
@@ -248,7 +248,11 @@ pub fn classify_regions(
         let q = &cloud.points[i as usize];
         (q.pixel[1] as usize / g) * cw + q.pixel[0] as usize / g
     };
-    let cell_pts = Buckets::new(cw * ch, (0..cloud.points.len() as u32).map(cell_of));
+    let point_cell: Vec<u32> = (0..cloud.points.len() as u32)
+        .into_par_iter()
+        .map(|i| cell_of(i) as u32)
+        .collect();
+    let cell_pts = Buckets::new(cw * ch, &point_cell);
     let cell_label: Vec<usize> = (0..cw * ch)
         .map(|c| label_of_px((c % cw) * g + g / 2, (c / cw) * g + g / 2))
         .collect();
@@ -418,13 +422,13 @@ pub fn classify_regions(
         }
     }
     // Cells by group (the last bucket: cells of no group).
-    let group_cells = Buckets::new(
-        groups.len() + 1,
-        (0..cw * ch).map(|c| match unit_of_cell[c] {
-            0 => groups.len(),
-            u => in_group[u].min(groups.len()),
-        }),
-    );
+    let cell_group: Vec<u32> = (0..cw * ch)
+        .map(|c| match unit_of_cell[c] {
+            0 => groups.len() as u32,
+            u => in_group[u].min(groups.len()) as u32,
+        })
+        .collect();
+    let group_cells = Buckets::new(groups.len() + 1, &cell_group);
     for (gi, us) in groups.into_iter().enumerate() {
         // The group's cells, split where its surface holds two tops apart.
         let cells: Vec<usize> = group_cells.get(gi).iter().map(|&c| c as usize).collect();
