@@ -141,6 +141,19 @@ fn enclosed(labels: &[u16], w: usize, id: u16, bbox: [u32; 4]) -> Vec<usize> {
 /// A rock's pixel statistics: area, bounding box, sums of x and of y.
 type Stat = (u64, [u32; 4], u64, u64);
 
+/// The statistics of full-resolution pixels under the run `[a, e)` of row
+/// `y` of an image of `b` x `b` blocks.
+fn run_stat(a: usize, e: usize, y: usize, b: usize) -> Stat {
+    let (a, e, y, b) = (a as u64 * b as u64, e as u64 * b as u64, y as u64, b as u64);
+    let (y0, y1) = (y * b, y * b + b);
+    (
+        (e - a) * b,
+        [a as u32, y0 as u32, e as u32, y1 as u32],
+        b * ((a + e - 1) * (e - a) / 2),
+        (e - a) * ((y0 + y1 - 1) * b / 2),
+    )
+}
+
 fn add_stat(t: &mut Stat, s: &Stat) {
     t.0 += s.0;
     t.1 = [
@@ -206,7 +219,30 @@ pub fn classify_regions(
         .par_iter()
         .map(|q| floor.height(&q.p.cast::<f64>()))
         .collect();
-    let label_of_px = |x: usize, y: usize| seg.labels[y.min(h - 1) * w + x.min(w - 1)] as usize;
+    // Fast mode's labels are 2x2 blocks: every pass over pixels below reads
+    // one pixel a block (a quarter of the 3 Mpx), and the rock label image
+    // is replicated once at the end. Cells must hold whole blocks.
+    let b = if seg.block == 2
+        && w.is_multiple_of(2)
+        && h.is_multiple_of(2)
+        && CELL_PX.is_multiple_of(2)
+    {
+        2
+    } else {
+        1
+    };
+    let (lw, lh) = (w / b, h / b);
+    let lab: std::borrow::Cow<[u32]> = if b == 1 {
+        std::borrow::Cow::Borrowed(&seg.labels)
+    } else {
+        std::borrow::Cow::Owned(
+            (0..lw * lh)
+                .into_par_iter()
+                .map(|i| seg.labels[(i / lw) * b * w + (i % lw) * b])
+                .collect(),
+        )
+    };
+    let label_of_px = |x: usize, y: usize| lab[(y.min(h - 1) / b) * lw + x.min(w - 1) / b] as usize;
     let region_of: Vec<u32> = cloud
         .points
         .par_iter()
@@ -502,50 +538,41 @@ pub fn classify_regions(
     // integer sums, so the result does not depend on scheduling.
     let empty: Stat = (0, [u32::MAX, u32::MAX, 0, 0], 0, 0);
     const STRIP: usize = 64;
-    let mut labels = vec![0u16; w * h];
+    let mut labels = vec![0u16; lw * lh];
     let strips: Vec<Vec<Stat>> = labels
-        .par_chunks_mut(STRIP * w)
+        .par_chunks_mut(STRIP * lw)
         .enumerate()
         .map(|(k, out)| {
             let mut stats = vec![empty; rock_pts.len()];
-            // Runs of one label, row by row: this loop sees 3 Mpx, most of
-            // them floor. A whole region's run is one rock; a run in a region
-            // holding raised patches is split at cell borders.
-            for (r, row) in out.chunks_mut(w).enumerate() {
+            // Runs of one label, row by row: this loop sees every pixel (or
+            // block), most of them floor. A whole region's run is one rock; a
+            // run in a region holding raised patches is split at cell borders.
+            let gb = g / b;
+            for (r, row) in out.chunks_mut(lw).enumerate() {
                 let y = k * STRIP + r;
-                let seg_row = &seg.labels[y * w..(y + 1) * w];
-                let cy = (y / g) * cw;
+                let seg_row = &lab[y * lw..(y + 1) * lw];
+                let cy = (y * b / g) * cw;
                 let mut x = 0;
-                while x < w {
+                while x < lw {
                     let l = seg_row[x] as usize;
                     let mut e = x + 1;
-                    while e < w && seg_row[e] as usize == l {
+                    while e < lw && seg_row[e] as usize == l {
                         e += 1;
                     }
-                    let mut put = |a: usize, b: usize, id: u16| {
+                    let mut put = |a: usize, e: usize, id: u16| {
                         if id == 0 {
                             return;
                         }
-                        row[a..b].fill(id);
-                        let (a, b, yy) = (a as u64, b as u64, y as u64);
-                        let s = &mut stats[id as usize - 1];
-                        s.0 += b - a;
-                        s.1 = [
-                            s.1[0].min(a as u32),
-                            s.1[1].min(y as u32),
-                            s.1[2].max(b as u32),
-                            s.1[3].max(y as u32 + 1),
-                        ];
-                        s.2 += (a + b - 1) * (b - a) / 2;
-                        s.3 += yy * (b - a);
+                        row[a..e].fill(id);
+                        add_stat(&mut stats[id as usize - 1], &run_stat(a, e, y, b));
                     };
                     if whole[l] && !split_unit[l] {
                         put(x, e, rock_of_unit[l]);
                     } else {
                         let mut a = x;
                         while a < e {
-                            let b = ((a / g + 1) * g).min(e);
-                            let c = cy + a / g;
+                            let end = ((a / gb + 1) * gb).min(e);
+                            let c = cy + a / gb;
                             if whole[l] {
                                 // A split region: each cell of its group's
                                 // rocks; others (a cell goes by its centre)
@@ -554,12 +581,12 @@ pub fn classify_regions(
                                 let own = r > 0
                                     && unit_of_cell[c] != 0
                                     && in_group[unit_of_cell[c]] == in_group[l];
-                                put(a, b, if own { r } else { rock_of_unit[l] });
+                                put(a, end, if own { r } else { rock_of_unit[l] });
                             } else if claimed[c] {
                                 // A claimed cell covers its pixels outside whole regions.
-                                put(a, b, cell_rock[c]);
+                                put(a, end, cell_rock[c]);
                             }
-                            a = b;
+                            a = end;
                         }
                     }
                     x = e;
@@ -576,12 +603,13 @@ pub fn classify_regions(
     }
     // A piece that hugs a larger rock (a shaded rim, a lit knob, a sliver
     // of its flank the segmentation cut off) is part of it.
+    let in_blocks = |bx: [u32; 4]| bx.map(|v| v / b as u32);
     let into = hugging(
         &labels,
-        w,
-        h,
+        lw,
+        lh,
         &stats.iter().map(|s| s.0).collect::<Vec<_>>(),
-        &stats.iter().map(|s| s.1).collect::<Vec<_>>(),
+        &stats.iter().map(|s| in_blocks(s.1)).collect::<Vec<_>>(),
     );
     if into.iter().enumerate().any(|(k, &t)| t != k) {
         let mut merged: Vec<Option<(Vec<u32>, Stat)>> =
@@ -615,15 +643,13 @@ pub fn classify_regions(
     let holes: Vec<Vec<usize>> = stats
         .par_iter()
         .enumerate()
-        .map(|(k, s)| enclosed(&labels, w, (k + 1) as u16, s.1))
+        .map(|(k, s)| enclosed(&labels, lw, (k + 1) as u16, in_blocks(s.1)))
         .collect();
     for (k, hole) in holes.into_iter().enumerate() {
-        let s = &mut stats[k];
         for i in hole {
             labels[i] = (k + 1) as u16;
-            s.0 += 1;
-            s.2 += (i % w) as u64;
-            s.3 += (i / w) as u64;
+            let (x, y) = (i % lw, i / lw);
+            add_stat(&mut stats[k], &run_stat(x, x + 1, y, b));
         }
     }
     let mut regions: Vec<RegionResult> = rock_pts
@@ -647,7 +673,7 @@ pub fn classify_regions(
     // The edge feature of each rock over its own outline and surface (the
     // floor is region 1 here), then the edge rule joins the flatness rule.
     let features = edge_lengths_by(
-        |i| labels[i] as u32 + 1,
+        |i| labels[((i / w) / b) * lw + (i % w) / b] as u32 + 1,
         w,
         h,
         regions.len() as u32 + 1,
@@ -675,6 +701,11 @@ pub fn classify_regions(
             r.confidence *= 0.7;
         }
     }
+    let labels = if b == 1 {
+        labels
+    } else {
+        crate::segment::upsample(&labels, lw, w, h)
+    };
     Classified { regions, labels }
 }
 
@@ -686,7 +717,7 @@ pub const SADDLE_DEPTH_M: f64 = 0.06;
 pub const SADDLE_SHARE: f64 = 0.3;
 /// A top holding fewer cells than this above its saddle (a knob, a flying
 /// pixel) is part of its neighbour, however deep the saddle.
-const SADDLE_MIN_CELLS: u32 = (SADDLE_MIN_PX / (CELL_PX * CELL_PX)) as u32;
+const SADDLE_MIN_CELLS: u32 = SADDLE_MIN_PX / (CELL_PX * CELL_PX);
 const SADDLE_MIN_PX: u32 = 768;
 
 /// Watershed of a group of cells by height, tops merged unless they are
@@ -898,6 +929,7 @@ mod tests {
             regions: 2,
             method: "test",
             edges: None,
+            block: 1,
         };
         let n = (W * H) as usize;
         let edges = EdgeEvidence {
@@ -965,6 +997,34 @@ mod tests {
             }
         };
         assert_eq!(rocks(tent), 1);
+    }
+
+    #[test]
+    fn labels_in_blocks_give_the_same_rocks_as_pixel_by_pixel() {
+        // A dome and a flat rock with a knob, split by the segmentation at
+        // an even column: its labels are 2x2 blocks, read either way.
+        let (mut seg, edges, cloud) = scene(|u, v| {
+            let d = ((u - 50.0).powi(2) + (v - 50.0).powi(2)) / (40.0 * 40.0);
+            let dome = 0.3 * (1.0 - d).max(0.0).sqrt();
+            let r = ((u - 150.0).powi(2) + (v - 50.0).powi(2)).sqrt();
+            let flat = if r < 35.0 {
+                0.08 + 0.05 * (1.0 - r / 10.0).max(0.0)
+            } else {
+                0.0
+            };
+            dome.max(flat)
+        });
+        let floor = Plane {
+            normal: Vector3::new(0.0, 0.0, -1.0),
+            d: 5.0,
+        };
+        let p = ClassifyParams::from(&crate::config::ClassifyConfig::default());
+        let by_pixel = classify_regions(&seg, &edges, &cloud, &floor, &p);
+        seg.block = 2;
+        let by_block = classify_regions(&seg, &edges, &cloud, &floor, &p);
+        assert_eq!(by_pixel.regions.len(), 2, "{:?}", by_pixel.regions);
+        assert_eq!(by_pixel.labels, by_block.labels);
+        assert_eq!(by_pixel.regions, by_block.regions);
     }
 
     #[test]

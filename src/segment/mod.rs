@@ -27,6 +27,10 @@ pub struct Segmentation {
     /// The edges and the length parameter L, when the edge stage ran: the
     /// classifier measures edge_short_ratio on its own regions.
     pub edges: Option<EdgeEvidence>,
+    /// Labels come in `block` x `block` squares of one label (2 in fast
+    /// mode, whose labels are replicated from the half-size image; 1
+    /// otherwise): a consumer may read every `block`-th pixel.
+    pub block: u32,
 }
 
 /// What the edge stage hands on.
@@ -53,6 +57,7 @@ pub fn whole_frame(image: &RgbImage) -> Segmentation {
         regions: 1,
         method: "whole-frame",
         edges: None,
+        block: 1,
     }
 }
 
@@ -270,6 +275,10 @@ pub fn mean_shift(image: &RgbImage, p: &MeanShiftParams) -> Result<Segmented, Se
                 Mode::Fast => "mean-shift fast",
             },
             edges: None,
+            block: match p.mode {
+                Mode::Fast if w % 2 == 0 && h % 2 == 0 => 2,
+                _ => 1,
+            },
         },
         map,
         filtered,
@@ -424,7 +433,7 @@ fn regions_of_modes(
 
 /// Pixel replication of a half-size image to `w` x `h`: a connected region
 /// stays connected, and each boundary moves by at most one pixel.
-fn upsample<T: Copy + Send + Sync>(half: &[T], hw: usize, w: usize, h: usize) -> Vec<T> {
+pub(crate) fn upsample<T: Copy + Send + Sync>(half: &[T], hw: usize, w: usize, h: usize) -> Vec<T> {
     use rayon::prelude::*;
     let mut out = vec![half[0]; w * h];
     out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
