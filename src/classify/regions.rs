@@ -254,6 +254,12 @@ pub fn classify_regions(
     // its points above the fragment level) and its top, a high percentile,
     // clears the height threshold: a low rock's flanks are below the
     // threshold, so a majority vote at the threshold would call it floor.
+    // The `height_percentile` top of a set of points (non-empty).
+    let top = |idx: &[u32]| {
+        let mut hs: Vec<f64> = idx.iter().map(|&i| heights[i as usize]).collect();
+        let k = ((hs.len() - 1) as f64 * p.height_percentile / 100.0).round() as usize;
+        *hs.select_nth_unstable_by(k, f64::total_cmp).1
+    };
     let whole: Vec<bool> = (0..=n)
         .into_par_iter()
         .map(|l| members.get(l))
@@ -267,9 +273,7 @@ pub fn classify_regions(
             {
                 return false;
             }
-            let mut hs: Vec<f64> = m.iter().map(|&i| heights[i as usize]).collect();
-            let k = ((hs.len() - 1) as f64 * p.height_percentile / 100.0).round() as usize;
-            *hs.select_nth_unstable_by(k, f64::total_cmp).1 > p.height_threshold_m
+            top(m) > p.height_threshold_m
         })
         .collect();
 
@@ -440,12 +444,6 @@ pub fn classify_regions(
     // Each rock's fragment, as point indices (a hugging piece joins it
     // below); rocks are measured once, at the end, in parallel.
     let mut rock_pts: Vec<Vec<u32>> = Vec::new();
-    // The `height_percentile` top of a fragment, from the heights at hand.
-    let top = |idx: &[u32]| {
-        let mut hs: Vec<f64> = idx.iter().map(|&i| heights[i as usize]).collect();
-        let k = ((hs.len() - 1) as f64 * p.height_percentile / 100.0).round() as usize;
-        *hs.select_nth_unstable_by(k, f64::total_cmp).1
-    };
     // Per cell, the rock its pixels outside whole regions (and, in a split
     // group, all its pixels) belong to.
     let mut cell_rock = vec![0u16; cw * ch];
