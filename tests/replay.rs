@@ -448,8 +448,8 @@ fn replay_results_are_reproducible() {
 /// regions' own outlines, and the tallest rocks are found.
 /// Issue 7's targets on the committed recording (the default method, floor
 /// in `auto` mode), each loosened a little so that a change of scheduling
-/// or platform does not flake: measured 0.966 ore F1, 1.0 pile F1, 1.0
-/// class accuracy, 0.915 IoU, 0.91 cm, 8.5%, 9.1 mm, 0.002 deg, 0.0 mm.
+/// or platform does not flake: measured 1.0 ore F1, 1.0 pile F1, 1.0
+/// class accuracy, 0.931 IoU, 0.84 cm, 6.8%, 2.9 mm, 0.002 deg, 0.0 mm.
 #[test]
 fn replay_meets_the_rock_targets_on_the_committed_recording() {
     let rec = sim_recording();

@@ -711,7 +711,7 @@ pub fn classify_regions(
 /// them lies at least this far below the lower top, and at least
 /// `SADDLE_SHARE` of its height: rocks that touch meet well down their
 /// flanks, while a rock's facets and a pile's stones dip a few centimetres.
-pub const SADDLE_DEPTH_M: f64 = 0.06;
+pub const SADDLE_DEPTH_M: f64 = 0.045;
 pub const SADDLE_SHARE: f64 = 0.3;
 /// A top holding fewer cells than this above its saddle (a knob, a flying
 /// pixel) is part of its neighbour, however deep the saddle.
