@@ -5,8 +5,9 @@
 //! occluded underside is filled down to the floor, as a rock on the floor
 //! is), and half of the shadow behind each point, seen from the cameras at
 //! the RGB frame's origin, is taken as rock (the hidden flank lies between
-//! a vertical drop and the grazing ray). Centroid: of that solid. Extent: the columns' principal axes on the
-//! floor, plus the height. Crack point: straight above the centroid on the
+//! a vertical drop and the grazing ray). Centroid: of that solid. Extent:
+//! the principal axes of the columns that were seen, on the floor, plus the
+//! height. Crack point: straight above the centroid on the
 //! top surface, at the median height of the points within `CRACK_RADIUS_M`
 //! of that vertical; its normal is the fragment's local plane there.
 
