@@ -250,16 +250,16 @@ pub fn classify_regions(
         .collect();
     let members = Buckets::new(n + 1, &region_of);
     let up = |i: u32| heights[i as usize] > p.height_threshold_m;
-    // A region is a unit of its own when it stands off the floor (most of
-    // its points above the fragment level) and its top, a high percentile,
-    // clears the height threshold: a low rock's flanks are below the
-    // threshold, so a majority vote at the threshold would call it floor.
     // The `height_percentile` top of a set of points (non-empty).
     let top = |idx: &[u32]| {
         let mut hs: Vec<f64> = idx.iter().map(|&i| heights[i as usize]).collect();
         let k = ((hs.len() - 1) as f64 * p.height_percentile / 100.0).round() as usize;
         *hs.select_nth_unstable_by(k, f64::total_cmp).1
     };
+    // A region is a unit of its own when it stands off the floor (most of
+    // its points above the fragment level) and its top clears the height
+    // threshold: a low rock's flanks are below the threshold, so a majority
+    // vote at the threshold would call it floor.
     let whole: Vec<bool> = (0..=n)
         .into_par_iter()
         .map(|l| members.get(l))
@@ -283,14 +283,11 @@ pub fn classify_regions(
     // floor), a 4-connected patch of raised cells.
     let g = CELL_PX as usize;
     let (cw, ch) = (w.div_ceil(g), h.div_ceil(g));
-    // The cell a point falls in.
-    let cell_of = |i: u32| {
-        let q = &cloud.points[i as usize];
-        (q.pixel[1] as usize / g) * cw + q.pixel[0] as usize / g
-    };
-    let point_cell: Vec<u32> = (0..cloud.points.len() as u32)
-        .into_par_iter()
-        .map(|i| cell_of(i) as u32)
+    // The cell each point falls in.
+    let point_cell: Vec<u32> = cloud
+        .points
+        .par_iter()
+        .map(|q| ((q.pixel[1] as usize / g) * cw + q.pixel[0] as usize / g) as u32)
         .collect();
     let cell_pts = Buckets::new(cw * ch, &point_cell);
     let cell_label: Vec<usize> = (0..cw * ch)
@@ -482,7 +479,7 @@ pub fn classify_regions(
         // A point whose cell is another unit's (a cell goes by its centre)
         // takes a neighbouring cell's basin, or the first.
         let basin_of_point = |i: u32, map: &std::collections::HashMap<usize, u32>| {
-            let c = cell_of(i);
+            let c = point_cell[i as usize] as usize;
             if let Some(&b) = map.get(&c) {
                 return b;
             }
