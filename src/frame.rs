@@ -97,13 +97,20 @@ impl TofFrame {
         Some(Point3::new(mm(0), mm(1), mm(2)) / 1000.0)
     }
 
-    /// Decodes every pixel to metres in the ToF frame.
+    /// Decodes every pixel to metres in the ToF frame (in parallel: 300k
+    /// pixels a frame).
     pub fn decode(&self) -> TofCloud {
+        use rayon::prelude::*;
+        let (mut points, mut intensity) = (Vec::new(), Vec::new());
+        self.raw
+            .par_iter()
+            .map(|&px| (self.decode_pixel(px), px[3]))
+            .unzip_into_vecs(&mut points, &mut intensity);
         TofCloud {
             width: self.width,
             height: self.height,
-            points: self.raw.iter().map(|&px| self.decode_pixel(px)).collect(),
-            intensity: self.raw.iter().map(|px| px[3]).collect(),
+            points,
+            intensity,
         }
     }
 }

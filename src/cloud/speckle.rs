@@ -29,40 +29,41 @@ pub fn drop_isolated(cloud: &mut TofCloud) -> usize {
         .par_iter()
         .map(|p| p.map_or(f32::NAN, |p| p.z))
         .collect();
-    let isolated: Vec<bool> = z
-        .par_chunks(w)
-        .enumerate()
-        .flat_map_iter(|(y, row)| {
-            let z = &z;
-            let rows = [y.checked_sub(1), Some(y), (y + 1 < h).then_some(y + 1)];
-            (0..w).map(move |x| {
-                let v = row[x];
-                if v.is_nan() {
-                    return false;
-                }
-                let tol = AGREE_M.max(AGREE_RELATIVE * v);
-                let (x0, x1) = (x.saturating_sub(1), (x + 1).min(w - 1));
-                let mut agree = 0;
-                for yy in rows.iter().flatten() {
-                    let r = &z[yy * w..(yy + 1) * w];
-                    for (xx, &q) in r.iter().enumerate().take(x1 + 1).skip(x0) {
-                        if (xx != x || *yy != y) && (q - v).abs() <= tol {
-                            agree += 1;
-                        }
-                    }
-                }
-                agree < MIN_AGREEING
-            })
-        })
-        .collect();
-    let mut dropped = 0;
-    for (p, iso) in cloud.points.iter_mut().zip(isolated) {
-        if iso {
-            *p = None;
-            dropped += 1;
+    // Rows in parallel, each writing its own row of the verdict: indexed
+    // output, so no pass gathers pieces afterwards.
+    let mut isolated = vec![false; w * h];
+    isolated.par_chunks_mut(w).enumerate().for_each(|(y, out)| {
+        let row = |yy: Option<usize>| yy.map(|yy| &z[yy * w..(yy + 1) * w]);
+        let (above, here, below) = (
+            row(y.checked_sub(1)),
+            &z[y * w..(y + 1) * w],
+            row((y + 1 < h).then_some(y + 1)),
+        );
+        for (x, o) in out.iter_mut().enumerate() {
+            let v = here[x];
+            if v.is_nan() {
+                continue;
+            }
+            let tol = AGREE_M.max(AGREE_RELATIVE * v);
+            let (x0, x1) = (x.saturating_sub(1), (x + 1).min(w - 1));
+            let near = |r: &[f32], skip: Option<usize>| {
+                (x0..=x1)
+                    .filter(|&xx| Some(xx) != skip && (r[xx] - v).abs() <= tol)
+                    .count()
+            };
+            let agree = above.map_or(0, |r| near(r, None))
+                + near(here, Some(x))
+                + below.map_or(0, |r| near(r, None));
+            *o = agree < MIN_AGREEING;
         }
-    }
-    dropped
+    });
+    cloud
+        .points
+        .par_iter_mut()
+        .zip(&isolated)
+        .filter(|(_, &iso)| iso)
+        .map(|(p, _)| *p = None)
+        .count()
 }
 
 #[cfg(test)]
