@@ -300,23 +300,61 @@ pub fn edge_lengths(
 
 /// `edge_lengths` over any labelling of the `fw` x `fh` image: `label(i)`
 /// is pixel i's label (1..=n). Only edge pixels are looked at, so callers
-/// with labels of another type need not convert the whole image.
+/// with labels of another type need not convert the whole image. Bands of
+/// rows in parallel; the counts are integer sums, whatever the order.
 pub fn edge_lengths_by(
-    label: impl Fn(usize) -> u32,
+    label: impl Fn(usize) -> u32 + Sync,
     fw: usize,
     fh: usize,
     n: u32,
     edges: &EdgeMap,
     length: u32,
 ) -> Vec<EdgeLengths> {
-    let (w, h, s) = (edges.width, edges.height, edges.scale);
-    let mut out = vec![EdgeLengths::default(); n as usize];
+    use rayon::prelude::*;
+    const BAND_ROWS: usize = 32;
+    let w = edges.width;
+    let zero = || vec![EdgeLengths::default(); n as usize];
+    if w == 0 {
+        return zero();
+    }
+    edges
+        .chain
+        .par_chunks(w * BAND_ROWS)
+        .enumerate()
+        .fold(zero, |mut out, (band, chain)| {
+            let first = band * w * BAND_ROWS;
+            count_band(&label, (fw, fh), edges, length, (first, chain), &mut out);
+            out
+        })
+        .reduce(zero, |mut a, b| {
+            for (x, y) in a.iter_mut().zip(b) {
+                x.edge_px += y.edge_px;
+                x.short_px += y.short_px;
+                for (p, q) in x.histogram.iter_mut().zip(y.histogram) {
+                    *p += q;
+                }
+            }
+            a
+        })
+}
+
+/// `edge_lengths_by` over the edge-map pixels `first..` whose chain ids are
+/// `chain`, added to `out`.
+fn count_band(
+    label: &impl Fn(usize) -> u32,
+    (fw, fh): (usize, usize),
+    edges: &EdgeMap,
+    length: u32,
+    (first, chain): (usize, &[u32]),
+    out: &mut [EdgeLengths],
+) {
+    let (w, s) = (edges.width, edges.scale);
     let mut seen: Vec<u32> = Vec::with_capacity(8);
-    for i in 0..w * h {
-        let c = edges.chain[i];
+    for (k, &c) in chain.iter().enumerate() {
         if c == 0 {
             continue;
         }
+        let i = first + k;
         let len = edges.chain_length[c as usize - 1] * s as u32;
         let bin = CHAIN_BINS.iter().position(|&b| len < b).unwrap_or(5);
         let (x0, y0) = ((i % w) * s, (i / w) * s);
@@ -338,7 +376,6 @@ pub fn edge_lengths_by(
             e.histogram[bin] += 1;
         }
     }
-    out
 }
 
 #[cfg(test)]
