@@ -6,6 +6,13 @@ mod cli;
 use clap::Parser;
 use std::process::ExitCode;
 
+/// Every frame pair allocates and frees tens of megabytes (clouds, label
+/// images): mimalloc keeps that memory for the next pair, where glibc's
+/// malloc handed it back to the kernel and took the page faults again
+/// (a tenth of the analysis time; `cargo bench --bench pipeline`).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> ExitCode {
     let args = cli::Cli::parse();
     cli::logging::init(args.verbose);
