@@ -170,6 +170,9 @@ impl Analyser {
         }
     }
 
+    /// This frame's floor plane: `in_rgb` are ToF points in the RGB frame
+    /// (all of them, or an even sample: `RgbView::floor_sample`), `cloud`
+    /// the ToF cloud the marks are read from.
     pub fn floor_plane(
         &mut self,
         pair: &FramePair,
@@ -244,22 +247,24 @@ impl Analyser {
             "frame {}: {specks} isolated ToF returns dropped",
             pair.index
         );
-        // Every valid point in the RGB frame, once: projection and the floor
-        // fit both work there.
-        let in_rgb = self.calibration.points_to_rgb(&tof);
-        let projected = cloud::project_points(&in_rgb, &self.calibration.rgb, w, h);
-        if in_rgb.is_empty() {
+        // Every valid point into the RGB frame, once: projection and the
+        // floor fit both work there.
+        let cloud::RgbView {
+            valid,
+            floor_sample,
+            projected,
+        } = cloud::view_from_rgb(&tof, &self.calibration, w, h);
+        if valid == 0 {
             warnings.push("ToF frame has no valid points".to_string());
         } else if projected.points.is_empty() {
             warnings.push(format!(
-                "calibration maps none of the {} ToF points into the {w}x{h} RGB image",
-                in_rgb.len()
+                "calibration maps none of the {valid} ToF points into the {w}x{h} RGB image"
             ));
         }
-        let floor = if in_rgb.is_empty() {
+        let floor = if valid == 0 {
             None
         } else {
-            match self.floor_plane(pair, &tof, &in_rgb) {
+            match self.floor_plane(pair, &tof, &floor_sample) {
                 Ok(f) => Some(f),
                 Err(e) => {
                     warnings.push(e);
@@ -272,7 +277,7 @@ impl Analyser {
                 let c = classify(seg, &projected, &f.plane, &self.params);
                 (c.regions, c.labels)
             }
-            _ => (Vec::new(), vec![0u16; (w * h) as usize]),
+            _ => (Vec::new(), crate::classify::RockLabels::empty(w, h)),
         };
         for wmsg in &warnings {
             tracing::warn!("frame {}: {wmsg}", pair.index);

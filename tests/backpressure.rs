@@ -222,7 +222,7 @@ fn frame_without_valid_points_gives_empty_result_and_warning() {
         "{:?}",
         out.result.warnings
     );
-    assert!(out.labels.iter().all(|&l| l == 0));
+    assert!(out.labels.ids.iter().all(|&l| l == 0));
 }
 
 #[test]

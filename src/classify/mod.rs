@@ -47,11 +47,57 @@ impl From<&crate::config::ClassifyConfig> for ClassifyParams {
     }
 }
 
-/// The rocks of one frame and their label image (`id` per pixel, 0 = none).
+/// The rocks of one frame and their label image.
 #[derive(Clone, Debug)]
 pub struct Classified {
     pub regions: Vec<RegionResult>,
-    pub labels: Vec<u16>,
+    pub labels: RockLabels,
+}
+
+/// A rock label image: the `id` of the rock at each pixel, 0 where none is.
+/// Held as `block` x `block` squares of one id (2 when fast mode segmented
+/// at half size, so every decision was made per block): expanded to every
+/// pixel only where it is written, a 6 MB copy a frame the analysis need
+/// not make.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RockLabels {
+    pub width: u32,
+    pub height: u32,
+    /// Divides `width` and `height`.
+    pub block: u32,
+    /// Row-major, `width / block` per row.
+    pub ids: Vec<u16>,
+}
+
+impl RockLabels {
+    /// No rock anywhere.
+    pub fn empty(width: u32, height: u32) -> RockLabels {
+        RockLabels {
+            width,
+            height,
+            block: 1,
+            ids: vec![0; width as usize * height as usize],
+        }
+    }
+
+    pub fn at(&self, x: u32, y: u32) -> u16 {
+        let b = self.block;
+        self.ids[((y / b) * (self.width / b) + x / b) as usize]
+    }
+
+    /// One id per pixel, row-major.
+    pub fn full(&self) -> Vec<u16> {
+        match self.block {
+            1 => self.ids.clone(),
+            b => crate::segment::upsample(
+                &self.ids,
+                (self.width / b) as usize,
+                self.width as usize,
+                self.height as usize,
+                b as usize,
+            ),
+        }
+    }
 }
 
 /// Grid of point cells over the RGB image.
@@ -236,7 +282,15 @@ fn classify_cells(
         r.bbox_px = s.1;
         r.centroid_px = [s.2 / s.0 as f64, s.3 / s.0 as f64];
     }
-    Classified { regions, labels }
+    Classified {
+        regions,
+        labels: RockLabels {
+            width: w,
+            height: h,
+            block: 1,
+            ids: labels,
+        },
+    }
 }
 
 /// Margin of a value past a threshold mapped to [0.5, 1].
@@ -278,5 +332,38 @@ pub(crate) fn decide(id: u32, f: &Fragment, n_points: usize, p: &ClassifyParams)
         passes_grizzly: p
             .grizzly_aperture_m
             .map(|a| f.size_m[1].min(f.size_m[2]) < a),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::RockLabels;
+
+    #[test]
+    fn rock_labels_in_blocks_read_and_expand_like_every_pixel() {
+        // 6x4 pixels in 2x2 blocks: rock 1 on the left block column, 2 at
+        // the bottom right.
+        let labels = RockLabels {
+            width: 6,
+            height: 4,
+            block: 2,
+            ids: vec![1, 0, 0, 1, 0, 2],
+        };
+        let full = labels.full();
+        assert_eq!(full.len(), 24);
+        for y in 0..4 {
+            for x in 0..6 {
+                let want = match (x / 2, y / 2) {
+                    (0, _) => 1,
+                    (2, 1) => 2,
+                    _ => 0,
+                };
+                assert_eq!(labels.at(x, y), want, "({x}, {y})");
+                assert_eq!(full[(y * 6 + x) as usize], want, "({x}, {y})");
+            }
+        }
+        let none = RockLabels::empty(5, 3);
+        assert_eq!(none.full(), vec![0; 15]);
+        assert_eq!(none.at(4, 2), 0);
     }
 }

@@ -74,7 +74,8 @@ struct Buckets {
 }
 
 impl Buckets {
-    /// Item `i` goes to bucket `keys[i]` (< n).
+    /// Item `i` goes to bucket `keys[i]` (< n); each bucket lists its items
+    /// in ascending order.
     fn new(n: usize, keys: &[u32]) -> Buckets {
         let mut start = vec![0u32; n + 1];
         for &k in keys {
@@ -93,7 +94,12 @@ impl Buckets {
     }
 
     fn get(&self, k: usize) -> &[u32] {
-        &self.items[self.start[k] as usize..self.start[k + 1] as usize]
+        &self.items[self.span(k)]
+    }
+
+    /// Where bucket `k` lies in `items` (and in anything laid out like it).
+    fn span(&self, k: usize) -> std::ops::Range<usize> {
+        self.start[k] as usize..self.start[k + 1] as usize
     }
 }
 
@@ -212,16 +218,9 @@ pub fn classify_regions(
 ) -> Classified {
     let (w, h) = (seg.width as usize, seg.height as usize);
     let n = seg.regions as usize;
-    // Per point, in parallel: its height, and its region (a read of the
-    // 3 Mpx label image per point, the costliest lookup here).
-    let heights: Vec<f64> = cloud
-        .points
-        .par_iter()
-        .map(|q| floor.height(&q.p.cast::<f64>()))
-        .collect();
     // Fast mode's labels are 2x2 blocks: every pass over pixels below reads
     // one pixel a block (a quarter of the 3 Mpx), and the rock label image
-    // is replicated once at the end. Cells must hold whole blocks.
+    // stays in blocks. Cells must hold whole blocks.
     let b = if seg.block == 2
         && w.is_multiple_of(2)
         && h.is_multiple_of(2)
@@ -232,24 +231,51 @@ pub fn classify_regions(
         1
     };
     let (lw, lh) = (w / b, h / b);
-    let lab: std::borrow::Cow<[u32]> = if b == 1 {
-        std::borrow::Cow::Borrowed(&seg.labels)
-    } else {
-        std::borrow::Cow::Owned(
-            (0..lw * lh)
-                .into_par_iter()
-                .map(|i| seg.labels[(i / lw) * b * w + (i % lw) * b])
-                .collect(),
-        )
-    };
-    let label_of_px = |x: usize, y: usize| lab[(y.min(h - 1) / b) * lw + x.min(w - 1) / b] as usize;
-    let region_of: Vec<u32> = cloud
+    // The segmentation label of block (x, y) is its top-left pixel's.
+    let label_of_block = |x: usize, y: usize| seg.labels[y * b * w + x * b] as usize;
+    let label_of_px = |x: usize, y: usize| label_of_block(x.min(w - 1) / b, y.min(h - 1) / b);
+    // Cells of CELL_PX pixels: their points, median height, and the unit
+    // they belong to. A unit is a whole raised region, or, inside a
+    // region that is mostly floor (mean-shift joined a faint rock to the
+    // floor), a 4-connected patch of raised cells.
+    let g = CELL_PX as usize;
+    let (cw, ch) = (w.div_ceil(g), h.div_ceil(g));
+    // Per point, in one parallel pass: its height, its region (a read of
+    // the label image) and its cell.
+    let (heights, (region_of, point_cell)): (Vec<f64>, (Vec<u32>, Vec<u32>)) = cloud
         .points
         .par_iter()
-        .map(|q| label_of_px(q.pixel[0] as usize, q.pixel[1] as usize) as u32)
-        .collect();
+        .map(|q| {
+            let [x, y] = q.pixel.map(|v| v as usize);
+            (
+                floor.height(&q.p.cast::<f64>()),
+                (label_of_px(x, y) as u32, ((y / g) * cw + x / g) as u32),
+            )
+        })
+        .unzip();
     let members = Buckets::new(n + 1, &region_of);
-    let up = |i: u32| heights[i as usize] > p.height_threshold_m;
+    // Per region: its points, and those standing off the floor.
+    let counts: Vec<[u32; 2]> = region_of
+        .par_iter()
+        .zip(&heights)
+        .fold(
+            || vec![[0u32; 2]; n + 1],
+            |mut c, (&l, &v)| {
+                c[l as usize][0] += 1;
+                c[l as usize][1] += (v > FRAGMENT_MIN_HEIGHT_M) as u32;
+                c
+            },
+        )
+        .reduce(
+            || vec![[0u32; 2]; n + 1],
+            |mut a, b| {
+                for (x, y) in a.iter_mut().zip(b) {
+                    x[0] += y[0];
+                    x[1] += y[1];
+                }
+                a
+            },
+        );
     // The `height_percentile` top of a set of points (non-empty).
     let top = |idx: &[u32]| {
         let mut hs: Vec<f64> = idx.iter().map(|&i| heights[i as usize]).collect();
@@ -262,53 +288,45 @@ pub fn classify_regions(
     // vote at the threshold would call it floor.
     let whole: Vec<bool> = (0..=n)
         .into_par_iter()
-        .map(|l| members.get(l))
-        .map(|m| {
-            if m.len() < MIN_REGION_POINTS
-                || 2 * m
-                    .iter()
-                    .filter(|&&i| heights[i as usize] > FRAGMENT_MIN_HEIGHT_M)
-                    .count()
-                    <= m.len()
-            {
-                return false;
-            }
-            top(m) > p.height_threshold_m
+        .map(|l| {
+            let [all, off] = counts[l];
+            all as usize >= MIN_REGION_POINTS
+                && 2 * off > all
+                && top(members.get(l)) > p.height_threshold_m
         })
         .collect();
 
-    // Cells of CELL_PX pixels: their points, median height, and the unit
-    // they belong to. A unit is a whole raised region, or, inside a
-    // region that is mostly floor (mean-shift joined a faint rock to the
-    // floor), a 4-connected patch of raised cells.
-    let g = CELL_PX as usize;
-    let (cw, ch) = (w.div_ceil(g), h.div_ceil(g));
-    // The cell each point falls in.
-    let point_cell: Vec<u32> = cloud
-        .points
-        .par_iter()
-        .map(|q| ((q.pixel[1] as usize / g) * cw + q.pixel[0] as usize / g) as u32)
-        .collect();
     let cell_pts = Buckets::new(cw * ch, &point_cell);
     let cell_label: Vec<usize> = (0..cw * ch)
+        .into_par_iter()
         .map(|c| label_of_px((c % cw) * g + g / 2, (c / cw) * g + g / 2))
         .collect();
-    let cell_height: Vec<Option<f64>> = (0..cw * ch)
+    // Each cell's median height, and whether most of its points are up.
+    // Heights laid out by cell first: each cell then reads one short run.
+    let by_cell: Vec<f64> = cell_pts
+        .items
+        .par_iter()
+        .map(|&i| heights[i as usize])
+        .collect();
+    let (mut cell_height, mut cell_up) = (Vec::new(), Vec::new());
+    (0..cw * ch)
         .into_par_iter()
-        .map_init(Vec::new, |scratch: &mut Vec<f64>, c| {
-            let m = cell_pts.get(c);
-            (!m.is_empty()).then(|| {
-                scratch.clear();
-                scratch.extend(m.iter().map(|&i| heights[i as usize]));
-                median(scratch)
-            })
+        .map(|c| {
+            let hs = &by_cell[cell_pts.span(c)];
+            if hs.is_empty() {
+                return (None, false);
+            }
+            let ups = hs.iter().filter(|&&v| v > p.height_threshold_m).count();
+            let mut buf = [0.0f64; 16];
+            let m = if hs.len() <= buf.len() {
+                buf[..hs.len()].copy_from_slice(hs);
+                median(&mut buf[..hs.len()])
+            } else {
+                median(&mut hs.to_vec())
+            };
+            (Some(m), 2 * ups > hs.len())
         })
-        .collect();
-    let cell_up: Vec<bool> = (0..cw * ch)
-        .into_par_iter()
-        .map(|c| cell_pts.get(c))
-        .map(|m| !m.is_empty() && 2 * m.iter().filter(|&&i| up(i)).count() > m.len())
-        .collect();
+        .unzip_into_vecs(&mut cell_height, &mut cell_up);
     // Unit ids: 1..=n are regions; n+1.. are raised-cell patches.
     let mut unit_of_cell = vec![0usize; cw * ch];
     let mut next_unit = n + 1;
@@ -460,32 +478,39 @@ pub fn classify_regions(
         })
         .collect();
     let group_cells = Buckets::new(groups.len() + 1, &cell_group);
-    for (gi, us) in groups.into_iter().enumerate() {
-        // The group's cells, split where its surface holds two tops apart.
-        let cells: Vec<usize> = group_cells.get(gi).iter().map(|&c| c as usize).collect();
-        let basin = split_at_saddles(&cells, &cell_height, cw, ch);
+    // Each group's basins (pure, so the groups go in parallel), then rock
+    // ids in group order.
+    let group_basins: Vec<(Vec<usize>, Vec<u32>)> = (0..groups.len())
+        .into_par_iter()
+        .map(|gi| {
+            let cells: Vec<usize> = group_cells.get(gi).iter().map(|&c| c as usize).collect();
+            let basin = split_at_saddles(&cells, &cell_height, cw, ch);
+            (cells, basin)
+        })
+        .collect();
+    // The basin of each cell of the group at hand; `u32::MAX` elsewhere.
+    let mut basin_at = vec![u32::MAX; cw * ch];
+    for ((us, (cells, basin)), gi) in groups.into_iter().zip(group_basins).zip(0..) {
+        debug_assert_eq!(cells.len(), group_cells.get(gi).len());
         let basins = basin
             .iter()
             .copied()
             .filter(|&b| b != u32::MAX)
             .max()
             .map_or(1, |m| m as usize + 1);
-        let mut basin_of_cell: std::collections::HashMap<usize, u32> = cells
-            .iter()
-            .copied()
-            .zip(basin.iter().copied())
-            .filter(|&(_, b)| b != u32::MAX)
-            .collect();
+        for (&c, &b) in cells.iter().zip(&basin) {
+            basin_at[c] = b;
+        }
         // A point whose cell is another unit's (a cell goes by its centre)
         // takes a neighbouring cell's basin, or the first.
-        let basin_of_point = |i: u32, map: &std::collections::HashMap<usize, u32>| {
+        let basin_of_point = |i: u32, at: &[u32]| {
             let c = point_cell[i as usize] as usize;
-            if let Some(&b) = map.get(&c) {
-                return b;
+            if at[c] != u32::MAX {
+                return at[c];
             }
             neighbours8(c, cw, ch)
-                .find_map(|j| map.get(&j).copied())
-                .unwrap_or(0)
+                .find(|&j| at[j] != u32::MAX)
+                .map_or(0, |j| at[j])
         };
         let mut idx_by_basin: Vec<Vec<u32>> = vec![Vec::new(); basins];
         for &u in &us {
@@ -494,7 +519,7 @@ pub fn classify_regions(
                 // may take in a rim of floor, whose points would widen the extent.
                 if heights[i as usize] > FRAGMENT_MIN_HEIGHT_M {
                     let b = if basins > 1 {
-                        basin_of_point(i, &basin_of_cell)
+                        basin_of_point(i, &basin_at)
                     } else {
                         0
                     };
@@ -520,7 +545,11 @@ pub fn classify_regions(
             rock_of_unit[u] = first;
             split_unit[u] = basins > 1;
         }
-        for (c, b) in basin_of_cell.drain() {
+        for &c in &cells {
+            let b = std::mem::replace(&mut basin_at[c], u32::MAX);
+            if b == u32::MAX {
+                continue;
+            }
             cell_rock[c] = if id_of_basin[b as usize] > 0 {
                 id_of_basin[b as usize]
             } else {
@@ -545,13 +574,12 @@ pub fn classify_regions(
             let gb = g / b;
             for (r, row) in out.chunks_mut(lw).enumerate() {
                 let y = k * STRIP + r;
-                let seg_row = &lab[y * lw..(y + 1) * lw];
                 let cy = (y * b / g) * cw;
                 let mut x = 0;
                 while x < lw {
-                    let l = seg_row[x] as usize;
+                    let l = label_of_block(x, y);
                     let mut e = x + 1;
-                    while e < lw && seg_row[e] as usize == l {
+                    while e < lw && label_of_block(e, y) == l {
                         e += 1;
                     }
                     let mut put = |a: usize, e: usize, id: u16| {
@@ -696,12 +724,15 @@ pub fn classify_regions(
             r.confidence *= 0.7;
         }
     }
-    let labels = if b == 1 {
-        labels
-    } else {
-        crate::segment::upsample(&labels, lw, w, h)
-    };
-    Classified { regions, labels }
+    Classified {
+        regions,
+        labels: super::RockLabels {
+            width: w as u32,
+            height: h as u32,
+            block: b as u32,
+            ids: labels,
+        },
+    }
 }
 
 /// Two tops of one group of cells are two rocks when the saddle between
@@ -720,10 +751,35 @@ const SADDLE_MIN_PX: u32 = 768;
 /// order; `u32::MAX` for cells without a height. Plain data in, plain data
 /// out.
 fn split_at_saddles(cells: &[usize], height: &[Option<f64>], cw: usize, ch: usize) -> Vec<u32> {
-    let mut slot = std::collections::HashMap::with_capacity(cells.len());
-    for (k, &c) in cells.iter().enumerate() {
-        slot.insert(c, k);
+    // Each cell's place in `cells`, on the grid of the group's bounding box
+    // (a hash map here cost a tenth of the classification).
+    let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
+    for &c in cells {
+        let (x, y) = (c % cw, c / cw);
+        (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
     }
+    let bw = x1.saturating_sub(x0) + 1;
+    let mut slot = vec![
+        u32::MAX;
+        if cells.is_empty() {
+            0
+        } else {
+            bw * (y1 - y0 + 1)
+        }
+    ];
+    let local = |c: usize| (c / cw - y0) * bw + c % cw - x0;
+    for (k, &c) in cells.iter().enumerate() {
+        slot[local(c)] = k as u32;
+    }
+    let in_group = |j: usize| {
+        let (x, y) = (j % cw, j / cw);
+        let s = if (x0..=x1).contains(&x) && (y0..=y1).contains(&y) {
+            slot[local(j)]
+        } else {
+            u32::MAX
+        };
+        (s != u32::MAX).then_some(s as usize)
+    };
     let mut order: Vec<usize> = (0..cells.len())
         .filter(|&k| height[cells[k]].is_some())
         .collect();
@@ -742,7 +798,7 @@ fn split_at_saddles(cells: &[usize], height: &[Option<f64>], cw: usize, ch: usiz
         let h = height[cells[k]].unwrap();
         let mut roots: Vec<usize> = Vec::new();
         for j in neighbours8(cells[k], cw, ch) {
-            if let Some(&j) = slot.get(&j) {
+            if let Some(j) = in_group(j) {
                 if done[j] {
                     let r = root(&mut parent, j);
                     if !roots.contains(&r) {
@@ -775,15 +831,19 @@ fn split_at_saddles(cells: &[usize], height: &[Option<f64>], cw: usize, ch: usiz
         size[main] += 1;
     }
     // Basins numbered by their first cell in `cells` order.
-    let mut number = std::collections::HashMap::new();
+    let mut number = vec![u32::MAX; cells.len()];
+    let mut basins = 0;
     (0..cells.len())
         .map(|k| {
             if !done[k] {
                 return u32::MAX;
             }
             let r = root(&mut parent, k);
-            let next = number.len() as u32;
-            *number.entry(r).or_insert(next)
+            if number[r] == u32::MAX {
+                number[r] = basins;
+                basins += 1;
+            }
+            number[r]
         })
         .collect()
 }
@@ -901,7 +961,7 @@ mod tests {
     use super::*;
     use crate::cloud::ProjectedPoint;
     use crate::segment::edges::EdgeMap;
-    use nalgebra::{Point2, Point3, Vector3};
+    use nalgebra::{Point3, Vector3};
 
     const W: u32 = 200;
     const H: u32 = 100;
@@ -943,7 +1003,6 @@ mod tests {
                 let (u, v) = ((i as u32 % W) as f32, (i as u32 / W) as f32);
                 let z = 5.0 - height(u, v);
                 ProjectedPoint {
-                    px: Point2::new(u, v),
                     pixel: [u as u32, v as u32],
                     p: Point3::new((u - 100.0) * z / F, (v - 50.0) * z / F, z),
                 }
@@ -1018,7 +1077,8 @@ mod tests {
         seg.block = 2;
         let by_block = classify_regions(&seg, &edges, &cloud, &floor, &p);
         assert_eq!(by_pixel.regions.len(), 2, "{:?}", by_pixel.regions);
-        assert_eq!(by_pixel.labels, by_block.labels);
+        assert_eq!(by_block.labels.block, 2);
+        assert_eq!(by_pixel.labels.full(), by_block.labels.full());
         assert_eq!(by_pixel.regions, by_block.regions);
     }
 

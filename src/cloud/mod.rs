@@ -8,4 +8,4 @@ pub mod project;
 pub mod speckle;
 
 pub use floor::{fit_floor, FloorError, FloorFit, FloorParams, Plane};
-pub use project::{project_points, ProjectedCloud, ProjectedPoint};
+pub use project::{view_from_rgb, ProjectedCloud, ProjectedPoint, RgbView};

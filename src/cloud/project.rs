@@ -5,15 +5,14 @@
 //! cell of `zbuffer_px` pixels, only points within `depth_tolerance_m` of the
 //! nearest one; the rest are not assigned to any pixel.
 
-use crate::calib::Intrinsics;
-use nalgebra::{Point2, Point3};
+use crate::calib::Calibration;
+use crate::frame::TofCloud;
+use nalgebra::Point3;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ProjectedPoint {
-    /// Image coordinates in the RGB image (sub-pixel; OpenCV's convention,
-    /// pixel centres on integers).
-    pub px: Point2<f32>,
-    /// The pixel it falls in: `px` rounded.
+    /// The RGB pixel it falls in (its projection rounded; OpenCV's
+    /// convention, pixel centres on integers).
     pub pixel: [u32; 2],
     /// The point in the RGB camera frame, metres.
     pub p: Point3<f32>,
@@ -34,73 +33,151 @@ pub struct ProjectedCloud {
 pub const ZBUFFER_PX: u32 = 4;
 pub const DEPTH_TOLERANCE_M: f32 = 0.05;
 
-/// Projects valid ToF points, already transformed into the RGB camera
-/// frame (the caller needs them there for the floor fit too), through the
-/// RGB intrinsics.
-pub fn project_points(
-    points_rgb: &[Point3<f64>],
-    intr: &Intrinsics,
-    width: u32,
-    height: u32,
-) -> ProjectedCloud {
+/// The ToF cloud in the RGB camera's frame, and as the RGB camera sees it.
+#[derive(Clone, Debug, Default)]
+pub struct RgbView {
+    /// Valid ToF points.
+    pub valid: usize,
+    /// Every `valid / FLOOR_SAMPLE`-th valid ToF point (all of them in a
+    /// sparse cloud) in the RGB camera frame, in ToF pixel order, inside the
+    /// RGB image or not: what the floor fit works on.
+    pub floor_sample: Vec<Point3<f64>>,
+    pub projected: ProjectedCloud,
+}
+
+/// Points the floor fit sees, about: its least squares are as good on this
+/// many as on 300k, and a copy of every point in f64 was a third of the
+/// projection's cost.
+pub const FLOOR_SAMPLE: usize = 60_000;
+
+/// ToF rows per parallel task: a few dozen tasks a frame.
+const ROWS_PER_TASK: usize = 16;
+
+/// Transforms every valid point of a ToF cloud into the RGB frame and
+/// projects it through the RGB intrinsics into a `width` x `height` image.
+/// One pass over the cloud in parallel (rows of it), the z-buffer's nearest
+/// range per cell kept with atomic minima (the result does not depend on
+/// the order), then the hidden points dropped, each block of rows alone.
+pub fn view_from_rgb(cloud: &TofCloud, cal: &Calibration, width: u32, height: u32) -> RgbView {
     use rayon::prelude::*;
-    // The lens model per point is the cost here: in parallel, order kept.
-    let mut candidates: Vec<ProjectedPoint> = points_rgb
-        .par_iter()
-        .filter_map(|p| {
-            let px = intr.project(p)?;
-            let (u, v) = ((px.x + 0.5).floor(), (px.y + 0.5).floor());
-            (u >= 0.0 && v >= 0.0 && u < width as f64 && v < height as f64).then(|| {
-                ProjectedPoint {
-                    px: px.cast::<f32>(),
-                    pixel: [u as u32, v as u32],
-                    p: p.cast::<f32>(),
-                }
-            })
-        })
-        .collect();
-    let outside = points_rgb.len() - candidates.len();
+    use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
+    let r = cal.tof_to_rgb.rotation.to_rotation_matrix().into_inner();
+    let t = cal.tof_to_rgb.translation.vector;
+    let intr = &cal.rgb;
     let gw = width.div_ceil(ZBUFFER_PX) as usize;
     let gh = height.div_ceil(ZBUFFER_PX) as usize;
     let cell = |q: &ProjectedPoint| {
-        (q.pixel[1] as usize / ZBUFFER_PX as usize) * gw + q.pixel[0] as usize / ZBUFFER_PX as usize
+        (q.pixel[1] / ZBUFFER_PX) as usize * gw + (q.pixel[0] / ZBUFFER_PX) as usize
     };
-    let mut nearest = vec![f32::INFINITY; gw * gh];
-    for q in &candidates {
-        let c = cell(q);
-        let r = q.p.coords.norm();
-        if r < nearest[c] {
-            nearest[c] = r;
-        }
-    }
-    let before = candidates.len();
-    candidates.retain(|q| q.p.coords.norm() <= nearest[cell(q)] + DEPTH_TOLERANCE_M);
-    ProjectedCloud {
-        width,
-        height,
-        occluded: before - candidates.len(),
-        points: candidates,
-        outside,
+    // Ranges are positive, and positive floats order as their bits do.
+    let nearest: Vec<AtomicU32> = (0..gw * gh)
+        .map(|_| AtomicU32::new(f32::INFINITY.to_bits()))
+        .collect();
+    let task = (cloud.width as usize).max(1) * ROWS_PER_TASK;
+    // Valid points before each task's rows: the floor sample takes every
+    // `stride`-th valid point of the whole cloud.
+    let counts: Vec<usize> = cloud
+        .points
+        .par_chunks(task)
+        .map(|rows| rows.iter().filter(|p| p.is_some()).count())
+        .collect();
+    let valid: usize = counts.iter().sum();
+    let stride = (valid / FLOOR_SAMPLE).max(1);
+    let firsts: Vec<usize> = counts
+        .iter()
+        .scan(0, |before, &n| {
+            let first = *before;
+            *before += n;
+            Some(first)
+        })
+        .collect();
+    let mut blocks: Vec<(Vec<Point3<f64>>, Vec<ProjectedPoint>)> = cloud
+        .points
+        .par_chunks(task)
+        .zip(firsts)
+        .map(|(rows, first)| {
+            let mut sample = Vec::with_capacity(rows.len() / stride + 1);
+            let mut seen = Vec::with_capacity(rows.len());
+            for (k, p) in rows.iter().flatten().enumerate() {
+                let q = Point3::from(r * p.cast::<f64>().coords + t);
+                if (first + k).is_multiple_of(stride) {
+                    sample.push(q);
+                }
+                let Some(px) = intr.project(&q) else {
+                    continue;
+                };
+                // The pixel is `px` rounded; inside the image that is a
+                // truncation (a call to `floor` per point cost a tenth here).
+                let (u, v) = (px.x + 0.5, px.y + 0.5);
+                if u >= 0.0 && v >= 0.0 && u < width as f64 && v < height as f64 {
+                    let pp = ProjectedPoint {
+                        pixel: [u as u32, v as u32],
+                        p: q.cast::<f32>(),
+                    };
+                    nearest[cell(&pp)].fetch_min(pp.p.coords.norm().to_bits(), Relaxed);
+                    seen.push(pp);
+                }
+            }
+            (sample, seen)
+        })
+        .collect();
+    let inside: usize = blocks.iter().map(|b| b.1.len()).sum();
+    blocks.par_iter_mut().for_each(|(_, seen)| {
+        seen.retain(|q| {
+            q.p.coords.norm() <= f32::from_bits(nearest[cell(q)].load(Relaxed)) + DEPTH_TOLERANCE_M
+        })
+    });
+    let (sample_blocks, seen_blocks): (Vec<_>, Vec<_>) = blocks.into_iter().unzip();
+    let points = seen_blocks.concat();
+    RgbView {
+        valid,
+        floor_sample: sample_blocks.concat(),
+        projected: ProjectedCloud {
+            width,
+            height,
+            occluded: inside - points.len(),
+            outside: valid - inside,
+            points,
+        },
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::calib::Calibration;
     use nalgebra::{Matrix3, Rotation3, Vector3};
 
-    /// Projects ToF-frame points through a rig with the ToF 65 mm below.
-    fn project_tof(points_tof: &[Point3<f64>]) -> ProjectedCloud {
+    /// A rig with the ToF 65 mm below the RGB camera.
+    fn rig() -> Calibration {
         let k = Matrix3::new(1000.0, 0.0, 500.0, 0.0, 1000.0, 400.0, 0.0, 0.0, 1.0);
-        let rig = Calibration::new(
+        Calibration::new(
             k,
             [0.0; 5],
             Rotation3::identity(),
             Vector3::new(0.0, 0.065, 0.0),
+        )
+    }
+
+    fn cloud(width: u32, height: u32, points: Vec<Option<Point3<f32>>>) -> TofCloud {
+        TofCloud {
+            width,
+            height,
+            intensity: vec![0; points.len()],
+            points,
+        }
+    }
+
+    /// Projects ToF-frame points (one ToF row of them) through `rig()`.
+    fn project_tof(points_tof: &[Point3<f64>]) -> ProjectedCloud {
+        let points = points_tof.iter().map(|p| Some(p.cast::<f32>())).collect();
+        let view = view_from_rgb(&cloud(points_tof.len() as u32, 1, points), &rig(), 1000, 800);
+        assert_eq!(view.valid, points_tof.len());
+        assert_eq!(
+            view.floor_sample.len(),
+            points_tof.len(),
+            "a sparse cloud, all of it"
         );
-        let in_rgb: Vec<Point3<f64>> = points_tof.iter().map(|p| rig.to_rgb(p)).collect();
-        project_points(&in_rgb, &rig.rgb, 1000, 800)
+        view.projected
     }
 
     #[test]
@@ -108,7 +185,7 @@ mod tests {
         // X_rgb = X_tof + (0, 0.065, 0): (0.2, -0.065, 4) -> (0.2, 0, 4) -> (550, 400).
         let pc = project_tof(&[Point3::new(0.2, -0.065, 4.0)]);
         assert_eq!(pc.points.len(), 1);
-        assert!((pc.points[0].px - Point2::new(550.0, 400.0)).norm() < 1e-3);
+        assert_eq!(pc.points[0].pixel, [550, 400]);
     }
 
     #[test]
@@ -120,6 +197,51 @@ mod tests {
         assert_eq!(pc.points.len(), 1);
         assert_eq!(pc.occluded, 1);
         assert!((pc.points[0].p.z - 3.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_point_hidden_by_one_in_another_block_of_rows_is_not_assigned() {
+        // The far point in ToF row 0, the near one on the same RGB ray in
+        // row 40: different parallel tasks, one z-buffer.
+        let (w, h) = (8u32, 48u32);
+        let mut points = vec![None; (w * h) as usize];
+        points[3] = Some(Point3::new(0.1 * 4.0 / 3.0, -0.065, 4.0));
+        points[(40 * w + 5) as usize] = Some(Point3::new(0.1, -0.065, 3.0));
+        let view = view_from_rgb(&cloud(w, h, points), &rig(), 1000, 800);
+        assert_eq!(view.valid, 2);
+        assert_eq!(view.projected.points.len(), 1);
+        assert_eq!(view.projected.occluded, 1);
+        assert!((view.projected.points[0].p.z - 3.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn the_floor_sample_is_an_even_sample_of_a_full_cloud() {
+        // A Helios2-sized floor 4 m below, a few pixels without depth.
+        let (w, h) = (640u32, 480u32);
+        let points: Vec<Option<Point3<f32>>> = (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as f32, (i / w) as f32);
+                (i % 97 != 0).then(|| Point3::new((x - 320.0) / 160.0, (y - 240.0) / 160.0, 4.0))
+            })
+            .collect();
+        let valid = points.iter().filter(|p| p.is_some()).count();
+        let view = view_from_rgb(&cloud(w, h, points), &rig(), 1000, 800);
+        assert_eq!(view.valid, valid);
+        let stride = valid / FLOOR_SAMPLE;
+        assert!(stride >= 2, "the test needs a cloud to sample");
+        assert_eq!(view.floor_sample.len(), valid.div_ceil(stride));
+        // Even: every band of rows of the cloud is in it.
+        for band in 0..8 {
+            let (y0, y1) = (-1.5 + band as f64 * 0.375, -1.5 + (band + 1) as f64 * 0.375);
+            let n = view
+                .floor_sample
+                .iter()
+                .filter(|p| p.y - 0.065 >= y0 && p.y - 0.065 < y1)
+                .count();
+            assert!(n.abs_diff(view.floor_sample.len() / 8) < 100, "band {band}: {n}");
+        }
+        let pc = &view.projected;
+        assert_eq!(pc.points.len() + pc.outside + pc.occluded, valid);
     }
 
     #[test]

@@ -18,7 +18,7 @@ pub struct Processed {
     pub width: u32,
     pub height: u32,
     /// Region `id` per RGB pixel, 0 where no listed region is.
-    pub labels: Vec<u16>,
+    pub labels: crate::classify::RockLabels,
     /// When the later frame of the pair reached the daemon.
     pub arrived: std::time::Instant,
     /// The RGB image the result was computed from (for overlays).
@@ -111,7 +111,7 @@ impl Sink for LabelDir {
     }
     fn publish(&mut self, frame: &Processed) -> Result<(), PublishError> {
         let img: ImageBuffer<Luma<u16>, Vec<u16>> =
-            ImageBuffer::from_raw(frame.width, frame.height, frame.labels.clone())
+            ImageBuffer::from_raw(frame.width, frame.height, frame.labels.full())
                 .ok_or_else(|| err(self, "label buffer does not match the image size"))?;
         let path = self.dir.join(format!("{:06}.png", frame.result.frame));
         img.save(&path)

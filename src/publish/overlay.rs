@@ -23,7 +23,7 @@ pub fn draw(rgb: &RgbImage, frame: &Processed, intr: &Intrinsics, shrink: u32) -
         .iter()
         .map(|r| (r.id as u16, r.class))
         .collect();
-    let at = |x: u32, y: u32| frame.labels[(y * w + x) as usize];
+    let at = |x: u32, y: u32| frame.labels.at(x, y);
     let (ow, oh) = out.dimensions();
     for y in 0..oh {
         for x in 0..ow {

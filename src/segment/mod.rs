@@ -247,7 +247,7 @@ pub fn mean_shift(image: &RgbImage, p: &MeanShiftParams) -> Result<Segmented, Se
             tracing::debug!("mean-shift fast {w}x{h}: half-size modes {:?}", t.elapsed());
             let (half_labels, n) =
                 regions_of_modes(&modes, hw, hh, p.hr as f32, p.min_region.div_ceil(4));
-            let labels = upsample(&half_labels, hw, w, h);
+            let labels = upsample(&half_labels, hw, w, h, 2);
             let map = if w == 2 * hw && h == 2 * hh {
                 RegionMap::of_replicated(&half_labels, hw, n, &modes)
             } else {
@@ -431,15 +431,22 @@ fn regions_of_modes(
     (labels, kept)
 }
 
-/// Pixel replication of a half-size image to `w` x `h`: a connected region
-/// stays connected, and each boundary moves by at most one pixel.
-pub(crate) fn upsample<T: Copy + Send + Sync>(half: &[T], hw: usize, w: usize, h: usize) -> Vec<T> {
+/// Pixel replication of an image of `block` x `block` squares (`sw` per
+/// row) to `w` x `h`: a connected region stays connected, and each boundary
+/// moves by less than a block.
+pub(crate) fn upsample<T: Copy + Send + Sync>(
+    small: &[T],
+    sw: usize,
+    w: usize,
+    h: usize,
+    block: usize,
+) -> Vec<T> {
     use rayon::prelude::*;
-    let mut out = vec![half[0]; w * h];
+    let mut out = vec![small[0]; w * h];
     out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-        let src = &half[(y / 2) * hw..(y / 2) * hw + hw];
+        let src = &small[(y / block) * sw..(y / block) * sw + sw];
         for (x, o) in row.iter_mut().enumerate() {
-            *o = src[x / 2];
+            *o = src[x / block];
         }
     });
     out
