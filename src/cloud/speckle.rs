@@ -22,48 +22,49 @@ pub fn drop_isolated(cloud: &mut TofCloud) -> usize {
     if w == 0 || h == 0 || cloud.points.len() != w * h {
         return 0;
     }
-    // Depths alone, NaN where invalid (a NaN never agrees): a dense array
-    // the neighbour tests read without unpacking options.
-    let z: Vec<f32> = cloud
-        .points
-        .par_iter()
-        .map(|p| p.map_or(f32::NAN, |p| p.z))
-        .collect();
-    // Rows in parallel, each writing its own row of the verdict: indexed
-    // output, so no pass gathers pieces afterwards.
-    let mut isolated = vec![false; w * h];
-    isolated.par_chunks_mut(w).enumerate().for_each(|(y, out)| {
-        let row = |yy: Option<usize>| yy.map(|yy| &z[yy * w..(yy + 1) * w]);
-        let (above, here, below) = (
-            row(y.checked_sub(1)),
-            &z[y * w..(y + 1) * w],
-            row((y + 1 < h).then_some(y + 1)),
-        );
-        for (x, o) in out.iter_mut().enumerate() {
-            let v = here[x];
-            if v.is_nan() {
-                continue;
+    // Depths alone, NaN where invalid (a NaN never agrees), framed by a
+    // border of NaN: every pixel then has eight neighbours to read.
+    let pw = w + 2;
+    let mut z = vec![f32::NAN; pw * (h + 2)];
+    z.par_chunks_mut(pw)
+        .skip(1)
+        .zip(cloud.points.par_chunks(w))
+        .for_each(|(zr, pr)| {
+            for (o, p) in zr[1..=w].iter_mut().zip(pr) {
+                *o = p.map_or(f32::NAN, |p| p.z);
             }
-            let tol = AGREE_M.max(AGREE_RELATIVE * v);
-            let (x0, x1) = (x.saturating_sub(1), (x + 1).min(w - 1));
-            let near = |r: &[f32], skip: Option<usize>| {
-                (x0..=x1)
-                    .filter(|&xx| Some(xx) != skip && (r[xx] - v).abs() <= tol)
-                    .count()
-            };
-            let agree = above.map_or(0, |r| near(r, None))
-                + near(here, Some(x))
-                + below.map_or(0, |r| near(r, None));
-            *o = agree < MIN_AGREEING;
-        }
-    });
+        });
+    // Rows in parallel, each dropping its own points.
     cloud
         .points
-        .par_iter_mut()
-        .zip(&isolated)
-        .filter(|(_, &iso)| iso)
-        .map(|(p, _)| *p = None)
-        .count()
+        .par_chunks_mut(w)
+        .enumerate()
+        .map(|(y, row)| {
+            let [above, here, below] = [y, y + 1, y + 2].map(|r| &z[r * pw..(r + 1) * pw]);
+            let mut dropped = 0;
+            for (x, p) in row.iter_mut().enumerate() {
+                let v = here[x + 1];
+                if v.is_nan() {
+                    continue;
+                }
+                let tol = AGREE_M.max(AGREE_RELATIVE * v);
+                let near = |q: f32| ((q - v).abs() <= tol) as usize;
+                let agree = near(above[x])
+                    + near(above[x + 1])
+                    + near(above[x + 2])
+                    + near(here[x])
+                    + near(here[x + 2])
+                    + near(below[x])
+                    + near(below[x + 1])
+                    + near(below[x + 2]);
+                if agree < MIN_AGREEING {
+                    *p = None;
+                    dropped += 1;
+                }
+            }
+            dropped
+        })
+        .sum()
 }
 
 #[cfg(test)]
