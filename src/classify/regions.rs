@@ -77,8 +77,13 @@ impl Buckets {
     /// Item `i` goes to bucket `keys[i]` (< n); each bucket lists its items
     /// in ascending order.
     fn new(n: usize, keys: &[u32]) -> Buckets {
+        Buckets::some(n, keys.len(), |i| Some(keys[i]))
+    }
+
+    /// Item `i` of `0..len` goes to bucket `key(i)` (< n), or to none.
+    fn some(n: usize, len: usize, key: impl Fn(usize) -> Option<u32>) -> Buckets {
         let mut start = vec![0u32; n + 1];
-        for &k in keys {
+        for k in (0..len).filter_map(&key) {
             start[k as usize + 1] += 1;
         }
         for i in 0..n {
@@ -86,9 +91,11 @@ impl Buckets {
         }
         let mut fill = start.clone();
         let mut items = vec![0u32; start[n] as usize];
-        for (i, &k) in keys.iter().enumerate() {
-            items[fill[k as usize] as usize] = i as u32;
-            fill[k as usize] += 1;
+        for i in 0..len {
+            if let Some(k) = key(i) {
+                items[fill[k as usize] as usize] = i as u32;
+                fill[k as usize] += 1;
+            }
         }
         Buckets { start, items }
     }
@@ -253,7 +260,6 @@ pub fn classify_regions(
             )
         })
         .unzip();
-    let members = Buckets::new(n + 1, &region_of);
     // Per region: its points, and those standing off the floor.
     let counts: Vec<[u32; 2]> = region_of
         .par_iter()
@@ -276,24 +282,29 @@ pub fn classify_regions(
                 a
             },
         );
+    // Regions that stand off the floor: most of their points are above the
+    // fragment level. Only their points are gathered (the floor's region
+    // holds most of the cloud).
+    let standing: Vec<bool> = counts
+        .iter()
+        .map(|&[all, off]| all as usize >= MIN_REGION_POINTS && 2 * off > all)
+        .collect();
+    let members = Buckets::some(n + 1, region_of.len(), |i| {
+        let l = region_of[i];
+        standing[l as usize].then_some(l)
+    });
     // The `height_percentile` top of a set of points (non-empty).
     let top = |idx: &[u32]| {
         let mut hs: Vec<f64> = idx.iter().map(|&i| heights[i as usize]).collect();
         let k = ((hs.len() - 1) as f64 * p.height_percentile / 100.0).round() as usize;
         *hs.select_nth_unstable_by(k, f64::total_cmp).1
     };
-    // A region is a unit of its own when it stands off the floor (most of
-    // its points above the fragment level) and its top clears the height
-    // threshold: a low rock's flanks are below the threshold, so a majority
-    // vote at the threshold would call it floor.
+    // A region is a unit of its own when it stands off the floor and its
+    // top clears the height threshold: a low rock's flanks are below the
+    // threshold, so a majority vote at the threshold would call it floor.
     let whole: Vec<bool> = (0..=n)
         .into_par_iter()
-        .map(|l| {
-            let [all, off] = counts[l];
-            all as usize >= MIN_REGION_POINTS
-                && 2 * off > all
-                && top(members.get(l)) > p.height_threshold_m
-        })
+        .map(|l| standing[l] && top(members.get(l)) > p.height_threshold_m)
         .collect();
 
     let cell_pts = Buckets::new(cw * ch, &point_cell);
@@ -301,30 +312,29 @@ pub fn classify_regions(
         .into_par_iter()
         .map(|c| label_of_px((c % cw) * g + g / 2, (c / cw) * g + g / 2))
         .collect();
-    // Each cell's median height, and whether most of its points are up.
-    // Heights laid out by cell first: each cell then reads one short run.
-    let by_cell: Vec<f64> = cell_pts
-        .items
-        .par_iter()
-        .map(|&i| heights[i as usize])
-        .collect();
+    // Each cell's median height, and whether most of its points are up:
+    // a few points a cell, copied to the stack.
     let (mut cell_height, mut cell_up) = (Vec::new(), Vec::new());
     (0..cw * ch)
         .into_par_iter()
         .map(|c| {
-            let hs = &by_cell[cell_pts.span(c)];
-            if hs.is_empty() {
+            let m = cell_pts.get(c);
+            if m.is_empty() {
                 return (None, false);
             }
-            let ups = hs.iter().filter(|&&v| v > p.height_threshold_m).count();
             let mut buf = [0.0f64; 16];
-            let m = if hs.len() <= buf.len() {
-                buf[..hs.len()].copy_from_slice(hs);
-                median(&mut buf[..hs.len()])
+            let mut heap = Vec::new();
+            let hs: &mut [f64] = if m.len() <= buf.len() {
+                &mut buf[..m.len()]
             } else {
-                median(&mut hs.to_vec())
+                heap.resize(m.len(), 0.0);
+                &mut heap
             };
-            (Some(m), 2 * ups > hs.len())
+            for (v, &i) in hs.iter_mut().zip(m) {
+                *v = heights[i as usize];
+            }
+            let ups = hs.iter().filter(|&&v| v > p.height_threshold_m).count();
+            (Some(median(hs)), 2 * ups > m.len())
         })
         .unzip_into_vecs(&mut cell_height, &mut cell_up);
     // Unit ids: 1..=n are regions; n+1.. are raised-cell patches.
@@ -959,6 +969,23 @@ fn hugging(labels: &[u16], w: usize, h: usize, area: &[u64], bbox: &[[u32; 4]]) 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn buckets_hold_each_item_once_in_order() {
+        // Keys with empty buckets, a crowded one, and items in no bucket.
+        let keys: Vec<u32> = (0..10_000u32).map(|i| (i * 7919 % 13) * (i % 3)).collect();
+        let b = Buckets::some(40, keys.len(), |i| (keys[i] != 12).then_some(keys[i]));
+        for k in 0..40 {
+            let want: Vec<u32> = (0..keys.len() as u32)
+                .filter(|&i| keys[i as usize] == k as u32 && k != 12)
+                .collect();
+            assert_eq!(b.get(k), &want[..], "bucket {k}");
+        }
+        assert_eq!(b.items.len(), keys.iter().filter(|&&k| k != 12).count());
+        let all = Buckets::new(40, &keys);
+        assert_eq!(all.items.len(), keys.len());
+        assert_eq!(all.get(0).len(), keys.iter().filter(|&&k| k == 0).count());
+    }
     use crate::cloud::ProjectedPoint;
     use crate::segment::edges::EdgeMap;
     use nalgebra::{Point3, Vector3};
