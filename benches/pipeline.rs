@@ -1,9 +1,9 @@
 //! The whole per-pair work on one sim-frames pair: reading and decoding the
 //! recording, segmentation, the analysis (projection + floor +
-//! classification) for both segmenters, and the full threaded pipeline over
-//! the three committed pairs.
+//! classification) for both segmenters and step by step, and the full
+//! threaded pipeline over the three committed pairs.
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use oresight::classify::ClassifyParams;
 use oresight::config::Config;
 use oresight::pipeline::{self, Analyser, FloorSource, PipelineOptions};
@@ -55,6 +55,37 @@ fn bench(c: &mut Criterion) {
             b.iter(|| a.process(&pair, &seg))
         },
     );
+    // The analysis step by step, each on the previous step's output.
+    let (w, h) = pair.rgb.image.dimensions();
+    g.bench_function("analysis step: decode ToF", |b| {
+        b.iter(|| pair.tof.decode())
+    });
+    let decoded = pair.tof.decode();
+    g.bench_function("analysis step: drop isolated returns", |b| {
+        b.iter_batched(
+            || decoded.clone(),
+            |mut c| oresight::cloud::speckle::drop_isolated(&mut c),
+            BatchSize::LargeInput,
+        )
+    });
+    let mut tof = decoded.clone();
+    oresight::cloud::speckle::drop_isolated(&mut tof);
+    let cal = oresight::calib::load_calibration(&cfg.calibration).expect("calibration");
+    g.bench_function("analysis step: into the RGB frame and image", |b| {
+        b.iter(|| oresight::cloud::view_from_rgb(&tof, &cal, w, h))
+    });
+    let view = oresight::cloud::view_from_rgb(&tof, &cal, w, h);
+    g.bench_function("analysis step: floor plane (config's mode)", |b| {
+        let mut a = analyser(&cfg);
+        b.iter(|| a.floor_plane(&pair, &tof, &view.floor_sample).unwrap())
+    });
+    let floor = analyser(&cfg)
+        .floor_plane(&pair, &tof, &view.floor_sample)
+        .unwrap();
+    let params = ClassifyParams::from(&cfg.classify);
+    g.bench_function("analysis step: rocks from regions", |b| {
+        b.iter(|| oresight::classify::classify(&seg, &view.projected, &floor.plane, &params))
+    });
     let whole = oresight::segment::whole_frame(&pair.rgb.image);
     g.bench_function(
         "analyse one pair, whole-frame (project + floor + cells)",
