@@ -170,7 +170,12 @@ mod tests {
     /// Projects ToF-frame points (one ToF row of them) through `rig()`.
     fn project_tof(points_tof: &[Point3<f64>]) -> ProjectedCloud {
         let points = points_tof.iter().map(|p| Some(p.cast::<f32>())).collect();
-        let view = view_from_rgb(&cloud(points_tof.len() as u32, 1, points), &rig(), 1000, 800);
+        let view = view_from_rgb(
+            &cloud(points_tof.len() as u32, 1, points),
+            &rig(),
+            1000,
+            800,
+        );
         assert_eq!(view.valid, points_tof.len());
         assert_eq!(
             view.floor_sample.len(),
@@ -238,7 +243,10 @@ mod tests {
                 .iter()
                 .filter(|p| p.y - 0.065 >= y0 && p.y - 0.065 < y1)
                 .count();
-            assert!(n.abs_diff(view.floor_sample.len() / 8) < 100, "band {band}: {n}");
+            assert!(
+                n.abs_diff(view.floor_sample.len() / 8) < 100,
+                "band {band}: {n}"
+            );
         }
         let pc = &view.projected;
         assert_eq!(pc.points.len() + pc.outside + pc.occluded, valid);
