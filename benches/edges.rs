@@ -2,9 +2,13 @@
 //! 2048x1536 simulated winze frame (the stage after mean-shift), with the
 //! mean-shift fast mode alone alongside as the reference in the same run.
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use oresight::segment::{self, edges, mean_shift, MeanShiftParams, MergeParams, Mode};
 use oresight::sim::{self, Rig, SceneParams};
+
+/// The daemon's allocator (see `src/main.rs`), so the figures are its.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn bench(c: &mut Criterion) {
     let rig = Rig::from_seed(1, 5.0);
@@ -32,7 +36,15 @@ fn bench(c: &mut Criterion) {
     });
     g.bench_function(
         "edges + merging + feature 2048x1536 (segment_merged minus mean-shift)",
-        |b| b.iter(|| segment::merge_by_edges(&img, seg.clone(), &mp)),
+        // The copy of the mean-shift result it consumes is made outside the
+        // timing: the daemon hands it over, it does not copy it.
+        |b| {
+            b.iter_batched(
+                || seg.clone(),
+                |s| segment::merge_by_edges(&img, s, &mp),
+                BatchSize::LargeInput,
+            )
+        },
     );
     g.finish();
 }
