@@ -238,9 +238,11 @@ pub fn classify_regions(
         1
     };
     let (lw, lh) = (w / b, h / b);
+    // Blocks by shifts: a division per pixel read was a tenth of the time.
+    let sh = b.trailing_zeros();
     // The segmentation label of block (x, y) is its top-left pixel's.
-    let label_of_block = |x: usize, y: usize| seg.labels[y * b * w + x * b] as usize;
-    let label_of_px = |x: usize, y: usize| label_of_block(x.min(w - 1) / b, y.min(h - 1) / b);
+    let label_of_block = |x: usize, y: usize| seg.labels[((y << sh) * w) + (x << sh)] as usize;
+    let label_of_px = |x: usize, y: usize| label_of_block(x.min(w - 1) >> sh, y.min(h - 1) >> sh);
     // Cells of CELL_PX pixels: their points, median height, and the unit
     // they belong to. A unit is a whole raised region, or, inside a
     // region that is mostly floor (mean-shift joined a faint rock to the
@@ -602,10 +604,10 @@ pub fn classify_regions(
                     if whole[l] && !split_unit[l] {
                         put(x, e, rock_of_unit[l]);
                     } else {
-                        let mut a = x;
+                        // Cell by cell along the run.
+                        let (mut a, mut c) = (x, cy + x / gb);
                         while a < e {
-                            let end = ((a / gb + 1) * gb).min(e);
-                            let c = cy + a / gb;
+                            let end = ((c - cy + 1) * gb).min(e);
                             if whole[l] {
                                 // A split region: each cell of its group's
                                 // rocks; others (a cell goes by its centre)
@@ -619,7 +621,7 @@ pub fn classify_regions(
                                 // A claimed cell covers its pixels outside whole regions.
                                 put(a, end, cell_rock[c]);
                             }
-                            a = end;
+                            (a, c) = (end, c + 1);
                         }
                     }
                     x = e;
@@ -706,7 +708,7 @@ pub fn classify_regions(
     // The edge feature of each rock over its own outline and surface (the
     // floor is region 1 here), then the edge rule joins the flatness rule.
     let features = edge_lengths_by(
-        |i| labels[((i / w) / b) * lw + (i % w) / b] as u32 + 1,
+        |x, y| labels[(y >> sh) * lw + (x >> sh)] as u32 + 1,
         w,
         h,
         regions.len() as u32 + 1,

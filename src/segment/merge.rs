@@ -295,15 +295,22 @@ pub fn edge_lengths(
     edges: &EdgeMap,
     length: u32,
 ) -> Vec<EdgeLengths> {
-    edge_lengths_by(|i| labels[i], fw, labels.len() / fw, n, edges, length)
+    edge_lengths_by(
+        |x, y| labels[y * fw + x],
+        fw,
+        labels.len() / fw,
+        n,
+        edges,
+        length,
+    )
 }
 
-/// `edge_lengths` over any labelling of the `fw` x `fh` image: `label(i)`
-/// is pixel i's label (1..=n). Only edge pixels are looked at, so callers
+/// `edge_lengths` over any labelling of the `fw` x `fh` image: `label(x, y)`
+/// is the pixel's label (1..=n). Only edge pixels are looked at, so callers
 /// with labels of another type need not convert the whole image. Bands of
 /// rows in parallel; the counts are integer sums, whatever the order.
 pub fn edge_lengths_by(
-    label: impl Fn(usize) -> u32 + Sync,
+    label: impl Fn(usize, usize) -> u32 + Sync,
     fw: usize,
     fh: usize,
     n: u32,
@@ -322,8 +329,14 @@ pub fn edge_lengths_by(
         .par_chunks(w * BAND_ROWS)
         .enumerate()
         .fold(zero, |mut out, (band, chain)| {
-            let first = band * w * BAND_ROWS;
-            count_band(&label, (fw, fh), edges, length, (first, chain), &mut out);
+            count_band(
+                &label,
+                (fw, fh),
+                edges,
+                length,
+                (band * BAND_ROWS, chain),
+                &mut out,
+            );
             out
         })
         .reduce(zero, |mut a, b| {
@@ -338,32 +351,35 @@ pub fn edge_lengths_by(
         })
 }
 
-/// `edge_lengths_by` over the edge-map pixels `first..` whose chain ids are
-/// `chain`, added to `out`.
+/// `edge_lengths_by` over the edge-map rows from `first_row` whose chain
+/// ids are `chain`, added to `out`.
 fn count_band(
-    label: &impl Fn(usize) -> u32,
+    label: &impl Fn(usize, usize) -> u32,
     (fw, fh): (usize, usize),
     edges: &EdgeMap,
     length: u32,
-    (first, chain): (usize, &[u32]),
+    (first_row, chain): (usize, &[u32]),
     out: &mut [EdgeLengths],
 ) {
     let (w, s) = (edges.width, edges.scale);
     let mut seen: Vec<u32> = Vec::with_capacity(8);
-    for (k, &c) in chain.iter().enumerate() {
+    let pixels = chain
+        .chunks(w)
+        .zip(first_row..)
+        .flat_map(|(row, ey)| row.iter().enumerate().map(move |(ex, &c)| (ex, ey, c)));
+    for (ex, ey, c) in pixels {
         if c == 0 {
             continue;
         }
-        let i = first + k;
         let len = edges.chain_length[c as usize - 1] * s as u32;
         let bin = CHAIN_BINS.iter().position(|&b| len < b).unwrap_or(5);
-        let (x0, y0) = ((i % w) * s, (i / w) * s);
+        let (x0, y0) = (ex * s, ey * s);
         seen.clear();
         // The block of full-resolution pixels, grown by one (no corners).
         for y in y0.saturating_sub(1)..(y0 + s + 1).min(fh) {
             for x in x0.saturating_sub(1)..(x0 + s + 1).min(fw) {
                 let corner = (y + 1 == y0 || y == y0 + s) && (x + 1 == x0 || x == x0 + s);
-                let l = label(y * fw + x);
+                let l = label(x, y);
                 if !corner && !seen.contains(&l) {
                     seen.push(l);
                 }
