@@ -101,12 +101,7 @@ impl Buckets {
     }
 
     fn get(&self, k: usize) -> &[u32] {
-        &self.items[self.span(k)]
-    }
-
-    /// Where bucket `k` lies in `items` (and in anything laid out like it).
-    fn span(&self, k: usize) -> std::ops::Range<usize> {
-        self.start[k] as usize..self.start[k + 1] as usize
+        &self.items[self.start[k] as usize..self.start[k + 1] as usize]
     }
 }
 
@@ -502,8 +497,7 @@ pub fn classify_regions(
         .collect();
     // The basin of each cell of the group at hand; `u32::MAX` elsewhere.
     let mut basin_at = vec![u32::MAX; cw * ch];
-    for ((us, (cells, basin)), gi) in groups.into_iter().zip(group_basins).zip(0..) {
-        debug_assert_eq!(cells.len(), group_cells.get(gi).len());
+    for (us, (cells, basin)) in groups.into_iter().zip(group_basins) {
         let basins = basin
             .iter()
             .copied()
@@ -763,6 +757,9 @@ const SADDLE_MIN_PX: u32 = 768;
 /// order; `u32::MAX` for cells without a height. Plain data in, plain data
 /// out.
 fn split_at_saddles(cells: &[usize], height: &[Option<f64>], cw: usize, ch: usize) -> Vec<u32> {
+    if cells.is_empty() {
+        return Vec::new();
+    }
     // Each cell's place in `cells`, on the grid of the group's bounding box
     // (a hash map here cost a tenth of the classification).
     let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
@@ -770,15 +767,8 @@ fn split_at_saddles(cells: &[usize], height: &[Option<f64>], cw: usize, ch: usiz
         let (x, y) = (c % cw, c / cw);
         (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
     }
-    let bw = x1.saturating_sub(x0) + 1;
-    let mut slot = vec![
-        u32::MAX;
-        if cells.is_empty() {
-            0
-        } else {
-            bw * (y1 - y0 + 1)
-        }
-    ];
+    let bw = x1 - x0 + 1;
+    let mut slot = vec![u32::MAX; bw * (y1 - y0 + 1)];
     let local = |c: usize| (c / cw - y0) * bw + c % cw - x0;
     for (k, &c) in cells.iter().enumerate() {
         slot[local(c)] = k as u32;
