@@ -1,7 +1,9 @@
 //! From regions and the cloud to rocks: which parts of the image stand above
 //! the floor, whether each is one ore or a pile, and its 3D measurements.
 //!
-//! Rule (stand-in until the edge-length feature lands): the projected cloud
+//! With the edge stage's evidence (the method), `regions` turns image
+//! regions into rocks; its module doc gives the rule. Without it (the
+//! whole-frame segmenter), the rule here: the projected cloud
 //! is binned into cells of `grid_px` pixels; a cell is raised when most of
 //! its points are higher than `height_threshold_m` above the floor; raised
 //! cells of the same segmentation region that touch (4-connected) form one
