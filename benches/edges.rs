@@ -6,11 +6,9 @@ use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use oresight::segment::{self, edges, mean_shift, MeanShiftParams, MergeParams, Mode};
 use oresight::sim::{self, Rig, SceneParams};
 
-/// The daemon's allocator (see `src/main.rs`), so the figures are its.
-#[global_allocator]
-static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
-
 fn bench(c: &mut Criterion) {
+    // The daemon's allocator settings (src/memory.rs), so the figures are its.
+    oresight::memory::keep_freed_memory();
     let rig = Rig::from_seed(1, 5.0);
     let img = sim::simulate_scene_frame(&rig, &SceneParams::default(), 3, 0)
         .pair

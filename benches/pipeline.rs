@@ -12,10 +12,6 @@ use std::path::Path;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
-/// The daemon's allocator (see `src/main.rs`), so the figures are its.
-#[global_allocator]
-static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
-
 fn setup() -> (Config, ReplaySource) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let cfg = Config::load(&root.join("config/oresight.toml")).expect("default config");
@@ -34,6 +30,8 @@ fn analyser(cfg: &Config) -> Analyser {
 }
 
 fn bench(c: &mut Criterion) {
+    // The daemon's allocator settings (src/memory.rs), so the figures are its.
+    oresight::memory::keep_freed_memory();
     let (cfg, mut src) = setup();
     let pair = src.next_pair().unwrap().unwrap();
     let mut g = c.benchmark_group("pipeline");

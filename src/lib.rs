@@ -5,7 +5,7 @@
 //! `publish`, wired by `pipeline`. `calib` holds the camera models, `frame`
 //! the frame types, `recording` the on-disk format, `record` its writer,
 //! `result` the published contract, `sim` the synthetic winze, `draw` the
-//! marks on pictures.
+//! marks on pictures, `memory` the allocator.
 
 pub mod calib;
 pub mod classify;
@@ -14,6 +14,7 @@ pub mod config;
 pub mod draw;
 pub mod evaluate;
 pub mod frame;
+pub mod memory;
 pub mod pipeline;
 pub mod publish;
 pub mod record;
