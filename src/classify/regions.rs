@@ -244,96 +244,112 @@ pub fn classify_regions(
     // floor), a 4-connected patch of raised cells.
     let g = CELL_PX as usize;
     let (cw, ch) = (w.div_ceil(g), h.div_ceil(g));
-    // Per point, in one parallel pass: its height, its region (a read of
-    // the label image) and its cell.
-    let (heights, (region_of, point_cell)): (Vec<f64>, (Vec<u32>, Vec<u32>)) = cloud
+    // Per point, in one parallel pass over chunks of the cloud: its height,
+    // its region (a read of the label image) and its cell.
+    const POINTS_PER_TASK: usize = 8192;
+    let np = cloud.points.len();
+    let (mut heights, mut region_of, mut point_cell) =
+        (vec![0.0f64; np], vec![0u32; np], vec![0u32; np]);
+    cloud
         .points
-        .par_iter()
-        .map(|q| {
-            let [x, y] = q.pixel.map(|v| v as usize);
-            (
-                floor.height(&q.p.cast::<f64>()),
-                (label_of_px(x, y) as u32, ((y / g) * cw + x / g) as u32),
-            )
-        })
-        .unzip();
-    // Per region: its points, and those standing off the floor.
-    let counts: Vec<[u32; 2]> = region_of
-        .par_iter()
-        .zip(&heights)
-        .fold(
-            || vec![[0u32; 2]; n + 1],
-            |mut c, (&l, &v)| {
-                c[l as usize][0] += 1;
-                c[l as usize][1] += (v > FRAGMENT_MIN_HEIGHT_M) as u32;
-                c
-            },
-        )
-        .reduce(
-            || vec![[0u32; 2]; n + 1],
-            |mut a, b| {
-                for (x, y) in a.iter_mut().zip(b) {
-                    x[0] += y[0];
-                    x[1] += y[1];
-                }
-                a
-            },
-        );
-    // Regions that stand off the floor: most of their points are above the
-    // fragment level. Only their points are gathered (the floor's region
-    // holds most of the cloud).
-    let standing: Vec<bool> = counts
-        .iter()
-        .map(|&[all, off]| all as usize >= MIN_REGION_POINTS && 2 * off > all)
-        .collect();
-    let members = Buckets::some(n + 1, region_of.len(), |i| {
-        let l = region_of[i];
-        standing[l as usize].then_some(l)
-    });
+        .par_chunks(POINTS_PER_TASK)
+        .zip(heights.par_chunks_mut(POINTS_PER_TASK))
+        .zip(region_of.par_chunks_mut(POINTS_PER_TASK))
+        .zip(point_cell.par_chunks_mut(POINTS_PER_TASK))
+        .for_each(|(((qs, hs), rs), cs)| {
+            for (((q, h), r), c) in qs.iter().zip(hs).zip(rs).zip(cs) {
+                let [x, y] = q.pixel.map(|v| v as usize);
+                *h = floor.height(&q.p.cast::<f64>());
+                *r = label_of_px(x, y) as u32;
+                *c = ((y / g) * cw + x / g) as u32;
+            }
+        });
     // The `height_percentile` top of a set of points (non-empty).
     let top = |idx: &[u32]| {
         let mut hs: Vec<f64> = idx.iter().map(|&i| heights[i as usize]).collect();
         let k = ((hs.len() - 1) as f64 * p.height_percentile / 100.0).round() as usize;
         *hs.select_nth_unstable_by(k, f64::total_cmp).1
     };
-    // A region is a unit of its own when it stands off the floor and its
-    // top clears the height threshold: a low rock's flanks are below the
-    // threshold, so a majority vote at the threshold would call it floor.
-    let whole: Vec<bool> = (0..=n)
-        .into_par_iter()
-        .map(|l| standing[l] && top(members.get(l)) > p.height_threshold_m)
-        .collect();
-
-    let cell_pts = Buckets::new(cw * ch, &point_cell);
-    let cell_label: Vec<usize> = (0..cw * ch)
-        .into_par_iter()
-        .map(|c| label_of_px((c % cw) * g + g / 2, (c / cw) * g + g / 2))
-        .collect();
-    // Each cell's median height, and whether most of its points are up:
-    // a few points a cell, copied to the stack.
-    let (mut cell_height, mut cell_up) = (Vec::new(), Vec::new());
-    (0..cw * ch)
-        .into_par_iter()
-        .map(|c| {
-            let m = cell_pts.get(c);
-            if m.is_empty() {
-                return (None, false);
-            }
-            let mut buf = [0.0f64; 16];
-            let mut heap = Vec::new();
-            let hs: &mut [f64] = if m.len() <= buf.len() {
-                &mut buf[..m.len()]
-            } else {
-                heap.resize(m.len(), 0.0);
-                &mut heap
-            };
-            for (v, &i) in hs.iter_mut().zip(m) {
-                *v = heights[i as usize];
-            }
-            let ups = hs.iter().filter(|&&v| v > p.height_threshold_m).count();
-            (Some(median(hs)), 2 * ups > m.len())
-        })
-        .unzip_into_vecs(&mut cell_height, &mut cell_up);
+    // The regions' votes and the cells' height map need only the points:
+    // the two go side by side (each has serial steps of its own).
+    let ((members, whole), (cell_pts, cell_label, cell_height, cell_up)) = rayon::join(
+        || {
+            // Per region: its points, and those standing off the floor.
+            let counts: Vec<[u32; 2]> = region_of
+                .par_iter()
+                .zip(&heights)
+                .fold(
+                    || vec![[0u32; 2]; n + 1],
+                    |mut c, (&l, &v)| {
+                        c[l as usize][0] += 1;
+                        c[l as usize][1] += (v > FRAGMENT_MIN_HEIGHT_M) as u32;
+                        c
+                    },
+                )
+                .reduce(
+                    || vec![[0u32; 2]; n + 1],
+                    |mut a, b| {
+                        for (x, y) in a.iter_mut().zip(b) {
+                            x[0] += y[0];
+                            x[1] += y[1];
+                        }
+                        a
+                    },
+                );
+            // Regions that stand off the floor: most of their points are above the
+            // fragment level. Only their points are gathered (the floor's region
+            // holds most of the cloud).
+            let standing: Vec<bool> = counts
+                .iter()
+                .map(|&[all, off]| all as usize >= MIN_REGION_POINTS && 2 * off > all)
+                .collect();
+            let members = Buckets::some(n + 1, region_of.len(), |i| {
+                let l = region_of[i];
+                standing[l as usize].then_some(l)
+            });
+            // A region is a unit of its own when it stands off the floor and its
+            // top clears the height threshold: a low rock's flanks are below the
+            // threshold, so a majority vote at the threshold would call it floor.
+            let whole: Vec<bool> = (0..=n)
+                .into_par_iter()
+                .map(|l| standing[l] && top(members.get(l)) > p.height_threshold_m)
+                .collect();
+            (members, whole)
+        },
+        || {
+            let cell_pts = Buckets::new(cw * ch, &point_cell);
+            let cell_label: Vec<usize> = (0..cw * ch)
+                .into_par_iter()
+                .map(|c| label_of_px((c % cw) * g + g / 2, (c / cw) * g + g / 2))
+                .collect();
+            // Each cell's median height, and whether most of its points are up:
+            // a few points a cell, copied to the stack.
+            let (mut cell_height, mut cell_up) = (Vec::new(), Vec::new());
+            (0..cw * ch)
+                .into_par_iter()
+                .map(|c| {
+                    let m = cell_pts.get(c);
+                    if m.is_empty() {
+                        return (None, false);
+                    }
+                    let mut buf = [0.0f64; 16];
+                    let mut heap = Vec::new();
+                    let hs: &mut [f64] = if m.len() <= buf.len() {
+                        &mut buf[..m.len()]
+                    } else {
+                        heap.resize(m.len(), 0.0);
+                        &mut heap
+                    };
+                    for (v, &i) in hs.iter_mut().zip(m) {
+                        *v = heights[i as usize];
+                    }
+                    let ups = hs.iter().filter(|&&v| v > p.height_threshold_m).count();
+                    (Some(median(hs)), 2 * ups > m.len())
+                })
+                .unzip_into_vecs(&mut cell_height, &mut cell_up);
+            (cell_pts, cell_label, cell_height, cell_up)
+        },
+    );
     // Unit ids: 1..=n are regions; n+1.. are raised-cell patches.
     let mut unit_of_cell = vec![0usize; cw * ch];
     let mut next_unit = n + 1;
@@ -666,49 +682,59 @@ pub fn classify_regions(
         }
         labels.par_iter_mut().for_each(|l| *l = new_id[*l as usize]);
     }
-    // Floor-coloured crevices between a pile's stones belong to the floor's
-    // region, and would be holes in the pile: seen from above a rock
-    // encloses no floor, so what it encloses is its own.
-    let holes: Vec<Vec<usize>> = stats
-        .par_iter()
-        .enumerate()
-        .map(|(k, s)| enclosed(&labels, lw, (k + 1) as u16, in_blocks(s.1)))
-        .collect();
-    for (k, hole) in holes.into_iter().enumerate() {
-        for i in hole {
-            labels[i] = (k + 1) as u16;
-            let (x, y) = (i % lw, i / lw);
-            add_stat(&mut stats[k], &run_stat(x, x + 1, y, b));
-        }
-    }
-    let mut regions: Vec<RegionResult> = rock_pts
-        .par_iter()
-        .zip(&stats)
-        .enumerate()
-        .map(|(k, (idx, s))| {
-            let pts: Vec<Point3<f64>> = idx
-                .iter()
-                .map(|&i| cloud.points[i as usize].p.cast::<f64>())
+    // The fragments are measured while the label image is finished (its
+    // holes filled) and its edge feature counted: neither needs the other.
+    let n_rocks = rock_pts.len();
+    let (mut regions, features) = rayon::join(
+        || {
+            rock_pts
+                .par_iter()
+                .enumerate()
+                .map(|(k, idx)| {
+                    let pts: Vec<Point3<f64>> = idx
+                        .iter()
+                        .map(|&i| cloud.points[i as usize].p.cast::<f64>())
+                        .collect();
+                    let frag = Fragment::measure(&pts, floor, p.height_percentile);
+                    decide(k as u32 + 1, &frag, pts.len(), p)
+                })
+                .collect::<Vec<RegionResult>>()
+        },
+        || {
+            // Floor-coloured crevices between a pile's stones belong to the
+            // floor's region, and would be holes in the pile: seen from above
+            // a rock encloses no floor, so what it encloses is its own.
+            let holes: Vec<Vec<usize>> = stats
+                .par_iter()
+                .enumerate()
+                .map(|(k, s)| enclosed(&labels, lw, (k + 1) as u16, in_blocks(s.1)))
                 .collect();
-            let frag = Fragment::measure(&pts, floor, p.height_percentile);
-            let mut r = decide(k as u32 + 1, &frag, pts.len(), p);
-            let n = s.0.max(1) as f64;
-            r.area_px = s.0;
-            r.bbox_px = s.1;
-            r.centroid_px = [s.2 as f64 / n, s.3 as f64 / n];
-            r
-        })
-        .collect();
-    // The edge feature of each rock over its own outline and surface (the
-    // floor is region 1 here), then the edge rule joins the flatness rule.
-    let features = edge_lengths_by(
-        |x, y| labels[(y >> sh) * lw + (x >> sh)] as u32 + 1,
-        w,
-        h,
-        regions.len() as u32 + 1,
-        &edges.map,
-        edges.length,
+            for (k, hole) in holes.into_iter().enumerate() {
+                for i in hole {
+                    labels[i] = (k + 1) as u16;
+                    let (x, y) = (i % lw, i / lw);
+                    add_stat(&mut stats[k], &run_stat(x, x + 1, y, b));
+                }
+            }
+            // The edge feature of each rock over its own outline and surface
+            // (the floor is region 1 here).
+            edge_lengths_by(
+                |x, y| labels[(y >> sh) * lw + (x >> sh)] as u32 + 1,
+                w,
+                h,
+                n_rocks as u32 + 1,
+                &edges.map,
+                edges.length,
+            )
+        },
     );
+    for (r, s) in regions.iter_mut().zip(&stats) {
+        let n = s.0.max(1) as f64;
+        r.area_px = s.0;
+        r.bbox_px = s.1;
+        r.centroid_px = [s.2 as f64 / n, s.3 as f64 / n];
+    }
+    // The edge rule joins the flatness rule.
     for (k, r) in regions.iter_mut().enumerate() {
         r.edge_short_ratio = features[k + 1].short_ratio();
         let Some(s) = r.edge_short_ratio else {
@@ -782,33 +808,32 @@ fn split_at_saddles(cells: &[usize], height: &[Option<f64>], cw: usize, ch: usiz
         };
         (s != u32::MAX).then_some(s as usize)
     };
-    let mut order: Vec<usize> = (0..cells.len())
-        .filter(|&k| height[cells[k]].is_some())
+    // Highest first, ties in `cells` order.
+    let mut order: Vec<(f64, usize)> = (0..cells.len())
+        .filter_map(|k| height[cells[k]].map(|h| (h, k)))
         .collect();
-    order.sort_by(|&a, &b| {
-        height[cells[b]]
-            .unwrap()
-            .total_cmp(&height[cells[a]].unwrap())
-            .then(a.cmp(&b))
-    });
+    order.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
     // Union-find over cells; a root carries its top's height and size.
     let mut parent: Vec<usize> = (0..cells.len()).collect();
     let mut top = vec![0.0f64; cells.len()];
     let mut size = vec![0u32; cells.len()];
     let mut done = vec![false; cells.len()];
-    for &k in &order {
-        let h = height[cells[k]].unwrap();
-        let mut roots: Vec<usize> = Vec::new();
+    for &(h, k) in &order {
+        // The distinct tops around the cell (at most its 8 neighbours'),
+        // on the stack: a vector per cell was a third of this function.
+        let (mut around, mut count) = ([0usize; 8], 0);
         for j in neighbours8(cells[k], cw, ch) {
             if let Some(j) = in_group(j) {
                 if done[j] {
                     let r = root(&mut parent, j);
-                    if !roots.contains(&r) {
-                        roots.push(r);
+                    if !around[..count].contains(&r) {
+                        around[count] = r;
+                        count += 1;
                     }
                 }
             }
         }
+        let roots = &mut around[..count];
         done[k] = true;
         if roots.is_empty() {
             top[k] = h;

@@ -55,12 +55,14 @@ const ROWS_PER_TASK: usize = 16;
 
 /// Transforms every valid point of a ToF cloud into the RGB frame and
 /// projects it through the RGB intrinsics into a `width` x `height` image.
-/// One pass over the cloud in parallel (rows of it), the z-buffer's nearest
-/// range per cell kept with atomic minima (the result does not depend on
-/// the order), then the hidden points dropped, each block of rows alone.
+/// One pass over the cloud in parallel (rows of it), each task keeping the
+/// nearest range per z-buffer cell over the band of image rows its points
+/// fall in; the bands' minima then make the z-buffer (the result does not
+/// depend on the order), and the hidden points are dropped, each block of
+/// rows alone. (Atomic minima over one shared z-buffer cost a fifth of the
+/// projection.)
 pub fn view_from_rgb(cloud: &TofCloud, cal: &Calibration, width: u32, height: u32) -> RgbView {
     use rayon::prelude::*;
-    use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
     let r = cal.tof_to_rgb.rotation.to_rotation_matrix().into_inner();
     let t = cal.tof_to_rgb.translation.vector;
     let intr = &cal.rgb;
@@ -69,10 +71,6 @@ pub fn view_from_rgb(cloud: &TofCloud, cal: &Calibration, width: u32, height: u3
     let cell = |q: &ProjectedPoint| {
         (q.pixel[1] / ZBUFFER_PX) as usize * gw + (q.pixel[0] / ZBUFFER_PX) as usize
     };
-    // Ranges are positive, and positive floats order as their bits do.
-    let nearest: Vec<AtomicU32> = (0..gw * gh)
-        .map(|_| AtomicU32::new(f32::INFINITY.to_bits()))
-        .collect();
     let task = (cloud.width as usize).max(1) * ROWS_PER_TASK;
     // Valid points before each task's rows: the floor sample takes every
     // `stride`-th valid point of the whole cloud.
@@ -91,18 +89,23 @@ pub fn view_from_rgb(cloud: &TofCloud, cal: &Calibration, width: u32, height: u3
             Some(first)
         })
         .collect();
-    let mut blocks: Vec<(Vec<Point3<f64>>, Vec<ProjectedPoint>)> = cloud
+    let mut blocks: Vec<(Vec<Point3<f64>>, Vec<ProjectedPoint>, Band)> = cloud
         .points
         .par_chunks(task)
         .zip(firsts)
         .map(|(rows, first)| {
             let mut sample = Vec::with_capacity(rows.len() / stride + 1);
             let mut seen = Vec::with_capacity(rows.len());
-            for (k, p) in rows.iter().flatten().enumerate() {
+            // Valid points until the next sampled one: a countdown, where
+            // a remainder per point cost a quarter of the projection.
+            let mut until_sample = (stride - first % stride) % stride;
+            for p in rows.iter().flatten() {
                 let q = Point3::from(r * p.cast::<f64>().coords + t);
-                if (first + k).is_multiple_of(stride) {
+                if until_sample == 0 {
                     sample.push(q);
+                    until_sample = stride;
                 }
+                until_sample -= 1;
                 let Some(px) = intr.project(&q) else {
                     continue;
                 };
@@ -114,20 +117,37 @@ pub fn view_from_rgb(cloud: &TofCloud, cal: &Calibration, width: u32, height: u3
                         pixel: [u as u32, v as u32],
                         p: q.cast::<f32>(),
                     };
-                    nearest[cell(&pp)].fetch_min(pp.p.coords.norm().to_bits(), Relaxed);
                     seen.push(pp);
                 }
             }
-            (sample, seen)
+            let band = Band::nearest(&seen, gw);
+            (sample, seen, band)
         })
         .collect();
     let inside: usize = blocks.iter().map(|b| b.1.len()).sum();
-    blocks.par_iter_mut().for_each(|(_, seen)| {
-        seen.retain(|q| {
-            q.p.coords.norm() <= f32::from_bits(nearest[cell(q)].load(Relaxed)) + DEPTH_TOLERANCE_M
-        })
+    // The z-buffer, rows of cells in parallel, each the minimum over the
+    // bands that cover it.
+    let mut nearest = vec![f32::INFINITY; gw * gh];
+    nearest
+        .par_chunks_mut(gw)
+        .enumerate()
+        .for_each(|(row, out)| {
+            for (_, _, band) in &blocks {
+                if let Some(cells) = band.row(row, gw) {
+                    for (o, &v) in out.iter_mut().zip(cells) {
+                        *o = o.min(v);
+                    }
+                }
+            }
+        });
+    blocks.par_iter_mut().for_each(|(_, seen, _)| {
+        seen.retain(|q| q.p.coords.norm() <= nearest[cell(q)] + DEPTH_TOLERANCE_M)
     });
-    let (sample_blocks, seen_blocks): (Vec<_>, Vec<_>) = blocks.into_iter().unzip();
+    let (mut sample_blocks, mut seen_blocks) = (Vec::new(), Vec::new());
+    for (sample, seen, _) in blocks {
+        sample_blocks.push(sample);
+        seen_blocks.push(seen);
+    }
     let points = seen_blocks.concat();
     RgbView {
         valid,
@@ -139,6 +159,47 @@ pub fn view_from_rgb(cloud: &TofCloud, cal: &Calibration, width: u32, height: u3
             outside: valid - inside,
             points,
         },
+    }
+}
+
+/// One task's z-buffer: the nearest range per cell over the rows of cells
+/// `first..first + rows` its points fall in.
+struct Band {
+    first: usize,
+    rows: usize,
+    nearest: Vec<f32>,
+}
+
+impl Band {
+    fn nearest(seen: &[ProjectedPoint], gw: usize) -> Band {
+        let row = |q: &ProjectedPoint| (q.pixel[1] / ZBUFFER_PX) as usize;
+        let (first, last) = seen.iter().fold((usize::MAX, 0), |(lo, hi), q| {
+            (lo.min(row(q)), hi.max(row(q)))
+        });
+        if seen.is_empty() {
+            return Band {
+                first: 0,
+                rows: 0,
+                nearest: Vec::new(),
+            };
+        }
+        let rows = last - first + 1;
+        let mut nearest = vec![f32::INFINITY; rows * gw];
+        for q in seen {
+            let c = (row(q) - first) * gw + (q.pixel[0] / ZBUFFER_PX) as usize;
+            nearest[c] = nearest[c].min(q.p.coords.norm());
+        }
+        Band {
+            first,
+            rows,
+            nearest,
+        }
+    }
+
+    /// Row `row` of the whole z-buffer, if this band covers it.
+    fn row(&self, row: usize, gw: usize) -> Option<&[f32]> {
+        (row >= self.first && row < self.first + self.rows)
+            .then(|| &self.nearest[(row - self.first) * gw..(row - self.first + 1) * gw])
     }
 }
 
