@@ -378,21 +378,29 @@ pub fn classify_regions(
     // from the top down (a priority flood) stops two touching rocks at the
     // saddle between them, where the continuity rule then judges them.
     let open = |c: usize| !whole[cell_label[c]];
-    let mut heap: BinaryHeap<(u64, usize)> = BinaryHeap::new();
-    let key = |h: Option<f64>| h.map_or(0, |h| (h.max(0.0) * 1e6) as u64);
-    for c in 0..cw * ch {
-        if unit_of_cell[c] != 0 {
-            heap.push((key(cell_height[c]), c));
-        }
-    }
-    while let Some((_, k)) = heap.pop() {
+    let grows_into = |j: usize, unit_of_cell: &[usize]| {
+        unit_of_cell[j] == 0 && open(j) && cell_height[j].is_some_and(|v| v > FRAGMENT_MIN_HEIGHT_M)
+    };
+    // Heap entries are (height in micrometres, cell) packed in one u64, which
+    // orders as the pair does. Only cells with somewhere to grow start in
+    // it: a cell can only lose such neighbours, so the others would pop and
+    // do nothing (most are inside whole regions).
+    let entry = |c: usize| {
+        let um = cell_height[c].map_or(0.0, |h| (h.max(0.0) * 1e6).min(u32::MAX as f64));
+        ((um as u64) << 32) | c as u64
+    };
+    let mut heap: BinaryHeap<u64> = (0..cw * ch)
+        .filter(|&c| {
+            unit_of_cell[c] != 0 && neighbours4(c, cw, ch).any(|j| grows_into(j, &unit_of_cell))
+        })
+        .map(entry)
+        .collect();
+    while let Some(e) = heap.pop() {
+        let k = (e & u32::MAX as u64) as usize;
         for j in neighbours4(k, cw, ch) {
-            if unit_of_cell[j] == 0
-                && open(j)
-                && cell_height[j].is_some_and(|v| v > FRAGMENT_MIN_HEIGHT_M)
-            {
+            if grows_into(j, &unit_of_cell) {
                 unit_of_cell[j] = unit_of_cell[k];
-                heap.push((key(cell_height[j]), j));
+                heap.push(entry(j));
             }
         }
     }
