@@ -590,3 +590,60 @@ fn replay_warns_when_the_recording_is_from_another_rig() {
         other.stderr
     );
 }
+
+/// With `classify.grizzly_aperture_m` set, every rock says whether its
+/// smallest cross-section fits the openings; without it, none does.
+#[test]
+fn grizzly_aperture_gives_every_rock_its_verdict() {
+    let rec = sim_recording();
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = tmp.path().join("grizzly.toml");
+    let text = std::fs::read_to_string(root().join("config/oresight.toml")).unwrap();
+    assert!(text.contains("# grizzly_aperture_m = 0.35"));
+    std::fs::write(
+        &cfg,
+        text.replace("# grizzly_aperture_m = 0.35", "grizzly_aperture_m = 0.35"),
+    )
+    .unwrap();
+    let cal = root().join("config/calibration.toml");
+    let run = |config: &std::path::Path| {
+        let res = tmp.path().join("r.jsonl");
+        let out = oresight(&[
+            "replay",
+            rec.to_str().unwrap(),
+            "--config",
+            config.to_str().unwrap(),
+            "--calibration",
+            cal.to_str().unwrap(),
+            "--results-out",
+            res.to_str().unwrap(),
+        ]);
+        assert!(out.ok, "{}", out.stderr);
+        results(&res)
+    };
+    let (mut passing, mut stuck) = (0, 0);
+    for r in run(&cfg) {
+        for g in r["regions"].as_array().unwrap() {
+            let mut size: Vec<f64> = g["size_m"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect();
+            size.sort_by(f64::total_cmp);
+            let passes = g["passes_grizzly"].as_bool().expect("a verdict per rock");
+            assert_eq!(passes, size[1] < 0.35, "{g}");
+            if passes {
+                passing += 1;
+            } else {
+                stuck += 1;
+            }
+        }
+    }
+    assert!(passing > 0 && stuck > 0, "{passing} pass, {stuck} stuck");
+    for r in run(&root().join("config/oresight.toml")) {
+        for g in r["regions"].as_array().unwrap() {
+            assert!(g.get("passes_grizzly").is_none(), "{g}");
+        }
+    }
+}

@@ -331,15 +331,53 @@ pub(crate) fn decide(id: u32, f: &Fragment, n_points: usize, p: &ClassifyParams)
         edge_short_ratio: None,
         confidence: class_conf * height_conf * (0.5 + 0.5 * support),
         crack_normal: Some(f.crack_normal),
-        passes_grizzly: p
-            .grizzly_aperture_m
-            .map(|a| f.size_m[1].min(f.size_m[2]) < a),
+        passes_grizzly: p.grizzly_aperture_m.map(|a| passes_grizzly(f.size_m, a)),
     }
+}
+
+/// Whether a rock of extents `size` (longest, middle on the floor, height)
+/// passes the square openings of a grizzly of side `aperture`: its smallest
+/// cross-section, the two smaller of its three extents, must fit, so the
+/// middle one decides. A slab lying flat is thin but no narrower than it is
+/// wide, and a tall rock's height counts as much as its width. Passing
+/// diagonally is not counted: the breaker would rather strike a rock that
+/// might have passed than leave one that jams the opening.
+fn passes_grizzly(size: [f64; 3], aperture: f64) -> bool {
+    let mut s = size;
+    s.sort_by(f64::total_cmp);
+    s[1] < aperture
 }
 
 #[cfg(test)]
 mod tests {
-    use super::RockLabels;
+    use super::{passes_grizzly, RockLabels};
+
+    #[test]
+    fn a_rock_passes_the_grizzly_when_its_smallest_cross_section_fits() {
+        // Extents: longest, middle (on the floor), height; openings 0.35 m.
+        let a = 0.35;
+        assert!(passes_grizzly([0.30, 0.25, 0.20], a), "small all round");
+        assert!(
+            passes_grizzly([0.90, 0.30, 0.25], a),
+            "long but thin: end first"
+        );
+        assert!(
+            !passes_grizzly([1.0, 0.6, 0.1], a),
+            "a flat slab wider than the opening"
+        );
+        assert!(
+            !passes_grizzly([0.5, 0.3, 0.45], a),
+            "tall and long: 0.3 x 0.45 does not fit"
+        );
+        assert!(
+            passes_grizzly([0.3, 0.2, 0.8], a),
+            "a standing pillar goes in end first"
+        );
+        assert!(
+            !passes_grizzly([0.4, 0.35, 0.3], a),
+            "the middle extent at the aperture is stuck"
+        );
+    }
 
     #[test]
     fn rock_labels_in_blocks_read_and_expand_like_every_pixel() {
