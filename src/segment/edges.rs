@@ -473,10 +473,14 @@ pub fn detect(g: &[f32], w: usize, h: usize, p: &EdgeParams) -> EdgeMap {
             }
         });
     // Hysteresis: grow from strong pixels through 8-connected weak ones.
+    // The serial passes below visit only the pixels that matter, listed in
+    // parallel and in index order (a few percent of the image): scanning
+    // every pixel was most of their time.
+    let strong = indices_where(w * h, |i| class[i] == 2);
     let mut keep = vec![false; w * h];
     let mut stack = Vec::new();
-    for start in 0..w * h {
-        if class[start] != 2 || keep[start] {
+    for start in strong {
+        if keep[start] {
             continue;
         }
         keep[start] = true;
@@ -494,8 +498,8 @@ pub fn detect(g: &[f32], w: usize, h: usize, p: &EdgeParams) -> EdgeMap {
     let mut chain = vec![0u32; w * h];
     let mut chain_length = Vec::new();
     let mut members = Vec::new();
-    for start in 0..w * h {
-        if !keep[start] || chain[start] != 0 {
+    for start in indices_where(w * h, |i| keep[i]) {
+        if chain[start] != 0 {
             continue;
         }
         let id = chain_length.len() as u32 + 1;
@@ -561,17 +565,14 @@ fn split_at_junctions(edge: &[u32], w: usize, h: usize) -> (Vec<u32>, Vec<u32>) 
                 (0, -1),
                 (1, -1),
             ];
-            let on: Vec<bool> = ring
-                .iter()
-                .map(|&(dx, dy)| {
-                    let (u, v) = (x + dx, y + dy);
-                    u >= 0
-                        && v >= 0
-                        && u < w as i64
-                        && v < h as i64
-                        && is_edge(v as usize * w + u as usize)
-                })
-                .collect();
+            let on: [bool; 8] = ring.map(|(dx, dy)| {
+                let (u, v) = (x + dx, y + dy);
+                u >= 0
+                    && v >= 0
+                    && u < w as i64
+                    && v < h as i64
+                    && is_edge(v as usize * w + u as usize)
+            });
             let runs = (0..8).filter(|&k| on[k] && !on[(k + 7) % 8]).count();
             runs >= 3
         })
@@ -579,8 +580,9 @@ fn split_at_junctions(edge: &[u32], w: usize, h: usize) -> (Vec<u32>, Vec<u32>) 
     let mut chain = vec![0u32; w * h];
     let mut lengths: Vec<u32> = Vec::new();
     let mut stack = Vec::new();
-    for start in 0..w * h {
-        if !is_edge(start) || junction[start] || chain[start] != 0 {
+    let edges = indices_where(w * h, is_edge);
+    for &start in &edges {
+        if junction[start] || chain[start] != 0 {
             continue;
         }
         let id = lengths.len() as u32 + 1;
@@ -602,7 +604,7 @@ fn split_at_junctions(edge: &[u32], w: usize, h: usize) -> (Vec<u32>, Vec<u32>) 
         }
         lengths.push(len);
     }
-    for i in 0..w * h {
+    for &i in &edges {
         if junction[i] {
             let best = neighbours8(i, w, h)
                 .map(|j| chain[j])
@@ -621,6 +623,20 @@ fn split_at_junctions(edge: &[u32], w: usize, h: usize) -> (Vec<u32>, Vec<u32>) 
         }
     }
     (chain, lengths)
+}
+
+/// The indices `i < n` where `pred(i)`, ascending; found in parallel.
+fn indices_where(n: usize, pred: impl Fn(usize) -> bool + Sync) -> Vec<usize> {
+    const BLOCK: usize = 1 << 14;
+    let blocks: Vec<Vec<usize>> = (0..n.div_ceil(BLOCK))
+        .into_par_iter()
+        .map(|b| {
+            (b * BLOCK..((b + 1) * BLOCK).min(n))
+                .filter(|&i| pred(i))
+                .collect()
+        })
+        .collect();
+    blocks.concat()
 }
 
 fn neighbours8(i: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
