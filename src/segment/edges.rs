@@ -282,7 +282,14 @@ impl StepTemplates {
     }
 
     fn bin(u: (f32, f32)) -> usize {
-        let a = fast_atan2(u.1, u.0).rem_euclid(std::f32::consts::TAU);
+        // fast_atan2 is within [-pi, pi]: one add wraps it, where
+        // rem_euclid is a libm call per ridge pixel.
+        let a = fast_atan2(u.1, u.0);
+        let a = if a < 0.0 {
+            a + std::f32::consts::TAU
+        } else {
+            a
+        };
         ((a / std::f32::consts::TAU * Self::BINS as f32) as usize).min(Self::BINS - 1)
     }
 }
@@ -320,6 +327,7 @@ fn fast_atan2(y: f32, x: f32) -> f32 {
 /// through the pixel's centre or half a pixel either side. The half-pixel
 /// steps matter: after non-maxima suppression a sharp edge between two
 /// pixels sits on one of them, and a centred template would score it 0.91.
+/// `vals` is scratch for the window's data (`templates.n` values).
 #[allow(clippy::too_many_arguments)]
 fn step_confidence(
     g: &[f32],
@@ -330,10 +338,10 @@ fn step_confidence(
     r: usize,
     u: (f32, f32),
     templates: &StepTemplates,
+    vals: &mut [f32],
 ) -> f32 {
     let ri = r as i64;
     let n = templates.n;
-    let mut vals = [0.0f32; 121];
     let mut k = 0;
     let interior = x >= r && y >= r && x + r < w && y + r < h;
     for dy in -ri..=ri {
@@ -431,6 +439,9 @@ pub fn detect(g: &[f32], w: usize, h: usize, p: &EdgeParams) -> EdgeMap {
         .zip(confidence.par_chunks_mut(w))
         .enumerate()
         .for_each(|(y, (cls, conf))| {
+            // The window's data, one buffer a row: zeroing one per pixel
+            // was a memset call per ridge pixel.
+            let mut window = vec![0.0f32; templates.n];
             for x in 0..w {
                 let i = y * w + x;
                 if !ridge[i] {
@@ -458,7 +469,7 @@ pub fn detect(g: &[f32], w: usize, h: usize, p: &EdgeParams) -> EdgeMap {
                 if !p.nms.passes(e, 1.0) {
                     continue;
                 }
-                let rho = step_confidence(g, w, h, x, y, r, u, &templates);
+                let rho = step_confidence(g, w, h, x, y, r, u, &templates, &mut window);
                 conf[x] = rho;
                 if !p.nms.passes(e, rho) {
                     continue;
