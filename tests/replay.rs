@@ -607,19 +607,13 @@ fn grizzly_aperture_gives_every_rock_its_verdict() {
     .unwrap();
     let cal = root().join("config/calibration.toml");
     let run = |config: &std::path::Path| {
-        let res = tmp.path().join("r.jsonl");
-        let out = oresight(&[
-            "replay",
-            rec.to_str().unwrap(),
-            "--config",
-            config.to_str().unwrap(),
-            "--calibration",
-            cal.to_str().unwrap(),
-            "--results-out",
-            res.to_str().unwrap(),
-        ]);
-        assert!(out.ok, "{}", out.stderr);
-        results(&res)
+        let config = config.to_str().unwrap();
+        let run = replay_to_temp_with(
+            &rec,
+            &["--config", config, "--calibration", cal.to_str().unwrap()],
+        );
+        assert!(run.out.ok, "{}", run.out.stderr);
+        results(&run.results())
     };
     let (mut passing, mut stuck) = (0, 0);
     for r in run(&cfg) {

@@ -355,28 +355,24 @@ mod tests {
     #[test]
     fn a_rock_passes_the_grizzly_when_its_smallest_cross_section_fits() {
         // Extents: longest, middle (on the floor), height; openings 0.35 m.
-        let a = 0.35;
-        assert!(passes_grizzly([0.30, 0.25, 0.20], a), "small all round");
-        assert!(
-            passes_grizzly([0.90, 0.30, 0.25], a),
-            "long but thin: end first"
-        );
-        assert!(
-            !passes_grizzly([1.0, 0.6, 0.1], a),
-            "a flat slab wider than the opening"
-        );
-        assert!(
-            !passes_grizzly([0.5, 0.3, 0.45], a),
-            "tall and long: 0.3 x 0.45 does not fit"
-        );
-        assert!(
-            passes_grizzly([0.3, 0.2, 0.8], a),
-            "a standing pillar goes in end first"
-        );
-        assert!(
-            !passes_grizzly([0.4, 0.35, 0.3], a),
-            "the middle extent at the aperture is stuck"
-        );
+        for (size, passes, why) in [
+            ([0.30, 0.25, 0.20], true, "small all round"),
+            ([0.90, 0.30, 0.25], true, "long but thin: end first"),
+            ([1.0, 0.6, 0.1], false, "a flat slab wider than the opening"),
+            (
+                [0.5, 0.3, 0.45],
+                false,
+                "tall and long: 0.3 x 0.45 does not fit",
+            ),
+            ([0.3, 0.2, 0.8], true, "a standing pillar goes in end first"),
+            (
+                [0.4, 0.35, 0.3],
+                false,
+                "the middle extent at the aperture is stuck",
+            ),
+        ] {
+            assert_eq!(passes_grizzly(size, 0.35), passes, "{why}: {size:?}");
+        }
     }
 
     #[test]

@@ -70,15 +70,22 @@ impl ReplayRun {
 }
 
 pub fn replay_to_temp(rec: &Path) -> ReplayRun {
+    replay_to_temp_with(rec, &[])
+}
+
+/// `replay_to_temp` with more arguments for `replay`.
+pub fn replay_to_temp_with(rec: &Path, args: &[&str]) -> ReplayRun {
     let dir = tempfile::tempdir().unwrap();
     let (res, lab) = (dir.path().join("r.jsonl"), dir.path().join("lab"));
-    let out = oresight(&[
+    let mut all = vec![
         "replay",
         rec.to_str().unwrap(),
         "--results-out",
         res.to_str().unwrap(),
         "--labels-out",
         lab.to_str().unwrap(),
-    ]);
+    ];
+    all.extend_from_slice(args);
+    let out = oresight(&all);
     ReplayRun { dir, out }
 }
