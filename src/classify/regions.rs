@@ -828,7 +828,7 @@ fn split_at_saddles(cells: &[usize], height: &[Option<f64>], cw: usize, ch: usiz
     let mut done = vec![false; cells.len()];
     for &(h, k) in &order {
         // The distinct tops around the cell (at most its 8 neighbours'),
-        // on the stack: a vector per cell was a third of this function.
+        // on the stack rather than in a vector allocated per cell.
         let (mut around, mut count) = ([0usize; 8], 0);
         for j in neighbours8(cells[k], cw, ch) {
             if let Some(j) = in_group(j) {

@@ -59,8 +59,8 @@ const ROWS_PER_TASK: usize = 16;
 /// nearest range per z-buffer cell over the band of image rows its points
 /// fall in; the bands' minima then make the z-buffer (the result does not
 /// depend on the order), and the hidden points are dropped, each block of
-/// rows alone. (Atomic minima over one shared z-buffer cost a fifth of the
-/// projection.)
+/// rows alone. (Atomic minima over one shared z-buffer measured a few
+/// percent slower.)
 pub fn view_from_rgb(cloud: &TofCloud, cal: &Calibration, width: u32, height: u32) -> RgbView {
     use rayon::prelude::*;
     let r = cal.tof_to_rgb.rotation.to_rotation_matrix().into_inner();
@@ -96,8 +96,8 @@ pub fn view_from_rgb(cloud: &TofCloud, cal: &Calibration, width: u32, height: u3
         .map(|(rows, first)| {
             let mut sample = Vec::with_capacity(rows.len() / stride + 1);
             let mut seen = Vec::with_capacity(rows.len());
-            // Valid points until the next sampled one: a countdown, where
-            // a remainder per point cost a quarter of the projection.
+            // Valid points until the next sampled one: a countdown instead
+            // of an integer division per point.
             let mut until_sample = (stride - first % stride) % stride;
             for p in rows.iter().flatten() {
                 let q = Point3::from(r * p.cast::<f64>().coords + t);
@@ -172,10 +172,6 @@ struct Band {
 
 impl Band {
     fn nearest(seen: &[ProjectedPoint], gw: usize) -> Band {
-        let row = |q: &ProjectedPoint| (q.pixel[1] / ZBUFFER_PX) as usize;
-        let (first, last) = seen.iter().fold((usize::MAX, 0), |(lo, hi), q| {
-            (lo.min(row(q)), hi.max(row(q)))
-        });
         if seen.is_empty() {
             return Band {
                 first: 0,
@@ -183,6 +179,10 @@ impl Band {
                 nearest: Vec::new(),
             };
         }
+        let row = |q: &ProjectedPoint| (q.pixel[1] / ZBUFFER_PX) as usize;
+        let (first, last) = seen.iter().fold((usize::MAX, 0), |(lo, hi), q| {
+            (lo.min(row(q)), hi.max(row(q)))
+        });
         let rows = last - first + 1;
         let mut nearest = vec![f32::INFINITY; rows * gw];
         for q in seen {

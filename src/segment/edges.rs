@@ -484,9 +484,9 @@ pub fn detect(g: &[f32], w: usize, h: usize, p: &EdgeParams) -> EdgeMap {
             }
         });
     // Hysteresis: grow from strong pixels through 8-connected weak ones.
-    // The serial passes below visit only the pixels that matter, listed in
-    // parallel and in index order (a few percent of the image): scanning
-    // every pixel was most of their time.
+    // The serial passes below visit only the pixels that matter (a few
+    // percent of the image), listed in parallel and in index order, rather
+    // than scanning every pixel for them.
     let strong = indices_where(w * h, |i| class[i] == 2);
     let mut keep = vec![false; w * h];
     let mut stack = Vec::new();
