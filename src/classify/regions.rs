@@ -245,7 +245,8 @@ pub fn classify_regions(
     let g = CELL_PX as usize;
     let (cw, ch) = (w.div_ceil(g), h.div_ceil(g));
     // Per point, in one parallel pass over chunks of the cloud: its height,
-    // its region (a read of the label image) and its cell.
+    // its region (a read of the label image) and its cell, written in place
+    // (rayon's nested unzip took as long as the work).
     const POINTS_PER_TASK: usize = 8192;
     let np = cloud.points.len();
     let (mut heights, mut region_of, mut point_cell) =
@@ -692,7 +693,6 @@ pub fn classify_regions(
     }
     // The fragments are measured while the label image is finished (its
     // holes filled) and its edge feature counted: neither needs the other.
-    let n_rocks = rock_pts.len();
     let (mut regions, features) = rayon::join(
         || {
             rock_pts
@@ -730,7 +730,7 @@ pub fn classify_regions(
                 |x, y| labels[(y >> sh) * lw + (x >> sh)] as u32 + 1,
                 w,
                 h,
-                n_rocks as u32 + 1,
+                rock_pts.len() as u32 + 1,
                 &edges.map,
                 edges.length,
             )

@@ -143,11 +143,10 @@ pub fn view_from_rgb(cloud: &TofCloud, cal: &Calibration, width: u32, height: u3
     blocks.par_iter_mut().for_each(|(_, seen, _)| {
         seen.retain(|q| q.p.coords.norm() <= nearest[cell(q)] + DEPTH_TOLERANCE_M)
     });
-    let (mut sample_blocks, mut seen_blocks) = (Vec::new(), Vec::new());
-    for (sample, seen, _) in blocks {
-        sample_blocks.push(sample);
-        seen_blocks.push(seen);
-    }
+    let (sample_blocks, seen_blocks): (Vec<_>, Vec<_>) = blocks
+        .into_iter()
+        .map(|(sample, seen, _)| (sample, seen))
+        .unzip();
     let points = seen_blocks.concat();
     RgbView {
         valid,
