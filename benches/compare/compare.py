@@ -46,18 +46,21 @@ def oresight_segment(path, mode, out, stage="meanshift"):
 rows = []
 canny_rows = []
 for path in IMAGES:
-    # pymeanshift takes OpenCV's BGR order (as its own example passes
-    # cv2.imread output); feeding it RGB swaps red and blue inside EDISON.
+    # pymeanshift hands the array to EDISON as it is, and EDISON's RGB->LUV
+    # reads the first channel as red: it needs RGB, not cv2.imread's BGR
+    # (fed BGR, it segments an image with red and blue swapped: ARI 0.57
+    # against oresight exact on a sim crop, 0.97 fed RGB).
     bgr = cv2.imread(path)
+    rgb = np.ascontiguousarray(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
     h, w = bgr.shape[:2]
     mp = w * h / 1e6
     print(f"{os.path.basename(path)} {w}x{h}: EDISON (speedup none)...", file=sys.stderr, flush=True)
     t = time.time()
-    _, ed, ed_n = pms.segment(bgr, spatial_radius=HS, range_radius=HR, min_density=M, speedup_level=0)
+    _, ed, ed_n = pms.segment(rgb, spatial_radius=HS, range_radius=HR, min_density=M, speedup_level=0)
     t_ed = time.time() - t
     print("  EDISON (high speedup)...", file=sys.stderr, flush=True)
     t = time.time()
-    _, edh, edh_n = pms.segment(bgr, spatial_radius=HS, range_radius=HR, min_density=M, speedup_level=2)
+    _, edh, edh_n = pms.segment(rgb, spatial_radius=HS, range_radius=HR, min_density=M, speedup_level=2)
     t_edh = time.time() - t
     print("  OpenCV...", file=sys.stderr, flush=True)
     t = time.time()

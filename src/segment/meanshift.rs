@@ -6,8 +6,15 @@
 //! above 80). The pixel keeps the range part of its mode; that is the
 //! filtered image the region stage groups.
 //!
-//! Convergence as in EDISON: stop when the squared shift falls below 0.01
-//! (in pixels and L*u*v* units) or after 100 iterations.
+//! Convergence as in EDISON's filter without speed-up: stop when the squared
+//! shift falls below 0.01 or after 100 shifts. EDISON measures the *first*
+//! shift in bandwidth units (x/hs, L/hr, ...) and every later one in pixels
+//! and L*u*v* units, so a pixel whose first shift is under a tenth of the
+//! bandwidths moves once and keeps that point as its mode. Following this
+//! quirk is what makes exact mode's regions agree with EDISON's: converging
+//! such pixels further gave half EDISON's region count before pruning on a
+//! textured 640x480 crop. It also spares the fast mode's seeds in flat areas
+//! their later steps.
 
 use super::luv::Luv;
 use rayon::prelude::*;
@@ -90,17 +97,24 @@ pub fn climb(luv: &[Luv], w: usize, h: usize, x: usize, y: usize, bw: Bandwidth)
     let r = bw.hs.ceil() as i64;
     let c = luv[y * w + x];
     let mut p = [x as f32, y as f32, c[0], c[1], c[2]];
-    for _ in 0..MAX_ITERATIONS {
-        let Some(m) = mean_in_window(luv, w, h, p, bw, r) else {
-            break;
-        };
-        let shift: f32 = m.iter().zip(&p).map(|(a, b)| (a - b) * (a - b)).sum();
+    let Some(mut m) = mean_in_window(luv, w, h, p, bw, r) else {
+        return p;
+    };
+    let (is, ir) = (1.0 / bw.hs, 1.0 / bw.hr);
+    let mut shift: f32 = (0..5)
+        .map(|k| ((m[k] - p[k]) * if k < 2 { is } else { ir }).powi(2))
+        .sum();
+    let mut shifts = 1;
+    while shift >= EPSILON && shifts < MAX_ITERATIONS {
         p = m;
-        if shift < EPSILON {
-            break;
-        }
+        let Some(next) = mean_in_window(luv, w, h, p, bw, r) else {
+            return p;
+        };
+        shift = next.iter().zip(&p).map(|(a, b)| (a - b) * (a - b)).sum();
+        m = next;
+        shifts += 1;
     }
-    p
+    m
 }
 
 /// Filters every pixel (rows in parallel); returns each pixel's mode colour.
@@ -126,7 +140,7 @@ mod tests {
             .map(|i| {
                 let c = luv[i];
                 let mut p = [(i % w) as f32, (i / w) as f32, c[0], c[1], c[2]];
-                for _ in 0..MAX_ITERATIONS {
+                for step in 0..MAX_ITERATIONS {
                     let (mut s, mut n) = ([0.0f32; 5], 0);
                     for (j, q) in luv.iter().enumerate() {
                         let v = [(j % w) as f32, (j / w) as f32, q[0], q[1], q[2]];
@@ -143,7 +157,13 @@ mod tests {
                         }
                     }
                     let m = s.map(|v| v / n as f32);
-                    let shift: f32 = m.iter().zip(&p).map(|(a, b)| (a - b) * (a - b)).sum();
+                    // EDISON's first shift is measured in bandwidth units.
+                    let unit = |k: usize| match (step, k) {
+                        (0, 0 | 1) => bw.hs,
+                        (0, _) => bw.hr,
+                        _ => 1.0,
+                    };
+                    let shift: f32 = (0..5).map(|k| ((m[k] - p[k]) / unit(k)).powi(2)).sum();
                     p = m;
                     if shift < EPSILON {
                         break;

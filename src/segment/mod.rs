@@ -232,7 +232,14 @@ pub fn mean_shift(image: &RgbImage, p: &MeanShiftParams) -> Result<Segmented, Se
             };
             let filtered = meanshift::filter(&luv, w, h, bw);
             tracing::debug!("mean-shift exact {w}x{h}: filter {:?}", t.elapsed());
-            let (labels, n) = regions_of_modes(&filtered, w, h, p.hr as f32, p.min_region);
+            let (labels, n) = regions_of_modes(
+                &filtered,
+                w,
+                h,
+                p.hr as f32,
+                p.min_region,
+                regions::Rules::Edison,
+            );
             let map = RegionMap::build(&labels, w, n, |i| filtered[i]);
             let filtered = Filtered {
                 width: w,
@@ -245,8 +252,14 @@ pub fn mean_shift(image: &RgbImage, p: &MeanShiftParams) -> Result<Segmented, Se
             let (half, hw, hh) = luv::half_image_to_luv(image);
             let modes = fast_modes(&half, hw, hh, p.hs / 2.0, p.hr);
             tracing::debug!("mean-shift fast {w}x{h}: half-size modes {:?}", t.elapsed());
-            let (half_labels, n) =
-                regions_of_modes(&modes, hw, hh, p.hr as f32, p.min_region.div_ceil(4));
+            let (half_labels, n) = regions_of_modes(
+                &modes,
+                hw,
+                hh,
+                p.hr as f32,
+                p.min_region.div_ceil(4),
+                regions::Rules::Averaged,
+            );
             let labels = upsample(&half_labels, hw, w, h, 2);
             let map = if w == 2 * hw && h == 2 * hh {
                 RegionMap::of_replicated(&half_labels, hw, n, &modes)
@@ -414,11 +427,12 @@ fn regions_of_modes(
     h: usize,
     hr: f32,
     min_region: u32,
+    rules: regions::Rules,
 ) -> (Vec<u32>, u32) {
     let t = std::time::Instant::now();
     let (mut labels, n) = regions::fuse(filtered, w, h);
     let t_fuse = t.elapsed();
-    let mut graph = regions::MergeGraph::new(&labels, w, n, filtered);
+    let mut graph = regions::MergeGraph::new(&labels, w, n, filtered, rules);
     graph.closure(hr);
     let t_closure = t.elapsed();
     graph.prune(min_region.max(1) as u64);

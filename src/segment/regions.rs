@@ -2,12 +2,15 @@
 //! 1. fusion: 8-connected pixels whose filtered colours differ by less than
 //!    `FUSE_TOLERANCE` in every channel (the same mode, up to convergence
 //!    noise) become one region;
-//! 2. transitive closure: adjacent regions whose mean modes are within half
+//! 2. transitive closure: adjacent regions whose colours are within half
 //!    the range bandwidth (normalised squared distance < 0.25, the L
 //!    difference counting double above L = 80, where the eye separates
 //!    bright tones more finely) merge, until none do;
 //! 3. pruning: regions smaller than the minimum size merge into the adjacent
 //!    region closest in colour, until none is left (or it has no neighbour).
+//!
+//! What "a region's colour" and "closest" mean differs between EDISON and
+//! the fast mode: see `Rules`.
 //!
 //! Then the region adjacency graph with shared boundary lengths, and the
 //! per-region statistics the edge-merging stage consumes.
@@ -76,9 +79,46 @@ impl UnionFind {
 /// Per-channel tolerance under which two filtered pixels share a mode.
 pub const FUSE_TOLERANCE: f32 = 1.0;
 
-/// Whether two modes are close enough to be one region (see module doc).
+/// Whether two modes are close enough to be one region (see module doc),
+/// with the L weighting decided by `a`.
 fn close_modes(a: &Luv, b: &Luv, hr: f32) -> bool {
     weighted_dist2(a, b) / (hr * hr) < 0.25
+}
+
+/// How the region stage reads the steps where EDISON's code and the fast
+/// mode part ways. Exact mode follows EDISON, to be its yardstick; the fast
+/// mode keeps what measured better against the true rocks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Rules {
+    /// EDISON's: a fused region's colour is the mode of its first pixel (in
+    /// raster order), two adjacent regions close when the test passes with
+    /// either one's L weighting (EDISON visits each pair from both sides),
+    /// and pruning picks the neighbour at the least plain distance.
+    Edison,
+    /// The fast mode's: a region's colour is the mean of its pixels' modes,
+    /// the L weighting is the earlier region's, and pruning uses the
+    /// weighted distance. On four simulated recordings EDISON's rules
+    /// lowered the fast mode's ARI against the truth from 0.47-0.71 to
+    /// 0.24-0.39 and its boundary recall from 0.48-0.63 to 0.27-0.39,
+    /// nearly all of it from the first-pixel colour: one pixel's mode is a
+    /// noisier summary of a region than the mean of all of them.
+    Averaged,
+}
+
+impl Rules {
+    fn close(self, a: &Luv, b: &Luv, hr: f32) -> bool {
+        match self {
+            Rules::Edison => close_modes(a, b, hr) || close_modes(b, a, hr),
+            Rules::Averaged => close_modes(a, b, hr),
+        }
+    }
+
+    fn prune_dist2(self, small: &Luv, other: &Luv) -> f32 {
+        match self {
+            Rules::Edison => (0..3).map(|k| (small[k] - other[k]).powi(2)).sum(),
+            Rules::Averaged => weighted_dist2(small, other),
+        }
+    }
 }
 
 /// 8-connected fusion of pixels sharing a mode: labels (1-based, in raster
@@ -293,6 +333,7 @@ pub fn stats(
 /// represented by its union-find root, always the smallest index of its
 /// set, so "smaller id" still means "appears first in raster order".
 pub struct MergeGraph {
+    rules: Rules,
     area: Vec<u64>,
     sum: Vec<[f64; 3]>,
     /// Adjacent roots (a < b), sorted, without duplicates.
@@ -301,15 +342,25 @@ pub struct MergeGraph {
 }
 
 impl MergeGraph {
-    /// The graph of a label image (labels 1..=n) with per-pixel colours.
-    pub fn new(labels: &[u32], w: usize, n: u32, colours: &[Luv]) -> MergeGraph {
+    /// The graph of a label image (labels 1..=n) with per-pixel colours;
+    /// each region's colour as `rules` say.
+    pub fn new(labels: &[u32], w: usize, n: u32, colours: &[Luv], rules: Rules) -> MergeGraph {
         let mut area = vec![0u64; n as usize];
         let mut sum = vec![[0.0f64; 3]; n as usize];
         for (&l, c) in labels.iter().zip(colours) {
             let i = l as usize - 1;
             area[i] += 1;
-            for k in 0..3 {
-                sum[i][k] += c[k] as f64;
+            if rules == Rules::Averaged || area[i] == 1 {
+                for k in 0..3 {
+                    sum[i][k] += c[k] as f64;
+                }
+            }
+        }
+        if rules == Rules::Edison {
+            // The first pixel's mode, weighted by the area: merged regions
+            // average their colours by area, as EDISON's do.
+            for (s, &a) in sum.iter_mut().zip(&area) {
+                *s = s.map(|v| v * a as f64);
             }
         }
         let edges = adjacency(labels, w)
@@ -317,6 +368,7 @@ impl MergeGraph {
             .map(|e| (e.a - 1, e.b - 1))
             .collect();
         MergeGraph {
+            rules,
             area,
             sum,
             edges,
@@ -377,7 +429,7 @@ impl MergeGraph {
                 .collect();
             let mut merged = false;
             for (a, b, ma, mb) in means {
-                if close_modes(&ma, &mb, hr) {
+                if self.rules.close(&ma, &mb, hr) {
                     merged |= self.uf.union(a, b);
                 }
             }
@@ -398,7 +450,7 @@ impl MergeGraph {
             for &(a, b) in &self.edges {
                 for (small, other) in [(a, b), (b, a)] {
                     if self.area[small as usize] < min_region {
-                        let d = weighted_dist2(&self.mean(small), &self.mean(other));
+                        let d = self.rules.prune_dist2(&self.mean(small), &self.mean(other));
                         let slot = best.entry(small).or_insert((f32::INFINITY, u32::MAX));
                         if d < slot.0 || (d == slot.0 && other < slot.1) {
                             *slot = (d, other);
@@ -551,6 +603,66 @@ mod tests {
         assert_eq!(n, *reference.iter().max().unwrap());
     }
 
+    /// The label of each column of a column-striped image (every pixel of
+    /// column x has `columns[x]`) after fusion, then closure at hr 6.5 or,
+    /// with `prune_under`, pruning instead.
+    fn column_labels(columns: &[Luv], rules: Rules, prune_under: Option<u64>) -> Vec<u32> {
+        let (w, h) = (columns.len(), 3);
+        let modes: Vec<Luv> = (0..w * h).map(|i| columns[i % w]).collect();
+        let (mut labels, n) = fuse(&modes, w, h);
+        let mut g = MergeGraph::new(&labels, w, n, &modes, rules);
+        match prune_under {
+            Some(m) => g.prune(m),
+            None => g.closure(6.5),
+        }
+        g.relabel(&mut labels);
+        labels.truncate(w);
+        labels
+    }
+
+    fn count(labels: &[u32]) -> usize {
+        labels
+            .iter()
+            .collect::<std::collections::BTreeSet<_>>()
+            .len()
+    }
+
+    #[test]
+    fn edison_rules_differ_where_edison_does() {
+        // A ramp fused into one region (steps under 1.0), then a step to a
+        // flat region: by its first pixel (L 50) the ramp is 4.0 from it,
+        // beyond hr/2 = 3.25; by its mean (51.2) it is 2.8, within.
+        let ramp = [50.0, 50.8, 51.6, 52.4, 54.0, 54.0].map(|l| [l, 0.0, 0.0]);
+        assert_eq!(count(&column_labels(&ramp, Rules::Edison, None)), 2);
+        assert_eq!(count(&column_labels(&ramp, Rules::Averaged, None)), 1);
+        // Bright then darker: with the bright region's L weighting the pair
+        // is 4.8 apart, with the darker one's 2.4. EDISON tests the pair from
+        // both sides, so it closes.
+        let bright = [82.0, 82.0, 79.6, 79.6].map(|l| [l, 0.0, 0.0]);
+        assert_eq!(count(&column_labels(&bright, Rules::Edison, None)), 1);
+        assert_eq!(count(&column_labels(&bright, Rules::Averaged, None)), 2);
+        // A one-column region (3 px, pruned under 4) between a brighter
+        // neighbour (3 L units) and a bluer one (5 in u): plainly the
+        // brighter one is closer, with L counting double the bluer one is.
+        let small = [
+            [88.0, 0.0, 0.0],
+            [88.0, 0.0, 0.0],
+            [85.0, 0.0, 0.0],
+            [85.0, 5.0, 0.0],
+            [85.0, 5.0, 0.0],
+        ];
+        let edison = column_labels(&small, Rules::Edison, Some(4));
+        assert_eq!(
+            edison[2], edison[0],
+            "EDISON: plain distance, the brighter side"
+        );
+        let fast = column_labels(&small, Rules::Averaged, Some(4));
+        assert_eq!(
+            fast[2], fast[3],
+            "fast mode: weighted distance, the bluer side"
+        );
+    }
+
     #[test]
     fn fusion_closure_and_pruning() {
         // 6x4: left half colour A, right half B, one odd pixel in A.
@@ -567,11 +679,11 @@ mod tests {
         modes[w + 1] = [21.0, 30.0, 0.0];
         let (mut labels, mut n) = fuse(&modes, w, h);
         assert_eq!(n, 3);
-        let mut g = MergeGraph::new(&labels, w, n, &modes);
+        let mut g = MergeGraph::new(&labels, w, n, &modes, Rules::Averaged);
         g.closure(6.5);
         n = g.relabel(&mut labels);
         assert_eq!(n, 3, "the odd pixel is far in colour from both");
-        let mut g = MergeGraph::new(&labels, w, n, &modes);
+        let mut g = MergeGraph::new(&labels, w, n, &modes, Rules::Averaged);
         g.prune(2);
         n = g.relabel(&mut labels);
         assert_eq!(n, 2, "the one-pixel region joins its closest neighbour");
