@@ -190,22 +190,35 @@ pub fn fast_modes(luv: &[Luv], w: usize, h: usize, hs: f64, hr: f64) -> Vec<Luv>
     };
     let (cols, rows) = (nearest(w, sw), nearest(h, sh));
     let mut out = vec![[0.0f32; 3]; w * h];
-    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-        let (y0, y1) = rows[y];
-        for (x, o) in row.iter_mut().enumerate() {
-            let (x0, x1) = cols[x];
-            let own = luv[y * w + x];
-            let mut best = (f32::INFINITY, own);
-            for &(cx, cy) in &[(x0, y0), (x1, y0), (x0, y1), (x1, y1)] {
-                let m = coarse[cy * sw + cx];
-                let d = (m[0] - own[0]).powi(2) + (m[1] - own[1]).powi(2) + (m[2] - own[2]).powi(2);
-                if d < best.0 {
-                    best = (d, m);
+    out.par_chunks_mut(w)
+        .enumerate()
+        .for_each_init(Vec::new, |packs, (y, row)| {
+            let (y0, y1) = rows[y];
+            let (r0, r1) = (&coarse[y0 * sw..][..sw], &coarse[y1 * sw..][..sw]);
+            // The four candidate modes of each seed column, channel by channel,
+            // so that the four distances of a pixel are computed side by side.
+            packs.clear();
+            packs.extend((0..sw).map(|x0| {
+                let x1 = (x0 + 1).min(sw - 1);
+                let c = [r0[x0], r0[x1], r1[x0], r1[x1]];
+                let channel = |k: usize| [c[0][k], c[1][k], c[2][k], c[3][k]];
+                (channel(0), channel(1), channel(2))
+            }));
+            for ((o, own), &(x0, _)) in row.iter_mut().zip(&luv[y * w..][..w]).zip(&cols) {
+                let (l, u, v) = &packs[x0];
+                let d: [f32; 4] = std::array::from_fn(|j| {
+                    (l[j] - own[0]).powi(2) + (u[j] - own[1]).powi(2) + (v[j] - own[2]).powi(2)
+                });
+                // The first of equal distances wins, in the order above.
+                let mut k = 0;
+                for j in 1..4 {
+                    if d[j] < d[k] {
+                        k = j;
+                    }
                 }
+                *o = [l[k], u[k], v[k]];
             }
-            *o = best.1;
-        }
-    });
+        });
     out
 }
 
@@ -459,8 +472,10 @@ pub(crate) fn upsample<T: Copy + Send + Sync>(
     let mut out = vec![small[0]; w * h];
     out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         let src = &small[(y / block) * sw..(y / block) * sw + sw];
-        for (x, o) in row.iter_mut().enumerate() {
-            *o = src[x / block];
+        // A block's pixels at a time: a division per pixel by the runtime
+        // block size was most of this pass.
+        for (run, &v) in row.chunks_mut(block).zip(src) {
+            run.fill(v);
         }
     });
     out

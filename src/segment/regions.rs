@@ -272,34 +272,57 @@ pub fn stats(
     n: u32,
     colour: impl Fn(usize) -> Luv + Sync,
 ) -> Vec<RegionStats> {
+    totals(labels, w, n, colour)
+        .into_iter()
+        .map(|(area, s, bbox)| RegionStats {
+            area,
+            mean: s.map(|v| (v / area.max(1) as f64) as f32),
+            bbox,
+        })
+        .collect()
+}
+
+/// Area, colour sum and bounding box of each region (index label - 1),
+/// accumulated over strips of rows in parallel and summed in strip order, so
+/// the sums do not depend on scheduling.
+fn totals(
+    labels: &[u32],
+    w: usize,
+    n: u32,
+    colour: impl Fn(usize) -> Luv + Sync,
+) -> Vec<(u64, [f64; 3], [u32; 4])> {
     type Acc = Vec<(u64, [f64; 3], [u32; 4])>;
     let empty = || -> Acc { vec![(0u64, [0.0f64; 3], [u32::MAX, u32::MAX, 0, 0]); n as usize] };
-    let acc = labels
+    labels
         .par_chunks(STRIP_ROWS * w)
         .enumerate()
         .map(|(s, ls)| {
             let mut acc = empty();
-            for (j, &l) in ls.iter().enumerate() {
-                let i = s * STRIP_ROWS * w + j;
-                let c = colour(i);
-                let (x, y) = ((i % w) as u32, (i / w) as u32);
-                let a = &mut acc[l as usize - 1];
-                a.0 += 1;
-                for k in 0..3 {
-                    a.1[k] += c[k] as f64;
+            // Row by row: a division and a remainder per pixel for its x
+            // and y cost more than the sums.
+            for (r, row) in ls.chunks(w).enumerate() {
+                let y = (s * STRIP_ROWS + r) as u32;
+                let base = y as usize * w;
+                for (x, &l) in row.iter().enumerate() {
+                    let c = colour(base + x);
+                    let x = x as u32;
+                    let a = &mut acc[l as usize - 1];
+                    a.0 += 1;
+                    for k in 0..3 {
+                        a.1[k] += c[k] as f64;
+                    }
+                    a.2 = [
+                        a.2[0].min(x),
+                        a.2[1].min(y),
+                        a.2[2].max(x + 1),
+                        a.2[3].max(y + 1),
+                    ];
                 }
-                a.2 = [
-                    a.2[0].min(x),
-                    a.2[1].min(y),
-                    a.2[2].max(x + 1),
-                    a.2[3].max(y + 1),
-                ];
             }
             acc
         })
         .collect::<Vec<Acc>>()
         .into_iter()
-        // Summed in strip order, so the means do not depend on scheduling.
         .fold(empty(), |mut a, b| {
             for (x, y) in a.iter_mut().zip(b) {
                 x.0 += y.0;
@@ -314,14 +337,7 @@ pub fn stats(
                 ];
             }
             a
-        });
-    acc.into_iter()
-        .map(|(area, s, bbox)| RegionStats {
-            area,
-            mean: s.map(|v| (v / area.max(1) as f64) as f32),
-            bbox,
         })
-        .collect()
 }
 
 /// The region graph while regions merge: area and colour sum per region and
@@ -342,25 +358,24 @@ pub struct MergeGraph {
 }
 
 impl MergeGraph {
-    /// The graph of a label image (labels 1..=n) with per-pixel colours;
-    /// each region's colour as `rules` say.
+    /// The graph of a label image (labels 1..=n, numbered in raster order
+    /// of their first pixel, as `fuse` does) with per-pixel colours; each
+    /// region's colour as `rules` say.
     pub fn new(labels: &[u32], w: usize, n: u32, colours: &[Luv], rules: Rules) -> MergeGraph {
-        let mut area = vec![0u64; n as usize];
-        let mut sum = vec![[0.0f64; 3]; n as usize];
-        for (&l, c) in labels.iter().zip(colours) {
-            let i = l as usize - 1;
-            area[i] += 1;
-            if rules == Rules::Averaged || area[i] == 1 {
-                for k in 0..3 {
-                    sum[i][k] += c[k] as f64;
-                }
-            }
-        }
+        let (area, mut sum): (Vec<u64>, Vec<[f64; 3]>) = totals(labels, w, n, |i| colours[i])
+            .into_iter()
+            .map(|(a, s, _)| (a, s))
+            .unzip();
         if rules == Rules::Edison {
             // The first pixel's mode, weighted by the area: merged regions
-            // average their colours by area, as EDISON's do.
-            for (s, &a) in sum.iter_mut().zip(&area) {
-                *s = s.map(|v| v * a as f64);
+            // average their colours by area, as EDISON's do. Fusion numbers
+            // regions in raster order of their first pixel.
+            let mut seen = 0;
+            for (i, &l) in labels.iter().enumerate() {
+                if l as usize > seen {
+                    seen = l as usize;
+                    sum[seen - 1] = colours[i].map(|v| v as f64 * area[seen - 1] as f64);
+                }
             }
         }
         let edges = adjacency(labels, w)
