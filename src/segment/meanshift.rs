@@ -29,41 +29,66 @@ pub struct Bandwidth {
     pub hr: f32,
 }
 
-/// One mean-shift step from `y`: the mean of the window's samples.
-///
-/// Rows are cut to the chord of the spatial disc, so only the range ball is
-/// tested per sample, and the sums are accumulated branch-free so that the
-/// inner loop vectorises.
-#[inline]
-fn mean_in_window(
-    luv: &[Luv],
-    w: usize,
-    h: usize,
-    y: [f32; 5],
-    bw: Bandwidth,
+/// The kernel's window: the bandwidths, and the chord of the spatial disc on
+/// each row when the window is centred on a pixel, as every climb's first
+/// step is (about two thirds of all steps of the fast mode's seeds).
+#[derive(Clone, Debug)]
+pub struct Window {
+    pub bw: Bandwidth,
+    /// Rows above and below the centre the disc can reach.
     r: i64,
-) -> Option<[f32; 5]> {
-    let hs2 = bw.hs * bw.hs;
-    let inv_r = 1.0 / (bw.hr * bw.hr);
-    let wl = if y[2] > 80.0 { 4.0 } else { 1.0 };
-    let yc = floor_i(y[1] + 0.5);
-    let (y0, y1) = ((yc - r).max(0), (yc + r).min(h as i64 - 1));
-    let mut sum = [0.0f32; 5];
-    let mut n = 0.0f32;
-    for yy in y0..=y1 {
-        let dy = yy as f32 - y[1];
-        let rem = hs2 - dy * dy;
-        if rem <= 0.0 {
-            continue;
-        }
-        // Samples strictly inside the disc: |dx| < sqrt(rem).
-        let half = rem.sqrt();
-        let xa = (floor_i(y[0] - half) + 1).max(0);
-        let xb = (-floor_i(-(y[0] + half)) - 1).min(w as i64 - 1);
-        if xa > xb {
-            continue;
-        }
-        let row = &luv[yy as usize * w..yy as usize * w + w];
+    /// (dy, k): on row dy of a pixel-centred disc, the samples at |dx| <= k.
+    chords: Vec<(i64, i64)>,
+}
+
+impl Window {
+    pub fn new(bw: Bandwidth) -> Window {
+        let r = bw.hs.ceil() as i64;
+        let chords = (-r..=r)
+            .filter_map(|dy| {
+                let (xa, xb) = chord(bw.hs * bw.hs, dy as f32, 0.0)?;
+                (xa <= xb).then_some((dy, xb))
+            })
+            .collect();
+        Window { bw, r, chords }
+    }
+}
+
+/// The samples strictly inside the disc (|dx| < sqrt(hs^2 - dy^2)) on a row
+/// `dy` from a centre at `x`: the first and last column, or `None` when the
+/// row misses the disc.
+#[inline]
+fn chord(hs2: f32, dy: f32, x: f32) -> Option<(i64, i64)> {
+    let rem = hs2 - dy * dy;
+    if rem <= 0.0 {
+        return None;
+    }
+    let half = rem.sqrt();
+    Some((floor_i(x - half) + 1, -floor_i(-(x + half)) - 1))
+}
+
+/// The running sums of one window.
+#[derive(Default)]
+struct Sums {
+    s: [f32; 5],
+    n: f32,
+}
+
+impl Sums {
+    /// Adds the samples of row `yy`, columns `xa..=xb` (inside the image),
+    /// that lie inside the range ball around `y`. Branch-free, so that the
+    /// loop vectorises.
+    #[inline]
+    fn add_row(
+        &mut self,
+        row: &[Luv],
+        xa: i64,
+        xb: i64,
+        yy: i64,
+        y: &[f32; 5],
+        wl: f32,
+        inv_r: f32,
+    ) {
         let (mut sx, mut s0, mut s1, mut s2, mut cnt) = (0.0f32, 0.0f32, 0.0f32, 0.0f32, 0.0f32);
         for (k, c) in row[xa as usize..=xb as usize].iter().enumerate() {
             let (d0, d1, d2) = (c[0] - y[2], c[1] - y[3], c[2] - y[4]);
@@ -74,14 +99,61 @@ fn mean_in_window(
             s2 += inside * c[2];
             cnt += inside;
         }
-        sum[0] += sx + cnt * xa as f32;
-        sum[1] += cnt * yy as f32;
-        sum[2] += s0;
-        sum[3] += s1;
-        sum[4] += s2;
-        n += cnt;
+        self.s[0] += sx + cnt * xa as f32;
+        self.s[1] += cnt * yy as f32;
+        self.s[2] += s0;
+        self.s[3] += s1;
+        self.s[4] += s2;
+        self.n += cnt;
     }
-    (n > 0.0).then(|| sum.map(|s| s / n))
+
+    fn mean(&self) -> Option<[f32; 5]> {
+        (self.n > 0.0).then(|| self.s.map(|s| s / self.n))
+    }
+}
+
+/// One mean-shift step from `y`: the mean of the window's samples.
+///
+/// Rows are cut to the chord of the spatial disc, so only the range ball is
+/// tested per sample. `at_pixel` says `y` lies on a pixel centre, where the
+/// chords are the window's own table.
+#[inline]
+fn mean_in_window(
+    luv: &[Luv],
+    w: usize,
+    h: usize,
+    y: [f32; 5],
+    win: &Window,
+    at_pixel: bool,
+) -> Option<[f32; 5]> {
+    let inv_r = 1.0 / (win.bw.hr * win.bw.hr);
+    let wl = if y[2] > 80.0 { 4.0 } else { 1.0 };
+    let mut sums = Sums::default();
+    let last = w as i64 - 1;
+    if at_pixel {
+        let (x, yc) = (y[0] as i64, y[1] as i64);
+        for &(dy, k) in &win.chords {
+            let yy = yc + dy;
+            if yy < 0 || yy >= h as i64 {
+                continue;
+            }
+            let (xa, xb) = ((x - k).max(0), (x + k).min(last));
+            sums.add_row(&luv[yy as usize * w..][..w], xa, xb, yy, &y, wl, inv_r);
+        }
+        return sums.mean();
+    }
+    let hs2 = win.bw.hs * win.bw.hs;
+    let yc = floor_i(y[1] + 0.5);
+    for yy in (yc - win.r).max(0)..=(yc + win.r).min(h as i64 - 1) {
+        let Some((xa, xb)) = chord(hs2, yy as f32 - y[1], y[0]) else {
+            continue;
+        };
+        let (xa, xb) = (xa.max(0), xb.min(last));
+        if xa <= xb {
+            sums.add_row(&luv[yy as usize * w..][..w], xa, xb, yy, &y, wl, inv_r);
+        }
+    }
+    sums.mean()
 }
 
 /// floor() without a libm call: baseline x86-64 has no rounding
@@ -93,11 +165,11 @@ fn floor_i(v: f32) -> i64 {
 }
 
 /// The converged joint-domain point of the pixel at (x, y).
-pub fn climb(luv: &[Luv], w: usize, h: usize, x: usize, y: usize, bw: Bandwidth) -> [f32; 5] {
-    let r = bw.hs.ceil() as i64;
+pub fn climb(luv: &[Luv], w: usize, h: usize, x: usize, y: usize, win: &Window) -> [f32; 5] {
+    let bw = win.bw;
     let c = luv[y * w + x];
     let mut p = [x as f32, y as f32, c[0], c[1], c[2]];
-    let Some(mut m) = mean_in_window(luv, w, h, p, bw, r) else {
+    let Some(mut m) = mean_in_window(luv, w, h, p, win, true) else {
         return p;
     };
     let (is, ir) = (1.0 / bw.hs, 1.0 / bw.hr);
@@ -107,7 +179,7 @@ pub fn climb(luv: &[Luv], w: usize, h: usize, x: usize, y: usize, bw: Bandwidth)
     let mut shifts = 1;
     while shift >= EPSILON && shifts < MAX_ITERATIONS {
         p = m;
-        let Some(next) = mean_in_window(luv, w, h, p, bw, r) else {
+        let Some(next) = mean_in_window(luv, w, h, p, win, false) else {
             return p;
         };
         shift = next.iter().zip(&p).map(|(a, b)| (a - b) * (a - b)).sum();
@@ -119,10 +191,11 @@ pub fn climb(luv: &[Luv], w: usize, h: usize, x: usize, y: usize, bw: Bandwidth)
 
 /// Filters every pixel (rows in parallel); returns each pixel's mode colour.
 pub fn filter(luv: &[Luv], w: usize, h: usize, bw: Bandwidth) -> Vec<Luv> {
+    let win = Window::new(bw);
     let mut out = vec![[0.0f32; 3]; luv.len()];
     out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         for (x, o) in row.iter_mut().enumerate() {
-            let p = climb(luv, w, h, x, y, bw);
+            let p = climb(luv, w, h, x, y, &win);
             *o = [p[2], p[3], p[4]];
         }
     });

@@ -170,11 +170,12 @@ pub fn fast_modes(luv: &[Luv], w: usize, h: usize, hs: f64, hr: f64) -> Vec<Luv>
         hs: hs as f32,
         hr: hr as f32,
     };
+    let win = meanshift::Window::new(bw);
     let mut coarse = vec![[0.0f32; 3]; sw * sh];
     coarse.par_chunks_mut(sw).enumerate().for_each(|(sy, row)| {
         let y = (sy * f + f / 2).min(h - 1);
         for (sx, o) in row.iter_mut().enumerate() {
-            let p = meanshift::climb(luv, w, h, (sx * f + f / 2).min(w - 1), y, bw);
+            let p = meanshift::climb(luv, w, h, (sx * f + f / 2).min(w - 1), y, &win);
             *o = [p[2], p[3], p[4]];
         }
     });
