@@ -190,22 +190,23 @@ pub fn fast_modes(luv: &[Luv], w: usize, h: usize, hs: f64, hr: f64) -> Vec<Luv>
             .collect()
     };
     let (cols, rows) = (nearest(w, sw), nearest(h, sh));
-    let mut out = vec![[0.0f32; 3]; w * h];
-    out.par_chunks_mut(w)
-        .enumerate()
-        .for_each_init(Vec::new, |packs, (y, row)| {
-            let (y0, y1) = rows[y];
-            let (r0, r1) = (&coarse[y0 * sw..][..sw], &coarse[y1 * sw..][..sw]);
-            // The four candidate modes of each seed column, channel by channel,
-            // so that the four distances of a pixel are computed side by side.
-            packs.clear();
-            packs.extend((0..sw).map(|x0| {
+    par_rows(w, h, |y| {
+        let (y0, y1) = rows[y];
+        let (r0, r1) = (&coarse[y0 * sw..][..sw], &coarse[y1 * sw..][..sw]);
+        // The four candidate modes of each seed column, channel by channel,
+        // so that the four distances of a pixel are computed side by side.
+        let packs: Vec<_> = (0..sw)
+            .map(|x0| {
                 let x1 = (x0 + 1).min(sw - 1);
                 let c = [r0[x0], r0[x1], r1[x0], r1[x1]];
                 let channel = |k: usize| [c[0][k], c[1][k], c[2][k], c[3][k]];
                 (channel(0), channel(1), channel(2))
-            }));
-            for ((o, own), &(x0, _)) in row.iter_mut().zip(&luv[y * w..][..w]).zip(&cols) {
+            })
+            .collect();
+        luv[y * w..][..w]
+            .iter()
+            .zip(&cols)
+            .map(move |(own, &(x0, _))| {
                 let (l, u, v) = &packs[x0];
                 let d: [f32; 4] = std::array::from_fn(|j| {
                     (l[j] - own[0]).powi(2) + (u[j] - own[1]).powi(2) + (v[j] - own[2]).powi(2)
@@ -217,10 +218,9 @@ pub fn fast_modes(luv: &[Luv], w: usize, h: usize, hs: f64, hr: f64) -> Vec<Luv>
                         k = j;
                     }
                 }
-                *o = [l[k], u[k], v[k]];
-            }
-        });
-    out
+                [l[k], u[k], v[k]]
+            })
+    })
 }
 
 /// Mean-shift segmentation of an RGB image (Comaniciu & Meer; EDISON's
@@ -469,16 +469,41 @@ pub(crate) fn upsample<T: Copy + Send + Sync>(
     h: usize,
     block: usize,
 ) -> Vec<T> {
-    use rayon::prelude::*;
-    let mut out = vec![small[0]; w * h];
-    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-        let src = &small[(y / block) * sw..(y / block) * sw + sw];
+    par_rows(w, h, |y| {
         // A block's pixels at a time: a division per pixel by the runtime
         // block size was most of this pass.
-        for (run, &v) in row.chunks_mut(block).zip(src) {
-            run.fill(v);
-        }
-    });
+        small[(y / block) * sw..][..sw]
+            .iter()
+            .flat_map(move |&v| std::iter::repeat(v).take(block))
+            .take(w)
+    })
+}
+
+/// A `w` x `h` image whose row `y` is the `w` values `row(y)` yields, rows
+/// made in parallel straight into the image's memory: filling a full-size
+/// buffer first, to overwrite it, was a serial pass (a third of the
+/// upsampling of a 2048x1536 label image).
+pub(crate) fn par_rows<T: Send, I: Iterator<Item = T>>(
+    w: usize,
+    h: usize,
+    row: impl Fn(usize) -> I + Sync,
+) -> Vec<T> {
+    use rayon::prelude::*;
+    let mut out = Vec::with_capacity(w * h);
+    out.spare_capacity_mut()[..w * h]
+        .par_chunks_mut(w.max(1))
+        .enumerate()
+        .for_each(|(y, cells)| {
+            let mut written = 0;
+            for (cell, v) in cells.iter_mut().zip(row(y)) {
+                cell.write(v);
+                written += 1;
+            }
+            assert_eq!(written, w, "row {y} has {written} of {w} values");
+        });
+    // SAFETY: every row wrote all its w cells (else the assert above
+    // panicked and this line is never reached), and the rows tile 0..w*h.
+    unsafe { out.set_len(w * h) };
     out
 }
 
