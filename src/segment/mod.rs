@@ -246,7 +246,7 @@ pub fn mean_shift(image: &RgbImage, p: &MeanShiftParams) -> Result<Segmented, Se
             };
             let filtered = meanshift::filter(&luv, w, h, bw);
             tracing::debug!("mean-shift exact {w}x{h}: filter {:?}", t.elapsed());
-            let (labels, n) = regions_of_modes(
+            let (labels, n, map) = regions_of_modes(
                 &filtered,
                 w,
                 h,
@@ -254,7 +254,6 @@ pub fn mean_shift(image: &RgbImage, p: &MeanShiftParams) -> Result<Segmented, Se
                 p.min_region,
                 regions::Rules::Edison,
             );
-            let map = RegionMap::build(&labels, w, n, |i| filtered[i]);
             let filtered = Filtered {
                 width: w,
                 scale: 1,
@@ -266,7 +265,7 @@ pub fn mean_shift(image: &RgbImage, p: &MeanShiftParams) -> Result<Segmented, Se
             let (half, hw, hh) = luv::half_image_to_luv(image);
             let modes = fast_modes(&half, hw, hh, p.hs / 2.0, p.hr);
             tracing::debug!("mean-shift fast {w}x{h}: half-size modes {:?}", t.elapsed());
-            let (half_labels, n) = regions_of_modes(
+            let (half_labels, n, half_map) = regions_of_modes(
                 &modes,
                 hw,
                 hh,
@@ -276,7 +275,7 @@ pub fn mean_shift(image: &RgbImage, p: &MeanShiftParams) -> Result<Segmented, Se
             );
             let labels = upsample(&half_labels, hw, w, h, 2);
             let map = if w == 2 * hw && h == 2 * hh {
-                RegionMap::of_replicated(&half_labels, hw, n, &modes)
+                half_map.replicated()
             } else {
                 // An odd last row or column is replicated once, not twice.
                 RegionMap::build(&labels, w, n, |i| modes[(i / w / 2) * hw + (i % w) / 2])
@@ -435,6 +434,7 @@ pub fn merge_by_edges(image: &RgbImage, mut seg: Segmented, mp: &MergeParams) ->
 
 /// Groups a filtered image into regions: fusion of neighbours with equal
 /// modes, EDISON's closure within hr, then pruning below `min_region` pixels.
+/// Returns the labels, their count and their region map.
 fn regions_of_modes(
     filtered: &[Luv],
     w: usize,
@@ -442,7 +442,7 @@ fn regions_of_modes(
     hr: f32,
     min_region: u32,
     rules: regions::Rules,
-) -> (Vec<u32>, u32) {
+) -> (Vec<u32>, u32, RegionMap) {
     let t = std::time::Instant::now();
     let (mut labels, n) = regions::fuse(filtered, w, h);
     let t_fuse = t.elapsed();
@@ -450,13 +450,13 @@ fn regions_of_modes(
     graph.closure(hr);
     let t_closure = t.elapsed();
     graph.prune(min_region.max(1) as u64);
-    let kept = graph.relabel(&mut labels);
+    let (kept, map) = graph.finish(&mut labels);
     tracing::debug!(
         "regions {w}x{h}: fusion {t_fuse:?} ({n}), closure {:?}, pruning {:?} ({kept})",
         t_closure - t_fuse,
         t.elapsed() - t_closure
     );
-    (labels, kept)
+    (labels, kept, map)
 }
 
 /// Pixel replication of an image of `block` x `block` squares (`sw` per

@@ -274,12 +274,19 @@ pub fn stats(
 ) -> Vec<RegionStats> {
     totals(labels, w, n, colour)
         .into_iter()
-        .map(|(area, s, bbox)| RegionStats {
-            area,
-            mean: s.map(|v| (v / area.max(1) as f64) as f32),
-            bbox,
-        })
+        .map(RegionStats::of_totals)
         .collect()
+}
+
+impl RegionStats {
+    /// From an area, a colour sum and a bounding box.
+    fn of_totals((area, sum, bbox): (u64, [f64; 3], [u32; 4])) -> RegionStats {
+        RegionStats {
+            area,
+            mean: sum.map(|v| (v / area.max(1) as f64) as f32),
+            bbox,
+        }
+    }
 }
 
 /// Area, colour sum and bounding box of each region (index label - 1),
@@ -355,6 +362,11 @@ pub struct MergeGraph {
     /// Adjacent roots (a < b), sorted, without duplicates.
     edges: Vec<(u32, u32)>,
     uf: UnionFind,
+    /// Area, sum of the pixels' colours and bounding box of each region as
+    /// fused, and the fused regions' adjacency: with the unions, they give
+    /// the final region map without another pass over the image.
+    fused: Vec<(u64, [f64; 3], [u32; 4])>,
+    boundaries: Vec<Adjacency>,
 }
 
 impl MergeGraph {
@@ -362,10 +374,8 @@ impl MergeGraph {
     /// of their first pixel, as `fuse` does) with per-pixel colours; each
     /// region's colour as `rules` say.
     pub fn new(labels: &[u32], w: usize, n: u32, colours: &[Luv], rules: Rules) -> MergeGraph {
-        let (area, mut sum): (Vec<u64>, Vec<[f64; 3]>) = totals(labels, w, n, |i| colours[i])
-            .into_iter()
-            .map(|(a, s, _)| (a, s))
-            .unzip();
+        let fused = totals(labels, w, n, |i| colours[i]);
+        let (area, mut sum): (Vec<u64>, Vec<[f64; 3]>) = fused.iter().map(|t| (t.0, t.1)).unzip();
         if rules == Rules::Edison {
             // The first pixel's mode, weighted by the area: merged regions
             // average their colours by area, as EDISON's do. Fusion numbers
@@ -378,16 +388,16 @@ impl MergeGraph {
                 }
             }
         }
-        let edges = adjacency(labels, w)
-            .iter()
-            .map(|e| (e.a - 1, e.b - 1))
-            .collect();
+        let boundaries = adjacency(labels, w);
+        let edges = boundaries.iter().map(|e| (e.a - 1, e.b - 1)).collect();
         MergeGraph {
             rules,
             area,
             sum,
             edges,
             uf: UnionFind::new(n as usize),
+            fused,
+            boundaries,
         }
     }
 
@@ -488,18 +498,70 @@ impl MergeGraph {
 
     /// Writes the merged regions into the label image, numbered 1..=n in
     /// raster order of first appearance; returns n.
-    pub fn relabel(mut self, labels: &mut [u32]) -> u32 {
-        let mut map = vec![0u32; self.area.len()];
+    /// Rewrites `labels` (the image the graph was built from) to the merged
+    /// regions, numbered 1.. in raster order of their first pixel, and
+    /// returns their count and region map.
+    ///
+    /// A set's root is its smallest fused label, and fused labels follow
+    /// the raster order of their first pixel, so numbering the roots in
+    /// order is numbering the merged regions by their first pixel; the
+    /// pixels then only look their new label up, in parallel.
+    pub fn finish(mut self, labels: &mut [u32]) -> (u32, RegionMap) {
+        let n = self.area.len();
+        let mut id_of = vec![0u32; n];
         let mut next = 0;
-        for l in labels.iter_mut() {
-            let r = self.uf.find(*l - 1) as usize;
-            if map[r] == 0 {
+        for i in 0..n {
+            let r = self.uf.find(i as u32) as usize;
+            id_of[i] = if r == i {
                 next += 1;
-                map[r] = next;
-            }
-            *l = map[r];
+                next
+            } else {
+                id_of[r]
+            };
         }
-        next
+        labels
+            .par_iter_mut()
+            .for_each(|l| *l = id_of[*l as usize - 1]);
+        let mut merged = vec![(0u64, [0.0f64; 3], [u32::MAX, u32::MAX, 0, 0]); next as usize];
+        for (i, (area, sum, bbox)) in self.fused.iter().enumerate() {
+            let t = &mut merged[id_of[i] as usize - 1];
+            t.0 += area;
+            for k in 0..3 {
+                t.1[k] += sum[k];
+            }
+            t.2 = [
+                t.2[0].min(bbox[0]),
+                t.2[1].min(bbox[1]),
+                t.2[2].max(bbox[2]),
+                t.2[3].max(bbox[3]),
+            ];
+        }
+        let mut pairs: Vec<(u64, u64)> = self
+            .boundaries
+            .iter()
+            .filter_map(|e| {
+                let (a, b) = (id_of[e.a as usize - 1], id_of[e.b as usize - 1]);
+                (a != b).then(|| {
+                    (
+                        ((a.min(b) as u64) << 32) | a.max(b) as u64,
+                        e.boundary_px as u64,
+                    )
+                })
+            })
+            .collect();
+        pairs.sort_unstable_by_key(|p| p.0);
+        let map = RegionMap {
+            stats: merged.into_iter().map(RegionStats::of_totals).collect(),
+            adjacency: run_lengths(pairs.into_iter())
+                .into_iter()
+                .map(|(k, px)| Adjacency {
+                    a: (k >> 32) as u32,
+                    b: k as u32,
+                    boundary_px: px as u32,
+                })
+                .collect(),
+        };
+        (next, map)
     }
 }
 
@@ -508,15 +570,20 @@ impl RegionMap {
     /// replication multiplies areas by 4, coordinates and boundary lengths
     /// by 2, and keeps means, so nothing needs counting at full size.
     pub fn of_replicated(half_labels: &[u32], hw: usize, n: u32, colours: &[Luv]) -> RegionMap {
-        let mut map = RegionMap::build(half_labels, hw, n, |i| colours[i]);
-        for s in &mut map.stats {
+        RegionMap::build(half_labels, hw, n, |i| colours[i]).replicated()
+    }
+
+    /// This map's image with every pixel replicated 2x2: areas x4,
+    /// coordinates and boundary lengths x2, means kept.
+    pub fn replicated(mut self) -> RegionMap {
+        for s in &mut self.stats {
             s.area *= 4;
             s.bbox = s.bbox.map(|v| v * 2);
         }
-        for a in &mut map.adjacency {
+        for a in &mut self.adjacency {
             a.boundary_px *= 2;
         }
-        map
+        self
     }
 
     /// `colour(i)` is the colour of pixel `i` (row-major) the statistics
@@ -537,6 +604,7 @@ impl RegionMap {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{Rng, SeedableRng};
 
     #[test]
     fn map_of_replicated_labels_equals_the_full_size_count() {
@@ -599,7 +667,6 @@ mod tests {
 
     #[test]
     fn parallel_fusion_equals_the_flood_fill() {
-        use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         // Modes on a coarse grid of few values, so regions span strip borders.
         let (w, h) = (53, 70);
@@ -630,7 +697,7 @@ mod tests {
             Some(m) => g.prune(m),
             None => g.closure(6.5),
         }
-        g.relabel(&mut labels);
+        g.finish(&mut labels);
         labels.truncate(w);
         labels
     }
@@ -679,6 +746,40 @@ mod tests {
     }
 
     #[test]
+    fn the_graphs_map_is_the_map_of_its_labels() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let (w, h) = (61, 47);
+        let modes: Vec<Luv> = (0..w * h)
+            .map(|_| {
+                [
+                    40.0 + rng.gen_range(0..6) as f32 * 1.7,
+                    rng.gen_range(0..3) as f32 * 1.2,
+                    0.0,
+                ]
+            })
+            .collect();
+        for rules in [Rules::Edison, Rules::Averaged] {
+            let (mut labels, n) = fuse(&modes, w, h);
+            let mut g = MergeGraph::new(&labels, w, n, &modes, rules);
+            g.closure(6.5);
+            g.prune(6);
+            let (k, map) = g.finish(&mut labels);
+            assert!(k > 1 && k < n, "{rules:?}: {n} fused, {k} kept");
+            let direct = RegionMap::build(&labels, w, k, |i| modes[i]);
+            assert_eq!(map.adjacency, direct.adjacency, "{rules:?}");
+            for (a, b) in map.stats.iter().zip(&direct.stats) {
+                assert_eq!((a.area, a.bbox), (b.area, b.bbox), "{rules:?}");
+                for c in 0..3 {
+                    assert!(
+                        (a.mean[c] - b.mean[c]).abs() < 1e-4,
+                        "{rules:?}: {a:?} vs {b:?}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
     fn fusion_closure_and_pruning() {
         // 6x4: left half colour A, right half B, one odd pixel in A.
         let (w, h) = (6, 4);
@@ -696,11 +797,11 @@ mod tests {
         assert_eq!(n, 3);
         let mut g = MergeGraph::new(&labels, w, n, &modes, Rules::Averaged);
         g.closure(6.5);
-        n = g.relabel(&mut labels);
+        n = g.finish(&mut labels).0;
         assert_eq!(n, 3, "the odd pixel is far in colour from both");
         let mut g = MergeGraph::new(&labels, w, n, &modes, Rules::Averaged);
         g.prune(2);
-        n = g.relabel(&mut labels);
+        n = g.finish(&mut labels).0;
         assert_eq!(n, 2, "the one-pixel region joins its closest neighbour");
         assert_eq!(labels[w + 1], labels[0]);
         let map = RegionMap::build(&labels, w, n, |i| modes[i]);
