@@ -665,20 +665,20 @@ mod tests {
         labels
     }
 
+    /// `n` random modes on a coarse grid: channel k takes `levels[k]`
+    /// values `step[k]` apart, so that neighbours often fuse.
+    fn grid_modes(seed: u64, n: usize, levels: [u32; 3], step: [f32; 3]) -> Vec<Luv> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        (0..n)
+            .map(|_| std::array::from_fn(|k| rng.gen_range(0..levels[k]) as f32 * step[k]))
+            .collect()
+    }
+
     #[test]
     fn parallel_fusion_equals_the_flood_fill() {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         // Modes on a coarse grid of few values, so regions span strip borders.
         let (w, h) = (53, 70);
-        let modes: Vec<Luv> = (0..w * h)
-            .map(|_| {
-                [
-                    rng.gen_range(0..3) as f32 * 0.7,
-                    0.0,
-                    rng.gen_range(0..2) as f32 * 1.5,
-                ]
-            })
-            .collect();
+        let modes = grid_modes(7, w * h, [3, 1, 2], [0.7, 0.0, 1.5]);
         let (labels, n) = fuse(&modes, w, h);
         let reference = flood_fill_reference(&modes, w, h);
         assert_eq!(labels, reference);
@@ -747,16 +747,10 @@ mod tests {
 
     #[test]
     fn the_graphs_map_is_the_map_of_its_labels() {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
         let (w, h) = (61, 47);
-        let modes: Vec<Luv> = (0..w * h)
-            .map(|_| {
-                [
-                    40.0 + rng.gen_range(0..6) as f32 * 1.7,
-                    rng.gen_range(0..3) as f32 * 1.2,
-                    0.0,
-                ]
-            })
+        let modes: Vec<Luv> = grid_modes(11, w * h, [6, 3, 1], [1.7, 1.2, 0.0])
+            .into_iter()
+            .map(|m| [40.0 + m[0], m[1], m[2]])
             .collect();
         for rules in [Rules::Edison, Rules::Averaged] {
             let (mut labels, n) = fuse(&modes, w, h);
