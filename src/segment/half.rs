@@ -16,19 +16,21 @@ pub fn map_blocks<T: Send + Copy + Default>(
     let raw = img.as_raw();
     let mut out = vec![T::default(); hw * hh];
     out.par_chunks_mut(hw).enumerate().for_each(|(hy, row)| {
-        let ys = [2 * hy, (2 * hy + 1).min(h - 1)];
-        for (hx, o) in row.iter_mut().enumerate() {
-            let xs = [2 * hx, (2 * hx + 1).min(w - 1)];
-            let mut c = [0.0f32; 3];
-            for y in ys {
-                for x in xs {
-                    let p = &raw[(y * w + x) * 3..(y * w + x) * 3 + 3];
-                    c[0] += p[0] as f32;
-                    c[1] += p[1] as f32;
-                    c[2] += p[2] as f32;
-                }
-            }
+        let line = |y: usize| &raw[y * w * 3..(y + 1) * w * 3];
+        let (top, bottom) = (line(2 * hy), line((2 * hy + 1).min(h - 1)));
+        // Whole 2x2 blocks six bytes a row at a time; a lone last column
+        // (odd width) averages its two pixels with themselves.
+        let pairs = top.chunks_exact(6).zip(bottom.chunks_exact(6));
+        for (o, (a, b)) in row.iter_mut().zip(pairs) {
+            let c: [f32; 3] = std::array::from_fn(|k| {
+                (a[k] as u32 + a[k + 3] as u32 + b[k] as u32 + b[k + 3] as u32) as f32
+            });
             *o = f(c.map(|v| v * 0.25));
+        }
+        if w % 2 == 1 {
+            let (a, b) = (&top[(w - 1) * 3..], &bottom[(w - 1) * 3..]);
+            let c: [f32; 3] = std::array::from_fn(|k| 2.0 * (a[k] as f32 + b[k] as f32));
+            row[hw - 1] = f(c.map(|v| v * 0.25));
         }
     });
     (out, hw, hh)
