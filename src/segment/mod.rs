@@ -393,9 +393,10 @@ pub fn merge_by_edges(image: &RgbImage, mut seg: Segmented, mp: &MergeParams) ->
         // support are counted on the half-size grid the edges live on (each
         // count is half the full-size one, so p_r is the same) at a quarter
         // of the cost.
-        let half_labels: Vec<u32> = (0..hw * hh)
-            .map(|i| seg.segmentation.labels[(i / hw) * 2 * w + (i % hw) * 2])
-            .collect();
+        let full = &seg.segmentation.labels;
+        let half_labels = par_rows(hw, hh, |y| {
+            full[2 * y * w..][..w].iter().step_by(2).copied()
+        });
         let near = merge::near_edges_own(&edges, mp.tolerance.div_ceil(2));
         merge::boundary_support(&half_labels, hw, &near)
     } else {
