@@ -373,21 +373,41 @@ pub fn segment_merged(
             value: mp.t_c,
         });
     }
-    let seg = mean_shift(image, ms)?;
-    Ok(merge_by_edges(image, seg, mp))
+    // Edges need only the image, so they are found while mean-shift runs:
+    // each has serial passes (closure and pruning, hysteresis and chains)
+    // that leave a core idle when run one after the other.
+    let (seg, edges) = rayon::join(|| mean_shift(image, ms), || detect_edges(image, mp));
+    Ok(merge_with_edges(seg?, edges, mp))
 }
 
-/// The stage after mean-shift alone: edges, merging, the edge feature.
-pub fn merge_by_edges(image: &RgbImage, mut seg: Segmented, mp: &MergeParams) -> Merged {
-    let t = std::time::Instant::now();
-    let (w, h) = (image.width() as usize, image.height() as usize);
-    // Edges on the 2x2-averaged image: at full resolution the 5x5 window
-    // sees mostly blur and sensor noise (median confidence of ridge pixels
-    // 0.43 on a simulated frame, 0.79 at half size), and it is 4x cheaper.
+/// The embedded-confidence edges of an image, on its 2x2-averaged grey
+/// image: at full resolution the 5x5 window sees mostly blur and sensor
+/// noise (median confidence of ridge pixels 0.43 on a simulated frame, 0.79
+/// at half size), and it is 4x cheaper.
+pub fn detect_edges(image: &RgbImage, mp: &MergeParams) -> edges::EdgeMap {
     let (half, hw, hh) = edges::half_grey(image);
     let mut edges = edges::detect(&half, hw, hh, &mp.edges);
     edges.scale = 2;
-    let t_edges = t.elapsed();
+    edges
+}
+
+/// The stage after mean-shift alone: edges, merging, the edge feature.
+pub fn merge_by_edges(image: &RgbImage, seg: Segmented, mp: &MergeParams) -> Merged {
+    let t = std::time::Instant::now();
+    let edges = detect_edges(image, mp);
+    tracing::debug!("edges {:?}", t.elapsed());
+    merge_with_edges(seg, edges, mp)
+}
+
+/// Merging of mean-shift's regions by the support of `edges` (found on the
+/// same image), then the edge feature of every merged region.
+pub fn merge_with_edges(mut seg: Segmented, edges: edges::EdgeMap, mp: &MergeParams) -> Merged {
+    let t = std::time::Instant::now();
+    let (w, h) = (
+        seg.segmentation.width as usize,
+        seg.segmentation.height as usize,
+    );
+    let (hw, hh) = (edges.width, edges.height);
     let support = if seg.filtered.scale == 2 && w == 2 * hw && h == 2 * hh {
         // Fast mode's labels are 2x2 blocks: the boundary and its edge
         // support are counted on the half-size grid the edges live on (each
@@ -409,10 +429,9 @@ pub fn merge_by_edges(image: &RgbImage, mut seg: Segmented, mp: &MergeParams) ->
     let t_merge = t.elapsed();
     let edge_lengths = merge::edge_lengths(&seg.segmentation.labels, w, n, &edges, mp.length);
     tracing::debug!(
-        "edges {t_edges:?} ({} px in {} chains), merging {:?} ({before} -> {n} regions), edge lengths {:?}",
+        "edges: {} px in {} chains; merging {t_merge:?} ({before} -> {n} regions), edge lengths {:?}",
         edges.edge_pixels(),
         edges.chain_length.len(),
-        t_merge - t_edges,
         t.elapsed() - t_merge
     );
     seg.segmentation.regions = n;
