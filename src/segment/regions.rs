@@ -469,14 +469,15 @@ impl MergeGraph {
     /// closest in colour (ties to the one appearing first), pass by pass,
     /// until none is left or a small region has no neighbour.
     pub fn prune(&mut self, min_region: u64) {
+        // Per region: the closest neighbour so far (distance, id).
+        let mut best = vec![(f32::INFINITY, u32::MAX); self.area.len()];
         for _ in 0..1000 {
-            let mut best: std::collections::HashMap<u32, (f32, u32)> =
-                std::collections::HashMap::new();
+            best.fill((f32::INFINITY, u32::MAX));
             for &(a, b) in &self.edges {
                 for (small, other) in [(a, b), (b, a)] {
                     if self.area[small as usize] < min_region {
                         let d = self.rules.prune_dist2(&self.mean(small), &self.mean(other));
-                        let slot = best.entry(small).or_insert((f32::INFINITY, u32::MAX));
+                        let slot = &mut best[small as usize];
                         if d < slot.0 || (d == slot.0 && other < slot.1) {
                             *slot = (d, other);
                         }
@@ -484,10 +485,11 @@ impl MergeGraph {
                 }
             }
             let mut merged = false;
-            let mut pairs: Vec<(u32, u32)> = best.into_iter().map(|(s, (_, o))| (s, o)).collect();
-            pairs.sort_unstable();
-            for (small, other) in pairs {
-                merged |= self.uf.union(small, other);
+            // Small regions in id order, each into its closest neighbour.
+            for (small, &(_, other)) in best.iter().enumerate() {
+                if other != u32::MAX {
+                    merged |= self.uf.union(small as u32, other);
+                }
             }
             if !merged {
                 return;
