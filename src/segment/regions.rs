@@ -305,25 +305,39 @@ fn totals(
         .enumerate()
         .map(|(s, ls)| {
             let mut acc = empty();
-            // Row by row: a division and a remainder per pixel for its x
-            // and y cost more than the sums.
+            // Row by row (a division and a remainder per pixel for its x
+            // and y cost more than the sums), and run by run: a run of one
+            // label is summed in registers, pixel after pixel in the same
+            // order as before, and its region's entry is touched once.
             for (r, row) in ls.chunks(w).enumerate() {
                 let y = (s * STRIP_ROWS + r) as u32;
                 let base = y as usize * w;
-                for (x, &l) in row.iter().enumerate() {
-                    let c = colour(base + x);
-                    let x = x as u32;
+                let mut x0 = 0;
+                while x0 < row.len() {
+                    let l = row[x0];
                     let a = &mut acc[l as usize - 1];
-                    a.0 += 1;
-                    for k in 0..3 {
-                        a.1[k] += c[k] as f64;
+                    let (mut count, mut sum) = (a.0, a.1);
+                    let mut x = x0;
+                    while x < row.len() && row[x] == l {
+                        let c = colour(base + x);
+                        count += 1;
+                        for k in 0..3 {
+                            sum[k] += c[k] as f64;
+                        }
+                        x += 1;
                     }
-                    a.2 = [
-                        a.2[0].min(x),
-                        a.2[1].min(y),
-                        a.2[2].max(x + 1),
-                        a.2[3].max(y + 1),
-                    ];
+                    let (xa, xb) = (x0 as u32, x as u32);
+                    *a = (
+                        count,
+                        sum,
+                        [
+                            a.2[0].min(xa),
+                            a.2[1].min(y),
+                            a.2[2].max(xb),
+                            a.2[3].max(y + 1),
+                        ],
+                    );
+                    x0 = x;
                 }
             }
             acc
