@@ -592,6 +592,20 @@ mod tests {
     }
 
     #[test]
+    fn upsampling_replicates_blocks_and_odd_edges_once() {
+        // 3x2 blocks of 2 to a 5x3 image: the last column and row are cut.
+        let small = [1u32, 2, 3, 4, 5, 6];
+        let big = upsample(&small, 3, 5, 3, 2);
+        assert_eq!(big, vec![1, 1, 2, 2, 3, 1, 1, 2, 2, 3, 4, 4, 5, 5, 6]);
+    }
+
+    #[test]
+    #[should_panic(expected = "row 1 has 2 of 3 values")]
+    fn a_short_row_is_an_error_not_uninitialised_memory() {
+        par_rows(3, 2, |y| std::iter::repeat(7u8).take(3 - y));
+    }
+
+    #[test]
     fn bad_inputs_are_refused_by_name() {
         let img = patches(8, 8, 0);
         let p = MeanShiftParams {
