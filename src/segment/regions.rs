@@ -98,10 +98,11 @@ pub enum Rules {
     /// The fast mode's: a region's colour is the mean of its pixels' modes,
     /// the L weighting is the earlier region's, and pruning uses the
     /// weighted distance. On four simulated recordings EDISON's rules
-    /// lowered the fast mode's ARI against the truth from 0.47-0.71 to
-    /// 0.24-0.39 and its boundary recall from 0.48-0.63 to 0.27-0.39,
-    /// nearly all of it from the first-pixel colour: one pixel's mode is a
-    /// noisier summary of a region than the mean of all of them.
+    /// lowered the fast mode's ARI against the truth from 0.27-0.71 to
+    /// 0.22-0.38 and its boundary recall from 0.25-0.63 to 0.17-0.39,
+    /// nearly all of it from the first-pixel colour (alone: ARI 0.25-0.39):
+    /// one pixel's mode is a noisier summary of a region than the mean of
+    /// all of them.
     Averaged,
 }
 
