@@ -583,15 +583,9 @@ impl MergeGraph {
 }
 
 impl RegionMap {
-    /// The map of the 2x-replicated image, computed on the half-size one:
+    /// The map of this map's image with every pixel replicated 2x2:
     /// replication multiplies areas by 4, coordinates and boundary lengths
     /// by 2, and keeps means, so nothing needs counting at full size.
-    pub fn of_replicated(half_labels: &[u32], hw: usize, n: u32, colours: &[Luv]) -> RegionMap {
-        RegionMap::build(half_labels, hw, n, |i| colours[i]).replicated()
-    }
-
-    /// This map's image with every pixel replicated 2x2: areas x4,
-    /// coordinates and boundary lengths x2, means kept.
     pub fn replicated(mut self) -> RegionMap {
         for s in &mut self.stats {
             s.area *= 4;
@@ -638,7 +632,8 @@ mod tests {
             .map(|i| half[(i / w / 2) * hw + (i % w) / 2])
             .collect();
         let direct = RegionMap::build(&full, w, 4, |i| colours[(i / w / 2) * hw + (i % w) / 2]);
-        assert_eq!(RegionMap::of_replicated(&half, hw, 4, &colours), direct);
+        let half_map = RegionMap::build(&half, hw, 4, |i| colours[i]);
+        assert_eq!(half_map.replicated(), direct);
     }
 
     /// EDISON's fill as written: grow from each unlabelled pixel in raster
