@@ -500,9 +500,10 @@ pub(crate) fn upsample<T: Copy + Send + Sync>(
 }
 
 /// A `w` x `h` image whose row `y` is the `w` values `row(y)` yields, rows
-/// made in parallel straight into the image's memory: filling a full-size
-/// buffer first, to overwrite it, was a serial pass (a third of the
-/// upsampling of a 2048x1536 label image).
+/// made in parallel straight into the image's memory. Filling full-size
+/// buffers first, to overwrite them, was a serial pass each: the fast mode
+/// took 51 ms with those passes and 47 ms without (2048x1536, median of
+/// alternating runs).
 pub(crate) fn par_rows<T: Send, I: Iterator<Item = T>>(
     w: usize,
     h: usize,
