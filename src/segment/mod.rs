@@ -490,8 +490,8 @@ pub(crate) fn upsample<T: Copy + Send + Sync>(
     block: usize,
 ) -> Vec<T> {
     par_rows(w, h, |y| {
-        // A block's pixels at a time: a division per pixel by the runtime
-        // block size was most of this pass.
+        // A block's pixels at a time, not a division per pixel by the
+        // runtime block size.
         small[(y / block) * sw..][..sw]
             .iter()
             .flat_map(move |&v| std::iter::repeat(v).take(block))

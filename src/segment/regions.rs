@@ -306,10 +306,10 @@ fn totals(
         .enumerate()
         .map(|(s, ls)| {
             let mut acc = empty();
-            // Row by row (a division and a remainder per pixel for its x
-            // and y cost more than the sums), and run by run: a run of one
-            // label is summed in registers, pixel after pixel in the same
-            // order as before, and its region's entry is touched once.
+            // Row by row (not a division and a remainder per pixel for its
+            // x and y), and run by run: a run of one label is summed in
+            // registers, pixel after pixel in the same order as before, and
+            // its region's entry is touched once.
             for (r, row) in ls.chunks(w).enumerate() {
                 let y = (s * STRIP_ROWS + r) as u32;
                 let base = y as usize * w;
