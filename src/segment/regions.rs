@@ -226,7 +226,7 @@ pub fn adjacency(labels: &[u32], w: usize) -> Vec<Adjacency> {
                     let a = labels[i];
                     let mut push = |b: u32| {
                         if a != b {
-                            keys.push(((a.min(b) as u64) << 32) | a.max(b) as u64);
+                            keys.push(pair_key(a, b));
                         }
                     };
                     if x + 1 < w {
@@ -241,9 +241,19 @@ pub fn adjacency(labels: &[u32], w: usize) -> Vec<Adjacency> {
             run_lengths(keys.into_iter().map(|k| (k, 1)))
         })
         .collect();
-    let mut all: Vec<(u64, u64)> = strips.into_iter().flatten().collect();
-    all.sort_unstable_by_key(|e| e.0);
-    run_lengths(all.into_iter())
+    adjacencies(strips.into_iter().flatten().collect())
+}
+
+/// The key of the unordered label pair (a, b): smaller label high.
+fn pair_key(a: u32, b: u32) -> u64 {
+    ((a.min(b) as u64) << 32) | a.max(b) as u64
+}
+
+/// Adjacencies from (pair key, pixel pairs) counts in any order: counts of
+/// the same pair summed, sorted by (a, b).
+fn adjacencies(mut counts: Vec<(u64, u64)>) -> Vec<Adjacency> {
+    counts.sort_unstable_by_key(|e| e.0);
+    run_lengths(counts.into_iter())
         .into_iter()
         .map(|(k, n)| Adjacency {
             a: (k >> 32) as u32,
@@ -346,20 +356,26 @@ fn totals(
         .collect::<Vec<Acc>>()
         .into_iter()
         .fold(empty(), |mut a, b| {
-            for (x, y) in a.iter_mut().zip(b) {
-                x.0 += y.0;
-                for k in 0..3 {
-                    x.1[k] += y.1[k];
-                }
-                x.2 = [
-                    x.2[0].min(y.2[0]),
-                    x.2[1].min(y.2[1]),
-                    x.2[2].max(y.2[2]),
-                    x.2[3].max(y.2[3]),
-                ];
+            for (x, y) in a.iter_mut().zip(&b) {
+                add_totals(x, y);
             }
             a
         })
+}
+
+/// Adds the totals `y` of part of a region to `x`: areas and colour sums
+/// add, boxes join.
+fn add_totals(x: &mut (u64, [f64; 3], [u32; 4]), y: &(u64, [f64; 3], [u32; 4])) {
+    x.0 += y.0;
+    for k in 0..3 {
+        x.1[k] += y.1[k];
+    }
+    x.2 = [
+        x.2[0].min(y.2[0]),
+        x.2[1].min(y.2[1]),
+        x.2[2].max(y.2[2]),
+        x.2[3].max(y.2[3]),
+    ];
 }
 
 /// The region graph while regions merge: area and colour sum per region and
@@ -513,8 +529,6 @@ impl MergeGraph {
         }
     }
 
-    /// Writes the merged regions into the label image, numbered 1..=n in
-    /// raster order of first appearance; returns n.
     /// Rewrites `labels` (the image the graph was built from) to the merged
     /// regions, numbered 1.. in raster order of their first pixel, and
     /// returns their count and region map.
@@ -540,43 +554,20 @@ impl MergeGraph {
             .par_iter_mut()
             .for_each(|l| *l = id_of[*l as usize - 1]);
         let mut merged = vec![(0u64, [0.0f64; 3], [u32::MAX, u32::MAX, 0, 0]); next as usize];
-        for (i, (area, sum, bbox)) in self.fused.iter().enumerate() {
-            let t = &mut merged[id_of[i] as usize - 1];
-            t.0 += area;
-            for k in 0..3 {
-                t.1[k] += sum[k];
-            }
-            t.2 = [
-                t.2[0].min(bbox[0]),
-                t.2[1].min(bbox[1]),
-                t.2[2].max(bbox[2]),
-                t.2[3].max(bbox[3]),
-            ];
+        for (i, t) in self.fused.iter().enumerate() {
+            add_totals(&mut merged[id_of[i] as usize - 1], t);
         }
-        let mut pairs: Vec<(u64, u64)> = self
+        let pairs = self
             .boundaries
             .iter()
             .filter_map(|e| {
                 let (a, b) = (id_of[e.a as usize - 1], id_of[e.b as usize - 1]);
-                (a != b).then(|| {
-                    (
-                        ((a.min(b) as u64) << 32) | a.max(b) as u64,
-                        e.boundary_px as u64,
-                    )
-                })
+                (a != b).then(|| (pair_key(a, b), e.boundary_px as u64))
             })
             .collect();
-        pairs.sort_unstable_by_key(|p| p.0);
         let map = RegionMap {
             stats: merged.into_iter().map(RegionStats::of_totals).collect(),
-            adjacency: run_lengths(pairs.into_iter())
-                .into_iter()
-                .map(|(k, px)| Adjacency {
-                    a: (k >> 32) as u32,
-                    b: k as u32,
-                    boundary_px: px as u32,
-                })
-                .collect(),
+            adjacency: adjacencies(pairs),
         };
         (next, map)
     }
