@@ -29,131 +29,136 @@ pub struct Bandwidth {
     pub hr: f32,
 }
 
-/// The kernel's window: the bandwidths, and the chord of the spatial disc on
-/// each row when the window is centred on a pixel, as every climb's first
-/// step is (about two thirds of all steps of the fast mode's seeds).
+/// Samples of one window row tested side by side: the window's rows are
+/// read in blocks of this many columns, so that the tests and sums are
+/// plain arrays the compiler turns into vector instructions.
+const LANES: usize = 8;
+
+/// The colour of the padding around the image: so far from any L*u*v*
+/// colour that no window takes it in (its square stays finite), so a window
+/// near the border needs no bounds test.
+const OUTSIDE: f32 = 1.0e6;
+
+/// The kernel's window: the bandwidths, and the block of pixels that holds
+/// every window of radius hs whatever its centre.
 #[derive(Clone, Debug)]
 pub struct Window {
     pub bw: Bandwidth,
-    /// Rows above and below the centre the disc can reach.
-    r: i64,
-    /// (dy, k): on row dy of a pixel-centred disc, the samples at |dx| <= k.
-    chords: Vec<(i64, i64)>,
+    /// ceil(hs): a window centred in pixel (x0, y0)'s unit square reaches
+    /// columns x0 - c + 1 ..= x0 + c, and the same rows.
+    c: i64,
+    /// Blocks of `LANES` columns per row of the window.
+    blocks: usize,
+    hs2: f32,
+    inv_r2: f32,
 }
 
 impl Window {
     pub fn new(bw: Bandwidth) -> Window {
-        let r = bw.hs.ceil() as i64;
-        let chords = (-r..=r)
-            .filter_map(|dy| {
-                let (xa, xb) = chord(bw.hs * bw.hs, dy as f32, 0.0)?;
-                (xa <= xb).then_some((dy, xb))
+        let c = (bw.hs.ceil() as i64).max(1);
+        Window {
+            bw,
+            c,
+            blocks: (2 * c as usize).div_ceil(LANES),
+            hs2: bw.hs * bw.hs,
+            inv_r2: 1.0 / (bw.hr * bw.hr),
+        }
+    }
+
+    /// Padding each side of the image for `Planes`: the block reaches at
+    /// most this far past the border.
+    fn pad(&self) -> usize {
+        self.blocks * LANES + 1
+    }
+}
+
+/// The image in three planes (L, u, v) with `OUTSIDE` padding around it.
+pub struct Planes {
+    pad: usize,
+    stride: usize,
+    planes: [Vec<f32>; 3],
+}
+
+impl Planes {
+    pub fn new(luv: &[Luv], w: usize, h: usize, win: &Window) -> Planes {
+        assert_eq!(luv.len(), w * h, "a {w}x{h} image has w * h pixels");
+        let pad = win.pad();
+        let stride = w + 2 * pad;
+        let planes = std::array::from_fn(|k| {
+            super::par_rows(stride, h + 2 * pad, |y| {
+                let row = (pad..pad + h)
+                    .contains(&y)
+                    .then(|| &luv[(y - pad) * w..][..w]);
+                (0..stride).map(move |x| match row {
+                    Some(row) if (pad..pad + w).contains(&x) => row[x - pad][k],
+                    _ => OUTSIDE,
+                })
             })
-            .collect();
-        Window { bw, r, chords }
+        });
+        Planes {
+            pad,
+            stride,
+            planes,
+        }
     }
-}
 
-/// The samples strictly inside the disc (|dx| < sqrt(hs^2 - dy^2)) on a row
-/// `dy` from a centre at `x`: the first and last column, or `None` when the
-/// row misses the disc.
-#[inline]
-fn chord(hs2: f32, dy: f32, x: f32) -> Option<(i64, i64)> {
-    let rem = hs2 - dy * dy;
-    if rem <= 0.0 {
-        return None;
-    }
-    let half = rem.sqrt();
-    Some((floor_i(x - half) + 1, -floor_i(-(x + half)) - 1))
-}
-
-/// The running sums of one window.
-#[derive(Default)]
-struct Sums {
-    s: [f32; 5],
-    n: f32,
-}
-
-impl Sums {
-    /// Adds the samples of row `yy`, columns `xa..=xb` (inside the image),
-    /// that lie inside the range ball around `y`. Branch-free, so that the
-    /// loop vectorises.
     #[inline]
-    fn add_row(
-        &mut self,
-        row: &[Luv],
-        xa: i64,
-        xb: i64,
-        yy: i64,
-        y: &[f32; 5],
-        wl: f32,
-        inv_r: f32,
-    ) {
-        let (mut sx, mut s0, mut s1, mut s2, mut cnt) = (0.0f32, 0.0f32, 0.0f32, 0.0f32, 0.0f32);
-        for (k, c) in row[xa as usize..=xb as usize].iter().enumerate() {
-            let (d0, d1, d2) = (c[0] - y[2], c[1] - y[3], c[2] - y[4]);
-            let inside = ((wl * d0 * d0 + d1 * d1 + d2 * d2) * inv_r < 1.0) as u32 as f32;
-            sx += inside * k as f32;
-            s0 += inside * c[0];
-            s1 += inside * c[1];
-            s2 += inside * c[2];
-            cnt += inside;
-        }
-        self.s[0] += sx + cnt * xa as f32;
-        self.s[1] += cnt * yy as f32;
-        self.s[2] += s0;
-        self.s[3] += s1;
-        self.s[4] += s2;
-        self.n += cnt;
-    }
-
-    fn mean(&self) -> Option<[f32; 5]> {
-        (self.n > 0.0).then(|| self.s.map(|s| s / self.n))
+    fn at(&self, x: usize, y: usize) -> Luv {
+        let i = (y + self.pad) * self.stride + x + self.pad;
+        self.planes.each_ref().map(|p| p[i])
     }
 }
 
-/// One mean-shift step from `y`: the mean of the window's samples.
-///
-/// Rows are cut to the chord of the spatial disc, so only the range ball is
-/// tested per sample. `at_pixel` says `y` lies on a pixel centre, where the
-/// chords are the window's own table.
-#[inline]
-fn mean_in_window(
-    luv: &[Luv],
-    w: usize,
-    h: usize,
-    y: [f32; 5],
-    win: &Window,
-    at_pixel: bool,
-) -> Option<[f32; 5]> {
-    let inv_r = 1.0 / (win.bw.hr * win.bw.hr);
+/// One mean-shift step from `y`: the mean of the samples inside the spatial
+/// disc (dx^2 + dy^2 < hs^2) and the range ball, or `None` when there are
+/// none. Offsets are summed relative to `y`, so that coordinates far from
+/// the origin lose no precision.
+#[inline(always)]
+fn mean_in_window(img: &Planes, y: [f32; 5], win: &Window) -> Option<[f32; 5]> {
     let wl = if y[2] > 80.0 { 4.0 } else { 1.0 };
-    let mut sums = Sums::default();
-    let last = w as i64 - 1;
-    if at_pixel {
-        let (x, yc) = (y[0] as i64, y[1] as i64);
-        for &(dy, k) in &win.chords {
-            let yy = yc + dy;
-            if yy < 0 || yy >= h as i64 {
-                continue;
+    let (c, pad) = (win.c, img.pad as i64);
+    let (col0, row0) = (floor_i(y[0]) - c + 1, floor_i(y[1]) - c + 1);
+    let dx0 = col0 as f32 - y[0];
+    let [pl, pu, pv] = &img.planes;
+    let (mut n, mut sx, mut sy) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+    let (mut s0, mut s1, mut s2) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+    for r in 0..2 * c {
+        let dy = (row0 + r) as f32 - y[1];
+        let dy2 = dy * dy;
+        let base = ((row0 + r + pad) * img.stride as i64 + col0 + pad) as usize;
+        for b in 0..win.blocks {
+            let o = base + b * LANES;
+            let (l, u, v): (&[f32; LANES], &[f32; LANES], &[f32; LANES]) = (
+                pl[o..o + LANES].try_into().unwrap(),
+                pu[o..o + LANES].try_into().unwrap(),
+                pv[o..o + LANES].try_into().unwrap(),
+            );
+            for j in 0..LANES {
+                let dx = dx0 + (b * LANES + j) as f32;
+                let (d0, d1, d2) = (l[j] - y[2], u[j] - y[3], v[j] - y[4]);
+                let inside = (dx * dx + dy2 < win.hs2)
+                    & ((wl * d0 * d0 + d1 * d1 + d2 * d2) * win.inv_r2 < 1.0);
+                let m = inside as u32 as f32;
+                n[j] += m;
+                sx[j] += m * dx;
+                sy[j] += m * dy;
+                s0[j] += m * l[j];
+                s1[j] += m * u[j];
+                s2[j] += m * v[j];
             }
-            let (xa, xb) = ((x - k).max(0), (x + k).min(last));
-            sums.add_row(&luv[yy as usize * w..][..w], xa, xb, yy, &y, wl, inv_r);
-        }
-        return sums.mean();
-    }
-    let hs2 = win.bw.hs * win.bw.hs;
-    let yc = floor_i(y[1] + 0.5);
-    for yy in (yc - win.r).max(0)..=(yc + win.r).min(h as i64 - 1) {
-        let Some((xa, xb)) = chord(hs2, yy as f32 - y[1], y[0]) else {
-            continue;
-        };
-        let (xa, xb) = (xa.max(0), xb.min(last));
-        if xa <= xb {
-            sums.add_row(&luv[yy as usize * w..][..w], xa, xb, yy, &y, wl, inv_r);
         }
     }
-    sums.mean()
+    let total = |a: [f32; LANES]| a.iter().sum::<f32>();
+    let n = total(n);
+    (n > 0.0).then(|| {
+        [
+            y[0] + total(sx) / n,
+            y[1] + total(sy) / n,
+            total(s0) / n,
+            total(s1) / n,
+            total(s2) / n,
+        ]
+    })
 }
 
 /// floor() without a libm call: baseline x86-64 has no rounding
@@ -164,40 +169,100 @@ fn floor_i(v: f32) -> i64 {
     t - ((t as f32) > v) as i64
 }
 
-/// The converged joint-domain point of the pixel at (x, y).
-pub fn climb(luv: &[Luv], w: usize, h: usize, x: usize, y: usize, win: &Window) -> [f32; 5] {
-    let bw = win.bw;
-    let c = luv[y * w + x];
-    let mut p = [x as f32, y as f32, c[0], c[1], c[2]];
-    let Some(mut m) = mean_in_window(luv, w, h, p, win, true) else {
-        return p;
-    };
-    let (is, ir) = (1.0 / bw.hs, 1.0 / bw.hr);
-    let mut shift: f32 = (0..5)
-        .map(|k| ((m[k] - p[k]) * if k < 2 { is } else { ir }).powi(2))
-        .sum();
-    let mut shifts = 1;
-    while shift >= EPSILON && shifts < MAX_ITERATIONS {
-        p = m;
-        let Some(next) = mean_in_window(luv, w, h, p, win, false) else {
-            return p;
-        };
-        shift = next.iter().zip(&p).map(|(a, b)| (a - b) * (a - b)).sum();
-        m = next;
-        shifts += 1;
+/// Climbs in flight at once. One climb is a chain of dependent steps (each
+/// window is placed by the previous mean), so a single climb leaves most of
+/// the processor idle; independent climbs side by side fill it.
+const IN_FLIGHT: usize = 4;
+
+/// A climb under way: its point and the shifts taken so far.
+#[derive(Clone, Copy)]
+struct Climb {
+    out: usize,
+    p: [f32; 5],
+    shifts: u32,
+}
+
+/// The modes of the pixels `at` (x, y): the colour of each pixel's
+/// converged joint-domain point, written to `out` in the same order.
+///
+/// Compiled twice: with AVX2 where the processor has it (a window row's
+/// eight lanes then fit one register), and for baseline x86-64. Both do the
+/// same operations in the same order, so their results are identical to the
+/// bit; so are they whatever the number of climbs in flight.
+pub fn climb_all(img: &Planes, at: &[(usize, usize)], win: &Window, out: &mut [Luv]) {
+    assert_eq!(at.len(), out.len(), "one mode per start");
+    assert!(win.pad() <= img.pad, "the planes were padded for a smaller window");
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has just been seen to support AVX2.
+        return unsafe { climb_all_avx2(img, at, win, out) };
     }
-    m
+    climb_all_with(img, at, win, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn climb_all_avx2(img: &Planes, at: &[(usize, usize)], win: &Window, out: &mut [Luv]) {
+    climb_all_with(img, at, win, out)
+}
+
+#[inline(always)]
+fn climb_all_with(img: &Planes, at: &[(usize, usize)], win: &Window, out: &mut [Luv]) {
+    let scaled = [win.bw.hs, win.bw.hs, win.bw.hr, win.bw.hr, win.bw.hr].map(|b| 1.0 / b);
+    let start = |k: usize| {
+        let (x, y) = at[k];
+        let c = img.at(x, y);
+        Climb {
+            out: k,
+            p: [x as f32, y as f32, c[0], c[1], c[2]],
+            shifts: 0,
+        }
+    };
+    let mut next = at.len().min(IN_FLIGHT);
+    let mut flight: Vec<Climb> = (0..next).map(start).collect();
+    while !flight.is_empty() {
+        let mut means = [None; IN_FLIGHT];
+        for (m, c) in means.iter_mut().zip(&flight) {
+            *m = mean_in_window(img, c.p, win);
+        }
+        // Backwards, so that a finished climb's slot is filled by one
+        // already seen this round.
+        for k in (0..flight.len()).rev() {
+            let c = &mut flight[k];
+            let done = match means[k] {
+                None => Some(c.p),
+                Some(m) => {
+                    let shift: f32 = if c.shifts == 0 {
+                        (0..5).map(|i| ((m[i] - c.p[i]) * scaled[i]).powi(2)).sum()
+                    } else {
+                        (0..5).map(|i| (m[i] - c.p[i]) * (m[i] - c.p[i])).sum()
+                    };
+                    c.shifts += 1;
+                    c.p = m;
+                    (shift < EPSILON || c.shifts >= MAX_ITERATIONS).then_some(m)
+                }
+            };
+            if let Some(mode) = done {
+                out[c.out] = [mode[2], mode[3], mode[4]];
+                if next < at.len() {
+                    flight[k] = start(next);
+                    next += 1;
+                } else {
+                    flight.swap_remove(k);
+                }
+            }
+        }
+    }
 }
 
 /// Filters every pixel (rows in parallel); returns each pixel's mode colour.
 pub fn filter(luv: &[Luv], w: usize, h: usize, bw: Bandwidth) -> Vec<Luv> {
     let win = Window::new(bw);
+    let img = Planes::new(luv, w, h, &win);
     let mut out = vec![[0.0f32; 3]; luv.len()];
     out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-        for (x, o) in row.iter_mut().enumerate() {
-            let p = climb(luv, w, h, x, y, &win);
-            *o = [p[2], p[3], p[4]];
-        }
+        let at: Vec<_> = (0..w).map(|x| (x, y)).collect();
+        climb_all(&img, &at, &win, row);
     });
     out
 }
@@ -247,6 +312,79 @@ mod tests {
             .collect()
     }
 
+    /// A textured test image: a ramp, a step and pseudo-random noise.
+    fn textured(w: usize, h: usize) -> Vec<Luv> {
+        (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as f32, (i / w) as f32);
+                let step = if x + 0.5 * y > 20.0 { 25.0 } else { 0.0 };
+                [
+                    30.0 + step + 0.3 * x + ((i * 7919) % 17) as f32 * 0.5,
+                    4.0 + ((i * 104729) % 11) as f32 * 0.4,
+                    -2.0 + step * 0.3 + ((i * 31) % 5) as f32 * 0.2,
+                ]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn climbs_in_flight_end_where_each_climb_alone_ends() {
+        let (w, h) = (40, 30);
+        let luv = textured(w, h);
+        let win = Window::new(Bandwidth { hs: 3.5, hr: 6.5 });
+        let img = Planes::new(&luv, w, h, &win);
+        // Corners and borders included: the padding must never count.
+        let at: Vec<_> = (0..h)
+            .step_by(3)
+            .flat_map(|y| (0..w).step_by(2).map(move |x| (x, y)))
+            .collect();
+        let mut together = vec![[0.0f32; 3]; at.len()];
+        climb_all(&img, &at, &win, &mut together);
+        let mut shifted = 0;
+        for (k, &p) in at.iter().enumerate() {
+            let mut alone = [[0.0f32; 3]];
+            climb_all(&img, &[p], &win, &mut alone);
+            assert_eq!(
+                together[k].map(f32::to_bits),
+                alone[0].map(f32::to_bits),
+                "start {p:?}"
+            );
+            shifted += (alone[0] != luv[p.1 * w + p.0]) as usize;
+        }
+        assert!(
+            shifted > at.len() / 2,
+            "only {shifted} of {} climbs moved",
+            at.len()
+        );
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_and_baseline_climbs_agree_to_the_bit() {
+        if !std::is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 here: only the baseline path runs");
+            return;
+        }
+        let (w, h) = (40, 30);
+        let luv = textured(w, h);
+        for hs in [2.0, 3.5, 7.0] {
+            let win = Window::new(Bandwidth { hs, hr: 6.5 });
+            let img = Planes::new(&luv, w, h, &win);
+            let at: Vec<_> = (0..h).flat_map(|y| (0..w).map(move |x| (x, y))).collect();
+            let (mut base, mut avx) = (vec![[0.0f32; 3]; at.len()], vec![[0.0f32; 3]; at.len()]);
+            climb_all_with(&img, &at, &win, &mut base);
+            // SAFETY: AVX2 was detected above.
+            unsafe { climb_all_avx2(&img, &at, &win, &mut avx) };
+            for (k, (a, b)) in base.iter().zip(&avx).enumerate() {
+                assert_eq!(
+                    a.map(f32::to_bits),
+                    b.map(f32::to_bits),
+                    "hs {hs}, pixel {k}"
+                );
+            }
+        }
+    }
+
     #[test]
     fn windowed_filter_matches_brute_force() {
         let (w, h) = (24, 18);
@@ -261,12 +399,16 @@ mod tests {
                 ]
             })
             .collect();
-        let bw = Bandwidth { hs: 3.5, hr: 6.5 };
-        let fast = filter(&luv, w, h, bw);
-        let slow = brute_force(&luv, w, h, bw);
-        for (a, b) in fast.iter().zip(&slow) {
-            for k in 0..3 {
-                assert!((a[k] - b[k]).abs() < 1e-3, "{a:?} vs {b:?}");
+        // An integer hs, the fast mode's half-size hs, and a window wider
+        // than one block of lanes.
+        for hs in [2.0, 3.5, 4.5] {
+            let bw = Bandwidth { hs, hr: 6.5 };
+            let fast = filter(&luv, w, h, bw);
+            let slow = brute_force(&luv, w, h, bw);
+            for (a, b) in fast.iter().zip(&slow) {
+                for k in 0..3 {
+                    assert!((a[k] - b[k]).abs() < 1e-3, "hs {hs}: {a:?} vs {b:?}");
+                }
             }
         }
     }

@@ -171,13 +171,12 @@ pub fn fast_modes(luv: &[Luv], w: usize, h: usize, hs: f64, hr: f64) -> Vec<Luv>
         hr: hr as f32,
     };
     let win = meanshift::Window::new(bw);
+    let img = meanshift::Planes::new(luv, w, h, &win);
     let mut coarse = vec![[0.0f32; 3]; sw * sh];
     coarse.par_chunks_mut(sw).enumerate().for_each(|(sy, row)| {
         let y = (sy * f + f / 2).min(h - 1);
-        for (sx, o) in row.iter_mut().enumerate() {
-            let p = meanshift::climb(luv, w, h, (sx * f + f / 2).min(w - 1), y, &win);
-            *o = [p[2], p[3], p[4]];
-        }
+        let at: Vec<_> = (0..sw).map(|sx| ((sx * f + f / 2).min(w - 1), y)).collect();
+        meanshift::climb_all(&img, &at, &win, row);
     });
     // The seed columns (and rows) either side of each pixel, once.
     let nearest = |n: usize, seeds: usize| -> Vec<(usize, usize)> {
