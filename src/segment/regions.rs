@@ -132,7 +132,13 @@ impl Rules {
 /// rows in parallel, stitched along the strip borders afterwards.
 pub fn fuse(modes: &[Luv], w: usize, h: usize) -> (Vec<u32>, u32) {
     use rayon::prelude::*;
-    let same = |a: &Luv, b: &Luv| (0..3).all(|k| (a[k] - b[k]).abs() < FUSE_TOLERANCE);
+    // Branch-free: neighbours share a mode far more often than not, and
+    // the three tests together are cheaper than predicting each.
+    let same = |a: &Luv, b: &Luv| {
+        ((a[0] - b[0]).abs() < FUSE_TOLERANCE)
+            & ((a[1] - b[1]).abs() < FUSE_TOLERANCE)
+            & ((a[2] - b[2]).abs() < FUSE_TOLERANCE)
+    };
     let n = w * h;
     let mut parent: Vec<u32> = (0..n as u32).collect();
     let strip = (h / (4 * rayon::current_num_threads().max(1))).max(16);
@@ -158,21 +164,36 @@ pub fn fuse(modes: &[Luv], w: usize, h: usize) -> (Vec<u32>, u32) {
             let (y0, base) = (k * strip, k * strip * w);
             let rows = chunk.len() / w;
             for y in y0..y0 + rows {
+                let below = y + 1 < y0 + rows;
                 for x in 0..w {
                     let i = y * w + x;
-                    if x + 1 < w && same(&modes[i], &modes[i + 1]) {
-                        union(chunk, base, i, i + 1);
+                    let mi = &modes[i];
+                    // i's root, found once and kept up to date as i's set
+                    // takes in its neighbours' (a root is the smallest index).
+                    let mut ri = usize::MAX;
+                    let mut join = |chunk: &mut [u32], j: usize| {
+                        if ri == usize::MAX {
+                            ri = find(chunk, base, i);
+                        }
+                        let rj = find(chunk, base, j);
+                        if rj != ri {
+                            chunk[ri.max(rj) - base] = ri.min(rj) as u32;
+                            ri = ri.min(rj);
+                        }
+                    };
+                    if x + 1 < w && same(mi, &modes[i + 1]) {
+                        join(chunk, i + 1);
                     }
-                    if y + 1 < y0 + rows {
+                    if below {
                         let d = i + w;
-                        if same(&modes[i], &modes[d]) {
-                            union(chunk, base, i, d);
+                        if x > 0 && same(mi, &modes[d - 1]) {
+                            join(chunk, d - 1);
                         }
-                        if x > 0 && same(&modes[i], &modes[d - 1]) {
-                            union(chunk, base, i, d - 1);
+                        if same(mi, &modes[d]) {
+                            join(chunk, d);
                         }
-                        if x + 1 < w && same(&modes[i], &modes[d + 1]) {
-                            union(chunk, base, i, d + 1);
+                        if x + 1 < w && same(mi, &modes[d + 1]) {
+                            join(chunk, d + 1);
                         }
                     }
                 }
