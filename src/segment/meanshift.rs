@@ -125,6 +125,11 @@ fn mean_in_window(img: &Planes, y: [f32; 5], win: &Window) -> Option<[f32; 5]> {
     for r in 0..2 * c {
         let dy = (row0 + r) as f32 - y[1];
         let dy2 = dy * dy;
+        // The block is one row taller than the disc: for hs = 3.5, the top
+        // or the bottom row always lies outside it.
+        if dy2 >= win.hs2 {
+            continue;
+        }
         let base = ((row0 + r + pad) * img.stride as i64 + col0 + pad) as usize;
         for b in 0..win.blocks {
             let o = base + b * LANES;
