@@ -24,8 +24,11 @@ def ari(a, b):
     return (idx - exp) / (0.5 * (sa + sb) - exp)
 
 
-def opencv_segment(bgr):
-    filtered = cv2.pyrMeanShiftFiltering(bgr, HS, HR)
+def opencv_segment(bgr, max_level=1):
+    # max_level 1 is OpenCV's default (a two-level pyramid: its own speed-up,
+    # and the reference for the 30x target); 0 filters every pixel at full
+    # resolution, as EDISON does, and is timed as well for comparison.
+    filtered = cv2.pyrMeanShiftFiltering(bgr, HS, HR, maxLevel=max_level)
     key = filtered.astype(np.int32)
     key = (key[:, :, 0] << 16) | (key[:, :, 1] << 8) | key[:, :, 2]
     same = np.ones(key.shape, np.uint8)
@@ -36,9 +39,11 @@ def opencv_segment(bgr):
 
 
 def oresight_segment(path, mode, out, stage="meanshift"):
-    # Median of 5 runs in one process: a daemon segments frame after frame,
-    # so thread start-up and first-touch page faults are not per frame.
-    r = subprocess.run([ORESIGHT, "segment", path, "--mode", mode, "--labels-out", out, "--stage", stage, "--repeat", "5" if mode == "fast" else "1"], capture_output=True, text=True, check=True)
+    # Median of 21 runs in one process: a daemon segments frame after frame,
+    # so thread start-up and first-touch page faults are not per frame. With
+    # 5 runs, the median of one process ranged from 34 to 65 ms at 2048x1536
+    # on this shared machine; with 21, from 33 to 35 ms.
+    r = subprocess.run([ORESIGHT, "segment", path, "--mode", mode, "--labels-out", out, "--stage", stage, "--repeat", "21" if mode == "fast" else "1"], capture_output=True, text=True, check=True)
     secs = float(r.stderr.strip().split(" in ")[-1].split(" s")[0])
     return cv2.imread(out, cv2.IMREAD_UNCHANGED), secs
 
@@ -66,6 +71,9 @@ for path in IMAGES:
     t = time.time()
     cvl, cv_n = opencv_segment(bgr)
     t_cv = time.time() - t
+    t = time.time()
+    cv0l, cv0_n = opencv_segment(bgr, max_level=0)
+    t_cv0 = time.time() - t
     print("  oresight...", file=sys.stderr, flush=True)
     ex, t_ex = oresight_segment(path, "exact", "/tmp/oresight-compare-ex.png")
     fa, t_fa = oresight_segment(path, "fast", "/tmp/oresight-compare-fa.png")
@@ -82,6 +90,7 @@ for path in IMAGES:
         ("EDISON speedup none", t_ed, ed, ed_n),
         ("EDISON speedup high", t_edh, edh, edh_n),
         ("OpenCV pyrMeanShift+label", t_cv, cvl, cv_n),
+        ("OpenCV maxLevel 0 + label", t_cv0, cv0l, cv0_n),
         ("oresight exact", t_ex, ex, len(np.unique(ex))),
         ("oresight fast", t_fa, fa, len(np.unique(fa))),
         ("oresight fast + edge merging", t_me, me, len(np.unique(me))),
