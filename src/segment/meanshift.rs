@@ -196,7 +196,10 @@ struct Climb {
 /// bit; so are they whatever the number of climbs in flight.
 pub fn climb_all(img: &Planes, at: &[(usize, usize)], win: &Window, out: &mut [Luv]) {
     assert_eq!(at.len(), out.len(), "one mode per start");
-    assert!(win.pad() <= img.pad, "the planes were padded for a smaller window");
+    assert!(
+        win.pad() <= img.pad,
+        "the planes were padded for a smaller window"
+    );
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the processor has just been seen to support AVX2.
