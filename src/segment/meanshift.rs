@@ -177,8 +177,8 @@ fn floor_i(v: f32) -> i64 {
 /// Climbs in flight at once. One climb is a chain of dependent steps (each
 /// window is placed by the previous mean); independent climbs side by side
 /// let the processor overlap them. Measured on the fast mode's seeds at
-/// 2048x1536, one thread: 28 ms with one in flight, 26 ms with four; two and
-/// eight measured the same as four.
+/// 2048x1536, one thread: 28 ms with one in flight, 26 ms with four (on two
+/// threads, two and eight in flight measured the same as four).
 const IN_FLIGHT: usize = 4;
 
 /// A climb under way: its point and the shifts taken so far.
