@@ -151,11 +151,14 @@ pub fn fuse(modes: &[Luv], w: usize, h: usize) -> (Vec<u32>, u32) {
         }
         i
     }
-    fn union(p: &mut [u32], base: usize, a: usize, b: usize) {
-        let (ra, rb) = (find(p, base, a), find(p, base, b));
-        if ra != rb {
+    /// Joins the sets of root `ra` and element `b`; returns the joined
+    /// set's root.
+    fn union_root(p: &mut [u32], base: usize, ra: usize, b: usize) -> usize {
+        let rb = find(p, base, b);
+        if rb != ra {
             p[ra.max(rb) - base] = ra.min(rb) as u32;
         }
+        ra.min(rb)
     }
     parent
         .par_chunks_mut(strip * w)
@@ -175,11 +178,7 @@ pub fn fuse(modes: &[Luv], w: usize, h: usize) -> (Vec<u32>, u32) {
                         if ri == usize::MAX {
                             ri = find(chunk, base, i);
                         }
-                        let rj = find(chunk, base, j);
-                        if rj != ri {
-                            chunk[ri.max(rj) - base] = ri.min(rj) as u32;
-                            ri = ri.min(rj);
-                        }
+                        ri = union_root(chunk, base, ri, j);
                     };
                     if x + 1 < w && same(mi, &modes[i + 1]) {
                         join(chunk, i + 1);
@@ -209,7 +208,8 @@ pub fn fuse(modes: &[Luv], w: usize, h: usize) -> (Vec<u32>, u32) {
                 .flatten()
             {
                 if same(&modes[i], &modes[j]) {
-                    union(&mut parent, 0, i, j);
+                    let ri = find(&mut parent, 0, i);
+                    union_root(&mut parent, 0, ri, j);
                 }
             }
         }
