@@ -245,6 +245,11 @@ impl Default for FloorConfig {
 pub struct ClassifyConfig {
     /// Regions whose height is below this are floor, not rock.
     pub height_threshold_m: f64,
+    /// A rock's outline grows over the height map, from its top down its
+    /// flanks, while the ground stays higher than this above the floor
+    /// plane. Raise it where the floor is rough (spillage, undulation):
+    /// floor higher than this next to a rock is taken as part of it.
+    pub flank_min_height_m: f64,
     /// A region's height is this percentile of its points' heights (flying
     /// pixels must not make rocks).
     pub height_percentile: f64,
@@ -266,6 +271,7 @@ impl Default for ClassifyConfig {
     fn default() -> Self {
         ClassifyConfig {
             height_threshold_m: 0.07,
+            flank_min_height_m: 0.02,
             height_percentile: 98.0,
             min_points: 20,
             grid_px: 4,
@@ -460,6 +466,19 @@ impl Config {
             5.0,
         )?;
         c.range(
+            "classify.flank_min_height_m",
+            k.flank_min_height_m,
+            0.0,
+            5.0,
+        )?;
+        if k.flank_min_height_m >= k.height_threshold_m {
+            return Err(c.fail(
+                "classify.flank_min_height_m",
+                k.flank_min_height_m.to_string(),
+                "must be below classify.height_threshold_m: flanks are the part of a rock under the threshold",
+            ));
+        }
+        c.range(
             "classify.height_percentile",
             k.height_percentile,
             50.0,
@@ -530,6 +549,30 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("`edges.t_c`"), "{e}");
+    }
+
+    #[test]
+    fn flank_height_must_lie_below_the_rock_threshold() {
+        let parse = |keys: &str| {
+            Config::parse(
+                Path::new("x.toml"),
+                &format!("{MINIMAL}[classify]\n{keys}\n"),
+            )
+            .map(|c| c.classify.flank_min_height_m)
+            .map_err(|e| e.to_string())
+        };
+        assert_eq!(parse("flank_min_height_m = 0.04"), Ok(0.04));
+        let e = parse("flank_min_height_m = 0.08").unwrap_err();
+        assert!(
+            e.contains("`classify.flank_min_height_m`") && e.contains("height_threshold_m"),
+            "{e}"
+        );
+        assert_eq!(
+            parse("height_threshold_m = 0.1\nflank_min_height_m = 0.08"),
+            Ok(0.08)
+        );
+        let e = parse("flank_min_height_m = -0.01").unwrap_err();
+        assert!(e.contains("allowed range"), "{e}");
     }
 
     #[test]

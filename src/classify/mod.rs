@@ -25,6 +25,7 @@ use nalgebra::Point3;
 #[derive(Clone, Debug)]
 pub struct ClassifyParams {
     pub height_threshold_m: f64,
+    pub flank_min_height_m: f64,
     pub height_percentile: f64,
     pub min_points: u32,
     pub grid_px: u32,
@@ -38,6 +39,7 @@ impl From<&crate::config::ClassifyConfig> for ClassifyParams {
     fn from(c: &crate::config::ClassifyConfig) -> Self {
         ClassifyParams {
             height_threshold_m: c.height_threshold_m,
+            flank_min_height_m: c.flank_min_height_m,
             height_percentile: c.height_percentile,
             min_points: c.min_points,
             grid_px: c.grid_px,

@@ -7,9 +7,11 @@
 //!    joined a faint rock to it), 4-connected patches of `CELL_PX` cells whose
 //!    points are mostly above the threshold are units.
 //! 2. Flanks. Every unit grows, highest cell first, into the cells of
-//!    floor-ish regions while their median height is above 3 cm: a rock's
-//!    flanks are below the threshold, and where the colour outline gave them
-//!    to the floor only the height says they are rock.
+//!    floor-ish regions while their median height is above
+//!    `flank_min_height_m`: a rock's flanks are below the threshold, and
+//!    where the colour outline gave them to the floor only the height says
+//!    they are rock. At 3 cm instead of 2 the lost rim cost a low rock
+//!    (18 cm, even light) a tenth of its IoU.
 //! 3. Continuity. Along the common boundary of two units, the median heights
 //!    of touching cells are compared; the units are one surface when the
 //!    median step is under `MAX_STEP_M` and the boundary is no crease (both
@@ -380,7 +382,7 @@ pub fn classify_regions(
     // saddle between them, where the continuity rule then judges them.
     let open = |c: usize| !whole[cell_label[c]];
     let grows_into = |j: usize, unit_of_cell: &[usize]| {
-        unit_of_cell[j] == 0 && open(j) && cell_height[j].is_some_and(|v| v > FRAGMENT_MIN_HEIGHT_M)
+        unit_of_cell[j] == 0 && open(j) && cell_height[j].is_some_and(|v| v > p.flank_min_height_m)
     };
     // Heap entries are (height in micrometres, cell) packed in one u64, which
     // orders as the pair does. Only cells with somewhere to grow start in
@@ -1160,6 +1162,34 @@ mod tests {
             "only {area} px of the rock's {} taken",
             SPLIT * H as f32
         );
+    }
+
+    #[test]
+    fn a_rock_outline_grows_down_its_flanks_to_the_flank_height() {
+        // A cone 18 cm high and 40 px (50 cm) in radius inside a region
+        // that is mostly floor: only the height map outlines it, down to
+        // the circle where the cone is `flank_min_height_m` high.
+        let (seg, edges, cloud) = scene(|u, v| {
+            let r = ((u - 151.0).powi(2) + (v - 50.0).powi(2)).sqrt();
+            0.18 * (1.0 - r / 40.0).max(0.0)
+        });
+        let floor = Plane {
+            normal: Vector3::new(0.0, 0.0, -1.0),
+            d: 5.0,
+        };
+        for flank in [0.02, 0.05] {
+            let mut p = ClassifyParams::from(&crate::config::ClassifyConfig::default());
+            p.flank_min_height_m = flank;
+            let c = classify_regions(&seg, &edges, &cloud, &floor, &p);
+            assert_eq!(c.regions.len(), 1, "{:?}", c.regions);
+            let r = 40.0 * (1.0 - flank / 0.18);
+            let want = std::f64::consts::PI * r * r;
+            let got = c.regions[0].area_px as f64;
+            assert!(
+                (got - want).abs() < 0.05 * want,
+                "flank {flank} m: {got} px, the cone above it is {want:.0} px"
+            );
+        }
     }
 }
 
