@@ -1,5 +1,6 @@
 //! `oresight evaluate` on the committed recording: the truth scored as a
-//! prediction is perfect; an all-floor prediction scores zero.
+//! prediction is perfect; an all-floor prediction scores zero; one that
+//! loses the piles to the floor scores perfect ore outlines and poor piles.
 
 mod common;
 
@@ -7,11 +8,11 @@ use common::*;
 use oresight::recording::{self, Layout};
 use oresight::result::{FloorResult, FrameResult, RegionResult, RockClass, SCHEMA};
 
-/// Writes a results file and label directory from the truth itself (or, with
-/// `all_floor`, a prediction that finds nothing).
+/// Writes a results file and label directory from the truth itself, keeping
+/// the instances of the classes `keep` says (the rest become floor).
 fn predict_from_truth(
     dir: &std::path::Path,
-    all_floor: bool,
+    keep: fn(&str) -> bool,
 ) -> (std::path::PathBuf, std::path::PathBuf) {
     let layout = Layout::new(sim_recording());
     let res = dir.join("r.jsonl");
@@ -22,12 +23,21 @@ fn predict_from_truth(
         let t = recording::read_truth(&layout, e.index).unwrap();
         let mut img = recording::read_label_png(&layout.truth_labels(e.index)).unwrap();
         let floor = t.floor.clone().unwrap();
-        let regions = if all_floor {
-            img.pixels_mut().for_each(|p| p.0[0] = 0);
-            Vec::new()
-        } else {
+        let dropped: Vec<u32> = t
+            .instances
+            .iter()
+            .filter(|i| !keep(&i.class))
+            .map(|i| i.id)
+            .collect();
+        img.pixels_mut().for_each(|p| {
+            if dropped.contains(&(p.0[0] as u32)) {
+                p.0[0] = 0
+            }
+        });
+        let regions = {
             t.instances
                 .iter()
+                .filter(|i| keep(&i.class))
                 .map(|i| RegionResult {
                     id: i.id,
                     class: if i.class == "ore" {
@@ -73,8 +83,8 @@ fn predict_from_truth(
     (res, lab)
 }
 
-fn evaluate(dir: &std::path::Path, all_floor: bool) -> serde_json::Value {
-    let (res, lab) = predict_from_truth(dir, all_floor);
+fn evaluate(dir: &std::path::Path, keep: fn(&str) -> bool) -> serde_json::Value {
+    let (res, lab) = predict_from_truth(dir, keep);
     let json = dir.join("report.json");
     let rec = sim_recording();
     let out = oresight(&[
@@ -100,7 +110,7 @@ fn evaluate(dir: &std::path::Path, all_floor: bool) -> serde_json::Value {
 #[test]
 fn truth_against_itself_is_perfect() {
     let tmp = tempfile::tempdir().unwrap();
-    let o = evaluate(tmp.path(), false)["overall"].clone();
+    let o = evaluate(tmp.path(), |_| true)["overall"].clone();
     assert!(
         (o["mean_ari"].as_f64().unwrap() - 1.0).abs() < 1e-9,
         "ARI {}",
@@ -137,7 +147,7 @@ fn truth_against_itself_is_perfect() {
 #[test]
 fn all_floor_prediction_scores_zero() {
     let tmp = tempfile::tempdir().unwrap();
-    let o = evaluate(tmp.path(), true)["overall"].clone();
+    let o = evaluate(tmp.path(), |_| false)["overall"].clone();
     assert!(
         o["mean_ari"].as_f64().unwrap().abs() < 1e-9,
         "ARI {}",
@@ -149,6 +159,25 @@ fn all_floor_prediction_scores_zero() {
     assert_eq!(o["mean_regions_per_rock"], 0.0);
     assert_eq!(o["mean_largest_region_cover"], 0.0);
     assert_eq!(o["mean_boundary_recall"], 0.0);
+}
+
+#[test]
+fn outlines_are_scored_per_class() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = evaluate(tmp.path(), |class| class == "ore")["overall"].clone();
+    let (ore, pile) = (&o["ore_outlines"], &o["pile_outlines"]);
+    assert_eq!(ore["regions_per_rock"], 1.0);
+    assert_eq!(ore["largest_region_cover"], 1.0);
+    assert_eq!(ore["boundary_recall"], 1.0);
+    assert_eq!(pile["regions_per_rock"], 0.0);
+    assert_eq!(pile["largest_region_cover"], 0.0);
+    // Only where a pile touches an ore rock does a predicted boundary
+    // remain on its outline.
+    let pile_recall = pile["boundary_recall"].as_f64().unwrap();
+    assert!(pile_recall < 0.5, "pile recall {pile_recall}");
+    let all = o["mean_boundary_recall"].as_f64().unwrap();
+    assert!(pile_recall < all && all < 1.0, "all {all}");
+    assert_eq!(o["pile_f1"], 0.0);
 }
 
 #[test]

@@ -305,6 +305,14 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: Option<&PathBuf>, lab: &PathBuf) 
         opt(o.mean_largest_region_cover, 1.0, 3),
         opt(o.mean_boundary_recall, 1.0, 3)
     );
+    for (name, k) in [("ore", &o.ore_outlines), ("piles", &o.pile_outlines)] {
+        println!(
+            "    {name:<12} {} regions per object, largest region covers {}, boundary recall {}",
+            opt(k.regions_per_rock, 1.0, 2),
+            opt(k.largest_region_cover, 1.0, 3),
+            opt(k.boundary_recall, 1.0, 3)
+        );
+    }
     if a.edge_feature {
         use oresight::evaluate::feature::{best_threshold, Distribution};
         let show = |name: &str, v: &[f64]| {

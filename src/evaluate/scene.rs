@@ -78,6 +78,28 @@ fn ratio(a: u32, b: u32) -> f64 {
     }
 }
 
+/// How well the regions follow the true objects of one kind (or of all).
+#[derive(Clone, Debug, Default, Serialize, PartialEq)]
+pub struct OutlineScores {
+    /// Mean number of predicted regions covering >= 5% of a true object.
+    pub regions_per_rock: Option<f64>,
+    /// Mean share of a true object covered by its largest predicted region.
+    pub largest_region_cover: Option<f64>,
+    /// Share of the objects' outline pixels with a predicted boundary within
+    /// `BOUNDARY_TOLERANCE_PX`.
+    pub boundary_recall: Option<f64>,
+}
+
+impl OutlineScores {
+    fn mean_of<'a>(all: impl Iterator<Item = &'a OutlineScores> + Clone) -> OutlineScores {
+        OutlineScores {
+            regions_per_rock: mean(all.clone().filter_map(|s| s.regions_per_rock)),
+            largest_region_cover: mean(all.clone().filter_map(|s| s.largest_region_cover)),
+            boundary_recall: mean(all.filter_map(|s| s.boundary_recall)),
+        }
+    }
+}
+
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct FrameScore {
     pub frame: u64,
@@ -90,6 +112,11 @@ pub struct FrameScore {
     /// Share of true rock outline pixels with a predicted boundary within
     /// `BOUNDARY_TOLERANCE_PX`.
     pub boundary_recall: Option<f64>,
+    /// The same three figures over true ore only, and over true piles only:
+    /// a pile's outline is the envelope of many stones, which reads quite
+    /// differently from one rock's.
+    pub ore_outlines: OutlineScores,
+    pub pile_outlines: OutlineScores,
     pub ore: ClassCounts,
     pub pile: ClassCounts,
     pub matches: Vec<Match>,
@@ -215,19 +242,43 @@ pub fn score_frame(f: &FrameInput) -> FrameScore {
             shares.iter().copied().fold(0.0, f64::max),
         )
     };
-    let per_rock: Vec<(usize, f64)> = rocks.iter().map(|&t| pieces(t)).collect();
+    // Over the true objects `pick` says (of those scored).
+    let outlines = |pick: &dyn Fn(u32) -> bool| {
+        let per: Vec<(usize, f64)> = rocks
+            .iter()
+            .filter(|&&t| pick(t))
+            .map(|&t| pieces(t))
+            .collect();
+        OutlineScores {
+            regions_per_rock: mean(per.iter().map(|p| p.0 as f64)),
+            largest_region_cover: mean(per.iter().map(|p| p.1)),
+            boundary_recall: boundary_recall_of(
+                f.width,
+                f.truth_labels,
+                f.pred_labels,
+                BOUNDARY_TOLERANCE_PX,
+                |id| pick(id as u32),
+            ),
+        }
+    };
+    let of_class = |class: RockClass| {
+        let ids: std::collections::HashSet<u32> = truth
+            .iter()
+            .filter(|t| t.class == class)
+            .map(|t| t.id)
+            .collect();
+        outlines(&|id| ids.contains(&id))
+    };
+    let all = outlines(&|id| id > 0);
     FrameScore {
         frame: f.result.frame,
         ari: adjusted_rand_index(&c),
         vi_bits: variation_of_information(&c),
-        regions_per_rock: mean(per_rock.iter().map(|p| p.0 as f64)),
-        largest_region_cover: mean(per_rock.iter().map(|p| p.1)),
-        boundary_recall: boundary_recall(
-            f.width,
-            f.truth_labels,
-            f.pred_labels,
-            BOUNDARY_TOLERANCE_PX,
-        ),
+        regions_per_rock: all.regions_per_rock,
+        largest_region_cover: all.largest_region_cover,
+        boundary_recall: all.boundary_recall,
+        ore_outlines: of_class(RockClass::Ore),
+        pile_outlines: of_class(RockClass::Pile),
         ore: count(RockClass::Ore),
         pile: count(RockClass::Pile),
         matches,
@@ -277,6 +328,18 @@ fn dilate(width: usize, m: &[bool], r: usize) -> Vec<bool> {
 /// Share of true outline pixels (boundaries touching a rock, id > 0) with a
 /// predicted boundary within `r` pixels; `None` when there is no rock.
 pub fn boundary_recall(width: usize, truth: &[u16], pred: &[u16], r: usize) -> Option<f64> {
+    boundary_recall_of(width, truth, pred, r, |id| id > 0)
+}
+
+/// The same over the outlines of the objects `counts` picks: a boundary
+/// pixel counts when either side is one of them.
+pub fn boundary_recall_of(
+    width: usize,
+    truth: &[u16],
+    pred: &[u16],
+    r: usize,
+    counts: impl Fn(u16) -> bool,
+) -> Option<f64> {
     let tb = boundary_mask(width, truth);
     let near = dilate(width, &boundary_mask(width, pred), r);
     let h = truth.len() / width;
@@ -293,7 +356,7 @@ pub fn boundary_recall(width: usize, truth: &[u16], pred: &[u16], r: usize) -> O
         } else {
             0
         };
-        if truth[i] == 0 && other == 0 {
+        if !counts(truth[i]) && !counts(other) {
             continue;
         }
         total += 1;
@@ -311,6 +374,9 @@ pub struct Overall {
     pub mean_regions_per_rock: Option<f64>,
     pub mean_largest_region_cover: Option<f64>,
     pub mean_boundary_recall: Option<f64>,
+    /// Means of the frames' per-class figures.
+    pub ore_outlines: OutlineScores,
+    pub pile_outlines: OutlineScores,
     pub ore: ClassCounts,
     pub pile: ClassCounts,
     pub ore_precision: f64,
@@ -350,6 +416,8 @@ impl Overall {
         o.mean_regions_per_rock = mean(frames.iter().filter_map(|f| f.regions_per_rock));
         o.mean_largest_region_cover = mean(frames.iter().filter_map(|f| f.largest_region_cover));
         o.mean_boundary_recall = mean(frames.iter().filter_map(|f| f.boundary_recall));
+        o.ore_outlines = OutlineScores::mean_of(frames.iter().map(|f| &f.ore_outlines));
+        o.pile_outlines = OutlineScores::mean_of(frames.iter().map(|f| &f.pile_outlines));
         (o.ore_precision, o.ore_recall, o.ore_f1) = (o.ore.precision(), o.ore.recall(), o.ore.f1());
         (o.pile_precision, o.pile_recall, o.pile_f1) =
             (o.pile.precision(), o.pile.recall(), o.pile.f1());
