@@ -240,26 +240,39 @@ pub fn adjacency(labels: &[u32], w: usize) -> Vec<Adjacency> {
     let strips: Vec<Vec<(u64, u64)>> = (0..h.div_ceil(STRIP_ROWS))
         .into_par_iter()
         .map(|s| {
-            let mut keys: Vec<u64> = Vec::new();
+            // (pair, count): a horizontal boundary gives the same vertical
+            // pair pixel after pixel, counted as one entry, so the sort
+            // below has that many fewer to order.
+            let mut keys: Vec<(u64, u64)> = Vec::new();
             for y in s * STRIP_ROWS..((s + 1) * STRIP_ROWS).min(h) {
+                let mut below = (u64::MAX, 0u64);
                 for x in 0..w {
                     let i = y * w + x;
                     let a = labels[i];
-                    let mut push = |b: u32| {
-                        if a != b {
-                            keys.push(pair_key(a, b));
-                        }
-                    };
-                    if x + 1 < w {
-                        push(labels[i + 1]);
+                    if x + 1 < w && a != labels[i + 1] {
+                        keys.push((pair_key(a, labels[i + 1]), 1));
                     }
-                    if y + 1 < h {
-                        push(labels[i + w]);
+                    if y + 1 < h && a != labels[i + w] {
+                        let k = pair_key(a, labels[i + w]);
+                        if k == below.0 {
+                            below.1 += 1;
+                        } else {
+                            if below.1 > 0 {
+                                keys.push(below);
+                            }
+                            below = (k, 1);
+                        }
+                    } else if below.1 > 0 {
+                        keys.push(below);
+                        below = (u64::MAX, 0);
                     }
                 }
+                if below.1 > 0 {
+                    keys.push(below);
+                }
             }
-            keys.sort_unstable();
-            run_lengths(keys.into_iter().map(|k| (k, 1)))
+            keys.sort_unstable_by_key(|e| e.0);
+            run_lengths(keys.into_iter())
         })
         .collect();
     adjacencies(strips.into_iter().flatten().collect())
@@ -332,7 +345,7 @@ fn totals(
 ) -> Vec<(u64, [f64; 3], [u32; 4])> {
     type Acc = Vec<(u64, [f64; 3], [u32; 4])>;
     let empty = || -> Acc { vec![(0u64, [0.0f64; 3], [u32::MAX, u32::MAX, 0, 0]); n as usize] };
-    labels
+    let parts = labels
         .par_chunks(STRIP_ROWS * w)
         .enumerate()
         .map(|(s, ls)| {
@@ -374,14 +387,19 @@ fn totals(
             }
             acc
         })
-        .collect::<Vec<Acc>>()
-        .into_iter()
-        .fold(empty(), |mut a, b| {
-            for (x, y) in a.iter_mut().zip(&b) {
+        .collect::<Vec<Acc>>();
+    // The strips are summed region by region, in parallel over ranges of
+    // regions: the same additions in the same (strip) order as one fold, but
+    // not on one core while the other waits.
+    let mut all = empty();
+    all.par_chunks_mut(1024).enumerate().for_each(|(c, out)| {
+        for part in &parts {
+            for (x, y) in out.iter_mut().zip(&part[c * 1024..]) {
                 add_totals(x, y);
             }
-            a
-        })
+        }
+    });
+    all
 }
 
 /// Adds the totals `y` of part of a region to `x`: areas and colour sums
