@@ -145,14 +145,14 @@ pub fn fast_factor(hs: f64) -> usize {
 /// its mode, with the full bandwidths over all the data (the same kernel as
 /// filtering every pixel); every pixel then takes, of the modes of its four
 /// nearest seeds, the one closest to its own colour, so that region
-/// boundaries stay on the image's own edges.
+/// boundaries stay on the image's own edges. Not every seed climbs either:
+/// see `seed_modes`.
 ///
 /// `mean_shift` runs it on the 2x2-averaged image with hs / 2: the kernel's
 /// support on the scene is unchanged (what keeps a pale rock apart from the
 /// floor; a 4x smaller image with hs / 4 merged them), and averaging four
 /// pixels lowers the sensor noise the range kernel sees.
 pub fn fast_modes(luv: &[Luv], w: usize, h: usize, hs: f64, hr: f64) -> Vec<Luv> {
-    use rayon::prelude::*;
     let f = fast_factor(hs);
     if f == 1 {
         return meanshift::filter(
@@ -172,12 +172,7 @@ pub fn fast_modes(luv: &[Luv], w: usize, h: usize, hs: f64, hr: f64) -> Vec<Luv>
     };
     let win = meanshift::Window::new(bw);
     let img = meanshift::Planes::new(luv, w, h, &win);
-    let mut coarse = vec![[0.0f32; 3]; sw * sh];
-    coarse.par_chunks_mut(sw).enumerate().for_each(|(sy, row)| {
-        let y = (sy * f + f / 2).min(h - 1);
-        let at: Vec<_> = (0..sw).map(|sx| ((sx * f + f / 2).min(w - 1), y)).collect();
-        meanshift::climb_all(&img, &at, &win, row);
-    });
+    let coarse = seed_modes(luv, w, h, f, &img, &win, SeedClimbs::Where2x2Disagree);
     // The seed columns (and rows) either side of each pixel, once.
     let nearest = |n: usize, seeds: usize| -> Vec<(usize, usize)> {
         (0..n)
@@ -220,6 +215,104 @@ pub fn fast_modes(luv: &[Luv], w: usize, h: usize, hs: f64, hr: f64) -> Vec<Luv>
                 [l[k], u[k], v[k]]
             })
     })
+}
+
+/// Which of the fast mode's seeds climb.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum SeedClimbs {
+    All,
+    /// Every other seed along each axis climbs; a seed between them climbs
+    /// only where they disagree (see `seed_modes`).
+    Where2x2Disagree,
+}
+
+/// The modes of the seeds (one per f x f block, at its centre), row-major.
+///
+/// Most seeds lie in smooth areas, where their climbs end in one mode.
+/// So every other seed along each axis climbs first; each seed between
+/// them takes their mode without climbing when the two or four around it
+/// reached one mode (within the fusion tolerance, so that fusion would
+/// join them anyway) and its own pixel lies within hr / 2 of that mode
+/// (a small rock between them is not smoothed away); the others climb. On
+/// the 2048x1536 compare image 11,040 of the 65,664 seeds between climb,
+/// and fast mode took 28-30 ms against 32-38 ms (alternating runs).
+fn seed_modes(
+    luv: &[Luv],
+    w: usize,
+    h: usize,
+    f: usize,
+    img: &meanshift::Planes,
+    win: &meanshift::Window,
+    which: SeedClimbs,
+) -> Vec<Luv> {
+    use rayon::prelude::*;
+    let (sw, sh) = (w.div_ceil(f), h.div_ceil(f));
+    let pos = |sx: usize, sy: usize| ((sx * f + f / 2).min(w - 1), (sy * f + f / 2).min(h - 1));
+    let mut modes = vec![[0.0f32; 3]; sw * sh];
+    if which == SeedClimbs::All {
+        modes.par_chunks_mut(sw).enumerate().for_each(|(sy, row)| {
+            let at: Vec<_> = (0..sw).map(|sx| pos(sx, sy)).collect();
+            meanshift::climb_all(img, &at, win, row);
+        });
+        return modes;
+    }
+    let (cw, ch) = (sw.div_ceil(2), sh.div_ceil(2));
+    let mut first = vec![[0.0f32; 3]; cw * ch];
+    first.par_chunks_mut(cw).enumerate().for_each(|(cy, row)| {
+        let at: Vec<_> = (0..cw).map(|cx| pos(2 * cx, 2 * cy)).collect();
+        meanshift::climb_all(img, &at, win, row);
+    });
+    // The first-climbed seeds either side of seed index s along one axis.
+    let around = |s: usize| (s / 2, s.div_ceil(2));
+    let hr2 = win.bw.hr * win.bw.hr;
+    let climbed = std::sync::atomic::AtomicUsize::new(0);
+    modes.par_chunks_mut(sw).enumerate().for_each(|(sy, row)| {
+        let ((y0, y1), mut climb) = (around(sy), Vec::new());
+        for (sx, out) in row.iter_mut().enumerate() {
+            let (x0, x1) = around(sx);
+            if sx % 2 == 0 && sy % 2 == 0 {
+                *out = first[y0 * cw + x0];
+                continue;
+            }
+            if x1 >= cw || y1 >= ch {
+                climb.push(sx);
+                continue;
+            }
+            let m = [
+                first[y0 * cw + x0],
+                first[y0 * cw + x1],
+                first[y1 * cw + x0],
+                first[y1 * cw + x1],
+            ];
+            let one_mode = (0..3).all(|k| {
+                let (lo, hi) = m.iter().fold((f32::MAX, f32::MIN), |(lo, hi), c| {
+                    (lo.min(c[k]), hi.max(c[k]))
+                });
+                hi - lo < regions::FUSE_TOLERANCE
+            });
+            let (px, py) = pos(sx, sy);
+            let own = luv[py * w + px];
+            if one_mode && regions::weighted_dist2(&own, &m[0]) < hr2 / 4.0 {
+                *out = m[0];
+            } else {
+                climb.push(sx);
+            }
+        }
+        climbed.fetch_add(climb.len(), std::sync::atomic::Ordering::Relaxed);
+        let at: Vec<_> = climb.iter().map(|&sx| pos(sx, sy)).collect();
+        let mut out = vec![[0.0f32; 3]; at.len()];
+        meanshift::climb_all(img, &at, win, &mut out);
+        for (&sx, m) in climb.iter().zip(out) {
+            row[sx] = m;
+        }
+    });
+    tracing::debug!(
+        "seeds: {} climbed first, {} of the {} between climbed",
+        cw * ch,
+        climbed.into_inner(),
+        sw * sh - cw * ch
+    );
+    modes
 }
 
 /// Mean-shift segmentation of an RGB image (Comaniciu & Meer; EDISON's
@@ -649,5 +742,85 @@ mod tests {
             .adjacency
             .iter()
             .all(|e| e.a < e.b && e.b <= seg.regions && e.boundary_px > 0));
+    }
+
+    /// The half-size L*u*v* image, padded planes and window fast mode climbs
+    /// on, for an image.
+    fn half_planes(
+        img: &RgbImage,
+    ) -> (Vec<Luv>, usize, usize, meanshift::Planes, meanshift::Window) {
+        let (half, hw, hh) = luv::half_image_to_luv(img);
+        let win = meanshift::Window::new(Bandwidth { hs: 3.5, hr: 6.5 });
+        let planes = meanshift::Planes::new(&half, hw, hh, &win);
+        (half, hw, hh, planes, win)
+    }
+
+    #[test]
+    fn seeds_that_skip_their_climb_take_the_mode_it_would_reach() {
+        let rig = crate::sim::Rig::from_seed(1, 5.0);
+        let frame =
+            crate::sim::simulate_scene_frame(&rig, &crate::sim::SceneParams::default(), 7, 0)
+                .pair
+                .rgb;
+        let (half, hw, hh, planes, win) = half_planes(&frame);
+        let f = fast_factor(3.5);
+        let all = seed_modes(&half, hw, hh, f, &planes, &win, SeedClimbs::All);
+        let some = seed_modes(
+            &half,
+            hw,
+            hh,
+            f,
+            &planes,
+            &win,
+            SeedClimbs::Where2x2Disagree,
+        );
+        let apart = all
+            .iter()
+            .zip(&some)
+            .filter(|(a, b)| (0..3).any(|k| (a[k] - b[k]).abs() >= regions::FUSE_TOLERANCE))
+            .count();
+        // A seed that climbs anyway ends where it ends alone, bit for bit; one
+        // that skips takes a mode fusion would join with its own.
+        let same = all.iter().zip(&some).filter(|(a, b)| a == b).count();
+        assert!(
+            apart * 100 < all.len(),
+            "{apart} of {} seeds moved to another mode",
+            all.len()
+        );
+        assert!(
+            same < all.len() * 3 / 4,
+            "only {} of {} seeds skipped their climb",
+            all.len() - same,
+            all.len()
+        );
+    }
+
+    #[test]
+    fn a_small_rock_between_the_first_seeds_keeps_its_own_mode() {
+        // A flat floor with a 3x3 pale patch (half-size pixels) centred on a
+        // seed between the first-climbed ones, which all see only floor.
+        let (w, h) = (64usize, 48usize);
+        let (floor, rock) = ([60.0f32, 2.0, 10.0], [80.0f32, 1.0, 14.0]);
+        let luv: Vec<Luv> = (0..w * h)
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                if (9..=11).contains(&x) && (9..=11).contains(&y) {
+                    rock
+                } else {
+                    floor
+                }
+            })
+            .collect();
+        let modes = fast_modes(&luv, w, h, 3.5, 6.5);
+        for y in 9..=11 {
+            for x in 9..=11 {
+                let m = modes[y * w + x];
+                assert!(
+                    (0..3).all(|k| (m[k] - rock[k]).abs() < 1.0),
+                    "pixel ({x}, {y}) took {m:?}, not the rock's {rock:?}"
+                );
+            }
+        }
+        assert!((0..3).all(|k| (modes[0][k] - floor[k]).abs() < 1.0));
     }
 }

@@ -47,7 +47,7 @@ pub struct RegionMap {
 
 /// Squared colour distance with EDISON's weighting: the L difference counts
 /// double when the first colour is brighter than L = 80.
-fn weighted_dist2(a: &Luv, b: &Luv) -> f32 {
+pub(crate) fn weighted_dist2(a: &Luv, b: &Luv) -> f32 {
     let wl = if a[0] > 80.0 { 4.0 } else { 1.0 };
     wl * (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)
 }
