@@ -781,8 +781,13 @@ pub fn classify_regions(
 /// them lies at least this far below the lower top, and at least
 /// `SADDLE_SHARE` of its height: rocks that touch meet well down their
 /// flanks, while a rock's facets and a pile's stones dip a few centimetres.
+/// At a share of 0.3, a 20 cm rock leaning on a 32 cm one in heavy dust, in
+/// one colour region, stayed part of it (saddle 5.1 cm down, a quarter of
+/// its height; matched IoU 0.70, centroid 130 mm off). Shares from 0.1 to
+/// 0.25 gave the same results on the other 14 test recordings: the 4.5 cm
+/// decided there.
 pub const SADDLE_DEPTH_M: f64 = 0.045;
-pub const SADDLE_SHARE: f64 = 0.3;
+pub const SADDLE_SHARE: f64 = 0.2;
 /// A top holding fewer cells than this above its saddle (a knob, a flying
 /// pixel) is part of its neighbour, however deep the saddle.
 const SADDLE_MIN_CELLS: u32 = SADDLE_MIN_PX / (CELL_PX * CELL_PX);
@@ -1245,6 +1250,18 @@ mod split_tests {
             (h > 0.03).then_some(h)
         });
         assert_eq!(count(&knob), 1);
+    }
+
+    #[test]
+    fn a_rock_leaning_on_a_taller_one_is_two_basins() {
+        // A 20 cm rock against a 32 cm one, as in a heavy-dust scene where
+        // both were one colour region: their flanks meet about 15 cm up, a
+        // saddle under a quarter of the lower top deep.
+        let pair = basins(40, 24, |x, y| {
+            let h = dome(x, y, 12.0, 12.0, 10.0, 0.32).max(dome(x, y, 26.5, 12.0, 8.0, 0.20));
+            (h > 0.03).then_some(h)
+        });
+        assert_eq!(count(&pair), 2);
     }
 
     #[test]
