@@ -1255,8 +1255,8 @@ mod split_tests {
     #[test]
     fn a_rock_leaning_on_a_taller_one_is_two_basins() {
         // A 20 cm rock against a 32 cm one, as in a heavy-dust scene where
-        // both were one colour region: their flanks meet about 15 cm up, a
-        // saddle under a quarter of the lower top deep.
+        // both were one colour region: their flanks meet 14.5 cm up, a
+        // saddle 5.4 cm (27% of the lower top) deep.
         let pair = basins(40, 24, |x, y| {
             let h = dome(x, y, 12.0, 12.0, 10.0, 0.32).max(dome(x, y, 26.5, 12.0, 8.0, 0.20));
             (h > 0.03).then_some(h)
