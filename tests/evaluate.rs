@@ -34,33 +34,32 @@ fn predict_from_truth(
                 p.0[0] = 0
             }
         });
-        let regions = {
-            t.instances
-                .iter()
-                .filter(|i| keep(&i.class))
-                .map(|i| RegionResult {
-                    id: i.id,
-                    class: if i.class == "ore" {
-                        RockClass::Ore
-                    } else {
-                        RockClass::Pile
-                    },
-                    area_px: 0,
-                    bbox_px: [0; 4],
-                    centroid_px: [0.0; 2],
-                    points: 0,
-                    height_m: i.height_m,
-                    centroid_m: i.centroid_m,
-                    size_m: [0.0; 3],
-                    volume_m3: i.volume_m3,
-                    crack_point_m: i.centroid_m,
-                    edge_short_ratio: None,
-                    confidence: 1.0,
-                    crack_normal: None,
-                    passes_grizzly: None,
-                })
-                .collect()
-        };
+        let regions: Vec<RegionResult> = t
+            .instances
+            .iter()
+            .filter(|i| keep(&i.class))
+            .map(|i| RegionResult {
+                id: i.id,
+                class: if i.class == "ore" {
+                    RockClass::Ore
+                } else {
+                    RockClass::Pile
+                },
+                area_px: 0,
+                bbox_px: [0; 4],
+                centroid_px: [0.0; 2],
+                points: 0,
+                height_m: i.height_m,
+                centroid_m: i.centroid_m,
+                size_m: [0.0; 3],
+                volume_m3: i.volume_m3,
+                crack_point_m: i.centroid_m,
+                edge_short_ratio: None,
+                confidence: 1.0,
+                crack_normal: None,
+                passes_grizzly: None,
+            })
+            .collect();
         img.save(lab.join(format!("{:06}.png", e.index))).unwrap();
         let r = FrameResult {
             schema: SCHEMA.into(),

@@ -234,8 +234,8 @@ pub fn segment(a: &SegmentArgs) -> Result<()> {
         let run = run_stage(&img, a, &params, &merge)
             .with_context(|| format!("cannot segment {}", a.image.display()))?;
         times.push(t.elapsed());
-        // The last run's output is freed outside the timing: what is timed
-        // is segmenting, as the benches time it.
+        // The previous run's output is freed here, outside the timing: what
+        // is timed is segmenting, as the benches time it.
         out = Some(run);
     }
     times.sort();

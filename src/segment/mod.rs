@@ -220,6 +220,7 @@ pub fn fast_modes(luv: &[Luv], w: usize, h: usize, hs: f64, hr: f64) -> Vec<Luv>
 /// Which of the fast mode's seeds climb.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum SeedClimbs {
+    /// Every seed climbs: the reference the skipping is tested against.
     All,
     /// Every other seed along each axis climbs; a seed between them climbs
     /// only where they disagree (see `seed_modes`).
