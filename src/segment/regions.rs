@@ -132,6 +132,10 @@ impl Rules {
 /// rows in parallel, stitched along the strip borders afterwards.
 pub fn fuse(modes: &[Luv], w: usize, h: usize) -> (Vec<u32>, u32) {
     use rayon::prelude::*;
+    assert_eq!(modes.len(), w * h, "a {w}x{h} image has w * h modes");
+    if w == 0 || h == 0 {
+        return (Vec::new(), 0);
+    }
     // Branch-free: neighbours share a mode far more often than not, and
     // the three tests together are cheaper than predicting each.
     let same = |a: &Luv, b: &Luv| {
@@ -139,94 +143,127 @@ pub fn fuse(modes: &[Luv], w: usize, h: usize) -> (Vec<u32>, u32) {
             & ((a[1] - b[1]).abs() < FUSE_TOLERANCE)
             & ((a[2] - b[2]).abs() < FUSE_TOLERANCE)
     };
-    let n = w * h;
-    let mut parent: Vec<u32> = (0..n as u32).collect();
     let strip = (h / (4 * rayon::current_num_threads().max(1))).max(16);
-    // Roots are always the smallest index of their set.
-    fn find(p: &mut [u32], base: usize, mut i: usize) -> usize {
-        while p[i - base] as usize != i {
-            let up = p[p[i - base] as usize - base];
-            p[i - base] = up;
-            i = up as usize;
-        }
-        i
-    }
-    /// Joins the sets of root `ra` and element `b`; returns the joined
-    /// set's root.
-    fn union_root(p: &mut [u32], base: usize, ra: usize, b: usize) -> usize {
-        let rb = find(p, base, b);
-        if rb != ra {
-            p[ra.max(rb) - base] = ra.min(rb) as u32;
-        }
-        ra.min(rb)
-    }
-    parent
+    // Pass 1, strips in parallel: each pixel takes a provisional label
+    // (1-based within its strip) from its left or upper neighbours, or a
+    // new one; where two of them meet, their labels are joined. Labels are
+    // handed out in raster order and a set's root is its smallest label, so
+    // a region's root is the label of its first pixel. Pixels copy labels,
+    // so finds are needed only where two labels meet, not at every pixel.
+    let mut labels = vec![0u32; w * h];
+    let parents: Vec<Vec<u32>> = labels
         .par_chunks_mut(strip * w)
         .enumerate()
-        .for_each(|(k, chunk)| {
-            let (y0, base) = (k * strip, k * strip * w);
-            let rows = chunk.len() / w;
-            for y in y0..y0 + rows {
-                let below = y + 1 < y0 + rows;
+        .map(|(k, out)| {
+            let m = &modes[k * strip * w..][..out.len()];
+            let mut parent = vec![0u32];
+            for y in 0..out.len() / w {
                 for x in 0..w {
                     let i = y * w + x;
-                    let mi = &modes[i];
-                    // i's root, found once and kept up to date as i's set
-                    // takes in its neighbours' (a root is the smallest index).
-                    let mut ri = usize::MAX;
-                    let mut join = |chunk: &mut [u32], j: usize| {
-                        if ri == usize::MAX {
-                            ri = find(chunk, base, i);
-                        }
-                        ri = union_root(chunk, base, ri, j);
-                    };
-                    if x + 1 < w && same(mi, &modes[i + 1]) {
-                        join(chunk, i + 1);
+                    let mut label = 0;
+                    if x > 0 && same(&m[i], &m[i - 1]) {
+                        label = out[i - 1];
                     }
-                    if below {
-                        let d = i + w;
-                        if x > 0 && same(mi, &modes[d - 1]) {
-                            join(chunk, d - 1);
-                        }
-                        if same(mi, &modes[d]) {
-                            join(chunk, d);
-                        }
-                        if x + 1 < w && same(mi, &modes[d + 1]) {
-                            join(chunk, d + 1);
+                    if y > 0 {
+                        let up = i - w;
+                        for j in [up.wrapping_sub(1), up, up + 1] {
+                            if (j == up.wrapping_sub(1) && x == 0) || (j == up + 1 && x + 1 == w) {
+                                continue;
+                            }
+                            // Equal labels first: in a region's body the
+                            // neighbours already carry the pixel's label, and
+                            // then the colours need no test.
+                            let other = out[j];
+                            if other != label && same(&m[i], &m[j]) {
+                                label = if label == 0 {
+                                    other
+                                } else {
+                                    join(&mut parent, label, other)
+                                };
+                            }
                         }
                     }
+                    if label == 0 {
+                        label = parent.len() as u32;
+                        parent.push(label);
+                    }
+                    out[i] = label;
                 }
             }
-        });
-    // Stitch each strip's last row to the next strip's first row.
-    for y in (strip - 1..h.saturating_sub(1)).step_by(strip) {
+            parent
+        })
+        .collect();
+    // Pass 2: the strips' labels in one numbering, joined across the strip
+    // borders. A strip's labels follow all earlier strips', so roots stay
+    // the smallest label of their set.
+    let offsets: Vec<u32> = parents
+        .iter()
+        .scan(0u32, |o, p| {
+            let at = *o;
+            *o += p.len() as u32 - 1;
+            Some(at)
+        })
+        .collect();
+    let mut parent = vec![0u32];
+    for (p, &o) in parents.iter().zip(&offsets) {
+        parent.extend(p[1..].iter().map(|&q| q + o));
+    }
+    for k in 1..parents.len() {
+        let y = k * strip;
         for x in 0..w {
             let i = y * w + x;
-            let d = i + w;
-            for j in [Some(d), (x > 0).then(|| d - 1), (x + 1 < w).then(|| d + 1)]
-                .into_iter()
-                .flatten()
-            {
+            for j in [i - w, i - w - 1, i - w + 1] {
+                if (j + 1 == i - w && x == 0) || (j == i - w + 1 && x + 1 == w) {
+                    continue;
+                }
                 if same(&modes[i], &modes[j]) {
-                    let ri = find(&mut parent, 0, i);
-                    union_root(&mut parent, 0, ri, j);
+                    let (a, b) = (labels[i] + offsets[k], labels[j] + offsets[k - 1]);
+                    join(&mut parent, a, b);
                 }
             }
         }
     }
-    // parent[i] <= i always, so one raster pass numbers every root first.
-    let mut labels = vec![0u32; n];
+    // Pass 3: roots numbered in label order, which is the raster order of
+    // the regions' first pixels (parent[l] <= l, so one pass suffices).
+    let mut number = vec![0u32; parent.len()];
     let mut next = 0u32;
-    for i in 0..n {
-        let p = parent[i] as usize;
-        labels[i] = if p == i {
+    for l in 1..parent.len() {
+        let p = parent[l] as usize;
+        number[l] = if p == l {
             next += 1;
             next
         } else {
-            labels[p]
+            number[p]
         };
     }
+    labels
+        .par_chunks_mut(strip * w)
+        .zip(&offsets)
+        .for_each(|(out, &o)| {
+            for l in out {
+                *l = number[(*l + o) as usize];
+            }
+        });
     (labels, next)
+}
+
+/// The root of label `l` (roots are the smallest label of their set),
+/// halving the path on the way.
+fn root(parent: &mut [u32], mut l: u32) -> u32 {
+    while parent[l as usize] != l {
+        let up = parent[parent[l as usize] as usize];
+        parent[l as usize] = up;
+        l = up;
+    }
+    l
+}
+
+/// Joins the sets of labels `a` and `b`; returns the joined set's root.
+fn join(parent: &mut [u32], a: u32, b: u32) -> u32 {
+    let (ra, rb) = (root(parent, a), root(parent, b));
+    let r = ra.min(rb);
+    parent[ra.max(rb) as usize] = r;
+    r
 }
 
 /// Rows per work item of the parallel image passes.
@@ -718,13 +755,15 @@ mod tests {
 
     #[test]
     fn parallel_fusion_equals_the_flood_fill() {
-        // Modes on a coarse grid of few values, so regions span strip borders.
-        let (w, h) = (53, 70);
-        let modes = grid_modes(7, w * h, [3, 1, 2], [0.7, 0.0, 1.5]);
-        let (labels, n) = fuse(&modes, w, h);
-        let reference = flood_fill_reference(&modes, w, h);
-        assert_eq!(labels, reference);
-        assert_eq!(n, *reference.iter().max().unwrap());
+        // Modes on a coarse grid of few values, so regions span strip
+        // borders; a single column and a single row too.
+        for (w, h) in [(53, 70), (1, 40), (40, 1), (7, 100)] {
+            let modes = grid_modes(7, w * h, [3, 1, 2], [0.7, 0.0, 1.5]);
+            let (labels, n) = fuse(&modes, w, h);
+            let reference = flood_fill_reference(&modes, w, h);
+            assert_eq!(labels, reference, "{w}x{h}");
+            assert_eq!(n, *reference.iter().max().unwrap(), "{w}x{h}");
+        }
     }
 
     /// The label of each column of a column-striped image (every pixel of
