@@ -82,19 +82,58 @@ pub struct Planes {
 impl Planes {
     pub fn new(luv: &[Luv], w: usize, h: usize, win: &Window) -> Planes {
         assert_eq!(luv.len(), w * h, "a {w}x{h} image has w * h pixels");
+        Planes::from_rows(w, h, win, |y, [l, u, v]| {
+            for (x, c) in luv[y * w..][..w].iter().enumerate() {
+                (l[x], u[x], v[x]) = (c[0], c[1], c[2]);
+            }
+        })
+    }
+
+    /// The planes of a w x h image whose row y `row(y, [l, u, v])` writes
+    /// into the three w-sample slices (rows in parallel, one pass: the
+    /// fast mode converts its colours straight into them).
+    pub fn from_rows(
+        w: usize,
+        h: usize,
+        win: &Window,
+        row: impl Fn(usize, [&mut [f32]; 3]) + Sync,
+    ) -> Planes {
         let pad = win.pad();
         let stride = w + 2 * pad;
-        let planes = std::array::from_fn(|k| {
-            super::par_rows(stride, h + 2 * pad, |y| {
-                let row = (pad..pad + h)
-                    .contains(&y)
-                    .then(|| &luv[(y - pad) * w..][..w]);
-                (0..stride).map(move |x| match row {
-                    Some(row) if (pad..pad + w).contains(&x) => row[x - pad][k],
-                    _ => OUTSIDE,
-                })
-            })
-        });
+        let n = stride * (h + 2 * pad);
+        let mut planes: [Vec<f32>; 3] = std::array::from_fn(|_| Vec::with_capacity(n));
+        let [p0, p1, p2] = &mut planes;
+        let rows = |p: &mut Vec<f32>| -> *mut [std::mem::MaybeUninit<f32>] {
+            &mut p.spare_capacity_mut()[..n]
+        };
+        // SAFETY: three distinct vectors, each with room for n samples.
+        let (r0, r1, r2) = unsafe { (&mut *rows(p0), &mut *rows(p1), &mut *rows(p2)) };
+        r0.par_chunks_mut(stride)
+            .zip(r1.par_chunks_mut(stride))
+            .zip(r2.par_chunks_mut(stride))
+            .enumerate()
+            .for_each(|(y, ((a, b), c))| {
+                let init = |cells: &mut [std::mem::MaybeUninit<f32>]| -> &mut [f32] {
+                    for cell in cells.iter_mut() {
+                        cell.write(OUTSIDE);
+                    }
+                    // SAFETY: every cell was written just above.
+                    unsafe { &mut *(cells as *mut [std::mem::MaybeUninit<f32>] as *mut [f32]) }
+                };
+                let (a, b, c) = (init(a), init(b), init(c));
+                if (pad..pad + h).contains(&y) {
+                    let inner = pad..pad + w;
+                    row(
+                        y - pad,
+                        [&mut a[inner.clone()], &mut b[inner.clone()], &mut c[inner]],
+                    );
+                }
+            });
+        for p in &mut planes {
+            // SAFETY: the rows above tile all n samples and wrote each one
+            // (a panic in `row` never reaches this line).
+            unsafe { p.set_len(n) };
+        }
         Planes {
             pad,
             stride,
@@ -102,8 +141,14 @@ impl Planes {
         }
     }
 
+    /// The w samples of image row y in each plane.
+    pub fn row(&self, y: usize, w: usize) -> [&[f32]; 3] {
+        let i = (y + self.pad) * self.stride + self.pad;
+        self.planes.each_ref().map(|p| &p[i..i + w])
+    }
+
     #[inline]
-    fn at(&self, x: usize, y: usize) -> Luv {
+    pub fn at(&self, x: usize, y: usize) -> Luv {
         let i = (y + self.pad) * self.stride + x + self.pad;
         self.planes.each_ref().map(|p| p[i])
     }
@@ -268,11 +313,15 @@ fn climb_all_with(img: &Planes, at: &[(usize, usize)], win: &Window, out: &mut [
 /// Filters every pixel (rows in parallel); returns each pixel's mode colour.
 pub fn filter(luv: &[Luv], w: usize, h: usize, bw: Bandwidth) -> Vec<Luv> {
     let win = Window::new(bw);
-    let img = Planes::new(luv, w, h, &win);
-    let mut out = vec![[0.0f32; 3]; luv.len()];
+    filter_planes(&Planes::new(luv, w, h, &win), w, h, &win)
+}
+
+/// The same on an image already in planes.
+pub fn filter_planes(img: &Planes, w: usize, h: usize, win: &Window) -> Vec<Luv> {
+    let mut out = vec![[0.0f32; 3]; w * h];
     out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         let at: Vec<_> = (0..w).map(|x| (x, y)).collect();
-        climb_all(&img, &at, &win, row);
+        climb_all(img, &at, win, row);
     });
     out
 }

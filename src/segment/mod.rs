@@ -153,26 +153,28 @@ pub fn fast_factor(hs: f64) -> usize {
 /// floor; a 4x smaller image with hs / 4 merged them), and averaging four
 /// pixels lowers the sensor noise the range kernel sees.
 pub fn fast_modes(luv: &[Luv], w: usize, h: usize, hs: f64, hr: f64) -> Vec<Luv> {
-    let f = fast_factor(hs);
-    if f == 1 {
-        return meanshift::filter(
-            luv,
-            w,
-            h,
-            Bandwidth {
-                hs: hs as f32,
-                hr: hr as f32,
-            },
-        );
-    }
-    let (sw, sh) = (w.div_ceil(f), h.div_ceil(f));
-    let bw = Bandwidth {
+    let win = meanshift::Window::new(Bandwidth {
         hs: hs as f32,
         hr: hr as f32,
-    };
-    let win = meanshift::Window::new(bw);
+    });
     let img = meanshift::Planes::new(luv, w, h, &win);
-    let coarse = seed_modes(luv, w, h, f, &img, &win, SeedClimbs::Where2x2Disagree);
+    fast_modes_of(&img, w, h, &win, fast_factor(hs))
+}
+
+/// `fast_modes` of an image already in planes (padded for `win`), with
+/// one seed per f x f block.
+pub fn fast_modes_of(
+    img: &meanshift::Planes,
+    w: usize,
+    h: usize,
+    win: &meanshift::Window,
+    f: usize,
+) -> Vec<Luv> {
+    if f == 1 {
+        return meanshift::filter_planes(img, w, h, win);
+    }
+    let (sw, sh) = (w.div_ceil(f), h.div_ceil(f));
+    let coarse = seed_modes(w, h, f, img, win, SeedClimbs::Where2x2Disagree);
     // The seed columns (and rows) either side of each pixel, once.
     let nearest = |n: usize, seeds: usize| -> Vec<(usize, usize)> {
         (0..n)
@@ -197,13 +199,15 @@ pub fn fast_modes(luv: &[Luv], w: usize, h: usize, hs: f64, hr: f64) -> Vec<Luv>
                 (channel(0), channel(1), channel(2))
             })
             .collect();
-        luv[y * w..][..w]
-            .iter()
+        let [ol, ou, ov] = img.row(y, w);
+        ol.iter()
+            .zip(ou)
+            .zip(ov)
             .zip(&cols)
-            .map(move |(own, &(x0, _))| {
+            .map(move |(((&ol, &ou), &ov), &(x0, _))| {
                 let (l, u, v) = &packs[x0];
                 let d: [f32; 4] = std::array::from_fn(|j| {
-                    (l[j] - own[0]).powi(2) + (u[j] - own[1]).powi(2) + (v[j] - own[2]).powi(2)
+                    (l[j] - ol).powi(2) + (u[j] - ou).powi(2) + (v[j] - ov).powi(2)
                 });
                 // The first of equal distances wins, in the order above.
                 let mut k = 0;
@@ -238,7 +242,6 @@ enum SeedClimbs {
 /// the 2048x1536 compare image 11,040 of the 65,664 seeds between climb,
 /// and fast mode took 28-30 ms against 32-38 ms (alternating runs).
 fn seed_modes(
-    luv: &[Luv],
     w: usize,
     h: usize,
     f: usize,
@@ -292,7 +295,7 @@ fn seed_modes(
                 hi - lo < regions::FUSE_TOLERANCE
             });
             let (px, py) = pos(sx, sy);
-            let own = luv[py * w + px];
+            let own = img.at(px, py);
             if one_mode && regions::weighted_dist2(&own, &m[0]) < hr2 / 4.0 {
                 *out = m[0];
             } else {
@@ -355,8 +358,13 @@ pub fn mean_shift(image: &RgbImage, p: &MeanShiftParams) -> Result<Segmented, Se
             (labels, n, filtered, map)
         }
         Mode::Fast => {
-            let (half, hw, hh) = luv::half_image_to_luv(image);
-            let modes = fast_modes(&half, hw, hh, p.hs / 2.0, p.hr);
+            let win = meanshift::Window::new(Bandwidth {
+                hs: (p.hs / 2.0) as f32,
+                hr: p.hr as f32,
+            });
+            let (planes, hw, hh) = half::luv_planes(image, &win);
+            let modes = fast_modes_of(&planes, hw, hh, &win, fast_factor(p.hs / 2.0));
+            drop(planes);
             tracing::debug!("mean-shift fast {w}x{h}: half-size modes {:?}", t.elapsed());
             let (half_labels, n, half_map) = regions_of_modes(
                 &modes,
@@ -747,13 +755,37 @@ mod tests {
 
     /// The half-size L*u*v* image, padded planes and window fast mode climbs
     /// on, for an image.
-    fn half_planes(
-        img: &RgbImage,
-    ) -> (Vec<Luv>, usize, usize, meanshift::Planes, meanshift::Window) {
-        let (half, hw, hh) = luv::half_image_to_luv(img);
+    fn half_planes(img: &RgbImage) -> (usize, usize, meanshift::Planes, meanshift::Window) {
         let win = meanshift::Window::new(Bandwidth { hs: 3.5, hr: 6.5 });
-        let planes = meanshift::Planes::new(&half, hw, hh, &win);
-        (half, hw, hh, planes, win)
+        let (planes, hw, hh) = half::luv_planes(img, &win);
+        (hw, hh, planes, win)
+    }
+
+    #[test]
+    fn planes_straight_from_the_image_are_those_of_its_colour_image() {
+        // Odd sizes: the lone last row and column are blocks of their own.
+        for (w, h) in [(64, 48), (37, 23)] {
+            let img = RgbImage::from_fn(w, h, |x, y| {
+                let n = (x * 7919 + y * 104_729) % 251;
+                image::Rgb([n as u8, (3 * n + x) as u8, (255 - n + y) as u8])
+            });
+            let (hw, hh, planes, win) = half_planes(&img);
+            let (half, w2, h2) = luv::half_image_to_luv(&img);
+            assert_eq!((hw, hh), (w2, h2));
+            let reference = meanshift::Planes::new(&half, hw, hh, &win);
+            for y in 0..hh {
+                let (a, b) = (planes.row(y, hw), reference.row(y, hw));
+                for k in 0..3 {
+                    let bits = |r: &[f32]| r.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(a[k]), bits(b[k]), "{w}x{h}, row {y}, channel {k}");
+                }
+            }
+            // The padding too: a climb at the corner sees the same window.
+            let mut m = [[0.0f32; 3]; 2];
+            meanshift::climb_all(&planes, &[(0, 0)], &win, &mut m[..1]);
+            meanshift::climb_all(&reference, &[(0, 0)], &win, &mut m[1..]);
+            assert_eq!(m[0].map(f32::to_bits), m[1].map(f32::to_bits));
+        }
     }
 
     #[test]
@@ -763,18 +795,10 @@ mod tests {
             crate::sim::simulate_scene_frame(&rig, &crate::sim::SceneParams::default(), 7, 0)
                 .pair
                 .rgb;
-        let (half, hw, hh, planes, win) = half_planes(&frame);
+        let (hw, hh, planes, win) = half_planes(&frame);
         let f = fast_factor(3.5);
-        let all = seed_modes(&half, hw, hh, f, &planes, &win, SeedClimbs::All);
-        let some = seed_modes(
-            &half,
-            hw,
-            hh,
-            f,
-            &planes,
-            &win,
-            SeedClimbs::Where2x2Disagree,
-        );
+        let all = seed_modes(hw, hh, f, &planes, &win, SeedClimbs::All);
+        let some = seed_modes(hw, hh, f, &planes, &win, SeedClimbs::Where2x2Disagree);
         let apart = all
             .iter()
             .zip(&some)
