@@ -269,6 +269,9 @@ fn join(parent: &mut [u32], a: u32, b: u32) -> u32 {
 /// Rows per work item of the parallel image passes.
 const STRIP_ROWS: usize = 64;
 
+/// Slots of `adjacency`'s per-strip pair table (the hash's top 8 bits).
+const PAIR_TABLE: usize = 256;
+
 /// Adjacent label pairs (a < b) with their boundary length, from a label
 /// image: each 4-neighbour pair of differing labels counts one. Strips of
 /// rows are counted in parallel and the counts summed.
@@ -277,37 +280,36 @@ pub fn adjacency(labels: &[u32], w: usize) -> Vec<Adjacency> {
     let strips: Vec<Vec<(u64, u64)>> = (0..h.div_ceil(STRIP_ROWS))
         .into_par_iter()
         .map(|s| {
-            // (pair, count): a horizontal boundary gives the same vertical
-            // pair pixel after pixel, counted as one entry, so the sort
-            // below has that many fewer to order.
+            // (pair, count): a boundary gives the same pair row after row
+            // (or pixel after pixel), so counts gather in a small
+            // direct-mapped table first and the sort below orders only
+            // what it evicts.
             let mut keys: Vec<(u64, u64)> = Vec::new();
-            for y in s * STRIP_ROWS..((s + 1) * STRIP_ROWS).min(h) {
-                let mut below = (u64::MAX, 0u64);
-                for x in 0..w {
-                    let i = y * w + x;
-                    let a = labels[i];
-                    if x + 1 < w && a != labels[i + 1] {
-                        keys.push((pair_key(a, labels[i + 1]), 1));
+            let mut table = [(u64::MAX, 0u64); PAIR_TABLE];
+            let mut count = |k: u64| {
+                let slot = &mut table[(k.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 56) as usize];
+                if slot.0 == k {
+                    slot.1 += 1;
+                } else {
+                    if slot.1 > 0 {
+                        keys.push(*slot);
                     }
-                    if y + 1 < h && a != labels[i + w] {
-                        let k = pair_key(a, labels[i + w]);
-                        if k == below.0 {
-                            below.1 += 1;
-                        } else {
-                            if below.1 > 0 {
-                                keys.push(below);
-                            }
-                            below = (k, 1);
-                        }
-                    } else if below.1 > 0 {
-                        keys.push(below);
-                        below = (u64::MAX, 0);
-                    }
+                    *slot = (k, 1);
                 }
-                if below.1 > 0 {
-                    keys.push(below);
+            };
+            for y in s * STRIP_ROWS..((s + 1) * STRIP_ROWS).min(h) {
+                let row = &labels[y * w..][..w];
+                for x in 0..w {
+                    let a = row[x];
+                    if x + 1 < w && a != row[x + 1] {
+                        count(pair_key(a, row[x + 1]));
+                    }
+                    if y + 1 < h && a != labels[(y + 1) * w + x] {
+                        count(pair_key(a, labels[(y + 1) * w + x]));
+                    }
                 }
             }
+            keys.extend(table.into_iter().filter(|e| e.1 > 0));
             keys.sort_unstable_by_key(|e| e.0);
             run_lengths(keys.into_iter())
         })
