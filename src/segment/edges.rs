@@ -162,21 +162,30 @@ fn gradient(g: &[f32], w: usize, h: usize, r: usize) -> (Vec<f32>, Vec<f32>) {
         .enumerate()
         .for_each(|(y, (od, os))| {
             let row = &g[y * w..(y + 1) * w];
-            for x in 0..w {
+            // Interior: tap by tap across the row, so each tap is a vector
+            // multiply-add over many pixels (every pixel still sums its
+            // taps in order k = 0..=2r, the same bits as one at a time).
+            if w > 2 * r {
+                let inner = w - 2 * r;
+                let (id, is) = (&mut od[r..r + inner], &mut os[r..r + inner]);
+                id.fill(0.0);
+                is.fill(0.0);
+                for k in 0..=2 * r {
+                    let (dk, sk) = (d[k], s[k]);
+                    let src = &row[k..k + inner];
+                    for ((a, b), &v) in id.iter_mut().zip(is.iter_mut()).zip(src) {
+                        *a += dk * v;
+                        *b += sk * v;
+                    }
+                }
+            }
+            // The borders repeat the edge pixel.
+            for x in (0..w).filter(|&x| x < r || x + r >= w) {
                 let (mut a, mut b) = (0.0, 0.0);
-                if x >= r && x + r < w {
-                    // Interior: no clamping, so the taps vectorise.
-                    let win = &row[x - r..=x + r];
-                    for k in 0..=2 * r {
-                        a += d[k] * win[k];
-                        b += s[k] * win[k];
-                    }
-                } else {
-                    for k in 0..=2 * r {
-                        let xx = (x + k).saturating_sub(r).min(w - 1);
-                        a += d[k] * row[xx];
-                        b += s[k] * row[xx];
-                    }
+                for k in 0..=2 * r {
+                    let xx = (x + k).saturating_sub(r).min(w - 1);
+                    a += d[k] * row[xx];
+                    b += s[k] * row[xx];
                 }
                 od[x] = a;
                 os[x] = b;
@@ -192,9 +201,9 @@ fn gradient(g: &[f32], w: usize, h: usize, r: usize) -> (Vec<f32>, Vec<f32>) {
                 let yy = (y + k).saturating_sub(r).min(h - 1);
                 let (rd, rs) = (&hd[yy * w..(yy + 1) * w], &hs[yy * w..(yy + 1) * w]);
                 let (sk, dk) = (s[k], d[k]);
-                for x in 0..w {
-                    ox[x] += sk * rd[x];
-                    oy[x] += dk * rs[x];
+                for (((a, b), &p), &q) in ox.iter_mut().zip(oy.iter_mut()).zip(rd).zip(rs) {
+                    *a += sk * p;
+                    *b += dk * q;
                 }
             }
         });
@@ -328,38 +337,70 @@ fn fast_atan2(y: f32, x: f32) -> f32 {
 /// steps matter: after non-maxima suppression a sharp edge between two
 /// pixels sits on one of them, and a centred template would score it 0.91.
 /// `vals` is scratch for the window's data (`templates.n` values).
-#[allow(clippy::too_many_arguments)]
+/// The window's data sits in a fixed-size array (`N` = (2R + 1)^2), so its
+/// loops are unrolled and the rows are copied without a memcpy call each.
 fn step_confidence(
     g: &[f32],
-    w: usize,
-    h: usize,
-    x: usize,
-    y: usize,
+    (w, h): (usize, usize),
+    (x, y): (usize, usize),
     r: usize,
     u: (f32, f32),
     templates: &StepTemplates,
-    vals: &mut [f32],
 ) -> f32 {
-    let ri = r as i64;
-    let n = templates.n;
-    let mut k = 0;
-    let interior = x >= r && y >= r && x + r < w && y + r < h;
-    for dy in -ri..=ri {
-        if interior {
-            let row = (y as i64 + dy) as usize * w;
-            vals[k..k + 2 * r + 1].copy_from_slice(&g[row + x - r..=row + x + r]);
-            k += 2 * r + 1;
-            continue;
+    let at = (x, y);
+    match r {
+        1 => confidence_in::<1, 9>(g, w, h, at, u, templates),
+        2 => confidence_in::<2, 25>(g, w, h, at, u, templates),
+        3 => confidence_in::<3, 49>(g, w, h, at, u, templates),
+        4 => confidence_in::<4, 81>(g, w, h, at, u, templates),
+        _ => confidence_in::<5, 121>(g, w, h, at, u, templates),
+    }
+}
+
+#[inline(always)]
+fn confidence_in<const R: usize, const N: usize>(
+    g: &[f32],
+    w: usize,
+    h: usize,
+    (x, y): (usize, usize),
+    u: (f32, f32),
+    templates: &StepTemplates,
+) -> f32 {
+    debug_assert_eq!(templates.n, N);
+    let (r, n, side) = (R, N, 2 * R + 1);
+    let mut vals = [0.0f32; N];
+    if x >= r && y >= r && x + r < w && y + r < h {
+        for (dy, out) in vals.chunks_exact_mut(side).enumerate() {
+            let row = (y + dy - r) * w + x - r;
+            for (o, &v) in out.iter_mut().zip(&g[row..row + side]) {
+                *o = v;
+            }
         }
-        let yy = (y as i64 + dy).clamp(0, h as i64 - 1) as usize;
-        for dx in -ri..=ri {
+    } else {
+        for (k, o) in vals.iter_mut().enumerate() {
+            let (dx, dy) = ((k % side) as i64 - r as i64, (k / side) as i64 - r as i64);
+            let yy = (y as i64 + dy).clamp(0, h as i64 - 1) as usize;
             let xx = (x as i64 + dx).clamp(0, w as i64 - 1) as usize;
-            vals[k] = g[yy * w + xx];
-            k += 1;
+            *o = g[yy * w + xx];
         }
     }
-    let v = &vals[..n];
-    let mean = v.iter().sum::<f32>() / n as f32;
+    let v = &vals;
+    // Templates are centred, so the data's mean drops out of the dots, and
+    // the sum and the three dots go through the window together: four
+    // chains of additions side by side instead of one after another (each
+    // in the same order as alone, so the same bits).
+    let base = StepTemplates::bin(u) * 3 * n;
+    let t = &templates.data[base..base + 3 * n];
+    let (t0, t1, t2) = (&t[..n], &t[n..2 * n], &t[2 * n..]);
+    let (mut sum, mut dots) = (0.0f32, [0.0f32; 3]);
+    for k in 0..n {
+        let a = v[k];
+        sum += a;
+        dots[0] += a * t0[k];
+        dots[1] += a * t1[k];
+        dots[2] += a * t2[k];
+    }
+    let mean = sum / n as f32;
     let norm_a = v
         .iter()
         .map(|a| (a - mean) * (a - mean))
@@ -368,14 +409,7 @@ fn step_confidence(
     if norm_a < 1e-3 {
         return 0.0;
     }
-    let base = StepTemplates::bin(u) * 3 * n;
-    let mut best = 0.0f32;
-    for s in 0..3 {
-        let t = &templates.data[base + s * n..base + (s + 1) * n];
-        // Templates are centred, so the data's mean drops out of the dot.
-        let dot: f32 = v.iter().zip(t).map(|(a, b)| a * b).sum();
-        best = best.max(dot.abs());
-    }
+    let best = dots.iter().fold(0.0f32, |b, d| b.max(d.abs()));
     (best / norm_a).min(1.0)
 }
 
@@ -439,9 +473,6 @@ pub fn detect(g: &[f32], w: usize, h: usize, p: &EdgeParams) -> EdgeMap {
         .zip(confidence.par_chunks_mut(w))
         .enumerate()
         .for_each(|(y, (cls, conf))| {
-            // The window's data, one buffer a row: zeroing one per pixel
-            // was a memset call per ridge pixel.
-            let mut window = vec![0.0f32; templates.n];
             for x in 0..w {
                 let i = y * w + x;
                 if !ridge[i] {
@@ -469,7 +500,7 @@ pub fn detect(g: &[f32], w: usize, h: usize, p: &EdgeParams) -> EdgeMap {
                 if !p.nms.passes(e, 1.0) {
                     continue;
                 }
-                let rho = step_confidence(g, w, h, x, y, r, u, &templates, &mut window);
+                let rho = step_confidence(g, (w, h), (x, y), r, u, &templates);
                 conf[x] = rho;
                 if !p.nms.passes(e, rho) {
                     continue;
