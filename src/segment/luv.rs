@@ -85,28 +85,9 @@ pub fn luv_to_rgb(luv: Luv) -> [u8; 3] {
 
 /// Converts, in place, samples held as three planes of RGB on the 0-255
 /// scale (R in `l`, G in `u`, B in `v`) into L*u*v*: the same values as
-/// `rgbf_to_luv`, to the bit.
-///
-/// Compiled twice, like the mean-shift climbs: with AVX2 where the
-/// processor has it (eight samples per instruction) and for baseline
-/// x86-64. Both do the same IEEE operations in the same order.
+/// `rgbf_to_luv`, to the bit. (An AVX2 build of this loop measured no
+/// faster: fast mode's modes 11.5-12.6 ms with it, 11.8-13.0 without.)
 pub fn rgb_planes_to_luv(l: &mut [f32], u: &mut [f32], v: &mut [f32]) {
-    #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
-        // SAFETY: the processor has just been seen to support AVX2.
-        return unsafe { rgb_planes_to_luv_avx2(l, u, v) };
-    }
-    rgb_planes_to_luv_with(l, u, v)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn rgb_planes_to_luv_avx2(l: &mut [f32], u: &mut [f32], v: &mut [f32]) {
-    rgb_planes_to_luv_with(l, u, v)
-}
-
-#[inline(always)]
-fn rgb_planes_to_luv_with(l: &mut [f32], u: &mut [f32], v: &mut [f32]) {
     for ((a, b), c) in l.iter_mut().zip(u.iter_mut()).zip(v.iter_mut()) {
         [*a, *b, *c] = rgbf_to_luv([*a, *b, *c]);
     }
