@@ -175,22 +175,41 @@ pub fn merge_weak_boundaries(
         }
         i
     }
+    // The boundaries of the current regions: (a, b, n_w, n_e) with a < b.
+    // Each round contracts the list to the merged regions' roots, summing
+    // the counts of boundaries that became one, so later rounds walk only
+    // the boundaries that are left (a noise frame of 24k regions merged in
+    // 225 ms when every round walked the first graph again).
+    let mut current: Vec<(usize, usize, u64, u64)> = support
+        .iter()
+        .map(|s| {
+            (
+                s.a as usize - 1,
+                s.b as usize - 1,
+                s.n_w as u64,
+                s.n_e as u64,
+            )
+        })
+        .collect();
     loop {
-        let mut merged: BTreeMap<(usize, usize), (u64, u64)> = BTreeMap::new();
-        for s in support {
-            let (a, b) = (
-                find(&mut parent, s.a as usize - 1),
-                find(&mut parent, s.b as usize - 1),
-            );
-            if a != b {
-                let e = merged.entry((a.min(b), a.max(b))).or_default();
-                e.0 += s.n_w as u64;
-                e.1 += s.n_e as u64;
-            }
+        for e in current.iter_mut() {
+            let (a, b) = (find(&mut parent, e.0), find(&mut parent, e.1));
+            (e.0, e.1) = (a.min(b), a.max(b));
         }
-        let mut weak: Vec<((usize, usize), (u64, u64))> = merged
-            .into_iter()
-            .filter(|(_, (n_w, n_e))| (*n_e as f64) <= t_c * *n_w as f64)
+        current.retain(|e| e.0 != e.1);
+        current.sort_unstable_by_key(|e| (e.0, e.1));
+        current.dedup_by(|later, kept| {
+            let same = (later.0, later.1) == (kept.0, kept.1);
+            if same {
+                kept.2 += later.2;
+                kept.3 += later.3;
+            }
+            same
+        });
+        let mut weak: Vec<((usize, usize), (u64, u64))> = current
+            .iter()
+            .filter(|e| (e.3 as f64) <= t_c * e.2 as f64)
+            .map(|e| ((e.0, e.1), (e.2, e.3)))
             .collect();
         if weak.is_empty() {
             break;
@@ -455,6 +474,25 @@ mod tests {
         }
         let distinct: std::collections::BTreeSet<_> = pairs.values().collect();
         assert_eq!(distinct.len(), pairs.len());
+    }
+
+    #[test]
+    fn a_boundary_joined_from_several_is_judged_by_their_summed_counts() {
+        // Quadrants 1 2 / 3 4. The first round merges 1-2 and 3-4; the
+        // boundary left between them is 1-3 (p_r 0.5) plus 2-4 (p_r 0.1):
+        // 6 edge pixels of 20, p_r 0.3.
+        let (labels, _, w) = quadrants();
+        let map = RegionMap::build(&labels, w, 4, |_| [0.0; 3]);
+        let support = [(1, 2, 10, 0), (1, 3, 10, 5), (2, 4, 10, 1), (3, 4, 10, 1)]
+            .map(|(a, b, n_w, n_e)| Support { a, b, n_w, n_e });
+        for (t_c, regions) in [(0.3, 1), (0.29, 2)] {
+            let mut out = labels.clone();
+            let (k, map) = merge_weak_boundaries(&mut out, &map, &support, t_c);
+            assert_eq!(k, regions, "t_c {t_c}");
+            assert_eq!(map.stats.len(), regions as usize);
+            assert_eq!(out[0], out[w - 1], "t_c {t_c}: 1 and 2 merged");
+            assert_eq!(out[w * w - w], out[w * w - 1], "t_c {t_c}: 3 and 4 merged");
+        }
     }
 
     #[test]
