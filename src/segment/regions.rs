@@ -383,12 +383,19 @@ fn totals(
     colour: impl Fn(usize) -> Luv + Sync,
 ) -> Vec<(u64, [f64; 3], [u32; 4])> {
     type Acc = Vec<(u64, [f64; 3], [u32; 4])>;
-    let empty = || -> Acc { vec![(0u64, [0.0f64; 3], [u32::MAX, u32::MAX, 0, 0]); n as usize] };
+    let empty = |len: usize| -> Acc { vec![(0u64, [0.0f64; 3], [u32::MAX, u32::MAX, 0, 0]); len] };
+    // Each strip's totals cover only the labels between its smallest and
+    // largest: labels follow the raster order of first pixels, so on a
+    // frame of many small regions (sensor noise: 245k) a strip holds a
+    // narrow range, where tables of all n regions per strip took 29 ms.
     let parts = labels
         .par_chunks(STRIP_ROWS * w)
         .enumerate()
         .map(|(s, ls)| {
-            let mut acc = empty();
+            let (lo, hi) = ls
+                .iter()
+                .fold((u32::MAX, 0), |(lo, hi), &l| (lo.min(l), hi.max(l)));
+            let mut acc = empty((hi + 1 - lo) as usize);
             // Row by row (not a division and a remainder per pixel for its
             // x and y), and run by run: a run of one label is summed in
             // registers, pixel after pixel in the same order as before, and
@@ -399,7 +406,7 @@ fn totals(
                 let mut x0 = 0;
                 while x0 < row.len() {
                     let l = row[x0];
-                    let a = &mut acc[l as usize - 1];
+                    let a = &mut acc[(l - lo) as usize];
                     let (mut count, mut sum) = (a.0, a.1);
                     let mut x = x0;
                     while x < row.len() && row[x] == l {
@@ -424,17 +431,20 @@ fn totals(
                     x0 = x;
                 }
             }
-            acc
+            (lo as usize - 1, acc)
         })
-        .collect::<Vec<Acc>>();
+        .collect::<Vec<(usize, Acc)>>();
     // The strips are summed region by region, in parallel over ranges of
     // regions: the same additions in the same (strip) order as one fold, but
     // not on one core while the other waits.
-    let mut all = empty();
+    let mut all = empty(n as usize);
     all.par_chunks_mut(1024).enumerate().for_each(|(c, out)| {
-        for part in &parts {
-            for (x, y) in out.iter_mut().zip(&part[c * 1024..]) {
-                add_totals(x, y);
+        let (start, end) = (c * 1024, c * 1024 + out.len());
+        for (first, part) in &parts {
+            // The labels this chunk and this strip have in common.
+            let (a, b) = (start.max(*first), end.min(first + part.len()));
+            for i in a..b.max(a) {
+                add_totals(&mut out[i - start], &part[i - first]);
             }
         }
     });
@@ -753,6 +763,49 @@ mod tests {
         (0..n)
             .map(|_| std::array::from_fn(|k| rng.gen_range(0..levels[k]) as f32 * step[k]))
             .collect()
+    }
+
+    #[test]
+    fn stats_over_many_strips_equal_a_direct_count() {
+        // Labels far apart in one strip (a region spanning the whole image,
+        // small ones below it) and strips with narrow ranges of labels.
+        let (w, h) = (37, 5 * STRIP_ROWS + 9);
+        let mut modes = grid_modes(3, w * h, [4, 2, 2], [0.7, 1.5, 1.5]);
+        for y in 0..h {
+            modes[y * w] = [90.0, 0.0, 0.0];
+        }
+        let (labels, n) = fuse(&modes, w, h);
+        let colour = |i: usize| [i as f32 * 0.5, (i % 7) as f32, 1.0];
+        let got = stats(&labels, w, n, colour);
+        let mut want = vec![(0u64, [0.0f64; 3], [u32::MAX, u32::MAX, 0, 0]); n as usize];
+        for (i, &l) in labels.iter().enumerate() {
+            let (x, y) = ((i % w) as u32, (i / w) as u32);
+            let t = &mut want[l as usize - 1];
+            t.0 += 1;
+            (0..3).for_each(|k| t.1[k] += colour(i)[k] as f64);
+            t.2 = [
+                t.2[0].min(x),
+                t.2[1].min(y),
+                t.2[2].max(x + 1),
+                t.2[3].max(y + 1),
+            ];
+        }
+        assert_eq!(
+            got[0].bbox,
+            [0, 0, 1, h as u32],
+            "the column spans every strip"
+        );
+        for (k, (g, t)) in got.iter().zip(&want).enumerate() {
+            assert_eq!((g.area, g.bbox), (t.0, t.2), "region {}", k + 1);
+            for c in 0..3 {
+                let mean = (t.1[c] / t.0 as f64) as f32;
+                assert!(
+                    (g.mean[c] - mean).abs() <= 1e-3 * mean.abs().max(1.0),
+                    "region {}",
+                    k + 1
+                );
+            }
+        }
     }
 
     #[test]
