@@ -103,11 +103,11 @@ impl Planes {
         let n = stride * (h + 2 * pad);
         let mut planes: [Vec<f32>; 3] = std::array::from_fn(|_| Vec::with_capacity(n));
         let [p0, p1, p2] = &mut planes;
-        let rows = |p: &mut Vec<f32>| -> *mut [std::mem::MaybeUninit<f32>] {
-            &mut p.spare_capacity_mut()[..n]
-        };
-        // SAFETY: three distinct vectors, each with room for n samples.
-        let (r0, r1, r2) = unsafe { (&mut *rows(p0), &mut *rows(p1), &mut *rows(p2)) };
+        let (r0, r1, r2) = (
+            &mut p0.spare_capacity_mut()[..n],
+            &mut p1.spare_capacity_mut()[..n],
+            &mut p2.spare_capacity_mut()[..n],
+        );
         r0.par_chunks_mut(stride)
             .zip(r1.par_chunks_mut(stride))
             .zip(r2.par_chunks_mut(stride))

@@ -165,11 +165,7 @@ pub fn fuse(modes: &[Luv], w: usize, h: usize) -> (Vec<u32>, u32) {
                         label = out[i - 1];
                     }
                     if y > 0 {
-                        let up = i - w;
-                        for j in [up.wrapping_sub(1), up, up + 1] {
-                            if (j == up.wrapping_sub(1) && x == 0) || (j == up + 1 && x + 1 == w) {
-                                continue;
-                            }
+                        for j in above(i, x, w) {
                             // Equal labels first: in a region's body the
                             // neighbours already carry the pixel's label, and
                             // then the colours need no test.
@@ -212,10 +208,7 @@ pub fn fuse(modes: &[Luv], w: usize, h: usize) -> (Vec<u32>, u32) {
         let y = k * strip;
         for x in 0..w {
             let i = y * w + x;
-            for j in [i - w, i - w - 1, i - w + 1] {
-                if (j + 1 == i - w && x == 0) || (j == i - w + 1 && x + 1 == w) {
-                    continue;
-                }
+            for j in above(i, x, w) {
                 if same(&modes[i], &modes[j]) {
                     let (a, b) = (labels[i] + offsets[k], labels[j] + offsets[k - 1]);
                     join(&mut parent, a, b);
@@ -245,6 +238,12 @@ pub fn fuse(modes: &[Luv], w: usize, h: usize) -> (Vec<u32>, u32) {
             }
         });
     (labels, next)
+}
+
+/// The 8-neighbours in the row above pixel `i` (column `x` of a row `w`
+/// wide, not the first row).
+fn above(i: usize, x: usize, w: usize) -> std::ops::Range<usize> {
+    i - w - x.min(1)..i - w + 1 + (x + 1 < w) as usize
 }
 
 /// The root of label `l` (roots are the smallest label of their set),

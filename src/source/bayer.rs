@@ -43,17 +43,17 @@ pub fn demosaic_rg8(raw: &GrayImage) -> RgbImage {
         };
         for x in 1..w - 1 {
             let own = mid[x];
-            let cross = mean4(up[x], down[x], mid[x - 1], mid[x + 1]);
-            let diagonal = mean4(up[x - 1], up[x + 1], down[x - 1], down[x + 1]);
-            let across = mean2(mid[x - 1], mid[x + 1]);
-            let along = mean2(up[x], down[x]);
+            let cross = || mean4(up[x], down[x], mid[x - 1], mid[x + 1]);
+            let diagonal = || mean4(up[x - 1], up[x + 1], down[x - 1], down[x + 1]);
+            let across = || mean2(mid[x - 1], mid[x + 1]);
+            let along = || mean2(up[x], down[x]);
             let rgb = match (x & 1, y & 1) {
-                (0, 0) => [own, cross, diagonal],
-                (1, 1) => [diagonal, cross, own],
+                (0, 0) => [own, cross(), diagonal()],
+                (1, 1) => [diagonal(), cross(), own],
                 // G on an R row: R left and right, B above and below.
-                (1, 0) => [across, own, along],
+                (1, 0) => [across(), own, along()],
                 // G on a B row: B left and right, R above and below.
-                _ => [along, own, across],
+                _ => [along(), own, across()],
             };
             row[x * 3..x * 3 + 3].copy_from_slice(&rgb);
         }
