@@ -253,3 +253,74 @@ fn edge_feature_separates_ore_from_piles() {
         out.stdout
     );
 }
+
+/// `--outline-visibility` measures the image against the truth: a finer hr
+/// shows more of the true outline as a colour step, the edge share does not
+/// depend on hr, and the truth scored as labels finds its whole outline
+/// (boundary recall 1) while the image shows only part of it.
+#[test]
+fn outline_visibility_grows_as_hr_shrinks() {
+    let rec = sim_recording();
+    let tmp = tempfile::tempdir().unwrap();
+    let (_, lab) = predict_from_truth(tmp.path(), |_| true);
+    let text = std::fs::read_to_string(root().join("config/oresight.toml")).unwrap();
+    let run = |hr: &str| -> (serde_json::Value, String) {
+        let dir = tmp.path().join(format!("hr{hr}"));
+        std::fs::create_dir_all(&dir).unwrap();
+        let cfg = dir.join("oresight.toml");
+        let calibration = root().join("config/calibration.toml");
+        let t = text.replace("hr = 6.5", &format!("hr = {hr}")).replace(
+            "calibration = \"calibration.toml\"",
+            &format!("calibration = {:?}", calibration.to_str().unwrap()),
+        );
+        assert!(
+            t.contains(&format!("hr = {hr}\n")),
+            "no hr key in the config"
+        );
+        std::fs::write(&cfg, t).unwrap();
+        let json = dir.join("report.json");
+        let out = oresight(&[
+            "evaluate",
+            "--recording",
+            rec.to_str().unwrap(),
+            "--labels",
+            lab.to_str().unwrap(),
+            "--outline-visibility",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--json",
+            json.to_str().unwrap(),
+        ]);
+        assert!(out.ok, "{}", out.stderr);
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap();
+        (v, out.stdout)
+    };
+    let (paper, stdout) = run("6.5");
+    let (fine, _) = run("2");
+    assert!(
+        stdout.contains("outline shown  colour step >= hr 6.5 on"),
+        "{stdout}"
+    );
+    let share =
+        |v: &serde_json::Value, k: &str| v["outline_visibility"][k]["all"].as_f64().unwrap();
+    // Measured 0.606 at hr 6.5 (ore 0.683, piles 0.452), edges 0.711.
+    let (c_paper, c_fine) = (share(&paper, "colour_step"), share(&fine, "colour_step"));
+    assert!(
+        (0.2..0.95).contains(&c_paper),
+        "colour step share {c_paper} at hr 6.5"
+    );
+    assert!(
+        c_fine > c_paper + 0.1,
+        "hr 2 shows {c_fine}, hr 6.5 {c_paper}"
+    );
+    assert_eq!(share(&fine, "edge"), share(&paper, "edge"));
+    assert!(
+        (0.3..1.0).contains(&share(&paper, "edge")),
+        "{}",
+        share(&paper, "edge")
+    );
+    let recall = paper["overall"]["mean_boundary_recall"].as_f64().unwrap();
+    assert!((recall - 1.0).abs() < 1e-9, "truth's own recall {recall}");
+    assert_eq!(paper["outline_visibility"]["hr"].as_f64(), Some(6.5));
+}

@@ -40,11 +40,20 @@ pub struct EvaluateArgs {
     /// true instance, separates ore from piles.
     #[arg(long, requires = "recording")]
     pub edge_feature: bool,
+    /// Also report how much of the true outlines the RGB frames show: the
+    /// share with a colour step of at least hr across it (the config's
+    /// segment.hr; mean-shift smooths smaller steps away) and the share with
+    /// an edge pixel within the config's boundary tolerance (merging removes
+    /// boundaries without). They bound the boundary recall of the
+    /// mean-shift and merged stages.
+    #[arg(long, requires = "recording")]
+    pub outline_visibility: bool,
     /// Chains shorter than this are short, for --edge-feature [default:
     /// the config's edges.edge_length_px].
     #[arg(long)]
     pub edge_length_px: Option<u32>,
-    /// Configuration whose [edges] --edge-feature uses [default: as `run`].
+    /// Configuration whose [edges] and segment.hr --edge-feature and
+    /// --outline-visibility use [default: as `run`].
     #[arg(long)]
     pub config: Option<PathBuf>,
 }
@@ -91,6 +100,79 @@ struct Report {
     frames: Vec<FrameScore>,
     missing_results: Vec<u64>,
     overall: Overall,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    outline_visibility: Option<Visibility>,
+}
+
+/// Shares of true outline, over all objects, ore and piles.
+#[derive(Serialize, Default, Clone, Copy)]
+struct Shares {
+    all: Option<f64>,
+    ore: Option<f64>,
+    piles: Option<f64>,
+}
+
+/// `--outline-visibility`: per-frame shares averaged over the frames.
+#[derive(Serialize)]
+struct Visibility {
+    hr: f64,
+    tolerance_px: usize,
+    colour_step: Shares,
+    edge: Shares,
+}
+
+impl Visibility {
+    fn over(frames: &[(Shares, Shares)], hr: f64, tolerance_px: usize) -> Visibility {
+        let mean = |f: &dyn Fn(&(Shares, Shares)) -> Option<f64>| {
+            let v: Vec<f64> = frames.iter().filter_map(f).collect();
+            (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+        };
+        Visibility {
+            hr,
+            tolerance_px,
+            colour_step: Shares {
+                all: mean(&|f| f.0.all),
+                ore: mean(&|f| f.0.ore),
+                piles: mean(&|f| f.0.piles),
+            },
+            edge: Shares {
+                all: mean(&|f| f.1.all),
+                ore: mean(&|f| f.1.ore),
+                piles: mean(&|f| f.1.piles),
+            },
+        }
+    }
+}
+
+/// One frame's shares of true outline with a colour step of at least `hr`
+/// and with an edge pixel within `tolerance` px.
+fn outline_visibility(
+    rgb: &image::RgbImage,
+    truth_labels: &[u16],
+    truth: &[TruthObject],
+    edges: &oresight::segment::edges::EdgeMap,
+    hr: f64,
+    tolerance: usize,
+) -> (Shares, Shares) {
+    use oresight::evaluate::scene::outline_share;
+    let w = rgb.width() as usize;
+    let luv = oresight::segment::luv::image_to_luv(rgb);
+    let step = oresight::evaluate::visibility::colour_step_mask(w, truth_labels, &luv, hr);
+    let near = oresight::segment::merge::near_edges(edges, tolerance, w, truth_labels.len() / w);
+    let of_class = |c: RockClass| -> Vec<u16> {
+        truth
+            .iter()
+            .filter(|t| t.class == c)
+            .map(|t| t.id as u16)
+            .collect()
+    };
+    let (ore, piles) = (of_class(RockClass::Ore), of_class(RockClass::Pile));
+    let shares = |mask: &[bool]| Shares {
+        all: outline_share(w, truth_labels, mask, |id| id > 0),
+        ore: outline_share(w, truth_labels, mask, |id| ore.contains(&id)),
+        piles: outline_share(w, truth_labels, mask, |id| piles.contains(&id)),
+    };
+    (shares(&step), shares(&near))
 }
 
 fn class_of(name: &str, path: &std::path::Path) -> Result<RockClass> {
@@ -131,24 +213,25 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: Option<&PathBuf>, lab: &PathBuf) 
     }
     let mut frames = Vec::new();
     let mut missing = Vec::new();
-    let edge_cfg = if a.edge_feature {
+    let needs_rgb = a.edge_feature || a.outline_visibility;
+    let (segment_cfg, edge_cfg) = {
         let path = a.config.clone().unwrap_or_else(super::default_config_path);
-        if path.exists() {
-            oresight::config::Config::load(&path)?.edges
+        if needs_rgb && path.exists() {
+            let c = oresight::config::Config::load(&path)?;
+            (c.segment, c.edges)
         } else {
             Default::default()
         }
-    } else {
-        Default::default()
     };
     let length = a.edge_length_px.unwrap_or(edge_cfg.edge_length_px);
     let merge = edge_cfg.merge_params();
-    let source = if a.edge_feature {
+    let source = if needs_rgb {
         Some(oresight::source::ReplaySource::open(rec, false, false)?)
     } else {
         None
     };
     let (mut ore_esr, mut pile_esr) = (Vec::new(), Vec::new());
+    let mut visible = Vec::new();
     println!(
         "{:>6} {:>6} {:>6} {:>9} {:>9} {:>5} {:>6} {:>7} {:>7} {:>7} {:>7}",
         "frame",
@@ -193,6 +276,16 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: Option<&PathBuf>, lab: &PathBuf) 
             let (half, hw, hh) = oresight::segment::edges::half_grey(&rgb);
             let mut edges = oresight::segment::edges::detect(&half, hw, hh, &merge.edges);
             edges.scale = 2;
+            if a.outline_visibility {
+                visible.push(outline_visibility(
+                    &rgb,
+                    truth_img.as_raw(),
+                    &truth,
+                    &edges,
+                    segment_cfg.hr,
+                    merge.tolerance,
+                ));
+            }
             // Truth instances as regions: id + 1 (the floor is region 1).
             let regions: Vec<u32> = truth_img.as_raw().iter().map(|&t| t as u32 + 1).collect();
             let n = regions.iter().copied().max().unwrap_or(1);
@@ -330,6 +423,23 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: Option<&PathBuf>, lab: &PathBuf) 
             println!("  best threshold (pile when >=) {t:.3}: balanced accuracy {acc:.3} (L = {length} px)");
         }
     }
+    let visibility = a
+        .outline_visibility
+        .then(|| Visibility::over(&visible, segment_cfg.hr, merge.tolerance));
+    if let Some(v) = &visibility {
+        println!(
+            "  outline shown  colour step >= hr {} on {} of true outlines (ore {}, piles {}); edge pixel within {} px on {} (ore {}, piles {})",
+            v.hr,
+            opt(v.colour_step.all, 1.0, 3),
+            opt(v.colour_step.ore, 1.0, 3),
+            opt(v.colour_step.piles, 1.0, 3),
+            v.tolerance_px,
+            opt(v.edge.all, 1.0, 3),
+            opt(v.edge.ore, 1.0, 3),
+            opt(v.edge.piles, 1.0, 3),
+        );
+        println!("                 (about the most boundary recall mean-shift at this hr, and merging, can reach)");
+    }
     if labels_only {
         println!("  (labels only: detection, class and measurement figures need --results)");
     } else {
@@ -342,6 +452,7 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: Option<&PathBuf>, lab: &PathBuf) 
             frames,
             missing_results: missing,
             overall: o,
+            outline_visibility: visibility,
         },
     )
 }

@@ -1,12 +1,14 @@
 //! Scoring against ground truth: how well a replay run's label images and
 //! results match a recording's truth (`scene`), and how close an estimated
-//! calibration is to the true rig (`calibration`). Pure: label buffers and
+//! calibration is to the true rig (`calibration`), and how much of the true
+//! outlines the image shows at all (`visibility`). Pure: label buffers and
 //! result structs in, numbers out.
 
 pub mod calibration;
 pub mod feature;
 pub mod partition;
 pub mod scene;
+pub mod visibility;
 
 pub use calibration::{score_calibration, CalibrationScore};
 pub use partition::{adjusted_rand_index, variation_of_information, Contingency};

@@ -288,7 +288,7 @@ pub fn score_frame(f: &FrameInput) -> FrameScore {
 }
 
 /// Pixels whose right or lower neighbour carries another label.
-fn boundary_mask(width: usize, labels: &[u16]) -> Vec<bool> {
+pub fn boundary_mask(width: usize, labels: &[u16]) -> Vec<bool> {
     let h = labels.len() / width;
     let mut m = vec![false; labels.len()];
     for y in 0..h {
@@ -340,8 +340,20 @@ pub fn boundary_recall_of(
     r: usize,
     counts: impl Fn(u16) -> bool,
 ) -> Option<f64> {
-    let tb = boundary_mask(width, truth);
     let near = dilate(width, &boundary_mask(width, pred), r);
+    outline_share(width, truth, &near, counts)
+}
+
+/// Share of the true outline pixels of the objects `counts` picks (either
+/// side of the boundary one of them) where `mask` holds; `None` when there
+/// are none.
+pub fn outline_share(
+    width: usize,
+    truth: &[u16],
+    mask: &[bool],
+    counts: impl Fn(u16) -> bool,
+) -> Option<f64> {
+    let tb = boundary_mask(width, truth);
     let h = truth.len() / width;
     let (mut hit, mut total) = (0u64, 0u64);
     for (i, &b) in tb.iter().enumerate() {
@@ -360,7 +372,7 @@ pub fn boundary_recall_of(
             continue;
         }
         total += 1;
-        hit += near[i] as u64;
+        hit += mask[i] as u64;
     }
     (total > 0).then(|| hit as f64 / total as f64)
 }

@@ -1,0 +1,160 @@
+//! How much of the true outlines the image itself shows: the ceilings of
+//! the segmentation stages' boundary recall.
+//!
+//! Mean-shift fuses neighbouring pixels whose modes are closer than hr, so
+//! an outline across which the colour steps by less than hr is smoothed
+//! away whatever the segmenter does; edge-supported merging removes every
+//! boundary that no edge pixel backs. Scored against the truth, the share
+//! of outline with a colour step of at least hr, and the share with an edge
+//! pixel within the merging tolerance, tell a person tuning hr and t_c on a
+//! recording whether missed outlines are the segmenter's or the scene's
+//! (the paper: ore "similar to the ground").
+//!
+//! Pure: truth labels and L\*u\*v\* pixels in, a mask out; shares come from
+//! [`super::scene::outline_share`].
+
+use crate::segment::luv::Luv;
+
+/// Colour is compared between 5x5 means (radius 2): sensor noise alone
+/// would otherwise make steps of a few L\*u\*v\* units everywhere.
+pub const MEAN_RADIUS_PX: usize = 2;
+/// The two sides are sampled 2-4 px from the outline pixel, on opposite
+/// sides of it and in different objects: about the 3 px within which
+/// boundary recall accepts a predicted boundary.
+pub const SIDE_MIN_PX: i64 = 2;
+pub const SIDE_MAX_PX: i64 = 4;
+
+/// True outline pixels (as [`super::scene::boundary_mask`] marks them) across
+/// which the colour steps by at least `min_step` L\*u\*v\* units: the largest
+/// distance between the means of two pixels placed symmetrically about the
+/// outline pixel, 2-4 px away, in different true objects.
+pub fn colour_step_mask(width: usize, truth: &[u16], luv: &[Luv], min_step: f64) -> Vec<bool> {
+    assert_eq!(truth.len(), luv.len(), "truth and image differ in size");
+    let h = truth.len() / width.max(1);
+    let mean = box_mean(width, h, luv, MEAN_RADIUS_PX);
+    let outline = super::scene::boundary_mask(width, truth);
+    // Offsets in one half-plane: each pair (p + d, p - d) once.
+    let offsets: Vec<(i64, i64)> = (-SIDE_MAX_PX..=SIDE_MAX_PX)
+        .flat_map(|dy| (-SIDE_MAX_PX..=SIDE_MAX_PX).map(move |dx| (dx, dy)))
+        .filter(|&(dx, dy)| dy > 0 || (dy == 0 && dx > 0))
+        .filter(|&(dx, dy)| {
+            let r2 = dx * dx + dy * dy;
+            (SIDE_MIN_PX * SIDE_MIN_PX..=SIDE_MAX_PX * SIDE_MAX_PX).contains(&r2)
+        })
+        .collect();
+    let min2 = (min_step * min_step) as f32;
+    let (wi, hi) = (width as i64, h as i64);
+    let mut out = vec![false; truth.len()];
+    for (i, o) in out.iter_mut().enumerate() {
+        if !outline[i] {
+            continue;
+        }
+        let (x, y) = ((i % width) as i64, (i / width) as i64);
+        *o = offsets.iter().any(|&(dx, dy)| {
+            let (ax, ay, bx, by) = (x + dx, y + dy, x - dx, y - dy);
+            if ax < 0 || ay < 0 || bx < 0 || by < 0 || ax >= wi || bx >= wi || ay >= hi || by >= hi
+            {
+                return false;
+            }
+            let (a, b) = ((ay * wi + ax) as usize, (by * wi + bx) as usize);
+            truth[a] != truth[b] && dist2(mean[a], mean[b]) >= min2
+        });
+    }
+    out
+}
+
+fn dist2(a: Luv, b: Luv) -> f32 {
+    (0..3).map(|k| (a[k] - b[k]) * (a[k] - b[k])).sum()
+}
+
+/// Mean over the (2r+1)^2 window, clamped at the borders.
+fn box_mean(w: usize, h: usize, px: &[Luv], r: usize) -> Vec<Luv> {
+    let span = |i: usize, n: usize| (i.saturating_sub(r), (i + r).min(n - 1));
+    let mut rows = vec![[0.0f32; 3]; px.len()];
+    for y in 0..h {
+        let line = &px[y * w..(y + 1) * w];
+        for x in 0..w {
+            let (a, b) = span(x, w);
+            rows[y * w + x] = mean_of(line[a..=b].iter().copied());
+        }
+    }
+    let mut out = vec![[0.0f32; 3]; px.len()];
+    for y in 0..h {
+        let (a, b) = span(y, h);
+        for x in 0..w {
+            out[y * w + x] = mean_of((a..=b).map(|yy| rows[yy * w + x]));
+        }
+    }
+    out
+}
+
+fn mean_of(it: impl Iterator<Item = Luv>) -> Luv {
+    let (mut s, mut n) = ([0.0f32; 3], 0.0f32);
+    for p in it {
+        (0..3).for_each(|k| s[k] += p[k]);
+        n += 1.0;
+    }
+    s.map(|v| v / n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::scene::outline_share;
+    use super::*;
+
+    /// A square rock on a floor of L* 50: its left half is L* 60, its right
+    /// half L* 53 (a step under hr 6.5 across that part of the outline).
+    fn rock() -> (usize, Vec<u16>, Vec<Luv>) {
+        let (w, h) = (60, 60);
+        let mut truth = vec![0u16; w * h];
+        let mut luv = vec![[50.0f32, 0.0, 0.0]; w * h];
+        for y in 20..40 {
+            for x in 20..40 {
+                truth[y * w + x] = 1;
+                luv[y * w + x][0] = if x < 30 { 60.0 } else { 53.0 };
+            }
+        }
+        (w, truth, luv)
+    }
+
+    #[test]
+    fn faint_outline_is_below_hr_and_bright_outline_above() {
+        let (w, truth, luv) = rock();
+        let rock = |id: u16| id == 1;
+        let at = |hr: f64| {
+            let m = colour_step_mask(w, &truth, &luv, hr);
+            outline_share(w, &truth, &m, rock).unwrap()
+        };
+        // Every outline shows a step of 3 (the faint half gives 3 exactly).
+        assert!(at(2.5) > 0.99, "{}", at(2.5));
+        // At hr 6.5 only the bright half and the faint half's corner
+        // neighbourhood show: about half the outline.
+        let half = at(6.5);
+        assert!((0.4..0.6).contains(&half), "{half}");
+        // No step reaches 10.
+        assert_eq!(at(10.5), 0.0);
+    }
+
+    #[test]
+    fn a_uniform_image_shows_no_outline_and_noise_alone_little() {
+        let (w, truth, _) = rock();
+        let flat = vec![[40.0f32, 5.0, -5.0]; truth.len()];
+        let m = colour_step_mask(w, &truth, &flat, 0.1);
+        assert!(m.iter().all(|&b| !b));
+        // +-4 L* of pixel noise (a hash, no RNG needed) on the flat image:
+        // the 5x5 means keep it under 2 units.
+        let noisy: Vec<Luv> = (0..truth.len())
+            .map(|i| {
+                let n = ((i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 61) as f32 - 3.5;
+                [40.0 + n, 5.0, -5.0]
+            })
+            .collect();
+        let share = |step: f64| {
+            let m = colour_step_mask(w, &truth, &noisy, step);
+            outline_share(w, &truth, &m, |id| id == 1).unwrap()
+        };
+        assert!(share(2.0) < 0.05, "{}", share(2.0));
+        // The noise is there: a step of half a unit shows on some outline.
+        assert!(share(0.5) > 0.2, "{}", share(0.5));
+    }
+}
