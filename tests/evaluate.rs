@@ -279,6 +279,7 @@ fn outline_visibility_grows_as_hr_shrinks() {
         );
         std::fs::write(&cfg, t).unwrap();
         let json = dir.join("report.json");
+        let pictures = dir.join("vis");
         let out = oresight(&[
             "evaluate",
             "--recording",
@@ -286,6 +287,8 @@ fn outline_visibility_grows_as_hr_shrinks() {
             "--labels",
             lab.to_str().unwrap(),
             "--outline-visibility",
+            "--visibility-out",
+            pictures.to_str().unwrap(),
             "--config",
             cfg.to_str().unwrap(),
             "--json",
@@ -323,4 +326,13 @@ fn outline_visibility_grows_as_hr_shrinks() {
     let recall = paper["overall"]["mean_boundary_recall"].as_f64().unwrap();
     assert!((recall - 1.0).abs() < 1e-9, "truth's own recall {recall}");
     assert_eq!(paper["outline_visibility"]["hr"].as_f64(), Some(6.5));
+    // The truth as labels finds its whole outline: the picture is half size
+    // and every outline pixel in it is green, none yellow or red.
+    let pic = image::open(tmp.path().join("hr6.5/vis/000000.png"))
+        .unwrap()
+        .to_rgb8();
+    assert_eq!(pic.dimensions(), (1024, 768));
+    let count = |c: [u8; 3]| pic.pixels().filter(|p| p.0 == c).count();
+    assert!(count([0, 230, 0]) > 1000, "{} green", count([0, 230, 0]));
+    assert_eq!((count([255, 210, 0]), count([255, 0, 60])), (0, 0));
 }

@@ -48,6 +48,12 @@ pub struct EvaluateArgs {
     /// mean-shift and merged stages.
     #[arg(long, requires = "recording")]
     pub outline_visibility: bool,
+    /// With --outline-visibility: write NNNNNN.png per frame here, the image
+    /// at half size with the true outline in green where the labels found
+    /// it, yellow where they missed a colour step of hr, red where the image
+    /// shows none.
+    #[arg(long, requires = "outline_visibility")]
+    pub visibility_out: Option<PathBuf>,
     /// Chains shorter than this are short, for --edge-feature [default:
     /// the config's edges.edge_length_px].
     #[arg(long)]
@@ -145,7 +151,8 @@ impl Visibility {
 }
 
 /// One frame's shares of true outline with a colour step of at least `hr`
-/// and with an edge pixel within `tolerance` px.
+/// and with an edge pixel within `tolerance` px, and with the predicted
+/// labels the picture of what they found.
 fn outline_visibility(
     rgb: &image::RgbImage,
     truth_labels: &[u16],
@@ -153,8 +160,10 @@ fn outline_visibility(
     edges: &oresight::segment::edges::EdgeMap,
     hr: f64,
     tolerance: usize,
-) -> (Shares, Shares) {
-    use oresight::evaluate::scene::outline_share;
+    pred: Option<&[u16]>,
+) -> ((Shares, Shares), Option<image::RgbImage>) {
+    use oresight::evaluate::scene::{near_boundaries, outline_share, BOUNDARY_TOLERANCE_PX};
+    use oresight::evaluate::visibility::picture;
     let w = rgb.width() as usize;
     let luv = oresight::segment::luv::image_to_luv(rgb);
     let step = oresight::evaluate::visibility::colour_step_mask(w, truth_labels, &luv, hr);
@@ -172,7 +181,11 @@ fn outline_visibility(
         ore: outline_share(w, truth_labels, mask, |id| ore.contains(&id)),
         piles: outline_share(w, truth_labels, mask, |id| piles.contains(&id)),
     };
-    (shares(&step), shares(&near))
+    let pic = pred.map(|p| {
+        let found = near_boundaries(w, p, BOUNDARY_TOLERANCE_PX);
+        picture(rgb, truth_labels, &found, &step)
+    });
+    ((shares(&step), shares(&near)), pic)
 }
 
 fn class_of(name: &str, path: &std::path::Path) -> Result<RockClass> {
@@ -277,14 +290,26 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: Option<&PathBuf>, lab: &PathBuf) 
             let mut edges = oresight::segment::edges::detect(&half, hw, hh, &merge.edges);
             edges.scale = 2;
             if a.outline_visibility {
-                visible.push(outline_visibility(
+                let pred = recording::read_label_png(&lab.join(format!("{:06}.png", e.index)))
+                    .ok()
+                    .filter(|p| p.dimensions() == truth_img.dimensions());
+                let (shares, picture) = outline_visibility(
                     &rgb,
                     truth_img.as_raw(),
                     &truth,
                     &edges,
                     segment_cfg.hr,
                     merge.tolerance,
-                ));
+                    pred.as_ref().map(|p| p.as_raw().as_slice()),
+                );
+                visible.push(shares);
+                if let (Some(dir), Some(pic)) = (&a.visibility_out, picture) {
+                    std::fs::create_dir_all(dir)
+                        .with_context(|| format!("cannot create {}", dir.display()))?;
+                    let path = dir.join(format!("{:06}.png", e.index));
+                    pic.save(&path)
+                        .with_context(|| format!("cannot write {}", path.display()))?;
+                }
             }
             // Truth instances as regions: id + 1 (the floor is region 1).
             let regions: Vec<u32> = truth_img.as_raw().iter().map(|&t| t as u32 + 1).collect();

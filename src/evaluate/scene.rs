@@ -340,22 +340,33 @@ pub fn boundary_recall_of(
     r: usize,
     counts: impl Fn(u16) -> bool,
 ) -> Option<f64> {
-    let near = dilate(width, &boundary_mask(width, pred), r);
-    outline_share(width, truth, &near, counts)
+    outline_share(width, truth, &near_boundaries(width, pred, r), counts)
 }
 
-/// Share of the true outline pixels of the objects `counts` picks (either
-/// side of the boundary one of them) where `mask` holds; `None` when there
-/// are none.
+/// Pixels within `r` (Chebyshev) of a boundary of `labels`.
+pub fn near_boundaries(width: usize, labels: &[u16], r: usize) -> Vec<bool> {
+    dilate(width, &boundary_mask(width, labels), r)
+}
+
+/// Share of the true outline pixels of the objects `counts` picks where
+/// `mask` holds; `None` when there are none.
 pub fn outline_share(
     width: usize,
     truth: &[u16],
     mask: &[bool],
     counts: impl Fn(u16) -> bool,
 ) -> Option<f64> {
+    let px = outline_pixels(width, truth, counts);
+    let hit = px.iter().filter(|&&i| mask[i]).count();
+    (!px.is_empty()).then(|| hit as f64 / px.len() as f64)
+}
+
+/// The true outline pixels (see [`boundary_mask`]) of the objects `counts`
+/// picks: either side of the boundary is one of them.
+pub fn outline_pixels(width: usize, truth: &[u16], counts: impl Fn(u16) -> bool) -> Vec<usize> {
     let tb = boundary_mask(width, truth);
     let h = truth.len() / width;
-    let (mut hit, mut total) = (0u64, 0u64);
+    let mut out = Vec::new();
     for (i, &b) in tb.iter().enumerate() {
         if !b {
             continue;
@@ -368,13 +379,11 @@ pub fn outline_share(
         } else {
             0
         };
-        if !counts(truth[i]) && !counts(other) {
-            continue;
+        if counts(truth[i]) || counts(other) {
+            out.push(i);
         }
-        total += 1;
-        hit += mask[i] as u64;
     }
-    (total > 0).then(|| hit as f64 / total as f64)
+    out
 }
 
 /// Figures over a whole run: counts pooled, errors averaged over matches.

@@ -14,6 +14,15 @@
 //! [`super::scene::outline_share`].
 
 use crate::segment::luv::Luv;
+use image::{imageops, Rgb, RgbImage};
+
+/// Picture colours: a true outline pixel the labels found (a boundary
+/// within the recall tolerance), one they missed where the image shows a
+/// step of hr (the segmenter's miss), one missed where it shows none (the
+/// scene's).
+pub const FOUND: Rgb<u8> = Rgb([0, 230, 0]);
+pub const MISSED_SHOWN: Rgb<u8> = Rgb([255, 210, 0]);
+pub const MISSED_HIDDEN: Rgb<u8> = Rgb([255, 0, 60]);
 
 /// Colour is compared between 5x5 means (radius 2): sensor noise alone
 /// would otherwise make steps of a few L\*u\*v\* units everywhere.
@@ -59,6 +68,29 @@ pub fn colour_step_mask(width: usize, truth: &[u16], luv: &[Luv], min_step: f64)
             let (a, b) = ((ay * wi + ax) as usize, (by * wi + bx) as usize);
             truth[a] != truth[b] && dist2(mean[a], mean[b]) >= min2
         });
+    }
+    out
+}
+
+/// The image at half size with the true outline of the rocks (ids > 0)
+/// drawn in [`FOUND`], [`MISSED_SHOWN`] or [`MISSED_HIDDEN`]; `found` marks
+/// pixels near a predicted boundary, `shown` the outline with a colour step
+/// (from [`colour_step_mask`]).
+pub fn picture(rgb: &RgbImage, truth: &[u16], found: &[bool], shown: &[bool]) -> RgbImage {
+    let (w, h) = rgb.dimensions();
+    let (hw, hh) = (w.div_ceil(2), h.div_ceil(2));
+    let mut out = imageops::resize(rgb, hw, hh, imageops::FilterType::Triangle);
+    let mut px = super::scene::outline_pixels(w as usize, truth, |id| id > 0);
+    // Found first, so that a half-size pixel holding both shows the miss.
+    px.sort_by_key(|&i| !found[i]);
+    for i in px {
+        let c = match (found[i], shown[i]) {
+            (true, _) => FOUND,
+            (false, true) => MISSED_SHOWN,
+            (false, false) => MISSED_HIDDEN,
+        };
+        let (x, y) = ((i % w as usize) as u32 / 2, (i / w as usize) as u32 / 2);
+        out.put_pixel(x.min(hw - 1), y.min(hh - 1), c);
     }
     out
 }
@@ -133,6 +165,23 @@ mod tests {
         assert!((0.4..0.6).contains(&half), "{half}");
         // No step reaches 10.
         assert_eq!(at(10.5), 0.0);
+    }
+
+    #[test]
+    fn picture_tells_found_from_missed_and_shown_from_hidden() {
+        let (w, truth, luv) = rock();
+        let rgb = RgbImage::from_pixel(w as u32, 60, Rgb([90, 90, 90]));
+        let shown = colour_step_mask(w, &truth, &luv, 6.5);
+        // Labels that found only the top edge of the rock.
+        let found: Vec<bool> = (0..truth.len()).map(|i| i / w <= 20).collect();
+        let p = picture(&rgb, &truth, &found, &shown);
+        assert_eq!(p.dimensions(), (30, 30));
+        // Top edge (y 19/20 -> 9/10), left edge bright, right edge faint.
+        assert_eq!(*p.get_pixel(12, 9), FOUND);
+        assert_eq!(*p.get_pixel(9, 15), MISSED_SHOWN);
+        assert_eq!(*p.get_pixel(19, 15), MISSED_HIDDEN);
+        // Away from the outline the image is untouched.
+        assert_eq!(*p.get_pixel(2, 2), Rgb([90, 90, 90]));
     }
 
     #[test]
