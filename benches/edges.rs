@@ -1,6 +1,7 @@
 //! Embedded-confidence edges and edge-supported merging on a full
 //! 2048x1536 simulated winze frame (the stage after mean-shift), with the
-//! mean-shift fast mode alone alongside as the reference in the same run.
+//! mean-shift fast mode alone alongside as the reference in the same run,
+//! all at the config's default bandwidths.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use oresight::segment::{self, edges, mean_shift, MeanShiftParams, MergeParams, Mode};
@@ -13,10 +14,12 @@ fn bench(c: &mut Criterion) {
     let img = sim::simulate_scene_frame(&rig, &SceneParams::default(), 3, 0)
         .pair
         .rgb;
+    // The daemon's defaults: merging's work grows with mean-shift's regions.
+    let d = oresight::config::SegmentConfig::default();
     let ms = MeanShiftParams {
-        hs: 7.0,
-        hr: 6.5,
-        min_region: 50,
+        hs: d.hs,
+        hr: d.hr,
+        min_region: d.min_region,
         mode: Mode::Fast,
     };
     let mp = MergeParams::default();

@@ -1,5 +1,7 @@
 //! Mean-shift segmentation, both modes, at 640x480, 1024x768 and 2048x1536,
-//! on crops of a simulated winze frame (rocks, a pile, textured floor).
+//! on crops of a simulated winze frame (rocks, a pile, textured floor), at
+//! the paper's hs 7, hr 6.5 (the EDISON comparison's); and the full frame at
+//! the config's default bandwidths.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use oresight::segment::{mean_shift, MeanShiftParams, Mode};
@@ -30,6 +32,18 @@ fn bench(c: &mut Criterion) {
             });
         }
     }
+    // What the daemon runs: the config's default bandwidths (finer hr, more
+    // regions), full frame.
+    let d = oresight::config::SegmentConfig::default();
+    let p = MeanShiftParams {
+        hs: d.hs,
+        hr: d.hr,
+        min_region: d.min_region,
+        mode: Mode::Fast,
+    };
+    g.bench_function(format!("Fast 2048x1536 at the default hr {}", d.hr), |b| {
+        b.iter(|| mean_shift(&frame, &p).unwrap())
+    });
     g.finish();
 }
 

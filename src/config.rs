@@ -126,7 +126,10 @@ pub struct SegmentConfig {
     pub method: SegmentMethod,
     /// Mean-shift spatial bandwidth, pixels.
     pub hs: f64,
-    /// Mean-shift range bandwidth, L*u*v* units.
+    /// Mean-shift range bandwidth, L*u*v* units. The paper's (and EDISON's)
+    /// 6.5 fuses away every outline whose colour steps by less: on winze
+    /// scenes, where ore looks like the ground, most of them (see
+    /// ARCHITECTURE.md, "What bounds boundary recall").
     pub hr: f64,
     /// Regions smaller than this (pixels) merge into their closest neighbour.
     pub min_region: u32,
@@ -138,7 +141,7 @@ impl Default for SegmentConfig {
         SegmentConfig {
             method: SegmentMethod::MeanShift,
             hs: 7.0,
-            hr: 6.5,
+            hr: 1.25,
             min_region: 50,
             mode: SegmentMode::Fast,
         }

@@ -269,12 +269,18 @@ fn outline_visibility_grows_as_hr_shrinks() {
         std::fs::create_dir_all(&dir).unwrap();
         let cfg = dir.join("oresight.toml");
         let calibration = root().join("config/calibration.toml");
-        let t = text.replace("hr = 6.5", &format!("hr = {hr}")).replace(
-            "calibration = \"calibration.toml\"",
-            &format!("calibration = {:?}", calibration.to_str().unwrap()),
-        );
+        let t: String = text
+            .lines()
+            .map(|l| match l {
+                l if l.starts_with("hr = ") => format!("hr = {hr}\n"),
+                "calibration = \"calibration.toml\"" => {
+                    format!("calibration = {:?}\n", calibration.to_str().unwrap())
+                }
+                l => format!("{l}\n"),
+            })
+            .collect();
         assert!(
-            t.contains(&format!("hr = {hr}\n")),
+            t.contains(&format!("\nhr = {hr}\n")),
             "no hr key in the config"
         );
         std::fs::write(&cfg, t).unwrap();

@@ -103,20 +103,38 @@ fn segment_writes_labels_and_overlay_and_refuses_16_bit() {
     assert!(out.stderr.contains("broken.png"), "{}", out.stderr);
 }
 
+/// Frame 0 of the committed recording and its true instance labels.
+fn sim_frame_0() -> (image::RgbImage, Vec<u16>) {
+    let src = oresight::source::ReplaySource::open(&sim_recording(), false, false).unwrap();
+    let e = oresight::recording::read_frames_csv(src.layout()).unwrap()[0];
+    let frame = src.read(&e).unwrap().rgb.image;
+    let truth = oresight::recording::read_label_png(&src.layout().truth_labels(0))
+        .unwrap()
+        .into_raw();
+    (frame, truth)
+}
+
+/// ARI against the truth and boundary recall (3 px) of the rock outlines.
+fn against_truth(width: u32, truth: &[u16], labels: &[u32]) -> (f64, f64) {
+    use oresight::evaluate::partition::{adjusted_rand_index, Contingency};
+    let ari = adjusted_rand_index(&Contingency::from_labels(
+        truth.iter().map(|&t| t as u32),
+        labels.iter().copied(),
+    ));
+    let l16: Vec<u16> = labels.iter().map(|&v| v as u16).collect();
+    let recall =
+        oresight::evaluate::scene::boundary_recall(width as usize, truth, &l16, 3).unwrap();
+    (ari, recall)
+}
+
 /// Fast mode is no worse than exact mode on a full simulated winze frame,
 /// judged against the truth: ARI and boundary recall of the rock outlines.
 /// The two modes' partitions also agree with each other above a bound.
 #[test]
 fn fast_mode_is_no_worse_than_exact_mode_on_a_sim_frame() {
     use oresight::evaluate::partition::{adjusted_rand_index, Contingency};
-    use oresight::evaluate::scene::boundary_recall;
     use oresight::segment::{mean_shift, MeanShiftParams, Mode};
-    let src = oresight::source::ReplaySource::open(&sim_recording(), false, false).unwrap();
-    let e = oresight::recording::read_frames_csv(src.layout()).unwrap()[0];
-    let frame = src.read(&e).unwrap().rgb.image;
-    let truth: Vec<u16> = oresight::recording::read_label_png(&src.layout().truth_labels(0))
-        .unwrap()
-        .into_raw();
+    let (frame, truth) = sim_frame_0();
     let run = |mode| {
         mean_shift(
             &frame,
@@ -132,15 +150,7 @@ fn fast_mode_is_no_worse_than_exact_mode_on_a_sim_frame() {
         .labels
     };
     let (exact, fast) = (run(Mode::Exact), run(Mode::Fast));
-    let vs_truth = |l: &[u32]| {
-        let ari = adjusted_rand_index(&Contingency::from_labels(
-            truth.iter().map(|&t| t as u32),
-            l.iter().copied(),
-        ));
-        let l16: Vec<u16> = l.iter().map(|&v| v as u16).collect();
-        let recall = boundary_recall(frame.width() as usize, &truth, &l16, 3).unwrap();
-        (ari, recall)
-    };
+    let vs_truth = |l: &[u32]| against_truth(frame.width(), &truth, l);
     let ((ari_x, rec_x), (ari_f, rec_f)) = (vs_truth(&exact), vs_truth(&fast));
     let between = adjusted_rand_index(&Contingency::from_labels(
         exact.iter().copied(),
@@ -162,6 +172,49 @@ fn fast_mode_is_no_worse_than_exact_mode_on_a_sim_frame() {
     // Measured 0.49: large floor regions split differently; a fast mode
     // that lost the method (one region, or noise) falls far below.
     assert!(between > 0.35, "fast vs exact ARI {between:.3}");
+}
+
+/// At the config's default bandwidths (hr 1.25, finer than the paper's
+/// 6.5, because ore looks like the floor) mean-shift over-segments as the
+/// method expects and finds the rock outlines: boundary recall of at least
+/// 0.9 in fast mode, no worse than exact mode, and after edge merging the
+/// fast partition is no worse than the exact one (ARI against the truth).
+#[test]
+fn at_the_default_bandwidths_fast_mode_finds_the_rock_outlines() {
+    use oresight::segment::{mean_shift, merge_by_edges, MeanShiftParams, Mode};
+    let (frame, truth) = sim_frame_0();
+    let d = oresight::config::SegmentConfig::default();
+    let mp = oresight::config::EdgeConfig::default().merge_params();
+    let score = |l: &[u32]| against_truth(frame.width(), &truth, l);
+    let run = |mode| {
+        let p = MeanShiftParams {
+            hs: d.hs,
+            hr: d.hr,
+            min_region: d.min_region,
+            mode,
+        };
+        let seg = mean_shift(&frame, &p).unwrap();
+        let alone = score(&seg.segmentation.labels);
+        let merged = merge_by_edges(&frame, seg, &mp);
+        (alone, score(&merged.segmented.segmentation.labels))
+    };
+    let ((_, rec_x), (ari_xm, _)) = run(Mode::Exact);
+    let ((_, rec_f), (ari_fm, _)) = run(Mode::Fast);
+    eprintln!(
+        "hr {}: recall exact {rec_x:.3} fast {rec_f:.3}; ARI after merging exact {ari_xm:.3} fast {ari_fm:.3}",
+        d.hr
+    );
+    // Measured: recall exact 0.847, fast 0.965; ARI after merging exact
+    // 0.261, fast 0.859 (at hr 6.5 fast recall is 0.52: see the test above).
+    assert!(rec_f >= 0.9, "fast recall {rec_f:.3}");
+    assert!(
+        rec_f >= rec_x - 0.02,
+        "fast recall {rec_f:.3} vs exact {rec_x:.3}"
+    );
+    assert!(
+        ari_fm >= ari_xm - 0.02,
+        "merged ARI fast {ari_fm:.3} vs exact {ari_xm:.3}"
+    );
 }
 
 #[test]

@@ -40,7 +40,7 @@ pub struct SegmentArgs {
     /// Spatial bandwidth, pixels [default: segment.hs of the config, 7].
     #[arg(long, allow_negative_numbers = true)]
     pub hs: Option<f64>,
-    /// Range bandwidth, L*u*v* [default: segment.hr, 6.5].
+    /// Range bandwidth, L*u*v* [default: segment.hr, 1.25].
     #[arg(long, allow_negative_numbers = true)]
     pub hr: Option<f64>,
     /// Smallest region, pixels [default: segment.min_region, 50].
