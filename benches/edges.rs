@@ -1,7 +1,7 @@
 //! Embedded-confidence edges and edge-supported merging on a full
 //! 2048x1536 simulated winze frame (the stage after mean-shift), with the
-//! mean-shift fast mode alone alongside as the reference in the same run,
-//! all at the config's default bandwidths.
+//! mean-shift fast mode alone alongside as the reference in the same run;
+//! mean-shift and merging at the config's default hr and at the paper's.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use oresight::segment::{self, edges, mean_shift, MeanShiftParams, MergeParams, Mode};
@@ -14,39 +14,43 @@ fn bench(c: &mut Criterion) {
     let img = sim::simulate_scene_frame(&rig, &SceneParams::default(), 3, 0)
         .pair
         .rgb;
-    // The daemon's defaults: merging's work grows with mean-shift's regions.
+    // The daemon's defaults, and the paper's hr 6.5 as the reference:
+    // merging's work grows with mean-shift's regions.
     let d = oresight::config::SegmentConfig::default();
-    let ms = MeanShiftParams {
-        hs: d.hs,
-        hr: d.hr,
-        min_region: d.min_region,
-        mode: Mode::Fast,
-    };
     let mp = MergeParams::default();
-    let seg = mean_shift(&img, &ms).unwrap();
     let mut g = c.benchmark_group("edges");
     g.sample_size(10);
-    g.bench_function("mean-shift fast 2048x1536 (reference)", |b| {
-        b.iter(|| mean_shift(&img, &ms).unwrap())
-    });
     g.bench_function("edges 2048x1536", |b| {
         b.iter(|| {
             let (half, hw, hh) = edges::half_grey(&img);
             edges::detect(&half, hw, hh, &mp.edges)
         })
     });
-    g.bench_function(
-        "edges + merging + feature 2048x1536 (segment_merged minus mean-shift)",
-        // The copy of the mean-shift result it consumes is made outside the
-        // timing: the daemon hands it over, it does not copy it.
-        |b| {
-            b.iter_batched(
-                || seg.clone(),
-                |s| segment::merge_by_edges(&img, s, &mp),
-                BatchSize::LargeInput,
-            )
-        },
-    );
+    for (name, hr) in [("paper's", 6.5), ("default", d.hr)] {
+        let ms = MeanShiftParams {
+            hs: d.hs,
+            hr,
+            min_region: d.min_region,
+            mode: Mode::Fast,
+        };
+        let seg = mean_shift(&img, &ms).unwrap();
+        g.bench_function(
+            format!("mean-shift fast 2048x1536, {name} hr {hr} (reference)"),
+            |b| b.iter(|| mean_shift(&img, &ms).unwrap()),
+        );
+        g.bench_function(
+            format!("edges + merging + feature 2048x1536, {name} hr {hr} (segment_merged minus mean-shift)"),
+            // The copy of the mean-shift result it consumes is made outside
+            // the timing: the daemon hands it over, it does not copy it.
+            |b| {
+                b.iter_batched(
+                    || seg.clone(),
+                    |s| segment::merge_by_edges(&img, s, &mp),
+                    BatchSize::LargeInput,
+                )
+            },
+        );
+    }
     g.finish();
 }
 
