@@ -188,6 +188,42 @@ fn outline_visibility(
     ((shares(&step), shares(&near)), pic)
 }
 
+/// `edge_short_ratio` of every true instance of at least `min_px` pixels,
+/// measured on its own true mask.
+fn edge_short_ratios(
+    truth_img: &image::ImageBuffer<image::Luma<u16>, Vec<u16>>,
+    truth: &[TruthObject],
+    edges: &oresight::segment::edges::EdgeMap,
+    length: u32,
+    min_px: u64,
+) -> Vec<(RockClass, f64)> {
+    // Truth instances as regions: id + 1 (the floor is region 1).
+    let regions: Vec<u32> = truth_img.as_raw().iter().map(|&t| t as u32 + 1).collect();
+    let n = regions.iter().copied().max().unwrap_or(1);
+    let f = oresight::segment::merge::edge_lengths(
+        &regions,
+        truth_img.width() as usize,
+        n,
+        edges,
+        length,
+    );
+    truth
+        .iter()
+        .filter(|t| {
+            let area = truth_img
+                .as_raw()
+                .iter()
+                .filter(|&&v| v as u32 == t.id)
+                .count();
+            area as u64 >= min_px
+        })
+        .filter_map(|t| {
+            let r = f.get(t.id as usize).and_then(|e| e.short_ratio())?;
+            Some((t.class, r))
+        })
+        .collect()
+}
+
 fn class_of(name: &str, path: &std::path::Path) -> Result<RockClass> {
     match name {
         "ore" => Ok(RockClass::Ore),
@@ -311,27 +347,11 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: Option<&PathBuf>, lab: &PathBuf) 
                         .with_context(|| format!("cannot write {}", path.display()))?;
                 }
             }
-            // Truth instances as regions: id + 1 (the floor is region 1).
-            let regions: Vec<u32> = truth_img.as_raw().iter().map(|&t| t as u32 + 1).collect();
-            let n = regions.iter().copied().max().unwrap_or(1);
-            let f = oresight::segment::merge::edge_lengths(
-                &regions,
-                truth_img.width() as usize,
-                n,
-                &edges,
-                length,
-            );
-            for t in &truth {
-                let area = truth_img
-                    .as_raw()
-                    .iter()
-                    .filter(|&&v| v as u32 == t.id)
-                    .count() as u64;
-                if area < a.min_truth_px {
-                    continue;
-                }
-                if let Some(r) = f.get(t.id as usize).and_then(|e| e.short_ratio()) {
-                    match t.class {
+            if a.edge_feature {
+                for (class, r) in
+                    edge_short_ratios(&truth_img, &truth, &edges, length, a.min_truth_px)
+                {
+                    match class {
                         RockClass::Ore => ore_esr.push(r),
                         RockClass::Pile => pile_esr.push(r),
                     }
