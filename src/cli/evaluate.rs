@@ -299,6 +299,10 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: Option<&PathBuf>, lab: &PathBuf) 
         let truth_path = layout.truth_labels(e.index);
         let truth_img = recording::read_label_png(&truth_path)?;
         let tf = recording::read_truth(&layout, e.index)?;
+        // The labels to score, read once; a wrong size counts as missing.
+        let pred_img = recording::read_label_png(&lab.join(format!("{:06}.png", e.index)))
+            .ok()
+            .filter(|p| p.dimensions() == truth_img.dimensions());
         let truth: Vec<TruthObject> = tf
             .instances
             .iter()
@@ -326,9 +330,6 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: Option<&PathBuf>, lab: &PathBuf) 
             let mut edges = oresight::segment::edges::detect(&half, hw, hh, &merge.edges);
             edges.scale = 2;
             if a.outline_visibility {
-                let pred = recording::read_label_png(&lab.join(format!("{:06}.png", e.index)))
-                    .ok()
-                    .filter(|p| p.dimensions() == truth_img.dimensions());
                 let (shares, picture) = outline_visibility(
                     &rgb,
                     truth_img.as_raw(),
@@ -336,7 +337,7 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: Option<&PathBuf>, lab: &PathBuf) 
                     &edges,
                     segment_cfg.hr,
                     merge.tolerance,
-                    pred.as_ref().map(|p| p.as_raw().as_slice()),
+                    pred_img.as_ref().map(|p| p.as_raw().as_slice()),
                 );
                 visible.push(shares);
                 if let (Some(dir), Some(pic)) = (&a.visibility_out, picture) {
@@ -358,7 +359,6 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: Option<&PathBuf>, lab: &PathBuf) 
                 }
             }
         }
-        let label_path = lab.join(format!("{:06}.png", e.index));
         let empty = FrameResult {
             schema: oresight::result::SCHEMA.into(),
             frame: e.index,
@@ -369,15 +369,10 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: Option<&PathBuf>, lab: &PathBuf) 
             regions: Vec::new(),
             warnings: Vec::new(),
         };
-        let (result, pred) = match (
-            results.get(&e.index),
-            recording::read_label_png(&label_path),
-        ) {
-            (Some(r), Ok(img)) if img.dimensions() == truth_img.dimensions() => (r, img.into_raw()),
+        let (result, pred) = match (results.get(&e.index), pred_img) {
+            (Some(r), Some(img)) => (r, img.into_raw()),
             // Labels alone (oresight segment): score the partition only.
-            (None, Ok(img)) if labels_only && img.dimensions() == truth_img.dimensions() => {
-                (&empty, img.into_raw())
-            }
+            (None, Some(img)) if labels_only => (&empty, img.into_raw()),
             _ => {
                 // No result for this frame: score it as found nothing.
                 missing.push(e.index);
