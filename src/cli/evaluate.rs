@@ -162,7 +162,9 @@ fn outline_visibility(
     tolerance: usize,
     pred: Option<&[u16]>,
 ) -> ((Shares, Shares), Option<image::RgbImage>) {
-    use oresight::evaluate::scene::{near_boundaries, outline_share, BOUNDARY_TOLERANCE_PX};
+    use oresight::evaluate::scene::{
+        near_boundaries, outline_pixels, share_of, BOUNDARY_TOLERANCE_PX,
+    };
     use oresight::evaluate::visibility::picture;
     let w = rgb.width() as usize;
     let luv = oresight::segment::luv::image_to_luv(rgb);
@@ -176,10 +178,16 @@ fn outline_visibility(
             .collect()
     };
     let (ore, piles) = (of_class(RockClass::Ore), of_class(RockClass::Pile));
+    // Each class's outline once, for both masks.
+    let outline = [
+        outline_pixels(w, truth_labels, |id| id > 0),
+        outline_pixels(w, truth_labels, |id| ore.contains(&id)),
+        outline_pixels(w, truth_labels, |id| piles.contains(&id)),
+    ];
     let shares = |mask: &[bool]| Shares {
-        all: outline_share(w, truth_labels, mask, |id| id > 0),
-        ore: outline_share(w, truth_labels, mask, |id| ore.contains(&id)),
-        piles: outline_share(w, truth_labels, mask, |id| piles.contains(&id)),
+        all: share_of(&outline[0], mask),
+        ore: share_of(&outline[1], mask),
+        piles: share_of(&outline[2], mask),
     };
     let pic = pred.map(|p| {
         let found = near_boundaries(w, p, BOUNDARY_TOLERANCE_PX);

@@ -356,7 +356,11 @@ pub fn outline_share(
     mask: &[bool],
     counts: impl Fn(u16) -> bool,
 ) -> Option<f64> {
-    let px = outline_pixels(width, truth, counts);
+    share_of(&outline_pixels(width, truth, counts), mask)
+}
+
+/// Share of the pixels `px` where `mask` holds; `None` when there are none.
+pub fn share_of(px: &[usize], mask: &[bool]) -> Option<f64> {
     let hit = px.iter().filter(|&&i| mask[i]).count();
     (!px.is_empty()).then(|| hit as f64 / px.len() as f64)
 }
