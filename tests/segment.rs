@@ -242,20 +242,16 @@ fn segment_a_recording_and_score_its_labels_alone() {
             "one {dir} image per frame"
         );
     }
-    let json = tmp.path().join("report.json");
-    let out = oresight(&[
-        "evaluate",
-        "--recording",
-        rec.to_str().unwrap(),
-        "--labels",
-        labels.to_str().unwrap(),
-        "--json",
-        json.to_str().unwrap(),
-    ]);
-    assert!(out.ok, "{}", out.stderr);
+    let (report, out) = evaluate_json(
+        &[
+            "--recording",
+            rec.to_str().unwrap(),
+            "--labels",
+            labels.to_str().unwrap(),
+        ],
+        &tmp.path().join("report.json"),
+    );
     assert!(out.stdout.contains("labels only"), "{}", out.stdout);
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap();
     let o = &report["overall"];
     assert!(
         report["missing_results"].as_array().unwrap().is_empty(),
@@ -333,4 +329,68 @@ fn merging_keeps_a_partition_of_connected_regions() {
     let area: u64 = m.segmented.map.stats.iter().map(|s| s.area).sum();
     assert_eq!(area, (w * h) as u64, "region areas cover the image");
     assert_eq!(m.edge_lengths.len(), n);
+}
+
+/// `--t-c` moves merging along its trade-off, as the figures say: a
+/// higher t_c merges more (fewer regions per rock, larger cover) and loses
+/// more of the rock outlines. Out-of-range values and `--t-c` without
+/// merging are refused by name.
+#[test]
+fn t_c_trades_rock_outlines_for_fewer_regions() {
+    let tmp = tempfile::tempdir().unwrap();
+    let rec = sim_recording();
+    let score = |t_c: &str| {
+        let labels = tmp.path().join(format!("lab-{t_c}"));
+        let out = oresight(&[
+            "segment",
+            rec.to_str().unwrap(),
+            "--t-c",
+            t_c,
+            "--labels-out",
+            labels.to_str().unwrap(),
+        ]);
+        assert!(out.ok, "{}", out.stderr);
+        let (report, _) = evaluate_json(
+            &[
+                "--recording",
+                rec.to_str().unwrap(),
+                "--labels",
+                labels.to_str().unwrap(),
+            ],
+            &tmp.path().join(format!("report-{t_c}.json")),
+        );
+        let o = &report["overall"];
+        let f = |k: &str| o[k].as_f64().unwrap_or_else(|| panic!("{k} in {o}"));
+        (
+            f("mean_regions_per_rock"),
+            f("mean_largest_region_cover"),
+            f("mean_boundary_recall"),
+        )
+    };
+    let (low, high) = (score("0"), score("0.9"));
+    eprintln!("t_c 0: {low:?}; t_c 0.9: {high:?} (regions per rock, cover, recall)");
+    assert!(high.0 < low.0, "regions per rock {high:?} vs {low:?}");
+    assert!(high.1 > low.1, "cover {high:?} vs {low:?}");
+    assert!(high.2 < low.2, "recall {high:?} vs {low:?}");
+
+    let frame = rec.join("rgb/000000.png");
+    let out = oresight(&["segment", frame.to_str().unwrap(), "--t-c", "1.5"]);
+    assert!(
+        !out.ok && out.stderr.contains("t_c = 1.5") && out.stderr.contains("between 0 and 1"),
+        "{}",
+        out.stderr
+    );
+    let out = oresight(&[
+        "segment",
+        frame.to_str().unwrap(),
+        "--t-c",
+        "0.5",
+        "--stage",
+        "meanshift",
+    ]);
+    assert!(
+        !out.ok && out.stderr.contains("--t-c needs --stage merged"),
+        "{}",
+        out.stderr
+    );
 }

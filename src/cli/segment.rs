@@ -48,6 +48,11 @@ pub struct SegmentArgs {
     pub min_region: Option<u32>,
     #[arg(long, value_enum)]
     pub mode: Option<ModeArg>,
+    /// Merging threshold: two regions merge when the edge support of their
+    /// boundary p_r <= t_c [default: edges.t_c, 0.3]. Lower keeps more
+    /// outlines, higher merges more facets and pile pieces.
+    #[arg(long = "t-c", allow_negative_numbers = true)]
+    pub t_c: Option<f64>,
     /// Configuration whose [segment] gives the defaults.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -204,13 +209,19 @@ pub fn segment(a: &SegmentArgs) -> Result<()> {
         .as_ref()
         .map(|c| c.segment.clone())
         .unwrap_or_default();
-    let merge = config
+    let mut merge = config
         .as_ref()
         .map(|c| c.edges.clone())
         .unwrap_or_default()
         .merge_params();
     if a.edges_out.is_some() && a.stage != StageArg::Merged {
         bail!("--edges-out needs --stage merged (edges are detected for merging)");
+    }
+    if let Some(t_c) = a.t_c {
+        if a.stage != StageArg::Merged {
+            bail!("--t-c needs --stage merged (mean-shift alone does not merge)");
+        }
+        merge.t_c = t_c;
     }
     let mode = match a.mode {
         Some(ModeArg::Fast) => Mode::Fast,
@@ -243,7 +254,7 @@ pub fn segment(a: &SegmentArgs) -> Result<()> {
     let (out, before) = out.expect("repeat >= 1");
     let seg = &out.segmentation;
     eprintln!(
-        "{}: {}x{}, {} regions ({} before merging; {}, hs {}, hr {}, min region {}) in {:.3} s",
+        "{}: {}x{}, {} regions ({} before merging; {}, hs {}, hr {}, min region {}{}) in {:.3} s",
         a.image.display(),
         seg.width,
         seg.height,
@@ -253,6 +264,10 @@ pub fn segment(a: &SegmentArgs) -> Result<()> {
         params.hs,
         params.hr,
         params.min_region,
+        match a.stage {
+            StageArg::Merged => format!(", t_c {}", merge.t_c),
+            StageArg::Meanshift => String::new(),
+        },
         took.as_secs_f64()
     );
     if let Some(p) = &a.labels_out {

@@ -89,8 +89,13 @@ pub struct MeanShiftParams {
 pub enum SegmentError {
     #[error("image is {0}x{1}: nothing to segment")]
     EmptyImage(u32, u32),
-    #[error("{name} = {value}: must be a positive finite number")]
-    BadParameter { name: &'static str, value: f64 },
+    #[error("{name} = {value}: must be {valid}")]
+    BadParameter {
+        name: &'static str,
+        value: f64,
+        /// The values it may take, in words.
+        valid: &'static str,
+    },
 }
 
 /// A mean-shift segmentation: regions, their graph and statistics, and the
@@ -328,7 +333,11 @@ pub fn mean_shift(image: &RgbImage, p: &MeanShiftParams) -> Result<Segmented, Se
     }
     for (name, value) in [("hs", p.hs), ("hr", p.hr)] {
         if !(value.is_finite() && value > 0.0) {
-            return Err(SegmentError::BadParameter { name, value });
+            return Err(SegmentError::BadParameter {
+                name,
+                value,
+                valid: "a positive finite number",
+            });
         }
     }
     let (w, h) = (w as usize, h as usize);
@@ -472,6 +481,7 @@ pub fn segment_merged(
         return Err(SegmentError::BadParameter {
             name: "t_c",
             value: mp.t_c,
+            valid: "between 0 and 1 (a share of the boundary)",
         });
     }
     // Edges need only the image, so they are found while mean-shift runs:
