@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{oresight, root};
+use common::{evaluate_json, oresight, root};
 use nalgebra::{Point2, Point3};
 use oresight::calib::board::BoardSpec;
 use oresight::calib::grid::GridError;
@@ -333,19 +333,15 @@ fn calibrate_recovers_the_simulated_rig() {
         assert!(report.join(f).is_file(), "report lacks {f}");
     }
     let truth = rec.join("truth/calibration.toml");
-    let score = dir.path().join("score.json");
-    let o = oresight(&[
-        "evaluate",
-        "--calibration-truth",
-        truth.to_str().unwrap(),
-        "--calibration",
-        cal.to_str().unwrap(),
-        "--json",
-        score.to_str().unwrap(),
-    ]);
-    assert!(o.ok, "{}", o.stderr);
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&score).unwrap()).unwrap();
+    let (s, _) = evaluate_json(
+        &[
+            "--calibration-truth",
+            truth.to_str().unwrap(),
+            "--calibration",
+            cal.to_str().unwrap(),
+        ],
+        &dir.path().join("score.json"),
+    );
     // Twice the targets (15 views): 8 views here, and a broken
     // solver misses these by degrees and centimetres.
     let rot = s["rotation_err_deg"].as_f64().unwrap();

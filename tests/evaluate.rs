@@ -84,26 +84,24 @@ fn predict_from_truth(
 
 fn evaluate(dir: &std::path::Path, keep: fn(&str) -> bool) -> serde_json::Value {
     let (res, lab) = predict_from_truth(dir, keep);
-    let json = dir.join("report.json");
     let rec = sim_recording();
-    let out = oresight(&[
-        "evaluate",
-        "--recording",
-        rec.to_str().unwrap(),
-        "--results",
-        res.to_str().unwrap(),
-        "--labels",
-        lab.to_str().unwrap(),
-        "--json",
-        json.to_str().unwrap(),
-    ]);
-    assert!(out.ok, "{}", out.stderr);
+    let (report, out) = evaluate_json(
+        &[
+            "--recording",
+            rec.to_str().unwrap(),
+            "--results",
+            res.to_str().unwrap(),
+            "--labels",
+            lab.to_str().unwrap(),
+        ],
+        &dir.join("report.json"),
+    );
     assert!(
         out.stdout.contains("overall over 3 frames"),
         "{}",
         out.stdout
     );
-    serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap()
+    report
 }
 
 #[test]
@@ -284,25 +282,21 @@ fn outline_visibility_grows_as_hr_shrinks() {
             "no hr key in the config"
         );
         std::fs::write(&cfg, t).unwrap();
-        let json = dir.join("report.json");
         let pictures = dir.join("vis");
-        let out = oresight(&[
-            "evaluate",
-            "--recording",
-            rec.to_str().unwrap(),
-            "--labels",
-            lab.to_str().unwrap(),
-            "--outline-visibility",
-            "--visibility-out",
-            pictures.to_str().unwrap(),
-            "--config",
-            cfg.to_str().unwrap(),
-            "--json",
-            json.to_str().unwrap(),
-        ]);
-        assert!(out.ok, "{}", out.stderr);
-        let v: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap();
+        let (v, out) = evaluate_json(
+            &[
+                "--recording",
+                rec.to_str().unwrap(),
+                "--labels",
+                lab.to_str().unwrap(),
+                "--outline-visibility",
+                "--visibility-out",
+                pictures.to_str().unwrap(),
+                "--config",
+                cfg.to_str().unwrap(),
+            ],
+            &dir.join("report.json"),
+        );
         (v, out.stdout)
     };
     let (paper, stdout) = run("6.5");

@@ -455,21 +455,17 @@ fn replay_meets_the_rock_targets_on_the_committed_recording() {
     let rec = sim_recording();
     let run = replay_to_temp(&rec);
     assert!(run.out.ok, "{}", run.out.stderr);
-    let json = run.dir.path().join("score.json");
-    let out = oresight(&[
-        "evaluate",
-        "--recording",
-        rec.to_str().unwrap(),
-        "--results",
-        run.results().to_str().unwrap(),
-        "--labels",
-        run.labels().to_str().unwrap(),
-        "--json",
-        json.to_str().unwrap(),
-    ]);
-    assert!(out.ok, "{}", out.stderr);
-    let score: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let (score, _) = evaluate_json(
+        &[
+            "--recording",
+            rec.to_str().unwrap(),
+            "--results",
+            run.results().to_str().unwrap(),
+            "--labels",
+            run.labels().to_str().unwrap(),
+        ],
+        &run.dir.path().join("score.json"),
+    );
     let o = &score["overall"];
     let f = |k: &str| o[k].as_f64().unwrap_or_else(|| panic!("{k} in {o}"));
     for (k, lo) in [

@@ -46,6 +46,19 @@ pub fn oresight(args: &[&str]) -> Output {
     }
 }
 
+/// `oresight evaluate ARGS --json JSON`, which must succeed: the report
+/// and the command's output.
+pub fn evaluate_json(args: &[&str], json: &Path) -> (serde_json::Value, Output) {
+    let mut all = vec!["evaluate"];
+    all.extend_from_slice(args);
+    all.extend_from_slice(&["--json", json.to_str().unwrap()]);
+    let out = oresight(&all);
+    assert!(out.ok, "{}", out.stderr);
+    let text = std::fs::read_to_string(json)
+        .unwrap_or_else(|e| panic!("no report at {}: {e}", json.display()));
+    (serde_json::from_str(&text).unwrap(), out)
+}
+
 pub fn results(path: &Path) -> Vec<serde_json::Value> {
     std::fs::read_to_string(path)
         .unwrap()
