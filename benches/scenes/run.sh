@@ -11,36 +11,9 @@
 # $ORESIGHT_SCENES_DIR, default /tmp/oresight-scenes, reused between runs)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-work=${ORESIGHT_SCENES_DIR:-/tmp/oresight-scenes}
-mkdir -p "$work"
-cargo build --release --quiet
-bin=$PWD/target/release/oresight
-
-# name, rig seed, then `simulate scene` options.
-scenes=(
-  "A 1 --seed 101"
-  "B 1 --seed 102 --light even --ore 7"
-  "C 1 --seed 103 --dust light --winze"
-  "D 1 --seed 104 --dust heavy --piles 2"
-  "E 1 --seed 105 --height-m 4.5 --pixel-format BayerRG8"
-  "F 2 --seed 201"
-  "G 2 --seed 202 --winze --ore 6"
-  "H 2 --seed 203 --light even --dust light --piles 2"
-  "I 1 --seed 301 --ore 9 --piles 2 --winze --dust light --height-m 5.5"
-  "J 2 --seed 302 --light even --ore 3 --piles 3 --height-m 4"
-  "K 1 --seed 303 --dust heavy --winze --height-m 6 --pixel-format BayerRG8"
-  "L 2 --seed 304 --ore 10 --piles 0"
-  "M 1 --seed 305 --ore 1 --piles 1 --light even --height-m 4.5"
-  "N 2 --seed 306 --ore 7 --piles 2 --dust heavy --height-m 5.8"
-  "O 1 --seed 401 --ore 12 --piles 2 --height-m 4.2"
-  "P 2 --seed 402 --ore 6 --piles 3 --dust light --light even --winze"
-  "Q 1 --seed 403 --ore 4 --piles 0 --dust heavy --height-m 6.5"
-  "R 2 --seed 404 --ore 8 --piles 1 --light harsh --height-m 4.8 --pixel-format BayerRG8"
-  "S 1 --seed 405 --ore 2 --piles 2 --light even --dust heavy --winze"
-  "T 2 --seed 406 --ore 9 --piles 2 --height-m 5.2 --dust light"
-)
+# shellcheck source=benches/scenes/common.sh
+source benches/scenes/common.sh
 want=("$@")
-picked() { [ ${#want[@]} -eq 0 ] && return 0; for w in "${want[@]}"; do [ "$w" = "$1" ] && return 0; done; return 1; }
 
 # One calibration per rig, from 15 simulated board views.
 for rig in 1 2; do
@@ -55,7 +28,7 @@ done
 runs=()
 for entry in "${scenes[@]}" "winze-a 1"; do
   read -r name rig opts <<<"$entry"
-  picked "$name" || continue
+  picked "$name" "${want[@]}" || continue
   runs+=("$name $rig $opts")
 done
 total=${#runs[@]}
@@ -63,16 +36,7 @@ k=0
 for entry in "${runs[@]}"; do
   read -r name rig opts <<<"$entry"
   k=$((k + 1))
-  if [ "$name" = winze-a ]; then
-    rec=$PWD/sim-frames/winze-a
-  else
-    rec="$work/scene-$name"
-    if [ ! -d "$rec" ]; then
-      echo "[$k/$total] simulating $name ($opts, rig $rig)..." >&2
-      # shellcheck disable=SC2086 # the options are words
-      "$bin" simulate scene --out "$rec" --frames 4 --rig-seed "$rig" $opts >/dev/null
-    fi
-  fi
+  rec=$(scene_recording "$name" "$rig" "$opts")
   echo "[$k/$total] replaying and scoring $name..." >&2
   out="$work/run-$name"
   rm -rf "$out"
