@@ -6,8 +6,8 @@
 # line per stage: regions per true rock (>= 5% of it), the share of a rock
 # its largest region covers, boundary recall of the rock outlines within
 # 3 px, and ARI, each the mean over the recordings.
-# Not part of the tests: it takes about ten minutes (more the first time,
-# when the scenes are simulated).
+# Not part of the tests: it takes about three and a half minutes (more the
+# first time, when the scenes are simulated).
 # Usage: benches/scenes/merging.sh [T_C ...]  (default: 0 0.1 0.3 0.5 0.7
 # 0.9; other [segment]/[edges] keys from config/oresight.toml; scenes from
 # $ORESIGHT_SCENES (names, default all), work dir as run.sh)
