@@ -32,13 +32,16 @@ scenes=(
   "T 2 --seed 406 --ore 9 --piles 2 --height-m 5.2 --dust light"
 )
 
-# picked NAME WANTED...: whether NAME is among the wanted (all when none).
-picked() {
-  local name=$1
-  shift
-  [ $# -eq 0 ] && return 0
-  for w in "$@"; do [ "$w" = "$name" ] && return 0; done
-  return 1
+# scene_entries WANTED...: the entries ("NAME RIG OPTS") of the scenes and
+# of winze-a whose name is among the wanted (all when none), one per line.
+scene_entries() {
+  local entry name
+  for entry in "${scenes[@]}" "winze-a 1"; do
+    name=${entry%% *}
+    if [ $# -eq 0 ] || printf '%s\n' "$@" | grep -qxF "$name"; then
+      echo "$entry"
+    fi
+  done
 }
 
 # scene_recording NAME RIG OPTS: the recording's folder, simulated into

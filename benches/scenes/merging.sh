@@ -20,11 +20,9 @@ values=("$@")
 [ ${#values[@]} -eq 0 ] && values=(0 0.1 0.3 0.5 0.7 0.9)
 
 recordings=()
-for entry in "${scenes[@]}" "winze-a 1"; do
-  read -r name rig opts <<<"$entry"
-  picked "$name" "${want[@]}" || continue
+while read -r name rig opts; do
   recordings+=("$(scene_recording "$name" "$rig" "$opts")")
-done
+done < <(scene_entries "${want[@]}")
 
 # score STAGE LABEL [SEGMENT OPTIONS...]: one table line, the means over
 # the recordings.
@@ -39,7 +37,8 @@ score() {
     labels="$work/merging/${label// /-}/$name"
     rm -rf "$labels"
     mkdir -p "$labels"
-    "$bin" segment "$rec" --stage "$stage" --labels-out "$labels" "$@" 2>"$labels.log"
+    "$bin" segment "$rec" --stage "$stage" --labels-out "$labels" "$@" 2>"$labels.log" ||
+      { cat "$labels.log" >&2; exit 1; }
     # "rocks  R regions per rock (...), largest region covers C of a rock,
     # boundary recall within 3 px B" and "segmentation   ARI A, VI ...".
     sums+=$("$bin" evaluate --recording "$rec" --labels "$labels" | awk '

@@ -25,12 +25,7 @@ for rig in 1 2; do
   fi
 done
 
-runs=()
-for entry in "${scenes[@]}" "winze-a 1"; do
-  read -r name rig opts <<<"$entry"
-  picked "$name" "${want[@]}" || continue
-  runs+=("$name $rig $opts")
-done
+mapfile -t runs < <(scene_entries "${want[@]}")
 total=${#runs[@]}
 k=0
 for entry in "${runs[@]}"; do
