@@ -6,6 +6,10 @@
 //! resolved against the folder of the config file, so an installed
 //! `/etc/oresight/oresight.toml` can say `calibration = "calibration.toml"`.
 
+mod cameras;
+
+pub use cameras::{CameraConfig, CameraRole, CameraSettings, LinkConfig, TimestampMode};
+
 use crate::segment::edges::{Curve, EdgeParams};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -22,7 +26,7 @@ pub enum ConfigError {
     #[error("config {path}: `{key}` = {value}: {msg}")]
     Range {
         path: PathBuf,
-        key: &'static str,
+        key: String,
         value: String,
         msg: String,
     },
@@ -68,11 +72,15 @@ pub struct SourceConfig {
     /// Start the recording again when it ends (a demo daemon).
     #[serde(default, rename = "loop")]
     pub loop_forever: bool,
-    /// Camera addresses or serials for `kind = "cameras"`.
+    /// The Triton, for `kind = "cameras"`.
     #[serde(default)]
-    pub rgb_camera: String,
+    pub rgb: CameraConfig,
+    /// The Helios2, for `kind = "cameras"`.
     #[serde(default)]
-    pub tof_camera: String,
+    pub tof: CameraConfig,
+    /// Pairing and recovery of the two cameras.
+    #[serde(default)]
+    pub link: LinkConfig,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -293,6 +301,9 @@ pub struct PublishConfig {
     pub stdout: bool,
     /// Append every result as a JSON line to this file.
     pub results_file: Option<PathBuf>,
+    /// Record every processed frame pair into this directory (a new
+    /// recording, replayable bit-exactly), for tuning in the office.
+    pub recording: Option<PathBuf>,
 }
 
 impl Default for PublishConfig {
@@ -300,6 +311,7 @@ impl Default for PublishConfig {
         PublishConfig {
             stdout: true,
             results_file: None,
+            recording: None,
         }
     }
 }
@@ -311,7 +323,7 @@ struct Checker<'a> {
 impl Checker<'_> {
     fn range<T: PartialOrd + std::fmt::Display + Copy>(
         &self,
-        key: &'static str,
+        key: &str,
         v: T,
         lo: T,
         hi: T,
@@ -322,16 +334,16 @@ impl Checker<'_> {
         } else {
             Err(ConfigError::Range {
                 path: self.path.to_path_buf(),
-                key,
+                key: key.to_string(),
                 value: v.to_string(),
                 msg: format!("allowed range is {lo} to {hi}"),
             })
         }
     }
-    fn fail(&self, key: &'static str, value: String, msg: &str) -> ConfigError {
+    fn fail(&self, key: &str, value: String, msg: &str) -> ConfigError {
         ConfigError::Range {
             path: self.path.to_path_buf(),
-            key,
+            key: key.to_string(),
             value,
             msg: msg.into(),
         }
@@ -339,6 +351,44 @@ impl Checker<'_> {
 }
 
 impl Config {
+    fn validate_cameras(&self, c: &Checker) -> Result<(), ConfigError> {
+        for (role, cam) in [(CameraRole::Rgb, &self.source.rgb), (CameraRole::Tof, &self.source.tof)] {
+            let k = |f: &str| format!("{}.{f}", role.key());
+            let s = cam.resolve(role);
+            if s.camera.trim().is_empty() {
+                return Err(c.fail(&k("camera"), "\"\"".into(), "kind = \"cameras\" needs the camera's serial number, Aravis device id or IP address (`oresight cameras` lists them)"));
+            }
+            let formats: &[&str] = match role {
+                CameraRole::Rgb => &["BayerRG8", "RGB8"],
+                CameraRole::Tof => &["Coord3D_ABCY16"],
+            };
+            if !formats.contains(&s.pixel_format.as_str()) {
+                return Err(c.fail(&k("pixel_format"), format!("{:?}", s.pixel_format), &format!("must be one of {formats:?}")));
+            }
+            c.range(&k("width"), s.width, 16, 8192)?;
+            c.range(&k("height"), s.height, 16, 8192)?;
+            c.range(&k("offset_x"), s.offset_x, 0, 8192)?;
+            c.range(&k("offset_y"), s.offset_y, 0, 8192)?;
+            if let Some(e) = s.exposure_us {
+                c.range(&k("exposure_us"), e, 1.0, 10_000_000.0)?;
+            }
+            if let Some(g) = s.gain_db {
+                c.range(&k("gain_db"), g, 0.0, 48.0)?;
+            }
+            c.range(&k("frame_rate_hz"), s.frame_rate_hz, 0.1, 200.0)?;
+            c.range(&k("packet_size"), s.packet_size, 576, 65000)?;
+            c.range(&k("packet_delay_ns"), s.packet_delay_ns, 0, 1_000_000_000)?;
+            c.range(&k("socket_buffer_bytes"), s.socket_buffer_bytes, 65536, 1 << 30)?;
+            c.range(&k("buffers"), s.buffers, 2, 256)?;
+        }
+        let l = &self.source.link;
+        c.range("source.link.pair_tolerance_ms", l.pair_tolerance_ms, 0.1, 1000.0)?;
+        c.range("source.link.lost_after_ms", l.lost_after_ms, 100, 600_000)?;
+        c.range("source.link.retry_min_ms", l.retry_min_ms, 10, 600_000)?;
+        c.range("source.link.retry_max_ms", l.retry_max_ms, l.retry_min_ms, 3_600_000)?;
+        Ok(())
+    }
+
     pub fn parse(path: &Path, text: &str) -> Result<Config, ConfigError> {
         let mut cfg: Config = toml::from_str(text).map_err(|e| ConfigError::Parse {
             path: path.to_path_buf(),
@@ -371,6 +421,9 @@ impl Config {
         if let Some(p) = self.publish.results_file.as_mut() {
             fix(p);
         }
+        if let Some(p) = self.publish.recording.as_mut() {
+            fix(p);
+        }
     }
 
     pub fn validate(&self, path: &Path) -> Result<(), ConfigError> {
@@ -381,6 +434,9 @@ impl Config {
                 "(missing)".into(),
                 "kind = \"replay\" needs a recording directory",
             ));
+        }
+        if self.source.kind == SourceKind::Cameras {
+            self.validate_cameras(&c)?;
         }
         c.range("pipeline.queue_pairs", self.pipeline.queue_pairs, 1, 64)?;
         c.range(

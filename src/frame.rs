@@ -125,6 +125,9 @@ pub struct FramePair {
     /// When the later of the two frames reached the daemon: latency is
     /// measured from here to publication.
     pub arrived: Instant,
+    /// The cameras' metadata and settings when the pair was taken (shared:
+    /// one allocation per camera (re)connection or recording).
+    pub meta: std::sync::Arc<crate::recording::RecordingMeta>,
 }
 
 #[cfg(test)]

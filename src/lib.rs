@@ -13,6 +13,7 @@ pub mod cloud;
 pub mod config;
 pub mod draw;
 pub mod evaluate;
+pub mod fake_camera;
 pub mod frame;
 pub mod memory;
 pub mod pipeline;

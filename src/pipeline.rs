@@ -17,7 +17,7 @@ use crate::frame::FramePair;
 use crate::publish::{Processed, Sink};
 use crate::result::{FloorResult, FrameResult, SCHEMA};
 use crate::segment::{self, Segmentation};
-use crate::source::Source;
+use crate::source::{Source, SourceError, Stop};
 use crossbeam_channel::{bounded, Receiver, Sender, TrySendError};
 use nalgebra::{Point3, Vector3};
 use std::panic::AssertUnwindSafe;
@@ -32,6 +32,8 @@ pub const STAGE_QUEUE: usize = 2;
 pub struct Counters {
     pub captured: AtomicU64,
     pub skipped: AtomicU64,
+    /// Times a camera was lost (reported by the source).
+    pub camera_losses: AtomicU64,
     pub dropped: AtomicU64,
     pub failed: AtomicU64,
     pub published: AtomicU64,
@@ -66,12 +68,16 @@ pub fn capture_stage(
     tx: Sender<FramePair>,
     drain: Receiver<FramePair>,
     counters: &Counters,
-    stop: &AtomicBool,
+    stop: &Stop,
 ) {
     let live = source.is_live();
-    while !stop.load(Ordering::Relaxed) {
-        match source.next_pair() {
+    while !stop.is_set() {
+        match source.next_pair(stop) {
             None => break,
+            Some(Err(e @ SourceError::CameraLost { .. })) => {
+                counters.camera_losses.fetch_add(1, Ordering::Relaxed);
+                tracing::warn!("{e}; no results until it is back");
+            }
             Some(Err(e)) => {
                 counters.skipped.fetch_add(1, Ordering::Relaxed);
                 tracing::warn!("skipped {e}");
@@ -301,7 +307,7 @@ impl Analyser {
             height: h,
             labels,
             arrived: pair.arrived,
-            rgb: None,
+            pair: None,
         }
     }
 }
@@ -310,6 +316,7 @@ impl Analyser {
 pub struct Summary {
     pub captured: u64,
     pub skipped: u64,
+    pub camera_losses: u64,
     pub dropped: u64,
     pub failed: u64,
     pub published: u64,
@@ -352,7 +359,7 @@ impl Summary {
             self.fps(),
             self.elapsed.as_secs_f64(),
             if self.publish_errors > 0 { format!("; {} publish errors", self.publish_errors) } else { String::new() }
-        )
+        ) + &if self.camera_losses > 0 { format!("; cameras lost {} time(s)", self.camera_losses) } else { String::new() }
     }
 }
 
@@ -426,7 +433,7 @@ pub fn run(
 
     std::thread::scope(|s| {
         let drain = cap_rx.clone();
-        let (c, st) = (counters.clone(), stop.clone());
+        let (c, st) = (counters.clone(), Stop::from_flag(stop.clone()));
         s.spawn(move || capture_stage(source, cap_tx, drain, &c, &st));
 
         let c = counters.clone();
@@ -459,7 +466,7 @@ pub fn run(
             for (pair, seg) in seg_rx {
                 match std::panic::catch_unwind(AssertUnwindSafe(|| analyser.process(&pair, &seg))) {
                     Ok(mut out) => {
-                        out.rgb = Some(Arc::new(pair.rgb.image));
+                        out.pair = Some(Arc::new(pair));
                         if out_tx.send(out).is_err() {
                             break;
                         }
@@ -496,6 +503,7 @@ pub fn run(
     Summary {
         captured: counters.captured.load(Ordering::Relaxed),
         skipped: counters.skipped.load(Ordering::Relaxed),
+        camera_losses: counters.camera_losses.load(Ordering::Relaxed),
         dropped: counters.dropped.load(Ordering::Relaxed),
         failed: counters.failed.load(Ordering::Relaxed),
         published: counters.published.load(Ordering::Relaxed),

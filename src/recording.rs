@@ -57,6 +57,29 @@ pub struct RgbMeta {
     pub width: u32,
     pub height: u32,
     pub pixel_format: RgbPixelFormat,
+    #[serde(flatten)]
+    pub settings: CameraSettings,
+}
+
+/// oresight's extension: what a camera was set to when it was recorded
+/// (`record` writes them; replay does not need them to decode a frame).
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct CameraSettings {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub offset_x: Option<u32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub offset_y: Option<u32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exposure_us: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gain_db: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frame_rate_hz: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub packet_size: Option<u32>,
+    /// How frames were paired: "camera" (the cameras' clocks, PTP) or "host" (arrival).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timestamps: Option<String>,
 }
 
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
@@ -83,6 +106,15 @@ pub struct TofMeta {
     pub calib_focal_length_px: Option<[f64; 2]>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub calib_optical_center_px: Option<[f64; 2]>,
+    /// oresight's extension: the Helios2's lens distortion
+    /// (`CalibLensDistortionValue` 0..4: k1, k2, p1, p2, k3), when recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calib_lens_distortion: Option<[f64; 5]>,
+    /// oresight's extension: `Scan3dOperatingMode` when recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub operating_mode: Option<String>,
+    #[serde(flatten)]
+    pub settings: CameraSettings,
 }
 
 impl TofMeta {
@@ -331,6 +363,20 @@ pub fn read_rgb_png(path: &Path, meta: &RgbMeta) -> Result<image::RgbImage, Reco
                 },
                 other.color()
             ),
+        )),
+    }
+}
+
+/// Reads a BayerRG8 frame PNG as the mosaic the camera sent (no demosaicing).
+pub fn read_bayer_png(path: &Path, meta: &RgbMeta) -> Result<image::GrayImage, RecordingError> {
+    match open_png(path)? {
+        image::DynamicImage::ImageLuma8(raw) => {
+            check_size(path, "Bayer mosaic", raw.dimensions(), (meta.width, meta.height))?;
+            Ok(raw)
+        }
+        other => Err(RecordingError::invalid(
+            path,
+            format!("a BayerRG8 frame must be an 8-bit 1-channel PNG, this one is {:?}", other.color()),
         )),
     }
 }

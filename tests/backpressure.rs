@@ -8,7 +8,8 @@ use oresight::classify::ClassifyParams;
 use oresight::frame::{FramePair, RgbFrame, TofFrame, TofScale};
 use oresight::pipeline::{self, capture_stage, Analyser, Counters, FloorSource, PipelineOptions};
 use oresight::publish::{Processed, PublishError, Sink};
-use oresight::source::{Source, SourceError};
+use oresight::recording::{RecordingMeta, RgbPixelFormat};
+use oresight::source::{Source, SourceError, Stop};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -20,8 +21,22 @@ struct Burst {
     live: bool,
 }
 
+/// The metadata every `Burst` pair carries: a 16x12 RGB and a 4x3 ToF camera.
+fn burst_meta() -> &'static RecordingMeta {
+    static META: std::sync::OnceLock<RecordingMeta> = std::sync::OnceLock::new();
+    META.get_or_init(|| {
+        let mut m = oresight::sim::recording_meta("burst", RgbPixelFormat::RGB8, 1);
+        (m.rgb.width, m.rgb.height, m.tof.width, m.tof.height) = (16, 12, 4, 3);
+        m
+    })
+}
+
 impl Source for Burst {
-    fn next_pair(&mut self) -> Option<Result<FramePair, SourceError>> {
+    fn meta(&self) -> &RecordingMeta {
+        burst_meta()
+    }
+
+    fn next_pair(&mut self, _stop: &Stop) -> Option<Result<FramePair, SourceError>> {
         if self.left == 0 {
             return None;
         }
@@ -44,6 +59,7 @@ impl Source for Burst {
                 scale,
             },
             arrived: Instant::now(),
+            meta: Arc::new(burst_meta().clone()),
         }))
     }
     fn is_live(&self) -> bool {
@@ -55,7 +71,7 @@ fn capture_with_slow_consumer(live: bool) -> (u64, u64, Duration) {
     let (tx, rx) = bounded(2);
     let drain = rx.clone();
     let counters = Counters::default();
-    let stop = AtomicBool::new(false);
+    let stop = Stop::new();
     let consumer = std::thread::spawn(move || {
         let mut got = 0u64;
         for _ in rx {
@@ -260,7 +276,7 @@ fn one_pair() -> FramePair {
         next: 0,
         live: false,
     }
-    .next_pair()
+    .next_pair(&Stop::new())
     .unwrap()
     .unwrap()
 }

@@ -333,16 +333,17 @@ fn run_replays_the_embedded_default_and_prints_results() {
 }
 
 #[test]
-fn subcommands_not_built_say_so() {
-    for cmd in ["record", "cameras"] {
-        let out = oresight(&[cmd]);
-        assert!(!out.ok);
-        assert!(
-            out.stderr.contains("not built yet"),
-            "{cmd}: {}",
-            out.stderr
-        );
-    }
+fn record_says_how_much_and_which_cameras_it_needs() {
+    // Both refusals come before any socket is opened.
+    let tmp = tempfile::tempdir().unwrap();
+    let out_dir = tmp.path().join("rec");
+    let out = oresight(&["record", "--out", out_dir.to_str().unwrap()]);
+    assert!(!out.ok);
+    assert!(out.stderr.contains("--frames N or --seconds S"), "{}", out.stderr);
+    let out = oresight(&["record", "--out", out_dir.to_str().unwrap(), "--frames", "1"]);
+    assert!(!out.ok);
+    assert!(out.stderr.contains("`source.rgb.camera`"), "{}", out.stderr);
+    assert!(!out_dir.exists(), "nothing is written for a refused record");
 }
 
 #[test]
@@ -358,7 +359,7 @@ fn loop_repeats_the_recording_with_rising_sequence_numbers() {
     assert_eq!(src.expected_frames(), None, "a looping replay never ends");
     let seq: Vec<(u64, u64)> = (0..7)
         .map(|_| {
-            src.next_pair()
+            src.next_pair(&oresight::source::Stop::new())
                 .unwrap()
                 .map(|p| (p.index, p.rgb.frame_id))
                 .unwrap()
@@ -376,7 +377,7 @@ fn realtime_paces_by_timestamps_and_counts_as_live() {
     let mut src = oresight::source::ReplaySource::open(&sim_recording(), true, false).unwrap();
     assert!(src.is_live());
     let t = std::time::Instant::now();
-    while let Some(p) = src.next_pair() {
+    while let Some(p) = src.next_pair(&oresight::source::Stop::new()) {
         p.unwrap();
     }
     // Three pairs 100 ms apart: the last is due 200 ms after the first.
@@ -388,25 +389,30 @@ fn realtime_paces_by_timestamps_and_counts_as_live() {
 }
 
 #[test]
-fn camera_source_is_refused_clearly_until_built() {
+fn a_cameras_config_names_the_camera_key_it_lacks_or_gets_wrong() {
     let tmp = tempfile::tempdir().unwrap();
     let cfg = tmp.path().join("cams.toml");
     let cal = root().join("config/calibration.toml");
-    std::fs::write(
-        &cfg,
-        format!(
-            "calibration = {:?}\n[source]\nkind = \"cameras\"\n",
-            cal.to_str().unwrap()
-        ),
-    )
-    .unwrap();
-    let out = oresight(&["run", "--config", cfg.to_str().unwrap()]);
+    let run = |extra: &str| {
+        std::fs::write(
+            &cfg,
+            format!("calibration = {:?}\n[source]\nkind = \"cameras\"\n{extra}", cal.to_str().unwrap()),
+        )
+        .unwrap();
+        oresight(&["run", "--config", cfg.to_str().unwrap()])
+    };
+    let out = run("");
     assert!(!out.ok);
-    assert!(
-        out.stderr.contains("source.kind = \"cameras\"") && out.stderr.contains("not built yet"),
-        "{}",
-        out.stderr
-    );
+    assert!(out.stderr.contains("`source.rgb.camera`") && out.stderr.contains("oresight cameras"), "{}", out.stderr);
+    let out = run("[source.rgb]\ncamera = \"1\"\npixel_format = \"Mono8\"\n[source.tof]\ncamera = \"2\"\n");
+    assert!(!out.ok);
+    assert!(out.stderr.contains("`source.rgb.pixel_format`") && out.stderr.contains("BayerRG8"), "{}", out.stderr);
+    let out = run("[source.rgb]\ncamera = \"1\"\n[source.tof]\ncamera = \"2\"\npacket_size = 100\n");
+    assert!(!out.ok);
+    assert!(out.stderr.contains("`source.tof.packet_size` = 100"), "{}", out.stderr);
+    let out = run("[source.rgb]\ncamera = \"1\"\nexposure = 5\n");
+    assert!(!out.ok);
+    assert!(out.stderr.contains("exposure"), "a misspelt key is named: {}", out.stderr);
 }
 
 #[test]
@@ -415,7 +421,7 @@ fn realtime_loop_keeps_the_frame_period_across_the_seam() {
     let mut src = oresight::source::ReplaySource::open(&sim_recording(), true, true).unwrap();
     let t = std::time::Instant::now();
     for _ in 0..7 {
-        src.next_pair().unwrap().unwrap();
+        src.next_pair(&oresight::source::Stop::new()).unwrap().unwrap();
     }
     // Seven pairs 100 ms apart, across two seams of the 3-pair recording.
     assert!(

@@ -1,14 +1,16 @@
 //! Command-line interface: argument types and dispatch.
 
 mod calibrate;
+mod cameras;
 mod evaluate;
+mod fake_camera;
 mod fit_floor;
 pub mod logging;
 mod replay;
 mod segment;
 mod simulate;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use oresight::config::{Config, FloorMode};
 use std::path::{Path, PathBuf};
@@ -47,18 +49,12 @@ pub enum Command {
     Calibrate(calibrate::CalibrateArgs),
     /// Fit the winze floor plane from a recording of the empty winze or of floor marks.
     FitFloor(fit_floor::FitFloorArgs),
-    /// Record frame pairs from the live cameras (not built yet).
-    Record(Passthrough),
-    /// List and check the GigE Vision cameras (not built yet).
-    Cameras(Passthrough),
+    /// Record frame pairs from the live cameras into a recording that replay reads back.
+    Record(cameras::RecordArgs),
+    /// List the GenICam cameras found, or the key features of one.
+    Cameras(cameras::CamerasArgs),
     /// Segment one image with mean-shift: labels and an overlay of region boundaries.
     Segment(segment::SegmentArgs),
-}
-
-#[derive(Args, Debug)]
-pub struct Passthrough {
-    #[arg(trailing_var_arg = true, allow_hyphen_values = true, hide = true)]
-    rest: Vec<String>,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -105,6 +101,8 @@ pub enum SegmenterArg {
 pub struct RunArgs {
     #[command(flatten)]
     pub common: CommonArgs,
+    #[command(flatten)]
+    pub cameras: cameras::CameraOverrides,
 }
 
 pub fn default_config_path() -> PathBuf {
@@ -140,21 +138,17 @@ pub fn load_config(common: &CommonArgs) -> Result<Config> {
 
 pub fn dispatch(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Run(args) => replay::run_daemon(&args.common),
+        Command::Run(args) => replay::run_daemon(&args),
         Command::Replay(args) => replay::replay(&args),
         Command::CheckConfig { file } => check_config(&file),
         Command::Simulate(cmd) => simulate::simulate(cmd),
         Command::Evaluate(args) => evaluate::evaluate(&args),
         Command::Calibrate(args) => calibrate::calibrate(&args),
         Command::FitFloor(args) => fit_floor::fit_floor(&args),
-        Command::Record(_) => not_built("record", "the live-camera work"),
-        Command::Cameras(_) => not_built("cameras", "the live-camera work"),
+        Command::Record(args) => cameras::record(&args),
+        Command::Cameras(args) => cameras::cameras(&args),
         Command::Segment(args) => segment::segment(&args),
     }
-}
-
-fn not_built(name: &str, when: &str) -> Result<()> {
-    bail!("`oresight {name}` is not built yet; it arrives with {when}")
 }
 
 fn check_config(file: &Path) -> Result<()> {

@@ -8,7 +8,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use oresight::classify::ClassifyParams;
 use oresight::config::{Config, SourceKind};
 use oresight::pipeline::{self, Analyser, FloorSource, PipelineOptions};
-use oresight::publish::{JsonLines, LabelDir, OverlayDir, Sink};
+use oresight::publish::{JsonLines, LabelDir, OverlayDir, RecordSink, Sink};
 use oresight::source::{ReplaySource, Source};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -47,14 +47,13 @@ pub(super) fn analyser(cfg: &Config) -> Result<Analyser> {
     ))
 }
 
-fn check_geometry(analyser: &Analyser, source: &ReplaySource, cfg: &Config) -> Result<()> {
+fn check_geometry(analyser: &Analyser, source: &dyn Source, cfg: &Config, what: &str) -> Result<()> {
     let m = source.meta();
     if let Some((w, h)) = analyser.calibration.image_size {
         if (w, h) != (m.rgb.width, m.rgb.height) {
             bail!(
-                "calibration {} is for a {w}x{h} RGB image, but recording {} has {}x{} (rgb.width/rgb.height); pass the matching --calibration",
+                "calibration {} is for a {w}x{h} RGB image, but {what} has {}x{} (rgb.width/rgb.height); pass the matching --calibration",
                 cfg.calibration.display(),
-                source.layout().root.display(),
                 m.rgb.width,
                 m.rgb.height
             );
@@ -63,7 +62,7 @@ fn check_geometry(analyser: &Analyser, source: &ReplaySource, cfg: &Config) -> R
     Ok(())
 }
 
-fn stop_on_signal() -> Arc<AtomicBool> {
+pub(super) fn stop_on_signal() -> Arc<AtomicBool> {
     let stop = Arc::new(AtomicBool::new(false));
     let s = stop.clone();
     if let Err(e) = ctrlc::set_handler(move || s.store(true, Ordering::Relaxed)) {
@@ -108,10 +107,9 @@ fn warn_if_other_rig(analyser: &Analyser, source: &ReplaySource, cfg: &Config) {
 /// different rigs rather than two estimates of one.
 const OTHER_RIG_PX: f64 = 5.0;
 
-fn execute(source: ReplaySource, cfg: &Config, sinks: Vec<Box<dyn Sink>>) -> Result<()> {
+fn execute(source: Box<dyn Source>, cfg: &Config, sinks: Vec<Box<dyn Sink>>, what: &str) -> Result<()> {
     let analyser = analyser(cfg)?;
-    check_geometry(&analyser, &source, cfg)?;
-    warn_if_other_rig(&analyser, &source, cfg);
+    check_geometry(&analyser, source.as_ref(), cfg, what)?;
     let expected = source.expected_frames();
     let bar = if std::io::stderr().is_terminal() {
         let bar = expected.map_or_else(ProgressBar::new_spinner, ProgressBar::new);
@@ -132,7 +130,7 @@ fn execute(source: ReplaySource, cfg: &Config, sinks: Vec<Box<dyn Sink>>) -> Res
         segmenter: pipeline::Segmenter::from_config(&cfg),
     };
     let summary = pipeline::run(
-        Box::new(source),
+        source,
         analyser,
         sinks,
         &opts,
@@ -171,20 +169,26 @@ pub fn replay(args: &ReplayArgs) -> Result<()> {
         let cal = oresight::calib::load_calibration(&cfg.calibration)?;
         sinks.push(Box::new(OverlayDir::create(d, cal.rgb)?));
     }
-    execute(source, &cfg, sinks)
+    warn_if_other_rig(&analyser(&cfg)?, &source, &cfg);
+    let what = format!("recording {}", args.recording.display());
+    execute(Box::new(source), &cfg, sinks, &what)
 }
 
-pub fn run_daemon(common: &CommonArgs) -> Result<()> {
-    let cfg = super::load_config(common)?;
-    let source = match cfg.source.kind {
+pub fn run_daemon(args: &super::RunArgs) -> Result<()> {
+    let mut cfg = super::load_config(&args.common)?;
+    super::cameras::apply_camera_overrides(&mut cfg, &args.cameras)?;
+    let mut camera_stats = None;
+    let (source, what): (Box<dyn Source>, String) = match cfg.source.kind {
         SourceKind::Replay => {
             let path = cfg.source.replay.clone().expect("validated: replay has a path");
-            ReplaySource::open(&path, cfg.source.realtime, cfg.source.loop_forever).with_context(|| format!("source.replay = {}", path.display()))?
+            let s = ReplaySource::open(&path, cfg.source.realtime, cfg.source.loop_forever).with_context(|| format!("source.replay = {}", path.display()))?;
+            (Box::new(s), format!("recording {}", path.display()))
         }
-        SourceKind::Cameras => bail!(
-            "source.kind = \"cameras\": the Aravis camera source is not built yet (libaravis is linked: {}); use kind = \"replay\" meanwhile",
-            oresight::source::aravis_linked()
-        ),
+        SourceKind::Cameras => {
+            let s = oresight::source::CameraSource::start(&cfg.source);
+            camera_stats = Some(s.stats());
+            (Box::new(s), format!("the configured RGB camera ({})", cfg.source.rgb.camera))
+        }
     };
     let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
     if cfg.publish.stdout {
@@ -193,8 +197,15 @@ pub fn run_daemon(common: &CommonArgs) -> Result<()> {
     if let Some(p) = &cfg.publish.results_file {
         sinks.push(Box::new(JsonLines::create(p)?));
     }
+    if let Some(d) = &cfg.publish.recording {
+        sinks.push(Box::new(RecordSink::create(d)?));
+    }
     if sinks.is_empty() {
         tracing::warn!("no publisher configured (publish.stdout = false, no publish.results_file): results go nowhere");
     }
-    execute(source, &cfg, sinks)
+    let outcome = execute(source, &cfg, sinks, &what);
+    if let Some(s) = camera_stats {
+        eprintln!("{}", s.report());
+    }
+    outcome
 }

@@ -17,6 +17,8 @@ pub enum SimulateCommand {
     Scene(SceneArgs),
     /// A calibration recording: a circle-grid board at random poses, seen by both cameras.
     Calibration(CalibrationArgs),
+    /// A GigE Vision camera on a network address, streaming a recording (Aravis' fake camera).
+    Camera(super::fake_camera::FakeCameraArgs),
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -114,6 +116,7 @@ pub fn simulate(cmd: SimulateCommand) -> Result<()> {
     match cmd {
         SimulateCommand::Scene(a) => scene(&a),
         SimulateCommand::Calibration(a) => calibration(&a),
+        SimulateCommand::Camera(a) => super::fake_camera::serve(&a),
     }
 }
 

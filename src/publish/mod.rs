@@ -9,7 +9,9 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 pub mod overlay;
+pub mod record;
 pub use overlay::OverlayDir;
+pub use record::RecordSink;
 
 /// One processed frame pair: its result and its label image.
 #[derive(Clone, Debug)]
@@ -21,8 +23,8 @@ pub struct Processed {
     pub labels: crate::classify::RockLabels,
     /// When the later frame of the pair reached the daemon.
     pub arrived: std::time::Instant,
-    /// The RGB image the result was computed from (for overlays).
-    pub rgb: Option<std::sync::Arc<image::RgbImage>>,
+    /// The frame pair the result was computed from (overlays, recording).
+    pub pair: Option<std::sync::Arc<crate::frame::FramePair>>,
 }
 
 #[derive(Debug, thiserror::Error)]

@@ -92,9 +92,10 @@ impl Sink for OverlayDir {
         format!("overlay directory {}", self.dir.display())
     }
     fn publish(&mut self, frame: &Processed) -> Result<(), PublishError> {
-        let Some(rgb) = &frame.rgb else {
+        let Some(pair) = &frame.pair else {
             return Ok(());
         };
+        let rgb = &pair.rgb.image;
         let img = draw(rgb, frame, &self.intrinsics, 2);
         let path = self.dir.join(format!("{:06}.jpg", frame.result.frame));
         img.save(&path).map_err(|e| PublishError {

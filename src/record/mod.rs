@@ -1,12 +1,18 @@
 //! Writes recordings in the `ore-recording/1` format: frame pairs as the
 //! cameras delivered them, plus truth when the writer knows it (simulator).
-//! Live-camera `record` will use the same writer.
+//! Live-camera `record` and the daemon's `publish.recording` use it too.
 
 use crate::calib::{file::calibration_toml, Calibration};
 use crate::frame::Abcy;
 use crate::recording::{self, FrameEntry, Layout, RecordingMeta, RgbPixelFormat, TruthFrame};
 use image::{GrayImage, ImageBuffer, Luma, RgbImage};
+use std::io::Write;
 use std::path::{Path, PathBuf};
+
+fn write_meta(layout: &Layout, meta: &RecordingMeta) -> Result<(), WriteError> {
+    let text = toml::to_string(meta).map_err(|e| werr(&layout.meta(), e))?;
+    std::fs::write(layout.meta(), text).map_err(|e| werr(&layout.meta(), e))
+}
 
 #[derive(Debug, thiserror::Error)]
 #[error("{path}: cannot write: {msg}")]
@@ -26,6 +32,9 @@ pub struct RecordingWriter {
     layout: Layout,
     meta: RecordingMeta,
     entries: Vec<FrameEntry>,
+    /// `frames.csv`, one line appended per pair, so a recording cut short
+    /// (power loss, SIGKILL) still lists every pair written before.
+    index: std::io::BufWriter<std::fs::File>,
 }
 
 impl RecordingWriter {
@@ -36,13 +45,30 @@ impl RecordingWriter {
             let d = root.join(sub);
             std::fs::create_dir_all(&d).map_err(|e| werr(&d, e))?;
         }
-        let text = toml::to_string(&meta).map_err(|e| werr(&layout.meta(), e))?;
-        std::fs::write(layout.meta(), text).map_err(|e| werr(&layout.meta(), e))?;
+        write_meta(&layout, &meta)?;
+        let csv = layout.frames_csv();
+        let mut index = std::io::BufWriter::new(std::fs::File::create(&csv).map_err(|e| werr(&csv, e))?);
+        index
+            .write_all(recording::frames_csv_text(&[]).as_bytes())
+            .and_then(|_| index.flush())
+            .map_err(|e| werr(&csv, e))?;
         Ok(RecordingWriter {
             layout,
             meta,
             entries: Vec::new(),
+            index,
         })
+    }
+
+    pub fn meta(&self) -> &RecordingMeta {
+        &self.meta
+    }
+
+    /// Replaces `recording.toml` (a camera reconnected and reported anew).
+    pub fn set_meta(&mut self, meta: RecordingMeta) -> Result<(), WriteError> {
+        write_meta(&self.layout, &meta)?;
+        self.meta = meta;
+        Ok(())
     }
 
     pub fn layout(&self) -> &Layout {
@@ -70,8 +96,24 @@ impl RecordingWriter {
         recording::tof_to_image(self.meta.tof.width, self.meta.tof.height, tof)
             .save(&tof_path)
             .map_err(|e| werr(&tof_path, e))?;
+        let csv = self.layout.frames_csv();
+        let line = recording::frames_csv_text(&[entry]);
+        // Only the data line: the header went in at `create`.
+        let line = line.lines().nth(1).map(|l| format!("{l}\n")).unwrap_or_default();
+        self.index
+            .write_all(line.as_bytes())
+            .and_then(|_| self.index.flush())
+            .map_err(|e| werr(&csv, e))?;
         self.entries.push(entry);
         Ok(())
+    }
+
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
     }
 
     /// Writes `truth/NNNNNN.toml` (instances, floor, board pose).
@@ -97,10 +139,65 @@ impl RecordingWriter {
         std::fs::write(&p, calibration_toml(cal)).map_err(|e| werr(&p, e))
     }
 
-    /// Writes `frames.csv`; until then the recording is incomplete.
+    /// Writes `frames.csv` whole (the same lines the pairs appended).
     pub fn finish(self) -> Result<Layout, WriteError> {
+        drop(self.index);
         let p = self.layout.frames_csv();
         std::fs::write(&p, recording::frames_csv_text(&self.entries)).map_err(|e| werr(&p, e))?;
         Ok(self.layout)
+    }
+}
+
+/// Records frame pairs as they come (live `record`, `publish.recording`):
+/// the recording is created with the first pair's metadata, its
+/// `recording.toml` rewritten when a camera reconnects and reports anew,
+/// and indices count from 0 in the order written.
+pub struct PairRecorder {
+    dir: PathBuf,
+    writer: Option<RecordingWriter>,
+}
+
+impl PairRecorder {
+    /// Refuses a directory that already holds a recording: recording over
+    /// one would mix two runs.
+    pub fn new(dir: &Path) -> Result<Self, WriteError> {
+        if Layout::new(dir).meta().exists() {
+            return Err(werr(dir, "already holds a recording; name a new directory"));
+        }
+        Ok(PairRecorder {
+            dir: dir.to_path_buf(),
+            writer: None,
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.writer.as_ref().map_or(0, RecordingWriter::len)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    pub fn write(&mut self, pair: &crate::frame::FramePair) -> Result<(), WriteError> {
+        let writer = match &mut self.writer {
+            Some(w) => {
+                if w.meta() != &*pair.meta {
+                    w.set_meta((*pair.meta).clone())?;
+                }
+                w
+            }
+            None => self.writer.insert(RecordingWriter::create(&self.dir, (*pair.meta).clone())?),
+        };
+        let entry = FrameEntry {
+            index: writer.len() as u64,
+            rgb_ts_ns: pair.rgb.ts_ns,
+            tof_ts_ns: pair.tof.ts_ns,
+        };
+        writer.write_pair(entry, &pair.rgb.image, &pair.tof.raw)
+    }
+
+    /// The recording's layout, or `None` when nothing was written.
+    pub fn finish(self) -> Result<Option<Layout>, WriteError> {
+        self.writer.map(RecordingWriter::finish).transpose()
     }
 }

@@ -17,7 +17,7 @@ pub use rig::Rig;
 pub use world::{SceneParams, World};
 
 use crate::frame::TofScale;
-use crate::recording::{
+use crate::recording::{CameraSettings, 
     RecordingMeta, RgbMeta, RgbPixelFormat, TofMeta, TruthFloor, TruthFrame, TruthInstance,
 };
 
@@ -43,6 +43,7 @@ pub fn recording_meta(
             width: rig::RGB_SIZE.0,
             height: rig::RGB_SIZE.1,
             pixel_format,
+            settings: CameraSettings::default(),
         },
         tof: TofMeta {
             model: "HTP003S-001".into(),
@@ -55,6 +56,9 @@ pub fn recording_meta(
             invalid_raw: s.invalid_raw,
             calib_focal_length_px: None,
             calib_optical_center_px: None,
+            calib_lens_distortion: None,
+            operating_mode: None,
+            settings: CameraSettings::default(),
         },
         board: None,
     }

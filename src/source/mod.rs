@@ -1,25 +1,83 @@
-//! Where frame pairs come from: a recording (replay) now, the Aravis
-//! cameras later. A source hands out pairs one by one; the capture stage in
-//! `pipeline` decides what happens when downstream is busy.
+//! Where frame pairs come from: a recording (replay) or the two GigE
+//! Vision cameras (camera). A source hands out pairs one by one; the
+//! capture stage in `pipeline` decides what happens when downstream is busy.
 
 pub mod bayer;
+pub mod camera;
 pub mod replay;
 
+pub use camera::CameraSource;
 pub use replay::ReplaySource;
 
 use crate::frame::FramePair;
+use crate::recording::RecordingMeta;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 #[derive(Debug, thiserror::Error)]
 pub enum SourceError {
     /// One frame was bad; the source goes on with the next.
     #[error("frame {index}: {msg}")]
     Frame { index: u64, msg: String },
+    /// A camera is gone (or was never found): a change of state, reported
+    /// once; the source keeps retrying and delivers nothing meanwhile.
+    #[error("{camera} lost: {msg}")]
+    CameraLost { camera: String, msg: String },
+}
+
+/// A request to stop, shared between threads; waits on it end within
+/// `Stop::SLICE` of the request.
+#[derive(Clone, Debug, Default)]
+pub struct Stop(Arc<AtomicBool>);
+
+impl Stop {
+    /// How often a wait looks at the flag.
+    pub const SLICE: Duration = Duration::from_millis(20);
+
+    pub fn new() -> Self {
+        Stop::default()
+    }
+
+    /// A stop that follows an existing flag (a signal handler's).
+    pub fn from_flag(flag: Arc<AtomicBool>) -> Self {
+        Stop(flag)
+    }
+
+    pub fn set(&self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
+
+    pub fn is_set(&self) -> bool {
+        self.0.load(Ordering::Relaxed)
+    }
+
+    /// Sleeps `d` unless stopped first; true when stopped.
+    pub fn sleep(&self, d: Duration) -> bool {
+        let until = Instant::now() + d;
+        loop {
+            if self.is_set() {
+                return true;
+            }
+            let now = Instant::now();
+            if now >= until {
+                return false;
+            }
+            std::thread::sleep((until - now).min(Self::SLICE));
+        }
+    }
 }
 
 pub trait Source: Send {
-    /// The next pair, an error for one bad frame (skip it and call again),
-    /// or `None` when the source has ended.
-    fn next_pair(&mut self) -> Option<Result<FramePair, SourceError>>;
+    /// The cameras' geometry and metadata (a recording's `recording.toml`,
+    /// or what the live cameras are configured to and report).
+    fn meta(&self) -> &RecordingMeta;
+
+    /// The next pair, an error for one bad frame (skip it and call again)
+    /// or a lost camera (reported; call again, it keeps retrying), or
+    /// `None` when the source has ended or `stop` was set. A wait inside
+    /// ends within 100 ms of `stop`.
+    fn next_pair(&mut self, stop: &Stop) -> Option<Result<FramePair, SourceError>>;
 
     /// A live source produces frames at its own pace and must never be
     /// blocked: when the pipeline is full, the oldest pending pair is dropped.

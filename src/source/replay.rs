@@ -11,6 +11,8 @@ use std::time::{Duration, Instant};
 pub struct ReplaySource {
     layout: Layout,
     meta: RecordingMeta,
+    /// The same, shared with every pair.
+    shared_meta: std::sync::Arc<RecordingMeta>,
     entries: Vec<FrameEntry>,
     next: usize,
     /// Pace frames by their recorded timestamps.
@@ -37,6 +39,7 @@ impl ReplaySource {
         }
         Ok(ReplaySource {
             layout,
+            shared_meta: std::sync::Arc::new(meta.clone()),
             meta,
             entries,
             next: 0,
@@ -89,22 +92,42 @@ impl ReplaySource {
                 scale: self.meta.tof.scale(),
             },
             arrived: Instant::now(),
+            meta: self.shared_meta.clone(),
         })
     }
 
-    fn wait_for(&mut self, entry: &FrameEntry) {
+    /// Waits until `entry` is due; true when stopped meanwhile. A gap
+    /// longer than `MAX_GAP` in the timestamps (a clock jump, a paused
+    /// recording) is shortened to it, with a warning.
+    fn wait_for(&mut self, entry: &FrameEntry, stop: &super::Stop) -> bool {
         let ts = entry.rgb_ts_ns.max(entry.tof_ts_ns);
         let (start, first) = *self.pace.get_or_insert((Instant::now(), ts));
-        let due = start + Duration::from_nanos(ts.saturating_sub(first));
+        let mut due = start + Duration::from_nanos(ts.saturating_sub(first));
         let now = Instant::now();
-        if due > now {
-            std::thread::sleep(due - now);
+        if due > now + MAX_GAP {
+            tracing::warn!(
+                "frame {}: stamped {:.1} s after the previous pace; waiting {} s instead",
+                entry.index,
+                (due - now).as_secs_f64(),
+                MAX_GAP.as_secs()
+            );
+            // Re-anchor the pace so later frames keep their spacing.
+            self.pace = Some((now + MAX_GAP, ts));
+            due = now + MAX_GAP;
         }
+        due > now && stop.sleep(due - now)
     }
 }
 
+/// The longest wait between two replayed frames.
+const MAX_GAP: Duration = Duration::from_secs(10);
+
 impl super::Source for ReplaySource {
-    fn next_pair(&mut self) -> Option<Result<FramePair, super::SourceError>> {
+    fn meta(&self) -> &RecordingMeta {
+        &self.meta
+    }
+
+    fn next_pair(&mut self, stop: &super::Stop) -> Option<Result<FramePair, super::SourceError>> {
         if self.next >= self.entries.len() {
             if !self.loop_forever {
                 return None;
@@ -128,8 +151,8 @@ impl super::Source for ReplaySource {
         }
         let entry = self.entries[self.next];
         self.next += 1;
-        if self.realtime {
-            self.wait_for(&entry);
+        if self.realtime && self.wait_for(&entry, stop) {
+            return None;
         }
         Some(self.read(&entry).map_err(|e| super::SourceError::Frame {
             index: entry.index,
