@@ -71,8 +71,22 @@ pub fn capture_stage(
     stop: &Stop,
 ) {
     let live = source.is_live();
+    let (latest, mut source_dropped) = (source.holds_latest(), 0);
     while !stop.is_set() {
-        match source.next_pair(stop) {
+        if latest {
+            // The source keeps its newest pair meanwhile: take it only when
+            // segmentation is about to be free, so it waits least.
+            while !tx.is_empty() && !stop.is_set() {
+                std::thread::sleep(Duration::from_millis(1));
+            }
+        }
+        let next = source.next_pair(stop);
+        let d = source.dropped();
+        if d > source_dropped {
+            counters.dropped.fetch_add(d - source_dropped, Ordering::Relaxed);
+            source_dropped = d;
+        }
+        match next {
             None => break,
             Some(Err(e @ SourceError::CameraLost { .. })) => {
                 counters.camera_losses.fetch_add(1, Ordering::Relaxed);
@@ -434,11 +448,15 @@ pub fn run(
     std::thread::scope(|s| {
         let drain = cap_rx.clone();
         let (c, st) = (counters.clone(), Stop::from_flag(stop.clone()));
-        s.spawn(move || capture_stage(source, cap_tx, drain, &c, &st));
+        // Named threads: per-thread CPU in `top -H` and in the benches.
+        let stage = |name: &str| std::thread::Builder::new().name(name.into());
+        stage("capture")
+            .spawn_scoped(s, move || capture_stage(source, cap_tx, drain, &c, &st))
+            .expect("spawn the capture thread");
 
         let c = counters.clone();
         let segmenter = opts.segmenter;
-        s.spawn(move || {
+        stage("segmentation").spawn_scoped(s, move || {
             for pair in cap_rx {
                 match std::panic::catch_unwind(AssertUnwindSafe(|| {
                     pool.install(|| segmenter.run(&pair.rgb.image))
@@ -458,11 +476,11 @@ pub fn run(
                     }
                 }
             }
-        });
+        }).expect("spawn a pipeline thread");
 
         let c = counters.clone();
         let mut analyser = analyser;
-        s.spawn(move || {
+        stage("analysis").spawn_scoped(s, move || {
             for (pair, seg) in seg_rx {
                 match std::panic::catch_unwind(AssertUnwindSafe(|| analyser.process(&pair, &seg))) {
                     Ok(mut out) => {
@@ -477,7 +495,7 @@ pub fn run(
                     }
                 }
             }
-        });
+        }).expect("spawn a pipeline thread");
 
         // The publisher runs on this thread.
         for mut out in out_rx {

@@ -121,6 +121,73 @@ fn replay_source_waits_and_loses_nothing() {
     assert_eq!(got, 60);
 }
 
+/// A live source that keeps its newest pair, like the camera source: every
+/// call stands for one decode; pairs that "arrived" between calls (one per
+/// millisecond) are counted as its own drops.
+struct Newest {
+    decoded: Arc<std::sync::atomic::AtomicU64>,
+    dropped: u64,
+    last: Instant,
+    left: u64,
+}
+
+impl Source for Newest {
+    fn meta(&self) -> &RecordingMeta {
+        burst_meta()
+    }
+
+    fn next_pair(&mut self, stop: &Stop) -> Option<Result<FramePair, SourceError>> {
+        if self.left == 0 {
+            return None;
+        }
+        self.left -= 1;
+        let arrived = self.last.elapsed().as_millis() as u64;
+        self.dropped += arrived.saturating_sub(1);
+        self.last = Instant::now();
+        self.decoded.fetch_add(1, Ordering::Relaxed);
+        let mut b = Burst { left: 1, next: 0, live: true };
+        b.next_pair(stop)
+    }
+    fn is_live(&self) -> bool {
+        true
+    }
+    fn holds_latest(&self) -> bool {
+        true
+    }
+    fn dropped(&self) -> u64 {
+        self.dropped
+    }
+}
+
+#[test]
+fn a_source_keeping_its_newest_pair_is_asked_only_when_there_is_room() {
+    let (tx, rx) = bounded(2);
+    let drain = rx.clone();
+    let counters = Counters::default();
+    let decoded = Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let consumer = std::thread::spawn(move || {
+        let mut got = 0u64;
+        for _ in rx {
+            std::thread::sleep(Duration::from_millis(20));
+            got += 1;
+        }
+        got
+    });
+    let source = Newest {
+        decoded: decoded.clone(),
+        dropped: 0,
+        last: Instant::now(),
+        left: 15,
+    };
+    capture_stage(Box::new(source), tx, drain, &counters, &Stop::new());
+    let got = consumer.join().unwrap();
+    // Asked only when the queue was empty: nothing it decoded was dropped
+    // at the queue, and what it replaced meanwhile is counted as dropped.
+    assert_eq!(got, 15, "every pair decoded was consumed");
+    assert_eq!(decoded.load(Ordering::Relaxed), 15);
+    assert!(counters.dropped.load(Ordering::Relaxed) >= 14 * 15, "the source's own drops are counted: {}", counters.dropped.load(Ordering::Relaxed));
+}
+
 #[test]
 fn drop_policy_keeps_the_newest_pairs() {
     let (tx, rx) = bounded::<u32>(2);

@@ -432,3 +432,22 @@ fn an_absent_camera_is_retried_and_sigterm_is_answered_meanwhile() {
         assert!(status.success(), "{err}");
     });
 }
+
+#[test]
+fn a_camera_that_is_not_the_configured_model_is_refused_by_name() {
+    isolated("a_camera_that_is_not_the_configured_model_is_refused_by_name", || {
+        let _f = fakes();
+        let dir = tempfile::tempdir().unwrap();
+        let live = dir.path().join("live.jsonl");
+        let cfg = camera_config(dir.path(), "host", &format!("results_file = \"{}\"", live.display()));
+        // The ToF address given as the RGB camera: a Helios2 is no Triton.
+        let text = std::fs::read_to_string(&cfg).unwrap().replacen("camera = \"127.0.0.1\"", "camera = \"127.0.0.2\"", 1);
+        std::fs::write(&cfg, text).unwrap();
+        let d = Proc::spawn(&["run", "--config", cfg.to_str().unwrap()]);
+        let want = "rgb camera 127.0.0.2: DeviceModelName: the camera reports HTP003S-001, expected a model starting with \\\"TRI\\\"";
+        assert!(d.wait_for_stderr(want, Duration::from_secs(20)), "{}", d.stderr());
+        let (status, _, err) = d.terminate();
+        assert!(status.success(), "{err}");
+        assert!(results(&live).is_empty(), "nothing published without a Triton");
+    });
+}

@@ -643,3 +643,28 @@ fn grizzly_aperture_gives_every_rock_its_verdict() {
         }
     }
 }
+
+#[test]
+fn a_realtime_replay_waiting_out_a_long_gap_stops_when_asked() {
+    use oresight::source::{Source, Stop};
+    // Frame 1 stamped a day after frame 0: the wait is capped, and a stop
+    // ends it (a daemon must answer SIGTERM whatever the timestamps say).
+    let tmp = tempfile::tempdir().unwrap();
+    let rec = tmp.path().join("gap");
+    for sub in ["rgb", "tof"] {
+        std::fs::create_dir_all(rec.join(sub)).unwrap();
+        for i in 0..2 {
+            std::fs::copy(sim_recording().join(format!("{sub}/{i:06}.png")), rec.join(format!("{sub}/{i:06}.png"))).unwrap();
+        }
+    }
+    std::fs::copy(sim_recording().join("recording.toml"), rec.join("recording.toml")).unwrap();
+    std::fs::write(rec.join("frames.csv"), "index,rgb_ts_ns,tof_ts_ns\n0,0,0\n1,86400000000000,86400000000000\n").unwrap();
+    let mut src = oresight::source::ReplaySource::open(&rec, true, false).unwrap();
+    let stop = Stop::new();
+    src.next_pair(&stop).unwrap().unwrap();
+    let s = stop.clone();
+    let waiter = std::thread::spawn(move || src.next_pair(&s).is_none());
+    std::thread::sleep(std::time::Duration::from_millis(50));
+    stop.set();
+    assert!(waiter.join().unwrap(), "the stopped wait returns no pair");
+}

@@ -84,6 +84,19 @@ pub trait Source: Send {
     /// A source that is not live waits, so no frame is lost.
     fn is_live(&self) -> bool;
 
+    /// A live source that keeps only its newest pair while the pipeline is
+    /// busy (replacing, and counting, older ones): the capture stage asks it
+    /// for a pair only when there is room downstream, so no stale pair is
+    /// decoded. A source that is not live, or paces itself (replay), does not.
+    fn holds_latest(&self) -> bool {
+        false
+    }
+
+    /// Pairs the source itself dropped so far (see `holds_latest`).
+    fn dropped(&self) -> u64 {
+        0
+    }
+
     /// How many pairs the source will produce, when known (progress bars).
     fn expected_frames(&self) -> Option<u64> {
         None
@@ -95,4 +108,20 @@ pub trait Source: Send {
 pub fn aravis_linked() -> String {
     use aravis::glib::prelude::StaticType;
     aravis::Camera::static_type().name().to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_long_sleep_ends_when_stopped_from_another_thread() {
+        let stop = Stop::new();
+        let s = stop.clone();
+        let sleeper = std::thread::spawn(move || s.sleep(Duration::from_secs(3600)));
+        std::thread::sleep(Duration::from_millis(30));
+        stop.set();
+        assert!(sleeper.join().unwrap(), "stopped, not elapsed");
+        assert!(!Stop::new().sleep(Duration::from_millis(1)), "an unstopped sleep elapses");
+    }
 }

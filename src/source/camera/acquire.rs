@@ -62,6 +62,8 @@ pub struct CameraStats {
     /// Failed attempts to open or configure it.
     pub failed_attempts: AtomicU64,
     pub losses: AtomicU64,
+    /// Time spent streaming, milliseconds (frames / this = the camera's rate).
+    pub streamed_ms: AtomicU64,
 }
 
 /// Capped exponential backoff between attempts.
@@ -102,6 +104,7 @@ pub struct StreamCounts {
     underruns: u64,
     missing: u64,
     resent: u64,
+    streamed_ms: u64,
 }
 
 impl StreamCounts {
@@ -111,6 +114,7 @@ impl StreamCounts {
             underruns: self.underruns + o.underruns,
             missing: self.missing + o.missing,
             resent: self.resent + o.resent,
+            streamed_ms: self.streamed_ms + o.streamed_ms,
         }
     }
 }
@@ -192,7 +196,8 @@ impl CameraThread {
         let _ = self.tx.send(CameraEvent::Up(role, Box::new(dev.info.clone())));
         let gv = stream.clone().downcast::<aravis::GvStream>().ok();
         let mut ids = FrameIdTracker::default();
-        let mut last_frame = Instant::now();
+        let started = Instant::now();
+        let mut last_frame = started;
         let mut last_stats = Instant::now();
         let ended = loop {
             if self.stop.is_set() {
@@ -219,6 +224,9 @@ impl CameraThread {
                 stream.push_buffer(buf);
                 match frame {
                     Some(f) if f.data.len() as u64 == dev.info.payload => {
+                        if ids.last().is_none() {
+                            tracing::debug!("{} camera: first frame {} ms after the stream started", role.name(), started.elapsed().as_millis());
+                        }
                         last_frame = Instant::now();
                         let missed = ids.observe(f.frame_id);
                         self.stats.lost_frames.fetch_add(missed, Ordering::Relaxed);
@@ -239,11 +247,11 @@ impl CameraThread {
                 break Ended::Lost(format!("no frame for {} ms", last_frame.elapsed().as_millis()));
             }
             if last_stats.elapsed() > Duration::from_millis(500) {
-                self.read_counts(&stream, gv.as_ref());
+                self.read_counts(&stream, gv.as_ref(), started);
                 last_stats = Instant::now();
             }
         };
-        let last = self.read_counts(&stream, gv.as_ref());
+        let last = self.read_counts(&stream, gv.as_ref(), started);
         self.done = self.done.add(last);
         self.stats.streaming.store(false, Ordering::Relaxed);
         match &ended {
@@ -265,11 +273,13 @@ impl CameraThread {
 
     /// Reads Aravis' counters of this stream (each new stream counts from
     /// 0) and stores them on top of the finished streams' totals.
-    fn read_counts(&self, stream: &aravis::Stream, gv: Option<&aravis::GvStream>) -> StreamCounts {
+    fn read_counts(&self, stream: &aravis::Stream, gv: Option<&aravis::GvStream>, started: Instant) -> StreamCounts {
         let (_, failures, underruns) = stream.statistics();
         let (resent, missing) = gv.map(|g| g.statistics()).unwrap_or((0, 0));
-        let now = StreamCounts { failures, underruns, missing, resent };
+        let streamed_ms = started.elapsed().as_millis() as u64;
+        let now = StreamCounts { failures, underruns, missing, resent, streamed_ms };
         let (s, d) = (&self.stats, &self.done);
+        s.streamed_ms.store(d.streamed_ms + now.streamed_ms, Ordering::Relaxed);
         s.underruns.store(d.underruns + now.underruns, Ordering::Relaxed);
         s.missing_packets.store(d.missing + now.missing, Ordering::Relaxed);
         s.resent_packets.store(d.resent + now.resent, Ordering::Relaxed);

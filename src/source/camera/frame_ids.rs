@@ -32,6 +32,11 @@ impl FrameIdTracker {
         missed
     }
 
+    /// The id of the last frame seen, if any.
+    pub fn last(&self) -> Option<u64> {
+        self.last
+    }
+
     /// Forget the last id (after a reconnection the camera counts anew).
     pub fn reset(&mut self) {
         self.last = None;

@@ -1,8 +1,10 @@
 //! The live source: the Triton and the Helios2 over GigE Vision (Aravis).
 //! One acquisition thread per camera (`acquire`) streams, recovers and
-//! counts; this side pairs their frames by time (`pairing`), decodes each
-//! pair into a `FramePair` (demosaicing BayerRG8 on the host) and reports a
-//! lost camera once, publishing nothing until both cameras stream again.
+//! counts; a pairing thread pairs their frames by time (`pairing`) and keeps
+//! only the newest pair; `next_pair` decodes that one into a `FramePair`
+//! (demosaicing BayerRG8 on the host). A pair replaced before it was taken
+//! is counted as dropped: stale pairs are never decoded. A lost camera is
+//! reported once, and nothing is published until both cameras stream again.
 
 pub mod acquire;
 pub mod device;
@@ -19,7 +21,7 @@ use crate::recording::{self, RecordingMeta, RgbMeta, RgbPixelFormat, TofMeta};
 use crossbeam_channel::{bounded, Receiver, RecvTimeoutError};
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Condvar, Mutex};
 use std::time::Duration;
 
 /// Counters of the live source, readable while the daemon runs.
@@ -37,8 +39,9 @@ impl SourceStats {
     pub fn report(&self) -> String {
         let c = |name: &str, s: &CameraStats| {
             let l = |a: &AtomicU64| a.load(Ordering::Relaxed);
+            let fps = l(&s.frames) as f64 / (l(&s.streamed_ms) as f64 / 1000.0).max(1e-3);
             format!(
-                "{name} camera: {} frames, {} lost (frame ids), {} incomplete, {} underruns, {} missing and {} resent packets, {} dropped (pairing busy); connected {} time(s), {} failed attempt(s), lost {} time(s)",
+                "{name} camera: {} frames ({fps:.1}/s while streaming), {} lost (frame ids), {} incomplete, {} underruns, {} missing and {} resent packets, {} dropped (pairing busy); connected {} time(s), {} failed attempt(s), lost {} time(s)",
                 l(&s.frames), l(&s.lost_frames), l(&s.failed_buffers), l(&s.underruns), l(&s.missing_packets), l(&s.resent_packets), l(&s.dropped), l(&s.connects), l(&s.failed_attempts), l(&s.losses)
             )
         };
@@ -67,34 +70,167 @@ pub enum Clock {
     Host,
 }
 
-/// Frames queued between a camera thread and the pairing side.
+/// Frames queued between a camera thread and the pairing thread.
 const EVENT_QUEUE: usize = 8;
 /// Frames of one camera waiting for a partner.
 const MAX_PENDING: usize = 4;
-
-pub struct CameraSource {
-    meta: RecordingMeta,
-    /// The same, shared with every pair; replaced when a camera reconnects.
-    shared_meta: Arc<RecordingMeta>,
-    settings: [CameraSettings; 2],
-    link: LinkConfig,
-    rx: Receiver<CameraEvent>,
-    threads: Vec<std::thread::JoinHandle<()>>,
-    own_stop: Stop,
-    stats: Arc<SourceStats>,
-    pairer: Pairer<RawFrame, RawFrame>,
-    up: [Option<DeviceInfo>; 2],
-    clock: Clock,
-    ready: VecDeque<Matched<RawFrame, RawFrame>>,
-    sequence: u64,
-    warned_zero_ts: bool,
-}
 
 fn slot(role: CameraRole) -> usize {
     match role {
         CameraRole::Rgb => 0,
         CameraRole::Tof => 1,
     }
+}
+
+/// What the pairing thread hands to `next_pair`.
+#[derive(Default)]
+struct Handover {
+    /// Lost cameras, in order: never dropped.
+    lost: VecDeque<SourceError>,
+    /// The newest pair not yet taken, with the metadata it was taken under.
+    pair: Option<(Matched<RawFrame, RawFrame>, Arc<RecordingMeta>)>,
+    /// Pairs replaced before anyone took them.
+    dropped: u64,
+}
+
+#[derive(Default)]
+struct Latest {
+    handover: Mutex<Handover>,
+    ready: Condvar,
+}
+
+impl Latest {
+    fn lock(&self) -> std::sync::MutexGuard<'_, Handover> {
+        self.handover.lock().unwrap_or_else(|p| p.into_inner())
+    }
+}
+
+/// The pairing thread's state: which cameras stream, their metadata, the
+/// clock, and the frames waiting for a partner.
+struct PairingSide {
+    settings: [CameraSettings; 2],
+    link: LinkConfig,
+    meta: RecordingMeta,
+    shared_meta: Arc<RecordingMeta>,
+    pairer: Pairer<RawFrame, RawFrame>,
+    up: [Option<DeviceInfo>; 2],
+    clock: Clock,
+    warned_zero_ts: bool,
+    stats: Arc<SourceStats>,
+    latest: Arc<Latest>,
+}
+
+impl PairingSide {
+    fn run(mut self, rx: Receiver<CameraEvent>, stop: Stop) {
+        while !stop.is_set() {
+            match rx.recv_timeout(Stop::SLICE) {
+                Ok(CameraEvent::Up(role, info)) => self.on_up(role, *info),
+                Ok(CameraEvent::Frame(role, f)) => self.on_frame(role, f),
+                Ok(CameraEvent::Lost(role, why)) => self.on_lost(role, why),
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => break,
+            }
+        }
+    }
+
+    fn on_lost(&mut self, role: CameraRole, why: String) {
+        self.up[slot(role)] = None;
+        // Nothing that was waiting may pair with what comes after.
+        self.pairer.clear();
+        let mut h = self.latest.lock();
+        h.pair = None;
+        h.lost.push_back(SourceError::CameraLost {
+            camera: format!("{} camera {}", role.name(), self.settings[slot(role)].camera),
+            msg: why,
+        });
+        self.latest.ready.notify_all();
+    }
+
+    fn on_up(&mut self, role: CameraRole, info: DeviceInfo) {
+        match role {
+            CameraRole::Rgb => {
+                self.meta.rgb.model = info.model.clone();
+                self.meta.rgb.serial = info.serial.clone();
+            }
+            CameraRole::Tof => {
+                let m = &mut self.meta.tof;
+                m.model = info.model.clone();
+                m.serial = info.serial.clone();
+                if let Some(t) = &info.tof {
+                    m.scale_mm = t.scale_mm;
+                    m.offset_mm = t.offset_mm;
+                    m.invalid_raw = t.invalid_raw;
+                    m.calib_focal_length_px = t.focal_length_px;
+                    m.calib_optical_center_px = t.optical_center_px;
+                    m.calib_lens_distortion = t.lens_distortion;
+                    m.operating_mode = t.operating_mode.clone();
+                }
+            }
+        }
+        self.up[slot(role)] = Some(info);
+        if let [Some(r), Some(t)] = &self.up {
+            self.clock = choose_clock(self.link.timestamps, r.ptp_status.as_deref(), t.ptp_status.as_deref());
+            let name = match self.clock {
+                Clock::Camera => "camera",
+                Clock::Host => "host",
+            };
+            self.meta.rgb.settings.timestamps = Some(name.into());
+            self.meta.tof.settings.timestamps = Some(name.into());
+            tracing::info!(
+                "both cameras streaming (PtpStatus rgb {}, tof {}); pairing by {name} timestamps within {} ms",
+                r.ptp_status.as_deref().unwrap_or("n/a"),
+                t.ptp_status.as_deref().unwrap_or("n/a"),
+                self.link.pair_tolerance_ms
+            );
+        }
+        self.shared_meta = Arc::new(self.meta.clone());
+    }
+
+    /// The timestamp a frame is paired by.
+    fn stamp(&mut self, f: &RawFrame) -> u64 {
+        if self.clock == Clock::Camera {
+            if f.camera_ts_ns != 0 {
+                return f.camera_ts_ns;
+            }
+            if !self.warned_zero_ts {
+                self.warned_zero_ts = true;
+                tracing::warn!("a camera sent timestamp 0; pairing such frames by host arrival time");
+            }
+        }
+        f.host_ts_ns
+    }
+
+    fn on_frame(&mut self, role: CameraRole, f: RawFrame) {
+        if self.up.iter().any(Option::is_none) {
+            // The other camera is lost: nothing to pair with, nothing stale kept.
+            return;
+        }
+        let stamped = Stamped { ts_ns: self.stamp(&f), item: f };
+        let matched = match role {
+            CameraRole::Rgb => self.pairer.push_rgb(stamped),
+            CameraRole::Tof => self.pairer.push_tof(stamped),
+        };
+        self.stats.paired.fetch_add(matched.len() as u64, Ordering::Relaxed);
+        self.stats.unmatched_rgb.store(self.pairer.unmatched_rgb, Ordering::Relaxed);
+        self.stats.unmatched_tof.store(self.pairer.unmatched_tof, Ordering::Relaxed);
+        if let Some(newest) = matched.into_iter().last() {
+            let mut h = self.latest.lock();
+            if h.pair.replace((newest, self.shared_meta.clone())).is_some() {
+                h.dropped += 1;
+            }
+            self.latest.ready.notify_all();
+        }
+    }
+}
+
+pub struct CameraSource {
+    /// The metadata of the last pair handed out (the configured cameras' until then).
+    meta: RecordingMeta,
+    latest: Arc<Latest>,
+    threads: Vec<std::thread::JoinHandle<()>>,
+    own_stop: Stop,
+    stats: Arc<SourceStats>,
+    sequence: u64,
 }
 
 /// The recording metadata the configured cameras will produce; camera
@@ -152,15 +288,15 @@ fn configured_meta(rgb: &CameraSettings, tof: &CameraSettings) -> RecordingMeta 
 }
 
 impl CameraSource {
-    /// Starts both acquisition threads. Never fails on an absent camera:
-    /// it is retried (and reported) until it comes.
+    /// Starts both acquisition threads and the pairing thread. Never fails
+    /// on an absent camera: it is retried (and reported) until it comes.
     pub fn start(cfg: &SourceConfig) -> CameraSource {
         let settings = [cfg.rgb.resolve(CameraRole::Rgb), cfg.tof.resolve(CameraRole::Tof)];
         let (tx, rx) = bounded(EVENT_QUEUE);
         let own_stop = Stop::new();
         let stats = Arc::new(SourceStats::default());
         let link = cfg.link.clone();
-        let threads = settings
+        let mut threads: Vec<_> = settings
             .iter()
             .map(|s| {
                 let t = CameraThread {
@@ -186,21 +322,33 @@ impl CameraSource {
             })
             .collect();
         let meta = configured_meta(&settings[0], &settings[1]);
-        CameraSource {
+        let latest = Arc::new(Latest::default());
+        let side = PairingSide {
             shared_meta: Arc::new(meta.clone()),
-            meta,
+            meta: meta.clone(),
             pairer: Pairer::new((link.pair_tolerance_ms * 1e6) as u64, MAX_PENDING),
             settings,
             link,
-            rx,
+            up: [None, None],
+            clock: Clock::Host,
+            warned_zero_ts: false,
+            stats: stats.clone(),
+            latest: latest.clone(),
+        };
+        let stop = own_stop.clone();
+        threads.push(
+            std::thread::Builder::new()
+                .name("pairing".into())
+                .spawn(move || side.run(rx, stop))
+                .expect("spawn the pairing thread"),
+        );
+        CameraSource {
+            meta,
+            latest,
             threads,
             own_stop,
             stats,
-            up: [None, None],
-            clock: Clock::Host,
-            ready: VecDeque::new(),
             sequence: 0,
-            warned_zero_ts: false,
         }
     }
 
@@ -208,94 +356,22 @@ impl CameraSource {
         self.stats.clone()
     }
 
-    /// The clock pairs are made by now.
-    pub fn clock(&self) -> Clock {
-        self.clock
-    }
-
-    fn camera_name(&self, role: CameraRole) -> String {
-        format!("{} camera {}", role.name(), self.settings[slot(role)].camera)
-    }
-
-    fn on_up(&mut self, role: CameraRole, info: DeviceInfo) {
-        match role {
-            CameraRole::Rgb => {
-                self.meta.rgb.model = info.model.clone();
-                self.meta.rgb.serial = info.serial.clone();
-            }
-            CameraRole::Tof => {
-                let m = &mut self.meta.tof;
-                m.model = info.model.clone();
-                m.serial = info.serial.clone();
-                if let Some(t) = &info.tof {
-                    m.scale_mm = t.scale_mm;
-                    m.offset_mm = t.offset_mm;
-                    m.invalid_raw = t.invalid_raw;
-                    m.calib_focal_length_px = t.focal_length_px;
-                    m.calib_optical_center_px = t.optical_center_px;
-                    m.calib_lens_distortion = t.lens_distortion;
-                    m.operating_mode = t.operating_mode.clone();
-                }
-            }
-        }
-        self.up[slot(role)] = Some(info);
-        self.shared_meta = Arc::new(self.meta.clone());
-        if let [Some(r), Some(t)] = &self.up {
-            self.clock = choose_clock(self.link.timestamps, r.ptp_status.as_deref(), t.ptp_status.as_deref());
-            let name = match self.clock {
-                Clock::Camera => "camera",
-                Clock::Host => "host",
-            };
-            self.meta.rgb.settings.timestamps = Some(name.into());
-            self.meta.tof.settings.timestamps = Some(name.into());
-            self.shared_meta = Arc::new(self.meta.clone());
-            tracing::info!("both cameras streaming; pairing by {name} timestamps within {} ms", self.link.pair_tolerance_ms);
-        }
-    }
-
-    /// The timestamp a frame is paired by.
-    fn stamp(&mut self, f: &RawFrame) -> u64 {
-        if self.clock == Clock::Camera {
-            if f.camera_ts_ns != 0 {
-                return f.camera_ts_ns;
-            }
-            if !self.warned_zero_ts {
-                self.warned_zero_ts = true;
-                tracing::warn!("a camera sent timestamp 0; pairing such frames by host arrival time");
-            }
-        }
-        f.host_ts_ns
-    }
-
-    fn on_frame(&mut self, role: CameraRole, f: RawFrame) {
-        if self.up.iter().any(Option::is_none) {
-            // The other camera is lost: nothing to pair with, nothing stale kept.
-            return;
-        }
-        let stamped = Stamped { ts_ns: self.stamp(&f), item: f };
-        let matched = match role {
-            CameraRole::Rgb => self.pairer.push_rgb(stamped),
-            CameraRole::Tof => self.pairer.push_tof(stamped),
-        };
-        self.stats.paired.fetch_add(matched.len() as u64, Ordering::Relaxed);
-        self.stats.unmatched_rgb.store(self.pairer.unmatched_rgb, Ordering::Relaxed);
-        self.stats.unmatched_tof.store(self.pairer.unmatched_tof, Ordering::Relaxed);
-        self.ready.extend(matched);
-    }
-
-    fn decode(&mut self, m: Matched<RawFrame, RawFrame>) -> Result<FramePair, SourceError> {
+    fn decode(&mut self, m: Matched<RawFrame, RawFrame>, meta: Arc<RecordingMeta>) -> Result<FramePair, SourceError> {
         let index = self.sequence;
         self.sequence += 1;
+        if *meta != self.meta {
+            self.meta = (*meta).clone();
+        }
         let bad = |msg: String| SourceError::Frame { index, msg };
         let (r, t) = (&m.rgb.item, &m.tof.item);
-        let (w, h) = (self.meta.rgb.width, self.meta.rgb.height);
-        if (r.width, r.height) != (w, h) || (t.width, t.height) != (self.meta.tof.width, self.meta.tof.height) {
+        let (w, h) = (meta.rgb.width, meta.rgb.height);
+        if (r.width, r.height) != (w, h) || (t.width, t.height) != (meta.tof.width, meta.tof.height) {
             return Err(bad(format!(
                 "frames of {}x{} and {}x{}, configured {w}x{h} and {}x{}",
-                r.width, r.height, t.width, t.height, self.meta.tof.width, self.meta.tof.height
+                r.width, r.height, t.width, t.height, meta.tof.width, meta.tof.height
             )));
         }
-        let image = decode_rgb(self.meta.rgb.pixel_format, w, h, &r.data)
+        let image = decode_rgb(meta.rgb.pixel_format, w, h, &r.data)
             .ok_or_else(|| bad(format!("RGB frame {} has {} bytes", r.frame_id, r.data.len())))?;
         let raw = decode_abcy16(&t.data)
             .filter(|v| v.len() == (t.width * t.height) as usize)
@@ -313,10 +389,10 @@ impl CameraSource {
                 width: t.width,
                 height: t.height,
                 raw,
-                scale: self.meta.tof.scale(),
+                scale: meta.tof.scale(),
             },
             arrived: r.arrived.max(t.arrived),
-            meta: self.shared_meta.clone(),
+            meta,
         })
     }
 }
@@ -370,34 +446,37 @@ impl super::Source for CameraSource {
     }
 
     fn next_pair(&mut self, stop: &Stop) -> Option<Result<FramePair, SourceError>> {
+        let mut h = self.latest.lock();
         loop {
             if stop.is_set() {
                 return None;
             }
-            if let Some(m) = self.ready.pop_front() {
-                return Some(self.decode(m));
+            if let Some(e) = h.lost.pop_front() {
+                return Some(Err(e));
             }
-            match self.rx.recv_timeout(Stop::SLICE * 2) {
-                Ok(CameraEvent::Up(role, info)) => self.on_up(role, *info),
-                Ok(CameraEvent::Frame(role, f)) => self.on_frame(role, f),
-                Ok(CameraEvent::Lost(role, why)) => {
-                    self.up[slot(role)] = None;
-                    // Nothing that was waiting may pair with what comes after.
-                    self.pairer.clear();
-                    self.ready.clear();
-                    return Some(Err(SourceError::CameraLost {
-                        camera: self.camera_name(role),
-                        msg: why,
-                    }));
-                }
-                Err(RecvTimeoutError::Timeout) => {}
-                Err(RecvTimeoutError::Disconnected) => return None,
+            if let Some((m, meta)) = h.pair.take() {
+                drop(h);
+                return Some(self.decode(m, meta));
             }
+            h = self
+                .latest
+                .ready
+                .wait_timeout(h, Stop::SLICE)
+                .unwrap_or_else(|p| p.into_inner())
+                .0;
         }
     }
 
     fn is_live(&self) -> bool {
         true
+    }
+
+    fn holds_latest(&self) -> bool {
+        true
+    }
+
+    fn dropped(&self) -> u64 {
+        self.latest.lock().dropped
     }
 }
 
@@ -409,8 +488,6 @@ impl Drop for CameraSource {
         let deadline = std::time::Instant::now() + Duration::from_secs(2);
         for t in self.threads.drain(..) {
             while !t.is_finished() && std::time::Instant::now() < deadline {
-                // Keep the threads' sends from blocking while they wind down.
-                while self.rx.try_recv().is_ok() {}
                 std::thread::sleep(Duration::from_millis(10));
             }
             if t.is_finished() {
