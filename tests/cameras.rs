@@ -294,6 +294,24 @@ fn record_then_replay_is_byte_exact() {
             .unwrap();
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         assert_eq!(results(&res).len(), 4);
+        // RGB8 from the same Triton: what the host would have demosaiced.
+        let text = std::fs::read_to_string(&cfg).unwrap().replace("[source.rgb]\n", "[source.rgb]\npixel_format = \"RGB8\"\n");
+        std::fs::write(&cfg, text).unwrap();
+        let rec8 = dir.path().join("rec8");
+        let out = Command::new(BIN)
+            .args(["record", "--out", rec8.to_str().unwrap(), "--frames", "2", "--config", cfg.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let meta = oresight::recording::read_meta(&oresight::recording::Layout::new(recording())).unwrap();
+        let served: Vec<Vec<u8>> = (0..3)
+            .map(|i| oresight::recording::read_rgb_png(&recording().join(format!("rgb/{i:06}.png")), &meta.rgb).unwrap().into_raw())
+            .collect();
+        for i in 0..2 {
+            let got = image::open(rec8.join(format!("rgb/{i:06}.png"))).unwrap();
+            assert!(matches!(got, image::DynamicImage::ImageRgb8(_)), "an RGB8 recording holds 3-channel PNGs");
+            assert!(served.contains(&got.into_bytes()), "RGB8 frame {i} is none of the served frames");
+        }
     });
 }
 
