@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    #[error("config {path}: cannot read: {source}")]
+    #[error("config {path}: cannot read")]
     Io {
         path: PathBuf,
         source: std::io::Error,
@@ -142,6 +142,17 @@ pub struct SegmentConfig {
     /// Regions smaller than this (pixels) merge into their closest neighbour.
     pub min_region: u32,
     pub mode: SegmentMode,
+}
+
+impl SegmentConfig {
+    /// The `[segment]` ranges, also applied to `oresight segment`'s flags
+    /// (an `--hs` of 20000 takes 19 GB).
+    pub fn validate(&self, path: &Path) -> Result<(), ConfigError> {
+        let c = Checker { path };
+        c.range("segment.hs", self.hs, 0.5, 64.0)?;
+        c.range("segment.hr", self.hr, 0.5, 100.0)?;
+        c.range("segment.min_region", self.min_region, 1, 1_000_000)
+    }
 }
 
 impl Default for SegmentConfig {
@@ -401,7 +412,7 @@ impl Config {
     }
 
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+        let text = crate::textfile::read_bounded(path, crate::textfile::MAX_TOML_BYTES).map_err(|source| ConfigError::Io {
             path: path.to_path_buf(),
             source,
         })?;
@@ -445,9 +456,7 @@ impl Config {
             0,
             256,
         )?;
-        c.range("segment.hs", self.segment.hs, 0.5, 64.0)?;
-        c.range("segment.hr", self.segment.hr, 0.5, 100.0)?;
-        c.range("segment.min_region", self.segment.min_region, 1, 1_000_000)?;
+        self.segment.validate(path)?;
         c.range("edges.gradient_window", self.edges.gradient_window, 1, 5)?;
         c.range("edges.t_c", self.edges.t_c, 0.0, 1.0)?;
         for (keys, curve) in [
@@ -482,18 +491,24 @@ impl Config {
         let f = &self.floor;
         c.range("floor.ransac_threshold_m", f.ransac_threshold_m, 0.001, 0.5)?;
         c.range("floor.ransac_iterations", f.ransac_iterations, 10, 100_000)?;
+        if let Some(n) = f.normal {
+            let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+            // Written so that NaN fails it too.
+            if !(n.iter().all(|v| v.is_finite()) && (len - 1.0).abs() <= 1e-3) {
+                return Err(c.fail("floor.normal", format!("{n:?}"), "must be a unit vector of finite numbers"));
+            }
+        }
+        if let Some(d) = f.d_m {
+            c.range("floor.d_m", d, 0.1, 50.0)?;
+        }
         if f.mode == FloorMode::Fixed {
-            let n = f.normal.ok_or_else(|| {
+            f.normal.ok_or_else(|| {
                 c.fail(
                     "floor.normal",
                     "(missing)".into(),
                     "mode = \"fixed\" needs a normal",
                 )
             })?;
-            let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
-            if (len - 1.0).abs() > 1e-3 {
-                return Err(c.fail("floor.normal", format!("{n:?}"), "must be a unit vector"));
-            }
             let d = f.d_m.ok_or_else(|| {
                 c.fail(
                     "floor.d_m",

@@ -14,14 +14,14 @@ pub const FORMAT: &str = "ore-recording/1";
 
 #[derive(Debug, thiserror::Error)]
 pub enum RecordingError {
-    #[error("{path}: cannot read: {source}")]
+    #[error("{path}: cannot read")]
     Io {
         path: PathBuf,
         source: std::io::Error,
     },
     #[error("{path}: {msg}")]
     Invalid { path: PathBuf, msg: String },
-    #[error("{path}: not a valid PNG: {source}")]
+    #[error("{path}: not a valid PNG")]
     Png {
         path: PathBuf,
         source: image::ImageError,
@@ -216,7 +216,12 @@ impl Layout {
 }
 
 fn read_text(path: &Path) -> Result<String, RecordingError> {
-    std::fs::read_to_string(path).map_err(|source| RecordingError::Io {
+    let max = if path.extension().is_some_and(|e| e == "csv") {
+        crate::textfile::MAX_CSV_BYTES
+    } else {
+        crate::textfile::MAX_TOML_BYTES
+    };
+    crate::textfile::read_bounded(path, max).map_err(|source| RecordingError::Io {
         path: path.to_path_buf(),
         source,
     })

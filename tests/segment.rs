@@ -94,7 +94,7 @@ fn segment_writes_labels_and_overlay_and_refuses_16_bit() {
 
     let out = oresight(&["segment", input.to_str().unwrap(), "--hs", "-1"]);
     assert!(!out.ok);
-    assert!(out.stderr.contains("hs = -1"), "{}", out.stderr);
+    assert!(out.stderr.contains("`segment.hs` = -1"), "{}", out.stderr);
 
     let broken = tmp.path().join("broken.png");
     std::fs::write(&broken, b"\x89PNG not really").unwrap();

@@ -32,9 +32,13 @@ pub struct BoardParseError {
     pub msg: String,
 }
 
+/// The most circles on one side of a board (printed boards have tens).
+pub const MAX_SIDE: u32 = 64;
+
 impl BoardSpec {
     /// Parses `KIND:COLSxROWS[:SPACING_MM]`; the spacing defaults to 1 mm,
-    /// which leaves intrinsics unchanged (they do not depend on it).
+    /// which leaves intrinsics unchanged (they do not depend on it). Whether
+    /// the text gave a spacing: `has_spacing`.
     pub fn parse(text: &str) -> Result<BoardSpec, BoardParseError> {
         let err = |msg: &str| BoardParseError {
             text: text.to_string(),
@@ -64,6 +68,13 @@ impl BoardSpec {
         BoardSpec::new(kind, cols, rows, spacing_mm / 1000.0, true).map_err(|m| err(&m))
     }
 
+    /// Whether a `KIND:COLSxROWS[:SPACING_MM]` text gives the spacing: a
+    /// cross-calibration's translation scales with it, so without one the
+    /// recording's is taken (or the board refused), never 1 mm.
+    pub fn has_spacing(text: &str) -> bool {
+        text.split(':').count() >= 3
+    }
+
     /// Builds a spec from a calibration recording's `[board]` section.
     pub fn from_meta(
         kind: &str,
@@ -87,6 +98,12 @@ impl BoardSpec {
         spacing_m: f64,
         dark_on_light: bool,
     ) -> Result<BoardSpec, String> {
+        // First the bound: 100000x100000 overflowed u32 and then took 24 GB.
+        if cols > MAX_SIDE || rows > MAX_SIDE {
+            return Err(format!(
+                "a {cols}x{rows} grid is too large: at most {MAX_SIDE} circles a side"
+            ));
+        }
         if cols < 2 || rows < 2 || cols * rows < 6 {
             return Err(format!(
                 "a {cols}x{rows} grid is too small: at least 2x3 circles are needed"
@@ -165,6 +182,10 @@ mod tests {
         assert!((b.spacing_m - 0.02).abs() < 1e-12);
         assert_eq!(b.to_string(), "acircles:4x11:20");
         assert_eq!(BoardSpec::parse("circles:7x5").unwrap().spacing_m, 0.001);
+        assert!(!BoardSpec::has_spacing("circles:7x5") && BoardSpec::has_spacing("circles:7x5:60"));
+        let big = BoardSpec::parse("circles:100000x100000:60").unwrap_err();
+        assert!(big.msg.contains("too large"), "{}", big.msg);
+        assert!(BoardSpec::parse("circles:65x5:60").unwrap_err().msg.contains("at most 64"));
         for bad in [
             "squares:4x11",
             "acircles:4by11",

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
 pub enum CalibrationError {
-    #[error("calibration file {path}: cannot read: {source}")]
+    #[error("calibration file {path}: cannot read")]
     Io {
         path: PathBuf,
         source: std::io::Error,
@@ -168,7 +168,7 @@ pub fn parse_calibration(path: &Path, text: &str) -> Result<Calibration, Calibra
 }
 
 pub fn load_calibration(path: &Path) -> Result<Calibration, CalibrationError> {
-    let text = std::fs::read_to_string(path).map_err(|source| CalibrationError::Io {
+    let text = crate::textfile::read_bounded(path, crate::textfile::MAX_TOML_BYTES).map_err(|source| CalibrationError::Io {
         path: path.to_path_buf(),
         source,
     })?;

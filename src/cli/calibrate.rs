@@ -267,7 +267,16 @@ fn intrinsics_text(
 fn recording(a: &CalibrateArgs, rec: &Path, board: Option<BoardSpec>) -> Result<()> {
     let src = ReplaySource::open(rec, false, false)?;
     let meta = src.meta().clone();
+    let spacing_given = a.board.as_deref().is_some_and(BoardSpec::has_spacing);
     let (board, radius_m) = match (board, &meta.board) {
+        // --board without a spacing: the grid from the flag, the spacing
+        // (which the translation scales with) from the recording.
+        (Some(b), Some(m)) if !spacing_given => (BoardSpec { spacing_m: m.spacing_mm / 1000.0, ..b }, m.diameter_mm / 2000.0),
+        (Some(_), None) if !spacing_given => bail!(
+            "--board {}: a cross-calibration needs the spacing (KIND:COLSxROWS:SPACING_MM), and {} has no [board] to take it from",
+            a.board.as_deref().unwrap_or_default(),
+            src.layout().meta().display()
+        ),
         (Some(b), m) => (b, m.as_ref().map_or(b.spacing_m / 4.0, |m| m.diameter_mm / 2000.0)),
         (None, Some(m)) => (
             BoardSpec::from_meta(&m.kind, m.cols, m.rows, m.spacing_mm, m.dark_on_light)

@@ -6,8 +6,7 @@ use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use oresight::fake_camera::{FakeCamera, FakeCameraOptions, FakeKind};
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -64,9 +63,7 @@ pub fn serve(a: &FakeCameraArgs) -> Result<()> {
         a.recording.display(),
         if a.lost_ratio > 0.0 { format!(", dropping {:.1}% of packets", a.lost_ratio * 100.0) } else { String::new() }
     );
-    let stop = Arc::new(AtomicBool::new(false));
-    let s = stop.clone();
-    ctrlc::set_handler(move || s.store(true, Ordering::Relaxed)).context("cannot install the signal handler")?;
+    let stop = super::signals::stop_flag();
     while !stop.load(Ordering::Relaxed) {
         std::thread::sleep(Duration::from_millis(50));
     }

@@ -8,6 +8,7 @@ mod fit_floor;
 pub mod logging;
 mod replay;
 mod segment;
+mod signals;
 mod simulate;
 
 use anyhow::{Context, Result};
@@ -137,6 +138,9 @@ pub fn load_config(common: &CommonArgs) -> Result<Config> {
 }
 
 pub fn dispatch(cli: Cli) -> Result<()> {
+    if !matches!(cli.command, Command::Run(_)) {
+        signals::quiet_on_closed_pipe();
+    }
     match cli.command {
         Command::Run(args) => replay::run_daemon(&args),
         Command::Replay(args) => replay::replay(&args),

@@ -12,7 +12,7 @@ use oresight::publish::{JsonLines, LabelDir, OverlayDir, RecordSink, Sink};
 use oresight::source::{ReplaySource, Source};
 use std::io::IsTerminal;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
 #[derive(Args, Debug)]
@@ -63,14 +63,7 @@ fn check_geometry(analyser: &Analyser, source: &dyn Source, cfg: &Config, what: 
 }
 
 pub(super) fn stop_on_signal() -> Arc<AtomicBool> {
-    let stop = Arc::new(AtomicBool::new(false));
-    let s = stop.clone();
-    if let Err(e) = ctrlc::set_handler(move || s.store(true, Ordering::Relaxed)) {
-        tracing::warn!(
-            "cannot install the SIGINT/SIGTERM handler ({e}); stopping will not flush results"
-        );
-    }
-    stop
+    super::signals::stop_flag()
 }
 
 /// A recording that carries its rig's calibration (`truth/calibration.toml`)

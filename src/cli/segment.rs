@@ -234,6 +234,15 @@ pub fn segment(a: &SegmentArgs) -> Result<()> {
         min_region: a.min_region.unwrap_or(defaults.min_region),
         mode,
     };
+    // The flags keep to the config's ranges.
+    oresight::config::SegmentConfig {
+        hs: params.hs,
+        hr: params.hr,
+        min_region: params.min_region,
+        ..defaults.clone()
+    }
+    .validate(Path::new("(command line)"))
+    .context("--hs, --hr and --min-region keep to the config's ranges")?;
     if a.image.is_dir() {
         return segment_recording(a, &params, &merge);
     }

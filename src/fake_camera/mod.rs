@@ -75,7 +75,7 @@ impl FakeKind {
 pub enum FakeCameraError {
     #[error(transparent)]
     Recording(#[from] recording::RecordingError),
-    #[error("{path}: cannot write the GenICam description: {source}")]
+    #[error("{path}: cannot write the GenICam description")]
     Xml {
         path: PathBuf,
         source: std::io::Error,

@@ -21,6 +21,9 @@ pub struct ReplaySource {
     /// Wall-clock start and first timestamp of the current pass.
     pace: Option<(Instant, u64)>,
     passes: u64,
+    /// Frames read whole in the current pass: a loop over a recording none
+    /// of whose frames can be read must end, not spin.
+    good_in_pass: u64,
 }
 
 impl ReplaySource {
@@ -47,6 +50,7 @@ impl ReplaySource {
             loop_forever,
             pace: None,
             passes: 0,
+            good_in_pass: 0,
         })
     }
 
@@ -132,6 +136,15 @@ impl super::Source for ReplaySource {
             if !self.loop_forever {
                 return None;
             }
+            if self.good_in_pass == 0 {
+                tracing::error!(
+                    "{}: none of the {} frames could be read in a whole pass; the loop stops",
+                    self.layout.root.display(),
+                    self.entries.len()
+                );
+                return None;
+            }
+            self.good_in_pass = 0;
             self.next = 0;
             self.passes += 1;
             // The next pass starts one mean frame period after the last
@@ -154,9 +167,11 @@ impl super::Source for ReplaySource {
         if self.realtime && self.wait_for(&entry, stop) {
             return None;
         }
-        Some(self.read(&entry).map_err(|e| super::SourceError::Frame {
+        let pair = self.read(&entry);
+        self.good_in_pass += u64::from(pair.is_ok());
+        Some(pair.map_err(|e| super::SourceError::Frame {
             index: entry.index,
-            msg: e.to_string(),
+            msg: crate::errors::chain(&e),
         }))
     }
 

@@ -1,0 +1,175 @@
+//! Bad input and hostile conditions through the real binary: each gets an
+//! error naming the file, key or flag, and none a panic, a hang or a silent
+//! wrong answer.
+
+mod common;
+
+use common::*;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// The default config with `floor` replaced.
+fn config_with_floor(dir: &std::path::Path, floor: &str) -> std::path::PathBuf {
+    let cal = root().join("config/calibration.toml");
+    let p = dir.join("oresight.toml");
+    std::fs::write(
+        &p,
+        format!(
+            "calibration = {:?}\n[source]\nkind = \"replay\"\nreplay = {:?}\n[floor]\n{floor}\n",
+            cal.to_str().unwrap(),
+            sim_recording().to_str().unwrap()
+        ),
+    )
+    .unwrap();
+    p
+}
+
+#[test]
+fn segment_flags_keep_to_the_config_ranges() {
+    // Before: --hs 1e9 panicked ("capacity overflow"), 20000 took 19 GB.
+    for (flag, value) in [("--hs", "1e9"), ("--hs", "20000"), ("--hr", "1000"), ("--hs", "NaN")] {
+        let t = Instant::now();
+        let out = oresight(&["segment", "sim-frames/winze-a/rgb/000000.png", flag, value, "--labels-out", "/dev/null"]);
+        assert!(!out.ok);
+        let key = if flag == "--hs" { "`segment.hs`" } else { "`segment.hr`" };
+        assert!(out.stderr.contains(key) && out.stderr.contains("allowed range"), "{flag} {value}: {}", out.stderr);
+        assert!(!out.stderr.contains("panicked"), "{}", out.stderr);
+        assert!(t.elapsed() < Duration::from_secs(20), "refused before any work");
+    }
+}
+
+#[test]
+fn a_nan_or_non_unit_floor_normal_is_refused_by_key() {
+    // Before: normal = [nan, 0, 1] passed and the daemon published no rocks.
+    let dir = tempfile::tempdir().unwrap();
+    for normal in ["[nan, 0.0, 1.0]", "[0.0, 0.0, 2.0]", "[inf, 0.0, 1.0]"] {
+        let cfg = config_with_floor(dir.path(), &format!("mode = \"fixed\"\nnormal = {normal}\nd_m = 5.0"));
+        let out = oresight(&["check-config", cfg.to_str().unwrap()]);
+        assert!(!out.ok, "{normal} accepted");
+        assert!(out.stderr.contains("`floor.normal`") && out.stderr.contains("unit vector"), "{normal}: {}", out.stderr);
+    }
+    // Also when the mode does not use it: a NaN is never a valid value.
+    let cfg = config_with_floor(dir.path(), "mode = \"auto\"\nd_m = nan");
+    let out = oresight(&["check-config", cfg.to_str().unwrap()]);
+    assert!(!out.ok && out.stderr.contains("`floor.d_m`"), "{}", out.stderr);
+}
+
+#[test]
+fn config_files_that_are_devices_or_huge_are_refused_at_once() {
+    // Before: /dev/zero read 8 GB in 3 s; /dev/urandom hung.
+    for dev in ["/dev/zero", "/dev/urandom"] {
+        let t = Instant::now();
+        let out = oresight(&["check-config", dev]);
+        assert!(!out.ok);
+        assert!(out.stderr.contains(dev) && out.stderr.contains("not a regular file"), "{}", out.stderr);
+        assert!(t.elapsed() < Duration::from_secs(10));
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let big = dir.path().join("big.toml");
+    std::fs::write(&big, vec![b'#'; 3 << 20]).unwrap();
+    let out = oresight(&["check-config", big.to_str().unwrap()]);
+    assert!(!out.ok && out.stderr.contains("at most 1048576 bytes"), "{}", out.stderr);
+}
+
+#[test]
+fn an_os_error_is_printed_once() {
+    let out = oresight(&["check-config", "/nonexistent/oresight.toml"]);
+    assert!(!out.ok);
+    assert_eq!(out.stderr.matches("No such file or directory").count(), 1, "{}", out.stderr);
+}
+
+#[test]
+fn a_closed_output_pipe_ends_a_tool_quietly() {
+    // Before: `evaluate ... | head -1` panicked with "Broken pipe", exit 101.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_oresight"))
+        .args(["check-config", "config/oresight.toml"])
+        .current_dir(root())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take()); // the reader goes away before a line is read
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_ne!(out.status.code(), Some(101), "{err}");
+}
+
+#[test]
+fn sighup_does_not_stop_the_daemon() {
+    // Before: SIGHUP ended `run` with exit 0 and no log line.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_oresight"))
+        .args(["replay", "sim-frames/winze-a", "--realtime", "--loop", "--results-out", "/dev/null"])
+        .current_dir(root())
+        .env("ORESIGHT_LOG", "warn")
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(800));
+    let pid = child.id().to_string();
+    let signal = |sig: &str| {
+        Command::new("kill").args(["-s", sig, &pid]).status().unwrap();
+    };
+    signal("HUP");
+    std::thread::sleep(Duration::from_millis(500));
+    assert!(child.try_wait().unwrap().is_none(), "SIGHUP ended the process");
+    signal("TERM");
+    let t = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        assert!(t.elapsed() < Duration::from_secs(10), "no exit after SIGTERM");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("SIGHUP") && err.contains("ignored"), "SIGHUP is logged: {err}");
+}
+
+#[test]
+fn a_loop_over_an_unreadable_recording_stops_with_an_error() {
+    // Before: 100% CPU forever (493,183 warnings in 5 s).
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("bad");
+    copy_dir(&sim_recording(), &rec);
+    for i in 0..3 {
+        std::fs::write(rec.join(format!("rgb/{i:06}.png")), b"not a png").unwrap();
+    }
+    let t = Instant::now();
+    let out = oresight(&["replay", rec.to_str().unwrap(), "--loop", "--results-out", "/dev/null"]);
+    assert!(!out.ok, "{}", out.stderr);
+    assert!(out.stderr.contains("none of the 3 frames could be read"), "{}", out.stderr);
+    assert!(out.stderr.contains("no frame could be processed"), "{}", out.stderr);
+    assert!(t.elapsed() < Duration::from_secs(30));
+}
+
+#[test]
+fn a_board_without_spacing_takes_the_recordings_or_is_refused_and_a_huge_board_is_refused() {
+    // Before: circles:7x5 meant 1 mm (504 mm translation error, exit 0);
+    // circles:100000x100000 overflowed u32 and took 24 GB.
+    let dir = tempfile::tempdir().unwrap();
+    let out_file = dir.path().join("cal.toml");
+    let out = oresight(&["calibrate", "sim-frames/winze-a", "--board", "circles:7x5", "--out", out_file.to_str().unwrap()]);
+    assert!(!out.ok && out.stderr.contains("needs the spacing"), "{}", out.stderr);
+    let t = Instant::now();
+    let out = oresight(&["calibrate", "sim-frames/winze-a", "--board", "circles:100000x100000:60", "--out", out_file.to_str().unwrap()]);
+    assert!(!out.ok && out.stderr.contains("too large"), "{}", out.stderr);
+    assert!(t.elapsed() < Duration::from_secs(10));
+    // A calibration recording's own spacing is used when the flag has none.
+    let rec = dir.path().join("cal");
+    let sim = oresight(&["simulate", "calibration", "--out", rec.to_str().unwrap(), "--views", "3", "--seed", "5"]);
+    assert!(sim.ok, "{}", sim.stderr);
+    let t_mm = |board: Option<&str>| {
+        let f = dir.path().join("c.toml");
+        let mut args = vec!["calibrate", rec.to_str().unwrap(), "--out", f.to_str().unwrap()];
+        if let Some(b) = board {
+            args.extend_from_slice(&["--board", b]);
+        }
+        let out = oresight(&args);
+        assert!(out.ok, "{}", out.stderr);
+        let cal = oresight::calib::load_calibration(&f).unwrap();
+        cal.tof_to_rgb.translation.vector
+    };
+    let (own, flag) = (t_mm(None), t_mm(Some("circles:7x5")));
+    assert!((own - flag).norm() < 1e-9, "{own} vs {flag}");
+    assert!(own.norm() > 0.02, "a real translation: {own}");
+}
