@@ -173,3 +173,40 @@ fn a_board_without_spacing_takes_the_recordings_or_is_refused_and_a_huge_board_i
     assert!((own - flag).norm() < 1e-9, "{own} vs {flag}");
     assert!(own.norm() > 0.02, "a real translation: {own}");
 }
+
+#[test]
+fn realtime_results_reach_the_file_frame_by_frame_and_a_long_gap_is_interruptible() {
+    // Before: with frame 1 stamped long after frame 0, SIGTERM was ignored
+    // during the wait and --results-out stayed empty (flushed at the end).
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("gap");
+    copy_dir(&sim_recording(), &rec);
+    std::fs::write(rec.join("frames.csv"), "index,rgb_ts_ns,tof_ts_ns\n0,0,0\n1,100000000000000000,100000000000000000\n2,100000000100000000,100000000100000000\n").unwrap();
+    let res = dir.path().join("r.jsonl");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_oresight"))
+        .args(["replay", rec.to_str().unwrap(), "--realtime", "--results-out", res.to_str().unwrap()])
+        .current_dir(root())
+        .env("ORESIGHT_LOG", "warn")
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t = Instant::now();
+    let lines = || std::fs::read_to_string(&res).unwrap_or_default().lines().count();
+    while lines() < 1 {
+        assert!(t.elapsed() < Duration::from_secs(20), "frame 0's result never reached the file");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(child.try_wait().unwrap().is_none(), "still waiting for frame 1");
+    Command::new("kill").args(["-s", "TERM", &child.id().to_string()]).status().unwrap();
+    let t = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        assert!(t.elapsed() < Duration::from_secs(5), "SIGTERM ignored during the wait");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success());
+    let text = std::fs::read_to_string(&res).unwrap();
+    assert_eq!(text.lines().count(), 1);
+    assert!(text.ends_with("}\n"), "a complete last line");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("waiting 10 s instead"), "the gap is capped with a warning");
+}

@@ -83,7 +83,11 @@ impl<W: Write + Send> Sink for JsonLines<W> {
     }
     fn publish(&mut self, frame: &Processed) -> Result<(), PublishError> {
         let line = serde_json::to_string(&frame.result).map_err(|e| err(self, e))?;
-        writeln!(self.out, "{line}").map_err(|e| err(self, e))
+        // A whole line per frame, at once: a result held in a buffer is late
+        // for a controller, and lost if the process is killed.
+        writeln!(self.out, "{line}")
+            .and_then(|_| self.out.flush())
+            .map_err(|e| err(self, e))
     }
     fn finish(&mut self) -> Result<(), PublishError> {
         self.out.flush().map_err(|e| err(self, e))
