@@ -263,6 +263,37 @@ pub fn read_meta(layout: &Layout) -> Result<RecordingMeta, RecordingError> {
     Ok(meta)
 }
 
+/// A pair listed twice would be processed twice and another never read (one
+/// calibration view four times calibrated with a 266 mm error): refused.
+/// Timestamps that run backwards, repeat, or set the two frames of a pair
+/// far apart are worth a warning, not a refusal: recordings come from
+/// cameras whose clocks can jump.
+fn check_frame_entries(path: &Path, entries: Vec<FrameEntry>) -> Result<Vec<FrameEntry>, RecordingError> {
+    let mut seen = std::collections::HashSet::new();
+    for e in &entries {
+        if !seen.insert(e.index) {
+            return Err(RecordingError::invalid(path, format!("frame index {} is listed twice", e.index)));
+        }
+    }
+    /// Two frames of one pair further apart than this are not one moment.
+    const PAIR_APART_NS: u64 = 100_000_000;
+    for w in entries.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        if b.rgb_ts_ns <= a.rgb_ts_ns || b.tof_ts_ns <= a.tof_ts_ns {
+            tracing::warn!("{}: frame {} is not stamped after frame {}", path.display(), b.index, a.index);
+        }
+    }
+    if let Some(e) = entries.iter().find(|e| e.rgb_ts_ns.abs_diff(e.tof_ts_ns) > PAIR_APART_NS) {
+        tracing::warn!(
+            "{}: frame {}'s RGB and ToF stamps are {:.0} ms apart",
+            path.display(),
+            e.index,
+            e.rgb_ts_ns.abs_diff(e.tof_ts_ns) as f64 / 1e6
+        );
+    }
+    Ok(entries)
+}
+
 pub fn parse_frames_csv(path: &Path, text: &str) -> Result<Vec<FrameEntry>, RecordingError> {
     let mut lines = text
         .lines()
@@ -297,7 +328,8 @@ pub fn parse_frames_csv(path: &Path, text: &str) -> Result<Vec<FrameEntry>, Reco
                 tof_ts_ns: parse(2)?,
             })
         })
-        .collect()
+        .collect::<Result<Vec<_>, _>>()
+        .and_then(|entries| check_frame_entries(path, entries))
 }
 
 pub fn read_frames_csv(layout: &Layout) -> Result<Vec<FrameEntry>, RecordingError> {

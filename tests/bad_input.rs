@@ -210,3 +210,20 @@ fn realtime_results_reach_the_file_frame_by_frame_and_a_long_gap_is_interruptibl
     assert!(text.ends_with("}\n"), "a complete last line");
     assert!(String::from_utf8_lossy(&out.stderr).contains("waiting 10 s instead"), "the gap is capped with a warning");
 }
+
+#[test]
+fn a_frame_listed_twice_is_refused_and_odd_timestamps_are_warned_of() {
+    // Before: one view four times calibrated ("4 of 4 views", 266 mm error),
+    // and a duplicated scene index processed frame 0 twice.
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("dup");
+    copy_dir(&sim_recording(), &rec);
+    std::fs::write(rec.join("frames.csv"), "index,rgb_ts_ns,tof_ts_ns\n0,0,0\n0,100,100\n2,200,200\n").unwrap();
+    let out = oresight(&["replay", rec.to_str().unwrap(), "--results-out", "/dev/null"]);
+    assert!(!out.ok && out.stderr.contains("frames.csv") && out.stderr.contains("frame index 0 is listed twice"), "{}", out.stderr);
+    std::fs::write(rec.join("frames.csv"), "index,rgb_ts_ns,tof_ts_ns\n0,500000000,0\n1,400000000,400000000\n2,600000000,600000000\n").unwrap();
+    let out = oresight(&["replay", rec.to_str().unwrap(), "--results-out", "/dev/null"]);
+    assert!(out.ok, "{}", out.stderr);
+    assert!(out.stderr.contains("frame 1 is not stamped after frame 0"), "{}", out.stderr);
+    assert!(out.stderr.contains("frame 0's RGB and ToF stamps are 500 ms apart"), "{}", out.stderr);
+}
