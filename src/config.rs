@@ -236,6 +236,7 @@ pub struct FloorConfig {
     pub mode: FloorMode,
     /// `fixed`: unit normal (RGB frame, towards the cameras) and distance of
     /// the camera from the floor, metres: height(X) = normal . X + d_m.
+    #[serde(deserialize_with = "crate::serde_exact::option_array")]
     pub normal: Option<[f64; 3]>,
     pub d_m: Option<f64>,
     /// `points`: ToF pixel positions `[col, row]` of the floor marks.

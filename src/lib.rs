@@ -23,6 +23,7 @@ pub mod record;
 pub mod recording;
 pub mod result;
 pub mod segment;
+pub mod serde_exact;
 pub mod sim;
 pub mod source;
 pub mod textfile;

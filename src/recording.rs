@@ -97,7 +97,9 @@ pub struct TofMeta {
     pub width: u32,
     pub height: u32,
     pub pixel_format: String,
+    #[serde(deserialize_with = "crate::serde_exact::array")]
     pub scale_mm: [f32; 3],
+    #[serde(deserialize_with = "crate::serde_exact::array")]
     pub offset_mm: [f32; 3],
     pub invalid_raw: u16,
     /// oresight's extension: the Helios2's factory intrinsics

@@ -227,3 +227,32 @@ fn a_frame_listed_twice_is_refused_and_odd_timestamps_are_warned_of() {
     assert!(out.stderr.contains("frame 1 is not stamped after frame 0"), "{}", out.stderr);
     assert!(out.stderr.contains("frame 0's RGB and ToF stamps are 500 ms apart"), "{}", out.stderr);
 }
+
+#[test]
+fn arrays_of_the_wrong_shape_are_refused_naming_the_field() {
+    // Before: a 3x4 K, an 8-coefficient dist, a 4-element t_mm, a 3-element
+    // image_size and a 4-element floor.normal all loaded, truncated.
+    let dir = tempfile::tempdir().unwrap();
+    let good = "K = [[1740.0, 0.0, 1024.0], [0.0, 1740.0, 768.0], [0.0, 0.0, 1.0]]\ndist = [-0.12, 0.05, 0.0002, -0.0001, 0.0]\nR = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]\nt_mm = [0.0, 65.0, 0.0]\n";
+    let check = |cal: &str, floor: &str| {
+        let c = dir.path().join("cal.toml");
+        std::fs::write(&c, cal).unwrap();
+        let cfg = dir.path().join("o.toml");
+        std::fs::write(&cfg, format!("calibration = {:?}\n[source]\nkind = \"replay\"\nreplay = \"x\"\n[floor]\n{floor}\n", c.to_str().unwrap())).unwrap();
+        oresight(&["check-config", cfg.to_str().unwrap()])
+    };
+    assert!(check(good, "").ok, "{}", check(good, "").stderr);
+    for (from, to, field, says) in [
+        ("[0.0, 0.0, 1.0]]", "[0.0, 0.0, 1.0, 0.0]]", "K", "3x3"),
+        ("t_mm = [0.0, 65.0, 0.0]", "t_mm = [0.0, 65.0, 0.0, 1.0]", "t_mm", "expected 3 values, found 4"),
+        ("dist = [-0.12, 0.05, 0.0002, -0.0001, 0.0]", "dist = [-0.12, 0.05, 0.0002, -0.0001, 0.0, 0.1, 0.2, 0.3]", "dist", "rational model"),
+        ("t_mm = [0.0, 65.0, 0.0]", "t_mm = [0.0, 65.0, 0.0]\nimage_size = [2048, 1536, 3]", "image_size", "expected 2 values, found 3"),
+    ] {
+        let cal = good.replacen(from, to, 1);
+        let out = check(&cal, "");
+        assert!(!out.ok, "{field}: accepted");
+        assert!(out.stderr.contains(field) && out.stderr.contains(says), "{field}: {}", out.stderr);
+    }
+    let out = check(good, "normal = [0.0, 0.0, 1.0, 0.0]");
+    assert!(!out.ok && out.stderr.contains("normal") && out.stderr.contains("expected 3 values, found 4"), "{}", out.stderr);
+}

@@ -28,14 +28,16 @@ pub enum CalibrationError {
 /// The file as written and read. Unknown fields are allowed (writers may add).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct CalibrationFile {
-    #[serde(rename = "K")]
+    #[serde(rename = "K", deserialize_with = "crate::serde_exact::matrix3")]
     pub k: [[f64; 3]; 3],
+    #[serde(deserialize_with = "crate::serde_exact::distortion5")]
     pub dist: [f64; 5],
-    #[serde(rename = "R")]
+    #[serde(rename = "R", deserialize_with = "crate::serde_exact::matrix3")]
     pub r: [[f64; 3]; 3],
+    #[serde(deserialize_with = "crate::serde_exact::array")]
     pub t_mm: [f64; 3],
     /// RGB image size `[width, height]` the intrinsics were estimated for.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none", deserialize_with = "crate::serde_exact::option_array")]
     pub image_size: Option<[u32; 2]>,
     /// How `calibrate` made it; absent in hand-written and truth files.
     #[serde(default, flatten, skip_serializing_if = "Option::is_none")]
