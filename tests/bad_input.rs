@@ -256,3 +256,15 @@ fn arrays_of_the_wrong_shape_are_refused_naming_the_field() {
     let out = check(good, "normal = [0.0, 0.0, 1.0, 0.0]");
     assert!(!out.ok && out.stderr.contains("normal") && out.stderr.contains("expected 3 values, found 4"), "{}", out.stderr);
 }
+
+#[test]
+fn a_nan_in_a_calibration_file_names_its_field() {
+    // Before: the message said "K/dist/R/t_mm" whichever held it.
+    let dir = tempfile::tempdir().unwrap();
+    let c = dir.path().join("cal.toml");
+    std::fs::write(&c, "K = [[1740.0, 0.0, 1024.0], [0.0, 1740.0, 768.0], [0.0, 0.0, 1.0]]\ndist = [-0.12, 0.05, 0.0002, -0.0001, 0.0]\nR = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]\nt_mm = [0.0, nan, 0.0]\n").unwrap();
+    let cfg = dir.path().join("o.toml");
+    std::fs::write(&cfg, format!("calibration = {:?}\n[source]\nkind = \"replay\"\nreplay = \"x\"\n", c.to_str().unwrap())).unwrap();
+    let out = oresight(&["check-config", cfg.to_str().unwrap()]);
+    assert!(!out.ok && out.stderr.contains("field `t_mm`: holds NaN"), "{}", out.stderr);
+}

@@ -102,16 +102,15 @@ impl CalibrationFile {
         };
         let k = mat3(&self.k);
         let r = mat3(&self.r);
-        if k.iter()
-            .chain(r.iter())
-            .chain(self.dist.iter())
-            .chain(self.t_mm.iter())
-            .any(|v| !v.is_finite())
-        {
-            return Err(bad(
-                "K/dist/R/t_mm",
-                "every value must be a finite number".into(),
-            ));
+        for (field, values) in [
+            ("K", k.as_slice()),
+            ("dist", &self.dist[..]),
+            ("R", r.as_slice()),
+            ("t_mm", &self.t_mm[..]),
+        ] {
+            if let Some(v) = values.iter().find(|v| !v.is_finite()) {
+                return Err(bad(field, format!("holds {v}: every value must be a finite number")));
+            }
         }
         if k[(0, 0)] <= 0.0 || k[(1, 1)] <= 0.0 {
             return Err(bad(
