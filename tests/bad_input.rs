@@ -268,3 +268,53 @@ fn a_nan_in_a_calibration_file_names_its_field() {
     let out = oresight(&["check-config", cfg.to_str().unwrap()]);
     assert!(!out.ok && out.stderr.contains("field `t_mm`: holds NaN"), "{}", out.stderr);
 }
+
+#[test]
+fn a_full_disk_fails_the_run_and_leaves_only_whole_files() {
+    // Before: exit 0 with "2 publish errors", a results file ending
+    // mid-object and truncated label PNGs. A 64 KiB tmpfs in a private
+    // mount namespace (`unshare -r -m`) is the full disk.
+    let host = tempfile::tempdir().unwrap();
+    let disk = host.path().join("disk");
+    let kept = host.path().join("kept");
+    std::fs::create_dir_all(&disk).unwrap();
+    let script = format!(
+        "mount -t tmpfs -o size=64k tmpfs {d} && {bin} replay sim-frames/winze-a --labels-out {d}/lab --results-out {d}/r.jsonl; echo \"exit=$?\" >&2; cp -r {d} {k}; \
+         umount {d} && mount -t tmpfs -o size=8k tmpfs {d} && {bin} replay sim-frames/winze-a --results-out {d}/small.jsonl; cp {d}/small.jsonl {k}/",
+        d = disk.display(),
+        k = kept.display(),
+        bin = env!("CARGO_BIN_EXE_oresight")
+    );
+    let out = Command::new("unshare")
+        .args(["-r", "-m", "sh", "-c", &script])
+        .current_dir(root())
+        .env("ORESIGHT_LOG", "warn")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("No space left on device"), "the disk filled: {err}");
+    assert!(err.contains("exit=1") && err.contains("could not be written"), "{err}");
+    let mut pngs = 0;
+    for e in std::fs::read_dir(kept.join("lab")).unwrap() {
+        let p = e.unwrap().path();
+        let name = p.file_name().unwrap().to_string_lossy().into_owned();
+        assert!(!name.starts_with(".part-"), "a part file was left: {name}");
+        image::open(&p).unwrap_or_else(|e| panic!("{name} is not a whole PNG: {e}"));
+        pngs += 1;
+    }
+    assert!(pngs < 3, "the disk was too small for every label image");
+    let text = std::fs::read_to_string(kept.join("r.jsonl")).unwrap();
+    assert!(text.is_empty() || text.ends_with('\n'));
+    for line in text.lines() {
+        serde_json::from_str::<serde_json::Value>(line).unwrap_or_else(|e| panic!("a part line: {e}"));
+    }
+    // Two results fit in 8 KiB, the third is taken back off the file.
+    let small = std::fs::read_to_string(kept.join("small.jsonl")).unwrap();
+    assert!(small.ends_with('\n') && small.lines().count() < 3, "{} lines", small.lines().count());
+    for line in small.lines() {
+        serde_json::from_str::<serde_json::Value>(line).unwrap_or_else(|e| panic!("a part line: {e}"));
+    }
+    // A device that is always full.
+    let out = oresight(&["replay", "sim-frames/winze-a", "--results-out", "/dev/full"]);
+    assert!(!out.ok && out.stderr.contains("could not be written"), "{}", out.stderr);
+}

@@ -135,6 +135,12 @@ fn execute(source: Box<dyn Source>, cfg: &Config, sinks: Vec<Box<dyn Sink>>, wha
     );
     bar.finish_and_clear();
     eprintln!("{}", summary.report());
+    if summary.publish_errors > 0 {
+        bail!(
+            "{} result(s) could not be written (see the errors above); what was written is whole",
+            summary.publish_errors
+        );
+    }
     if summary.published == 0 && summary.skipped > 0 {
         bail!(
             "no frame could be processed: all {} were unreadable (see the warnings above)",

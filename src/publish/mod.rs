@@ -49,48 +49,95 @@ fn err(sink: &dyn Sink, e: impl std::fmt::Display) -> PublishError {
     }
 }
 
-/// One JSON object per line, to a writer (a file or standard output).
-pub struct JsonLines<W: Write + Send> {
+/// One JSON object per line, to a file or standard output. Each line goes
+/// out whole when its frame is published: a result held in a buffer is late
+/// for a controller, and lost if the process is killed. A line that cannot
+/// be written whole (a full disk) is cut off the file again, so the file
+/// never ends mid-object.
+pub struct JsonLines {
     name: String,
-    out: W,
+    out: Box<dyn Write + Send>,
+    /// The results file (shares `out`'s offset), to take back a part line.
+    file: Option<std::fs::File>,
+    /// Bytes of whole lines in the file.
+    whole: u64,
 }
 
-impl JsonLines<std::io::BufWriter<std::fs::File>> {
+impl JsonLines {
     pub fn create(path: &Path) -> Result<Self, PublishError> {
+        let name = format!("results file {}", path.display());
         let file = std::fs::File::create(path).map_err(|e| PublishError {
-            sink: format!("results file {}", path.display()),
+            sink: name.clone(),
             msg: format!("cannot create: {e}"),
         })?;
+        let out = file.try_clone().map_err(|e| PublishError {
+            sink: name.clone(),
+            msg: e.to_string(),
+        })?;
         Ok(JsonLines {
-            name: format!("results file {}", path.display()),
-            out: std::io::BufWriter::new(file),
+            name,
+            out: Box::new(out),
+            file: Some(file),
+            whole: 0,
         })
     }
-}
 
-impl JsonLines<std::io::Stdout> {
     pub fn stdout() -> Self {
         JsonLines {
             name: "stdout".into(),
-            out: std::io::stdout(),
+            out: Box::new(std::io::stdout()),
+            file: None,
+            whole: 0,
+        }
+    }
+
+    /// After a failed write: back to the last whole line (best effort; a
+    /// device such as /dev/full cannot be truncated).
+    fn take_back_part_line(&mut self) {
+        use std::io::Seek;
+        if let Some(f) = &mut self.file {
+            if f.set_len(self.whole).is_ok() {
+                let _ = f.seek(std::io::SeekFrom::Start(self.whole));
+            }
         }
     }
 }
 
-impl<W: Write + Send> Sink for JsonLines<W> {
+impl Sink for JsonLines {
     fn name(&self) -> String {
         self.name.clone()
     }
     fn publish(&mut self, frame: &Processed) -> Result<(), PublishError> {
-        let line = serde_json::to_string(&frame.result).map_err(|e| err(self, e))?;
-        // A whole line per frame, at once: a result held in a buffer is late
-        // for a controller, and lost if the process is killed.
-        writeln!(self.out, "{line}")
-            .and_then(|_| self.out.flush())
-            .map_err(|e| err(self, e))
+        let mut line = serde_json::to_string(&frame.result).map_err(|e| err(self, e))?;
+        line.push('\n');
+        match self.out.write_all(line.as_bytes()).and_then(|_| self.out.flush()) {
+            Ok(()) => {
+                self.whole += line.len() as u64;
+                Ok(())
+            }
+            Err(e) => {
+                self.take_back_part_line();
+                Err(err(self, format!("frame {}: {e}", frame.result.frame)))
+            }
+        }
     }
     fn finish(&mut self) -> Result<(), PublishError> {
         self.out.flush().map_err(|e| err(self, e))
+    }
+}
+
+/// Writes an image file whole or not at all: into a hidden file beside it,
+/// renamed over the name only once complete (a full disk leaves no
+/// truncated PNG behind). `save` writes the image to the path it is given.
+pub fn save_whole(path: &Path, save: impl FnOnce(&Path) -> image::ImageResult<()>) -> Result<(), String> {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let part = path.with_file_name(format!(".part-{name}"));
+    match save(&part).map_err(|e| e.to_string()).and_then(|_| std::fs::rename(&part, path).map_err(|e| e.to_string())) {
+        Ok(()) => Ok(()),
+        Err(e) => {
+            let _ = std::fs::remove_file(&part);
+            Err(format!("{}: {e}", path.display()))
+        }
     }
 }
 
@@ -120,7 +167,6 @@ impl Sink for LabelDir {
             ImageBuffer::from_raw(frame.width, frame.height, frame.labels.full())
                 .ok_or_else(|| err(self, "label buffer does not match the image size"))?;
         let path = self.dir.join(format!("{:06}.png", frame.result.frame));
-        img.save(&path)
-            .map_err(|e| err(self, format!("{}: {e}", path.display())))
+        save_whole(&path, |p| img.save(p)).map_err(|e| err(self, e))
     }
 }

@@ -98,9 +98,9 @@ impl Sink for OverlayDir {
         let rgb = &pair.rgb.image;
         let img = draw(rgb, frame, &self.intrinsics, 2);
         let path = self.dir.join(format!("{:06}.jpg", frame.result.frame));
-        img.save(&path).map_err(|e| PublishError {
+        super::save_whole(&path, |p| img.save(p)).map_err(|msg| PublishError {
             sink: self.name(),
-            msg: format!("{}: {e}", path.display()),
+            msg,
         })
     }
 }
