@@ -318,3 +318,34 @@ fn a_full_disk_fails_the_run_and_leaves_only_whole_files() {
     let out = oresight(&["replay", "sim-frames/winze-a", "--results-out", "/dev/full"]);
     assert!(!out.ok && out.stderr.contains("could not be written"), "{}", out.stderr);
 }
+
+#[test]
+fn evaluate_names_every_label_and_result_it_cannot_use() {
+    // Before: exit 0, "3 without a result", nothing on stderr.
+    let dir = tempfile::tempdir().unwrap();
+    let (res, lab) = (dir.path().join("r.jsonl"), dir.path().join("lab"));
+    let out = oresight(&["replay", "sim-frames/winze-a", "--results-out", res.to_str().unwrap(), "--labels-out", lab.to_str().unwrap()]);
+    assert!(out.ok, "{}", out.stderr);
+    let eval = |res: &std::path::Path, lab: &std::path::Path| {
+        oresight(&["evaluate", "--recording", "sim-frames/winze-a", "--results", res.to_str().unwrap(), "--labels", lab.to_str().unwrap()])
+    };
+    let out = eval(&res, &dir.path().join("nolabels"));
+    assert!(!out.ok && out.stderr.contains("nolabels: no such directory"), "{}", out.stderr);
+    // Frame 0's labels blank (its region ids gone), frame 1's truncated,
+    // frame 2's an 8-bit PNG.
+    image::ImageBuffer::<image::Luma<u16>, _>::new(2048, 1536).save(lab.join("000000.png")).unwrap();
+    let png = std::fs::read(lab.join("000001.png")).unwrap();
+    std::fs::write(lab.join("000001.png"), &png[..png.len() / 2]).unwrap();
+    image::GrayImage::new(2048, 1536).save(lab.join("000002.png")).unwrap();
+    let out = eval(&res, &lab);
+    assert!(out.ok, "scoring goes on: {}", out.stderr);
+    assert!(out.stderr.contains("frame 0: region ids"), "{}", out.stderr);
+    assert!(out.stderr.contains("000001.png") && out.stderr.contains("frame 1 scored as finding nothing"), "{}", out.stderr);
+    assert!(out.stderr.contains("000002.png") && out.stderr.contains("16-bit"), "{}", out.stderr);
+    // A result of another schema is refused, naming the line.
+    let text = std::fs::read_to_string(&res).unwrap().replacen("ore-result/1", "ore-result/9", 1);
+    let res9 = dir.path().join("r9.jsonl");
+    std::fs::write(&res9, text).unwrap();
+    let out = eval(&res9, &lab);
+    assert!(!out.ok && out.stderr.contains("line 1: schema \"ore-result/9\""), "{}", out.stderr);
+}

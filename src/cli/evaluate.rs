@@ -266,7 +266,19 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: Option<&PathBuf>, lab: &PathBuf) 
         let r: FrameResult = serde_json::from_str(line).with_context(|| {
             format!("{}: line {} is not an ore-result/1 object", res_name, n + 1)
         })?;
+        if r.schema != oresight::result::SCHEMA {
+            bail!(
+                "{}: line {}: schema {:?}; this oresight scores {:?}",
+                res_name,
+                n + 1,
+                r.schema,
+                oresight::result::SCHEMA
+            );
+        }
         results.insert(r.frame, r);
+    }
+    if !lab.is_dir() {
+        bail!("--labels {}: no such directory (it should hold NNNNNN.png label images)", lab.display());
     }
     let mut frames = Vec::new();
     let mut missing = Vec::new();
@@ -307,10 +319,40 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: Option<&PathBuf>, lab: &PathBuf) 
         let truth_path = layout.truth_labels(e.index);
         let truth_img = recording::read_label_png(&truth_path)?;
         let tf = recording::read_truth(&layout, e.index)?;
-        // The labels to score, read once; a wrong size counts as missing.
-        let pred_img = recording::read_label_png(&lab.join(format!("{:06}.png", e.index)))
-            .ok()
-            .filter(|p| p.dimensions() == truth_img.dimensions());
+        // The labels to score, read once. One that cannot be read, or is
+        // not the truth's size, is named and scored as finding nothing.
+        let lab_path = lab.join(format!("{:06}.png", e.index));
+        let pred_img = match recording::read_label_png(&lab_path) {
+            Ok(p) if p.dimensions() == truth_img.dimensions() => Some(p),
+            Ok(p) => {
+                tracing::warn!(
+                    "{}: {}x{}, the truth is {}x{}; frame {} scored as finding nothing",
+                    lab_path.display(),
+                    p.width(),
+                    p.height(),
+                    truth_img.width(),
+                    truth_img.height(),
+                    e.index
+                );
+                None
+            }
+            Err(err) => {
+                tracing::warn!("{}; frame {} scored as finding nothing", oresight::errors::chain(&err), e.index);
+                None
+            }
+        };
+        if let (Some(r), Some(img)) = (results.get(&e.index), &pred_img) {
+            let present: std::collections::HashSet<u16> = img.as_raw().iter().copied().collect();
+            let absent: Vec<u32> = r.regions.iter().map(|g| g.id).filter(|id| !present.contains(&(*id as u16))).collect();
+            if !absent.is_empty() {
+                tracing::warn!(
+                    "frame {}: region ids {absent:?} of {} are not in {} (results and labels of different runs?)",
+                    e.index,
+                    res_name,
+                    lab_path.display()
+                );
+            }
+        }
         let truth: Vec<TruthObject> = tf
             .instances
             .iter()
