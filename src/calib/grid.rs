@@ -224,10 +224,15 @@ pub fn find_grid(blobs: &[Blob], board: &BoardSpec) -> Result<GridDetection, Gri
             }
         }
     }
-    Err(GridError::NotFound(format!(
-        "{} circle-like blobs; the largest regular lattice among them has {largest} of the {need} circles of the {board} board",
-        blobs.len()
-    )))
+    // A lattice larger than the board in which the board's shape was not
+    // found is clutter (a floor pattern, a second board): "98 of the 35
+    // circles" said the opposite of what happened.
+    let found = if largest > need {
+        format!("the regular lattices among them (up to {largest} blobs) are larger than the {board} board's {need} circles, and none has the board's shape")
+    } else {
+        format!("the largest regular lattice among them has {largest} of the {need} circles of the {board} board")
+    };
+    Err(GridError::NotFound(format!("{} circle-like blobs; {found}", blobs.len())))
 }
 
 /// Candidate lattice steps at a seed: pairs of near neighbours roughly at
@@ -400,6 +405,23 @@ mod tests {
         Homography::from_matrix(nalgebra::Matrix3::new(
             38.0, -9.0, 300.0, 7.0, 35.0, 200.0, 0.0004, 0.0009, 1.0,
         ))
+    }
+
+    #[test]
+    fn a_lattice_larger_than_the_board_is_not_called_part_of_it() {
+        // A 14x7 field of blobs (a floor pattern) and a 4x11 asymmetric board.
+        let pts: Vec<Point2<f64>> = (0..7)
+            .flat_map(|i| (0..14).map(move |j| Point2::new(100.0 + 30.0 * j as f64, 100.0 + 30.0 * i as f64)))
+            .collect();
+        let board = BoardSpec::parse("acircles:4x11:40").unwrap();
+        match find_grid(&blobs_from(&pts, 6.0), &board) {
+            Err(GridError::NotFound(msg)) => {
+                // Before: "the largest regular lattice among them has 98 of the 44 circles".
+                assert!(!msg.contains("98 of the 44"), "{msg}");
+                assert!(msg.contains("up to 98 blobs") && msg.contains("larger than") && msg.contains("44 circles"), "{msg}");
+            }
+            other => panic!("a square field is no asymmetric board: {other:?}"),
+        }
     }
 
     #[test]
