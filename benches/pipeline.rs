@@ -33,7 +33,10 @@ fn bench(c: &mut Criterion) {
     // The daemon's allocator settings (src/memory.rs), so the figures are its.
     oresight::memory::keep_freed_memory();
     let (cfg, mut src) = setup();
-    let pair = src.next_pair(&oresight::source::Stop::new()).unwrap().unwrap();
+    let pair = src
+        .next_pair(&oresight::source::Stop::new())
+        .unwrap()
+        .unwrap();
     let mut g = c.benchmark_group("pipeline");
     g.sample_size(10);
     g.bench_function("read+decode one pair (BayerRG8 + ToF PNG)", |b| {

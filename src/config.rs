@@ -364,7 +364,10 @@ impl Checker<'_> {
 
 impl Config {
     fn validate_cameras(&self, c: &Checker) -> Result<(), ConfigError> {
-        for (role, cam) in [(CameraRole::Rgb, &self.source.rgb), (CameraRole::Tof, &self.source.tof)] {
+        for (role, cam) in [
+            (CameraRole::Rgb, &self.source.rgb),
+            (CameraRole::Tof, &self.source.tof),
+        ] {
             let k = |f: &str| format!("{}.{f}", role.key());
             let s = cam.resolve(role);
             if s.camera.trim().is_empty() {
@@ -375,7 +378,11 @@ impl Config {
                 CameraRole::Tof => &["Coord3D_ABCY16"],
             };
             if !formats.contains(&s.pixel_format.as_str()) {
-                return Err(c.fail(&k("pixel_format"), format!("{:?}", s.pixel_format), &format!("must be one of {formats:?}")));
+                return Err(c.fail(
+                    &k("pixel_format"),
+                    format!("{:?}", s.pixel_format),
+                    &format!("must be one of {formats:?}"),
+                ));
             }
             c.range(&k("width"), s.width, 16, 8192)?;
             c.range(&k("height"), s.height, 16, 8192)?;
@@ -390,14 +397,29 @@ impl Config {
             c.range(&k("frame_rate_hz"), s.frame_rate_hz, 0.1, 200.0)?;
             c.range(&k("packet_size"), s.packet_size, 576, 65000)?;
             c.range(&k("packet_delay_ns"), s.packet_delay_ns, 0, 1_000_000_000)?;
-            c.range(&k("socket_buffer_bytes"), s.socket_buffer_bytes, 65536, 1 << 30)?;
+            c.range(
+                &k("socket_buffer_bytes"),
+                s.socket_buffer_bytes,
+                65536,
+                1 << 30,
+            )?;
             c.range(&k("buffers"), s.buffers, 2, 256)?;
         }
         let l = &self.source.link;
-        c.range("source.link.pair_tolerance_ms", l.pair_tolerance_ms, 0.1, 1000.0)?;
+        c.range(
+            "source.link.pair_tolerance_ms",
+            l.pair_tolerance_ms,
+            0.1,
+            1000.0,
+        )?;
         c.range("source.link.lost_after_ms", l.lost_after_ms, 100, 600_000)?;
         c.range("source.link.retry_min_ms", l.retry_min_ms, 10, 600_000)?;
-        c.range("source.link.retry_max_ms", l.retry_max_ms, l.retry_min_ms, 3_600_000)?;
+        c.range(
+            "source.link.retry_max_ms",
+            l.retry_max_ms,
+            l.retry_min_ms,
+            3_600_000,
+        )?;
         Ok(())
     }
 
@@ -413,10 +435,12 @@ impl Config {
     }
 
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
-        let text = crate::textfile::read_bounded(path, crate::textfile::MAX_TOML_BYTES).map_err(|source| ConfigError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = crate::textfile::read_bounded(path, crate::textfile::MAX_TOML_BYTES).map_err(
+            |source| ConfigError::Io {
+                path: path.to_path_buf(),
+                source,
+            },
+        )?;
         Config::parse(path, &text)
     }
 
@@ -496,7 +520,11 @@ impl Config {
             let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
             // Written so that NaN fails it too.
             if !(n.iter().all(|v| v.is_finite()) && (len - 1.0).abs() <= 1e-3) {
-                return Err(c.fail("floor.normal", format!("{n:?}"), "must be a unit vector of finite numbers"));
+                return Err(c.fail(
+                    "floor.normal",
+                    format!("{n:?}"),
+                    "must be a unit vector of finite numbers",
+                ));
             }
         }
         if let Some(d) = f.d_m {

@@ -23,6 +23,9 @@ mod tests {
             path: "x.png".into(),
             source: std::io::Error::new(std::io::ErrorKind::NotFound, "No such file or directory"),
         };
-        assert_eq!(super::chain(&e), "x.png: cannot read: No such file or directory");
+        assert_eq!(
+            super::chain(&e),
+            "x.png: cannot read: No such file or directory"
+        );
     }
 }

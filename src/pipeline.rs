@@ -83,7 +83,9 @@ pub fn capture_stage(
         let next = source.next_pair(stop);
         let d = source.dropped();
         if d > source_dropped {
-            counters.dropped.fetch_add(d - source_dropped, Ordering::Relaxed);
+            counters
+                .dropped
+                .fetch_add(d - source_dropped, Ordering::Relaxed);
             source_dropped = d;
         }
         match next {
@@ -456,46 +458,58 @@ pub fn run(
 
         let c = counters.clone();
         let segmenter = opts.segmenter;
-        stage("segmentation").spawn_scoped(s, move || {
-            for pair in cap_rx {
-                match std::panic::catch_unwind(AssertUnwindSafe(|| {
-                    pool.install(|| segmenter.run(&pair.rgb.image))
-                })) {
-                    Ok(Ok(seg)) => {
-                        if seg_tx.send((pair, seg)).is_err() {
-                            break;
+        stage("segmentation")
+            .spawn_scoped(s, move || {
+                for pair in cap_rx {
+                    match std::panic::catch_unwind(AssertUnwindSafe(|| {
+                        pool.install(|| segmenter.run(&pair.rgb.image))
+                    })) {
+                        Ok(Ok(seg)) => {
+                            if seg_tx.send((pair, seg)).is_err() {
+                                break;
+                            }
+                        }
+                        Ok(Err(e)) => {
+                            c.failed.fetch_add(1, Ordering::Relaxed);
+                            tracing::error!(
+                                "frame {}: cannot segment: {e}; frame skipped",
+                                pair.index
+                            );
+                        }
+                        Err(_) => {
+                            c.failed.fetch_add(1, Ordering::Relaxed);
+                            tracing::error!(
+                                "frame {}: segmentation failed; frame skipped",
+                                pair.index
+                            );
                         }
                     }
-                    Ok(Err(e)) => {
-                        c.failed.fetch_add(1, Ordering::Relaxed);
-                        tracing::error!("frame {}: cannot segment: {e}; frame skipped", pair.index);
-                    }
-                    Err(_) => {
-                        c.failed.fetch_add(1, Ordering::Relaxed);
-                        tracing::error!("frame {}: segmentation failed; frame skipped", pair.index);
-                    }
                 }
-            }
-        }).expect("spawn a pipeline thread");
+            })
+            .expect("spawn a pipeline thread");
 
         let c = counters.clone();
         let mut analyser = analyser;
-        stage("analysis").spawn_scoped(s, move || {
-            for (pair, seg) in seg_rx {
-                match std::panic::catch_unwind(AssertUnwindSafe(|| analyser.process(&pair, &seg))) {
-                    Ok(mut out) => {
-                        out.pair = Some(Arc::new(pair));
-                        if out_tx.send(out).is_err() {
-                            break;
+        stage("analysis")
+            .spawn_scoped(s, move || {
+                for (pair, seg) in seg_rx {
+                    match std::panic::catch_unwind(AssertUnwindSafe(|| {
+                        analyser.process(&pair, &seg)
+                    })) {
+                        Ok(mut out) => {
+                            out.pair = Some(Arc::new(pair));
+                            if out_tx.send(out).is_err() {
+                                break;
+                            }
+                        }
+                        Err(_) => {
+                            c.failed.fetch_add(1, Ordering::Relaxed);
+                            tracing::error!("frame {}: analysis failed; frame skipped", pair.index);
                         }
                     }
-                    Err(_) => {
-                        c.failed.fetch_add(1, Ordering::Relaxed);
-                        tracing::error!("frame {}: analysis failed; frame skipped", pair.index);
-                    }
                 }
-            }
-        }).expect("spawn a pipeline thread");
+            })
+            .expect("spawn a pipeline thread");
 
         // The publisher runs on this thread.
         for mut out in out_rx {

@@ -270,11 +270,17 @@ pub fn read_meta(layout: &Layout) -> Result<RecordingMeta, RecordingError> {
 /// Timestamps that run backwards, repeat, or set the two frames of a pair
 /// far apart are worth a warning, not a refusal: recordings come from
 /// cameras whose clocks can jump.
-fn check_frame_entries(path: &Path, entries: Vec<FrameEntry>) -> Result<Vec<FrameEntry>, RecordingError> {
+fn check_frame_entries(
+    path: &Path,
+    entries: Vec<FrameEntry>,
+) -> Result<Vec<FrameEntry>, RecordingError> {
     let mut seen = std::collections::HashSet::new();
     for e in &entries {
         if !seen.insert(e.index) {
-            return Err(RecordingError::invalid(path, format!("frame index {} is listed twice", e.index)));
+            return Err(RecordingError::invalid(
+                path,
+                format!("frame index {} is listed twice", e.index),
+            ));
         }
     }
     /// Two frames of one pair further apart than this are not one moment.
@@ -282,10 +288,18 @@ fn check_frame_entries(path: &Path, entries: Vec<FrameEntry>) -> Result<Vec<Fram
     for w in entries.windows(2) {
         let (a, b) = (w[0], w[1]);
         if b.rgb_ts_ns <= a.rgb_ts_ns || b.tof_ts_ns <= a.tof_ts_ns {
-            tracing::warn!("{}: frame {} is not stamped after frame {}", path.display(), b.index, a.index);
+            tracing::warn!(
+                "{}: frame {} is not stamped after frame {}",
+                path.display(),
+                b.index,
+                a.index
+            );
         }
     }
-    if let Some(e) = entries.iter().find(|e| e.rgb_ts_ns.abs_diff(e.tof_ts_ns) > PAIR_APART_NS) {
+    if let Some(e) = entries
+        .iter()
+        .find(|e| e.rgb_ts_ns.abs_diff(e.tof_ts_ns) > PAIR_APART_NS)
+    {
         tracing::warn!(
             "{}: frame {}'s RGB and ToF stamps are {:.0} ms apart",
             path.display(),
@@ -410,12 +424,20 @@ pub fn read_rgb_png(path: &Path, meta: &RgbMeta) -> Result<image::RgbImage, Reco
 pub fn read_bayer_png(path: &Path, meta: &RgbMeta) -> Result<image::GrayImage, RecordingError> {
     match open_png(path)? {
         image::DynamicImage::ImageLuma8(raw) => {
-            check_size(path, "Bayer mosaic", raw.dimensions(), (meta.width, meta.height))?;
+            check_size(
+                path,
+                "Bayer mosaic",
+                raw.dimensions(),
+                (meta.width, meta.height),
+            )?;
             Ok(raw)
         }
         other => Err(RecordingError::invalid(
             path,
-            format!("a BayerRG8 frame must be an 8-bit 1-channel PNG, this one is {:?}", other.color()),
+            format!(
+                "a BayerRG8 frame must be an 8-bit 1-channel PNG, this one is {:?}",
+                other.color()
+            ),
         )),
     }
 }

@@ -27,17 +27,28 @@ where
     D: Deserializer<'de>,
     T: Deserialize<'de>,
 {
-    Option::<Vec<T>>::deserialize(d)?.map(|v| exact(v, "values")).transpose()
+    Option::<Vec<T>>::deserialize(d)?
+        .map(|v| exact(v, "values"))
+        .transpose()
 }
 
 /// A 3x3 matrix: three rows of three.
 pub fn matrix3<'de, D: Deserializer<'de>>(d: D) -> Result<[[f64; 3]; 3], D::Error> {
     let rows = Vec::<Vec<f64>>::deserialize(d)?;
-    let shape = format!("{}x{}", rows.len(), rows.iter().map(Vec::len).max().unwrap_or(0));
+    let shape = format!(
+        "{}x{}",
+        rows.len(),
+        rows.iter().map(Vec::len).max().unwrap_or(0)
+    );
     if rows.len() != 3 || rows.iter().any(|r| r.len() != 3) {
-        return Err(D::Error::custom(format!("expected a 3x3 matrix (three rows of three), found {shape}")));
+        return Err(D::Error::custom(format!(
+            "expected a 3x3 matrix (three rows of three), found {shape}"
+        )));
     }
-    let rows: Vec<[f64; 3]> = rows.into_iter().map(|r| exact::<D::Error, f64, 3>(r, "values")).collect::<Result<_, _>>()?;
+    let rows: Vec<[f64; 3]> = rows
+        .into_iter()
+        .map(|r| exact::<D::Error, f64, 3>(r, "values"))
+        .collect::<Result<_, _>>()?;
     exact(rows, "rows")
 }
 

@@ -23,12 +23,17 @@ pub fn read_bounded(path: &Path, max: u64) -> std::io::Result<String> {
     if meta.len() > max {
         return Err(std::io::Error::new(
             std::io::ErrorKind::InvalidInput,
-            format!("{} bytes; a file of this kind is at most {max} bytes", meta.len()),
+            format!(
+                "{} bytes; a file of this kind is at most {max} bytes",
+                meta.len()
+            ),
         ));
     }
     let mut text = String::new();
     // `take` too: the file may grow between the check and the read.
-    std::fs::File::open(path)?.take(max).read_to_string(&mut text)?;
+    std::fs::File::open(path)?
+        .take(max)
+        .read_to_string(&mut text)?;
     Ok(text)
 }
 
@@ -38,11 +43,17 @@ mod tests {
 
     #[test]
     fn devices_and_oversized_files_are_refused() {
-        assert!(read_bounded(Path::new("/dev/zero"), MAX_TOML_BYTES).unwrap_err().to_string().contains("not a regular file"));
+        assert!(read_bounded(Path::new("/dev/zero"), MAX_TOML_BYTES)
+            .unwrap_err()
+            .to_string()
+            .contains("not a regular file"));
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("big.toml");
         std::fs::write(&p, vec![b'#'; 2000]).unwrap();
-        assert!(read_bounded(&p, 1000).unwrap_err().to_string().contains("2000 bytes"));
+        assert!(read_bounded(&p, 1000)
+            .unwrap_err()
+            .to_string()
+            .contains("2000 bytes"));
         assert_eq!(read_bounded(&p, 2000).unwrap().len(), 2000);
     }
 }

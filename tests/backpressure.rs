@@ -145,7 +145,11 @@ impl Source for Newest {
         self.dropped += arrived.saturating_sub(1);
         self.last = Instant::now();
         self.decoded.fetch_add(1, Ordering::Relaxed);
-        let mut b = Burst { left: 1, next: 0, live: true };
+        let mut b = Burst {
+            left: 1,
+            next: 0,
+            live: true,
+        };
         b.next_pair(stop)
     }
     fn is_live(&self) -> bool {
@@ -185,7 +189,11 @@ fn a_source_keeping_its_newest_pair_is_asked_only_when_there_is_room() {
     // at the queue, and what it replaced meanwhile is counted as dropped.
     assert_eq!(got, 15, "every pair decoded was consumed");
     assert_eq!(decoded.load(Ordering::Relaxed), 15);
-    assert!(counters.dropped.load(Ordering::Relaxed) >= 14 * 15, "the source's own drops are counted: {}", counters.dropped.load(Ordering::Relaxed));
+    assert!(
+        counters.dropped.load(Ordering::Relaxed) >= 14 * 15,
+        "the source's own drops are counted: {}",
+        counters.dropped.load(Ordering::Relaxed)
+    );
 }
 
 #[test]

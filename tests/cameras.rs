@@ -42,7 +42,8 @@ fn isolated(name: &str, body: impl FnOnce()) {
         .env(IN_NETNS, "1")
         .output()
         .expect("run unshare (util-linux)");
-    let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+    let text =
+        String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
     assert!(
         out.status.success() && text.contains("1 passed"),
         "{name} in its network namespace (`unshare -r -n`: util-linux, and unprivileged user namespaces or root):\n{text}"
@@ -58,9 +59,19 @@ fn setup_loopback() {
         .skip(2)
         .filter_map(|l| l.split(':').next().map(|n| n.trim().to_string()))
         .collect();
-    assert_eq!(interfaces, ["lo"], "refusing camera discovery: this namespace has {interfaces:?}");
-    for args in [&["link", "set", "lo", "up"][..], &["addr", "add", "127.0.0.2/8", "dev", "lo"]] {
-        let st = Command::new("ip").args(args).status().expect("run ip (iproute2)");
+    assert_eq!(
+        interfaces,
+        ["lo"],
+        "refusing camera discovery: this namespace has {interfaces:?}"
+    );
+    for args in [
+        &["link", "set", "lo", "up"][..],
+        &["addr", "add", "127.0.0.2/8", "dev", "lo"],
+    ] {
+        let st = Command::new("ip")
+            .args(args)
+            .status()
+            .expect("run ip (iproute2)");
         assert!(st.success(), "ip {args:?}");
     }
 }
@@ -102,7 +113,10 @@ impl Proc {
     }
 
     fn signal(&self, sig: &str) {
-        Command::new("kill").args(["-s", sig, &self.child.id().to_string()]).status().unwrap();
+        Command::new("kill")
+            .args(["-s", sig, &self.child.id().to_string()])
+            .status()
+            .unwrap();
     }
 
     /// SIGTERM, then the exit status and how long the exit took.
@@ -147,15 +161,31 @@ fn wait_until(timeout: Duration, mut f: impl FnMut() -> bool) -> bool {
 /// A fake camera serving the recording, ready once it has said so.
 fn fake(kind: &str, address: &str, extra: &[&str]) -> Proc {
     let rec = recording();
-    let mut args = vec!["simulate", "camera", "--recording", rec.to_str().unwrap(), "--kind", kind, "--address", address];
+    let mut args = vec![
+        "simulate",
+        "camera",
+        "--recording",
+        rec.to_str().unwrap(),
+        "--kind",
+        kind,
+        "--address",
+        address,
+    ];
     args.extend_from_slice(extra);
     let p = Proc::spawn(&args);
-    assert!(p.wait_for_stderr(" on ", Duration::from_secs(20)), "fake {kind} did not start:\n{}", p.stderr());
+    assert!(
+        p.wait_for_stderr(" on ", Duration::from_secs(20)),
+        "fake {kind} did not start:\n{}",
+        p.stderr()
+    );
     p
 }
 
 fn fakes() -> (Proc, Proc) {
-    (fake("triton", "127.0.0.1", &[]), fake("helios2", "127.0.0.2", &[]))
+    (
+        fake("triton", "127.0.0.1", &[]),
+        fake("helios2", "127.0.0.2", &[]),
+    )
 }
 
 /// A config for the two fake cameras at 10 fps, with quick loss detection.
@@ -196,7 +226,9 @@ stdout = false
 const WINZE_A_FLOOR: &str = "[floor]\nmode = \"fixed\"\nnormal = [0.00782482639363352, -0.07197485301537754, -0.9973757529764418]\nd_m = 5.0\n";
 
 fn png_bytes(path: &Path) -> Vec<u8> {
-    image::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display())).into_bytes()
+    image::open(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .into_bytes()
 }
 
 /// For each frame of `rec`, the index of the source frame with the same
@@ -204,17 +236,30 @@ fn png_bytes(path: &Path) -> Vec<u8> {
 fn source_frames_of(rec: &Path) -> Vec<usize> {
     let src = recording();
     let n_src = std::fs::read_dir(src.join("rgb")).unwrap().count();
-    let src_rgb: Vec<Vec<u8>> = (0..n_src).map(|i| png_bytes(&src.join(format!("rgb/{i:06}.png")))).collect();
-    let src_tof: Vec<Vec<u8>> = (0..n_src).map(|i| png_bytes(&src.join(format!("tof/{i:06}.png")))).collect();
+    let src_rgb: Vec<Vec<u8>> = (0..n_src)
+        .map(|i| png_bytes(&src.join(format!("rgb/{i:06}.png"))))
+        .collect();
+    let src_tof: Vec<Vec<u8>> = (0..n_src)
+        .map(|i| png_bytes(&src.join(format!("tof/{i:06}.png"))))
+        .collect();
     let n = std::fs::read_dir(rec.join("rgb")).unwrap().count();
     (0..n)
         .map(|i| {
             let rgb = png_bytes(&rec.join(format!("rgb/{i:06}.png")));
             let tof = png_bytes(&rec.join(format!("tof/{i:06}.png")));
-            let k = src_rgb.iter().position(|s| *s == rgb).unwrap_or_else(|| panic!("recorded rgb {i} is none of the served frames"));
-            let kt = src_tof.iter().position(|s| *s == tof).unwrap_or_else(|| panic!("recorded tof {i} is none of the served frames"));
+            let k = src_rgb
+                .iter()
+                .position(|s| *s == rgb)
+                .unwrap_or_else(|| panic!("recorded rgb {i} is none of the served frames"));
+            let kt = src_tof
+                .iter()
+                .position(|s| *s == tof)
+                .unwrap_or_else(|| panic!("recorded tof {i} is none of the served frames"));
             let csv = std::fs::read_to_string(rec.join("frames.csv")).unwrap();
-            assert_eq!(k, kt, "pair {i}: RGB frame {k} paired with ToF frame {kt}; frames.csv:\n{csv}");
+            assert_eq!(
+                k, kt,
+                "pair {i}: RGB frame {k} paired with ToF frame {kt}; frames.csv:\n{csv}"
+            );
             k
         })
         .collect()
@@ -230,39 +275,62 @@ fn results(path: &Path) -> Vec<serde_json::Value> {
 }
 
 fn now_ns() -> u64 {
-    SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).unwrap().as_nanos() as u64
+    SystemTime::now()
+        .duration_since(SystemTime::UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as u64
 }
 
 #[test]
 fn discovery_lists_both_fakes_and_features_come_from_the_helios2() {
-    isolated("discovery_lists_both_fakes_and_features_come_from_the_helios2", || {
-        let _f = fakes();
-        let out = Command::new(BIN).arg("cameras").output().unwrap();
-        let list = String::from_utf8_lossy(&out.stdout);
-        assert!(out.status.success());
-        for want in ["TRI032S-CC", "SIM-RGB-1", "127.0.0.1", "HTP003S-001", "SIM-TOF-1", "127.0.0.2", "GigEVision"] {
-            assert!(list.contains(want), "{want} missing from:\n{list}");
-        }
-        let out = Command::new(BIN).args(["cameras", "--features", "127.0.0.2"]).output().unwrap();
-        let f = String::from_utf8_lossy(&out.stdout);
-        let value = |k: &str| {
-            f.lines()
-                .find(|l| l.split_whitespace().next() == Some(k))
-                .and_then(|l| l.split_whitespace().nth(1))
-                .unwrap_or_else(|| panic!("{k} missing from:\n{f}"))
-                .to_string()
-        };
-        assert_eq!(value("DeviceModelName"), "HTP003S-001");
-        assert_eq!(value("PixelFormat"), "Coord3D_ABCY16");
-        assert_eq!(value("Scan3dCoordinateScale[CoordinateC]"), "0.25");
-        assert_eq!(value("Scan3dCoordinateOffset[CoordinateA]"), "-8192");
-        // Opening by an address nobody answers names it and ends.
-        let t = Instant::now();
-        let out = Command::new(BIN).args(["cameras", "--features", "127.0.0.9"]).output().unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success() && err.contains("127.0.0.9") && err.contains("not found"), "{err}");
-        assert!(t.elapsed() < Duration::from_secs(15));
-    });
+    isolated(
+        "discovery_lists_both_fakes_and_features_come_from_the_helios2",
+        || {
+            let _f = fakes();
+            let out = Command::new(BIN).arg("cameras").output().unwrap();
+            let list = String::from_utf8_lossy(&out.stdout);
+            assert!(out.status.success());
+            for want in [
+                "TRI032S-CC",
+                "SIM-RGB-1",
+                "127.0.0.1",
+                "HTP003S-001",
+                "SIM-TOF-1",
+                "127.0.0.2",
+                "GigEVision",
+            ] {
+                assert!(list.contains(want), "{want} missing from:\n{list}");
+            }
+            let out = Command::new(BIN)
+                .args(["cameras", "--features", "127.0.0.2"])
+                .output()
+                .unwrap();
+            let f = String::from_utf8_lossy(&out.stdout);
+            let value = |k: &str| {
+                f.lines()
+                    .find(|l| l.split_whitespace().next() == Some(k))
+                    .and_then(|l| l.split_whitespace().nth(1))
+                    .unwrap_or_else(|| panic!("{k} missing from:\n{f}"))
+                    .to_string()
+            };
+            assert_eq!(value("DeviceModelName"), "HTP003S-001");
+            assert_eq!(value("PixelFormat"), "Coord3D_ABCY16");
+            assert_eq!(value("Scan3dCoordinateScale[CoordinateC]"), "0.25");
+            assert_eq!(value("Scan3dCoordinateOffset[CoordinateA]"), "-8192");
+            // Opening by an address nobody answers names it and ends.
+            let t = Instant::now();
+            let out = Command::new(BIN)
+                .args(["cameras", "--features", "127.0.0.9"])
+                .output()
+                .unwrap();
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert!(
+                !out.status.success() && err.contains("127.0.0.9") && err.contains("not found"),
+                "{err}"
+            );
+            assert!(t.elapsed() < Duration::from_secs(15));
+        },
+    );
 }
 
 #[test]
@@ -273,7 +341,15 @@ fn record_then_replay_is_byte_exact() {
         let cfg = camera_config(dir.path(), "host", "");
         let rec = dir.path().join("rec");
         let out = Command::new(BIN)
-            .args(["record", "--out", rec.to_str().unwrap(), "--frames", "4", "--config", cfg.to_str().unwrap()])
+            .args([
+                "record",
+                "--out",
+                rec.to_str().unwrap(),
+                "--frames",
+                "4",
+                "--config",
+                cfg.to_str().unwrap(),
+            ])
             .output()
             .unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
@@ -283,121 +359,217 @@ fn record_then_replay_is_byte_exact() {
         let from = source_frames_of(&rec);
         assert_eq!(from.len(), 4);
         let meta = std::fs::read_to_string(rec.join("recording.toml")).unwrap();
-        for want in ["model = \"TRI032S-CC\"", "serial = \"SIM-RGB-1\"", "pixel_format = \"BayerRG8\"", "scale_mm = [0.25, 0.25, 0.25]", "frame_rate_hz = 10.0", "timestamps = \"host\""] {
-            assert!(meta.contains(want), "{want} missing from recording.toml:\n{meta}");
+        for want in [
+            "model = \"TRI032S-CC\"",
+            "serial = \"SIM-RGB-1\"",
+            "pixel_format = \"BayerRG8\"",
+            "scale_mm = [0.25, 0.25, 0.25]",
+            "frame_rate_hz = 10.0",
+            "timestamps = \"host\"",
+        ] {
+            assert!(
+                meta.contains(want),
+                "{want} missing from recording.toml:\n{meta}"
+            );
         }
         // Replay reads it back as the pipeline's input.
         let res = dir.path().join("r.jsonl");
         let out = Command::new(BIN)
-            .args(["replay", rec.to_str().unwrap(), "--results-out", res.to_str().unwrap()])
+            .args([
+                "replay",
+                rec.to_str().unwrap(),
+                "--results-out",
+                res.to_str().unwrap(),
+            ])
             .output()
             .unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         assert_eq!(results(&res).len(), 4);
         // RGB8 from the same Triton: what the host would have demosaiced.
-        let text = std::fs::read_to_string(&cfg).unwrap().replace("[source.rgb]\n", "[source.rgb]\npixel_format = \"RGB8\"\n");
+        let text = std::fs::read_to_string(&cfg)
+            .unwrap()
+            .replace("[source.rgb]\n", "[source.rgb]\npixel_format = \"RGB8\"\n");
         std::fs::write(&cfg, text).unwrap();
         let rec8 = dir.path().join("rec8");
         let out = Command::new(BIN)
-            .args(["record", "--out", rec8.to_str().unwrap(), "--frames", "2", "--config", cfg.to_str().unwrap()])
+            .args([
+                "record",
+                "--out",
+                rec8.to_str().unwrap(),
+                "--frames",
+                "2",
+                "--config",
+                cfg.to_str().unwrap(),
+            ])
             .output()
             .unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-        let meta = oresight::recording::read_meta(&oresight::recording::Layout::new(recording())).unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let meta =
+            oresight::recording::read_meta(&oresight::recording::Layout::new(recording())).unwrap();
         let served: Vec<Vec<u8>> = (0..3)
-            .map(|i| oresight::recording::read_rgb_png(&recording().join(format!("rgb/{i:06}.png")), &meta.rgb).unwrap().into_raw())
+            .map(|i| {
+                oresight::recording::read_rgb_png(
+                    &recording().join(format!("rgb/{i:06}.png")),
+                    &meta.rgb,
+                )
+                .unwrap()
+                .into_raw()
+            })
             .collect();
         for i in 0..2 {
             let got = image::open(rec8.join(format!("rgb/{i:06}.png"))).unwrap();
-            assert!(matches!(got, image::DynamicImage::ImageRgb8(_)), "an RGB8 recording holds 3-channel PNGs");
-            assert!(served.contains(&got.into_bytes()), "RGB8 frame {i} is none of the served frames");
+            assert!(
+                matches!(got, image::DynamicImage::ImageRgb8(_)),
+                "an RGB8 recording holds 3-channel PNGs"
+            );
+            assert!(
+                served.contains(&got.into_bytes()),
+                "RGB8 frame {i} is none of the served frames"
+            );
         }
     });
 }
 
 #[test]
 fn the_daemon_publishes_what_replay_computes_from_the_frames_served() {
-    isolated("the_daemon_publishes_what_replay_computes_from_the_frames_served", || {
-        let _f = fakes();
-        let dir = tempfile::tempdir().unwrap();
-        let live = dir.path().join("live.jsonl");
-        let rec = dir.path().join("processed");
-        // Under the analysis' load, arrival times jitter by more than a
-        // frame period on two cores; the cameras' clocks do not.
-        let cfg = camera_config(
-            dir.path(),
-            "camera",
-            // The floor fixed (winze-a's true plane): the automatic fit is
-            // seeded by the pair's sequence number, which counts the pairs
-            // dropped live and not those of the replay.
-            &format!(
-                "results_file = \"{}\"\nrecording = \"{}\"\n{WINZE_A_FLOOR}",
-                live.display(),
-                rec.display()
-            ),
-        );
-        let d = Proc::spawn(&["run", "--config", cfg.to_str().unwrap()]);
-        assert!(wait_until(Duration::from_secs(60), || results(&live).len() >= 4), "no results:\n{}", d.stderr());
-        let (status, took, err) = d.terminate();
-        assert!(status.success(), "{err}");
-        assert!(took < Duration::from_secs(3), "SIGTERM took {took:?}");
-        let live = results(&live);
-        // The frames the daemon processed are the fake cameras' frames.
-        let from = source_frames_of(&rec);
-        assert_eq!(from.len(), live.len(), "one recorded pair per result");
-        // Replaying exactly those frames gives exactly those results.
-        let again = dir.path().join("again.jsonl");
-        let out = Command::new(BIN)
-            .args(["replay", rec.to_str().unwrap(), "--results-out", again.to_str().unwrap(), "--config", cfg.to_str().unwrap()])
-            .output()
-            .unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-        let again = results(&again);
-        assert_eq!(again.len(), live.len());
-        for (a, b) in live.iter().zip(&again) {
-            assert!(!a["regions"].as_array().unwrap().is_empty(), "a winze-a frame has rocks");
-            assert_eq!(a["regions"], b["regions"]);
-            assert_eq!(a["floor"], b["floor"]);
-            assert_eq!(a["rgb_ts_ns"], b["rgb_ts_ns"]);
-        }
-    });
+    isolated(
+        "the_daemon_publishes_what_replay_computes_from_the_frames_served",
+        || {
+            let _f = fakes();
+            let dir = tempfile::tempdir().unwrap();
+            let live = dir.path().join("live.jsonl");
+            let rec = dir.path().join("processed");
+            // Under the analysis' load, arrival times jitter by more than a
+            // frame period on two cores; the cameras' clocks do not.
+            let cfg = camera_config(
+                dir.path(),
+                "camera",
+                // The floor fixed (winze-a's true plane): the automatic fit is
+                // seeded by the pair's sequence number, which counts the pairs
+                // dropped live and not those of the replay.
+                &format!(
+                    "results_file = \"{}\"\nrecording = \"{}\"\n{WINZE_A_FLOOR}",
+                    live.display(),
+                    rec.display()
+                ),
+            );
+            let d = Proc::spawn(&["run", "--config", cfg.to_str().unwrap()]);
+            assert!(
+                wait_until(Duration::from_secs(60), || results(&live).len() >= 4),
+                "no results:\n{}",
+                d.stderr()
+            );
+            let (status, took, err) = d.terminate();
+            assert!(status.success(), "{err}");
+            assert!(took < Duration::from_secs(3), "SIGTERM took {took:?}");
+            let live = results(&live);
+            // The frames the daemon processed are the fake cameras' frames.
+            let from = source_frames_of(&rec);
+            assert_eq!(from.len(), live.len(), "one recorded pair per result");
+            // Replaying exactly those frames gives exactly those results.
+            let again = dir.path().join("again.jsonl");
+            let out = Command::new(BIN)
+                .args([
+                    "replay",
+                    rec.to_str().unwrap(),
+                    "--results-out",
+                    again.to_str().unwrap(),
+                    "--config",
+                    cfg.to_str().unwrap(),
+                ])
+                .output()
+                .unwrap();
+            assert!(
+                out.status.success(),
+                "{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            let again = results(&again);
+            assert_eq!(again.len(), live.len());
+            for (a, b) in live.iter().zip(&again) {
+                assert!(
+                    !a["regions"].as_array().unwrap().is_empty(),
+                    "a winze-a frame has rocks"
+                );
+                assert_eq!(a["regions"], b["regions"]);
+                assert_eq!(a["floor"], b["floor"]);
+                assert_eq!(a["rgb_ts_ns"], b["rgb_ts_ns"]);
+            }
+        },
+    );
 }
 
 #[test]
 fn a_camera_killed_mid_stream_is_recovered_with_its_settings_written_again() {
-    isolated("a_camera_killed_mid_stream_is_recovered_with_its_settings_written_again", || {
-        let (_rgb, tof) = fakes();
-        let dir = tempfile::tempdir().unwrap();
-        let live = dir.path().join("live.jsonl");
-        let cfg = camera_config(dir.path(), "host", &format!("results_file = \"{}\"", live.display()));
-        let d = Proc::spawn(&["run", "--config", cfg.to_str().unwrap()]);
-        assert!(wait_until(Duration::from_secs(60), || results(&live).len() >= 2), "no results:\n{}", d.stderr());
-        // Power cut: no goodbye from the camera.
-        tof.signal("KILL");
-        drop(tof);
-        let killed = now_ns();
-        assert!(d.wait_for_stderr("tof camera 127.0.0.2: lost", Duration::from_secs(10)), "{}", d.stderr());
-        std::thread::sleep(Duration::from_millis(1500));
-        let tof = fake("helios2", "127.0.0.2", &[]);
-        let back = now_ns();
-        assert!(
-            wait_until(Duration::from_secs(30), || results(&live).iter().any(|r| r["tof_ts_ns"].as_u64().unwrap() > back)),
-            "no result after the camera returned:\n{}",
-            d.stderr()
-        );
-        let (status, _, err) = d.terminate();
-        assert!(status.success(), "{err}");
-        // Nothing was published from the interval without a ToF camera.
-        for r in results(&live) {
-            let t = r["tof_ts_ns"].as_u64().unwrap();
-            assert!(!(killed < t && t < back), "a result stamped inside the outage: {t}");
-        }
-        assert!(err.contains("cameras lost 1 time(s)") || err.contains("cameras lost 2 time(s)"), "{err}");
-        // The restarted camera came up at its defaults (30 fps, 1400-byte
-        // packets); the daemon set it to the configured 10 fps and 8192.
-        let (_, _, tof_err) = tof.terminate();
-        assert!(tof_err.contains("AcquisitionFrameRate 10.00, GevSCPSPacketSize 8192"), "{tof_err}");
-    });
+    isolated(
+        "a_camera_killed_mid_stream_is_recovered_with_its_settings_written_again",
+        || {
+            let (_rgb, tof) = fakes();
+            let dir = tempfile::tempdir().unwrap();
+            let live = dir.path().join("live.jsonl");
+            let cfg = camera_config(
+                dir.path(),
+                "host",
+                &format!("results_file = \"{}\"", live.display()),
+            );
+            let d = Proc::spawn(&["run", "--config", cfg.to_str().unwrap()]);
+            assert!(
+                wait_until(Duration::from_secs(60), || results(&live).len() >= 2),
+                "no results:\n{}",
+                d.stderr()
+            );
+            // Power cut: no goodbye from the camera.
+            tof.signal("KILL");
+            drop(tof);
+            let killed = now_ns();
+            assert!(
+                d.wait_for_stderr("tof camera 127.0.0.2: lost", Duration::from_secs(10)),
+                "{}",
+                d.stderr()
+            );
+            std::thread::sleep(Duration::from_millis(1500));
+            let tof = fake("helios2", "127.0.0.2", &[]);
+            let back = now_ns();
+            assert!(
+                wait_until(Duration::from_secs(30), || results(&live).iter().any(|r| r
+                    ["tof_ts_ns"]
+                    .as_u64()
+                    .unwrap()
+                    > back)),
+                "no result after the camera returned:\n{}",
+                d.stderr()
+            );
+            let (status, _, err) = d.terminate();
+            assert!(status.success(), "{err}");
+            // Nothing was published from the interval without a ToF camera.
+            for r in results(&live) {
+                let t = r["tof_ts_ns"].as_u64().unwrap();
+                assert!(
+                    !(killed < t && t < back),
+                    "a result stamped inside the outage: {t}"
+                );
+            }
+            assert!(
+                err.contains("cameras lost 1 time(s)") || err.contains("cameras lost 2 time(s)"),
+                "{err}"
+            );
+            // The restarted camera came up at its defaults (30 fps, 1400-byte
+            // packets); the daemon set it to the configured 10 fps and 8192.
+            let (_, _, tof_err) = tof.terminate();
+            assert!(
+                tof_err.contains("AcquisitionFrameRate 10.00, GevSCPSPacketSize 8192"),
+                "{tof_err}"
+            );
+        },
+    );
 }
 
 #[test]
@@ -409,20 +581,36 @@ fn packet_loss_is_counted_and_streaming_goes_on() {
         let cfg = camera_config(dir.path(), "host", "");
         let rec = dir.path().join("rec");
         let out = Command::new(BIN)
-            .args(["record", "--out", rec.to_str().unwrap(), "--seconds", "3", "--config", cfg.to_str().unwrap()])
+            .args([
+                "record",
+                "--out",
+                rec.to_str().unwrap(),
+                "--seconds",
+                "3",
+                "--config",
+                cfg.to_str().unwrap(),
+            ])
             .output()
             .unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(out.status.success(), "{err}");
-        let line = err.lines().find(|l| l.starts_with("recorded ")).unwrap_or_else(|| panic!("{err}"));
+        let line = err
+            .lines()
+            .find(|l| l.starts_with("recorded "))
+            .unwrap_or_else(|| panic!("{err}"));
         let num = |after: &str| -> u64 {
             let rgb = &line[line.find("rgb:").unwrap()..line.find("tof:").unwrap()];
-            let i = rgb.find(after).unwrap_or_else(|| panic!("{after} in {rgb}"));
+            let i = rgb
+                .find(after)
+                .unwrap_or_else(|| panic!("{after} in {rgb}"));
             rgb[..i].split_whitespace().last().unwrap().parse().unwrap()
         };
         let pairs: u64 = line.split_whitespace().nth(1).unwrap().parse().unwrap();
         assert!(pairs >= 1, "{line}");
-        assert!(num(" incomplete") + num(" missing packets") > 0, "0.2% packet loss went uncounted: {line}");
+        assert!(
+            num(" incomplete") + num(" missing packets") > 0,
+            "0.2% packet loss went uncounted: {line}"
+        );
         // What was recorded is whole: damaged frames were not passed on.
         source_frames_of(&rec);
     });
@@ -430,42 +618,85 @@ fn packet_loss_is_counted_and_streaming_goes_on() {
 
 #[test]
 fn an_absent_camera_is_retried_and_sigterm_is_answered_meanwhile() {
-    isolated("an_absent_camera_is_retried_and_sigterm_is_answered_meanwhile", || {
-        let dir = tempfile::tempdir().unwrap();
-        let live = dir.path().join("live.jsonl");
-        let cfg = camera_config(dir.path(), "host", &format!("results_file = \"{}\"", live.display()));
-        // Nobody there: retried, reported, and SIGTERM still ends it.
-        let d = Proc::spawn(&["run", "--config", cfg.to_str().unwrap()]);
-        assert!(wait_until(Duration::from_secs(20), || d.stderr().matches("retrying in").count() >= 4), "{}", d.stderr());
-        let (status, took, err) = d.terminate();
-        assert!(status.success(), "{err}");
-        assert!(took < Duration::from_secs(4), "SIGTERM with the cameras absent took {took:?}");
-        assert!(err.contains("127.0.0.1: not found") && err.contains("127.0.0.2: not found"), "{err}");
-        // Absent at start, then plugged in: streamed without a restart.
-        let d = Proc::spawn(&["run", "--config", cfg.to_str().unwrap()]);
-        assert!(d.wait_for_stderr("retrying in", Duration::from_secs(20)));
-        let _f = fakes();
-        assert!(wait_until(Duration::from_secs(60), || !results(&live).is_empty()), "{}", d.stderr());
-        let (status, _, err) = d.terminate();
-        assert!(status.success(), "{err}");
-    });
+    isolated(
+        "an_absent_camera_is_retried_and_sigterm_is_answered_meanwhile",
+        || {
+            let dir = tempfile::tempdir().unwrap();
+            let live = dir.path().join("live.jsonl");
+            let cfg = camera_config(
+                dir.path(),
+                "host",
+                &format!("results_file = \"{}\"", live.display()),
+            );
+            // Nobody there: retried, reported, and SIGTERM still ends it.
+            let d = Proc::spawn(&["run", "--config", cfg.to_str().unwrap()]);
+            assert!(
+                wait_until(Duration::from_secs(20), || d
+                    .stderr()
+                    .matches("retrying in")
+                    .count()
+                    >= 4),
+                "{}",
+                d.stderr()
+            );
+            let (status, took, err) = d.terminate();
+            assert!(status.success(), "{err}");
+            assert!(
+                took < Duration::from_secs(4),
+                "SIGTERM with the cameras absent took {took:?}"
+            );
+            assert!(
+                err.contains("127.0.0.1: not found") && err.contains("127.0.0.2: not found"),
+                "{err}"
+            );
+            // Absent at start, then plugged in: streamed without a restart.
+            let d = Proc::spawn(&["run", "--config", cfg.to_str().unwrap()]);
+            assert!(d.wait_for_stderr("retrying in", Duration::from_secs(20)));
+            let _f = fakes();
+            assert!(
+                wait_until(Duration::from_secs(60), || !results(&live).is_empty()),
+                "{}",
+                d.stderr()
+            );
+            let (status, _, err) = d.terminate();
+            assert!(status.success(), "{err}");
+        },
+    );
 }
 
 #[test]
 fn a_camera_that_is_not_the_configured_model_is_refused_by_name() {
-    isolated("a_camera_that_is_not_the_configured_model_is_refused_by_name", || {
-        let _f = fakes();
-        let dir = tempfile::tempdir().unwrap();
-        let live = dir.path().join("live.jsonl");
-        let cfg = camera_config(dir.path(), "host", &format!("results_file = \"{}\"", live.display()));
-        // The ToF address given as the RGB camera: a Helios2 is no Triton.
-        let text = std::fs::read_to_string(&cfg).unwrap().replacen("camera = \"127.0.0.1\"", "camera = \"127.0.0.2\"", 1);
-        std::fs::write(&cfg, text).unwrap();
-        let d = Proc::spawn(&["run", "--config", cfg.to_str().unwrap()]);
-        let want = "rgb camera 127.0.0.2: DeviceModelName: the camera reports HTP003S-001, expected a model starting with \\\"TRI\\\"";
-        assert!(d.wait_for_stderr(want, Duration::from_secs(20)), "{}", d.stderr());
-        let (status, _, err) = d.terminate();
-        assert!(status.success(), "{err}");
-        assert!(results(&live).is_empty(), "nothing published without a Triton");
-    });
+    isolated(
+        "a_camera_that_is_not_the_configured_model_is_refused_by_name",
+        || {
+            let _f = fakes();
+            let dir = tempfile::tempdir().unwrap();
+            let live = dir.path().join("live.jsonl");
+            let cfg = camera_config(
+                dir.path(),
+                "host",
+                &format!("results_file = \"{}\"", live.display()),
+            );
+            // The ToF address given as the RGB camera: a Helios2 is no Triton.
+            let text = std::fs::read_to_string(&cfg).unwrap().replacen(
+                "camera = \"127.0.0.1\"",
+                "camera = \"127.0.0.2\"",
+                1,
+            );
+            std::fs::write(&cfg, text).unwrap();
+            let d = Proc::spawn(&["run", "--config", cfg.to_str().unwrap()]);
+            let want = "rgb camera 127.0.0.2: DeviceModelName: the camera reports HTP003S-001, expected a model starting with \\\"TRI\\\"";
+            assert!(
+                d.wait_for_stderr(want, Duration::from_secs(20)),
+                "{}",
+                d.stderr()
+            );
+            let (status, _, err) = d.terminate();
+            assert!(status.success(), "{err}");
+            assert!(
+                results(&live).is_empty(),
+                "nothing published without a Triton"
+            );
+        },
+    );
 }

@@ -11,7 +11,11 @@ use std::path::Path;
 fn toml_value() -> impl Strategy<Value = String> {
     let leaf = prop_oneof![
         any::<i64>().prop_map(|v| v.to_string()),
-        any::<f64>().prop_map(|v| if v.is_finite() { format!("{v:?}") } else { "nan".into() }),
+        any::<f64>().prop_map(|v| if v.is_finite() {
+            format!("{v:?}")
+        } else {
+            "nan".into()
+        }),
         Just("inf".to_string()),
         Just("-inf".to_string()),
         any::<bool>().prop_map(|v| v.to_string()),

@@ -339,8 +339,18 @@ fn record_says_how_much_and_which_cameras_it_needs() {
     let out_dir = tmp.path().join("rec");
     let out = oresight(&["record", "--out", out_dir.to_str().unwrap()]);
     assert!(!out.ok);
-    assert!(out.stderr.contains("--frames N or --seconds S"), "{}", out.stderr);
-    let out = oresight(&["record", "--out", out_dir.to_str().unwrap(), "--frames", "1"]);
+    assert!(
+        out.stderr.contains("--frames N or --seconds S"),
+        "{}",
+        out.stderr
+    );
+    let out = oresight(&[
+        "record",
+        "--out",
+        out_dir.to_str().unwrap(),
+        "--frames",
+        "1",
+    ]);
     assert!(!out.ok);
     assert!(out.stderr.contains("`source.rgb.camera`"), "{}", out.stderr);
     assert!(!out_dir.exists(), "nothing is written for a refused record");
@@ -396,23 +406,45 @@ fn a_cameras_config_names_the_camera_key_it_lacks_or_gets_wrong() {
     let run = |extra: &str| {
         std::fs::write(
             &cfg,
-            format!("calibration = {:?}\n[source]\nkind = \"cameras\"\n{extra}", cal.to_str().unwrap()),
+            format!(
+                "calibration = {:?}\n[source]\nkind = \"cameras\"\n{extra}",
+                cal.to_str().unwrap()
+            ),
         )
         .unwrap();
         oresight(&["run", "--config", cfg.to_str().unwrap()])
     };
     let out = run("");
     assert!(!out.ok);
-    assert!(out.stderr.contains("`source.rgb.camera`") && out.stderr.contains("oresight cameras"), "{}", out.stderr);
-    let out = run("[source.rgb]\ncamera = \"1\"\npixel_format = \"Mono8\"\n[source.tof]\ncamera = \"2\"\n");
+    assert!(
+        out.stderr.contains("`source.rgb.camera`") && out.stderr.contains("oresight cameras"),
+        "{}",
+        out.stderr
+    );
+    let out = run(
+        "[source.rgb]\ncamera = \"1\"\npixel_format = \"Mono8\"\n[source.tof]\ncamera = \"2\"\n",
+    );
     assert!(!out.ok);
-    assert!(out.stderr.contains("`source.rgb.pixel_format`") && out.stderr.contains("BayerRG8"), "{}", out.stderr);
-    let out = run("[source.rgb]\ncamera = \"1\"\n[source.tof]\ncamera = \"2\"\npacket_size = 100\n");
+    assert!(
+        out.stderr.contains("`source.rgb.pixel_format`") && out.stderr.contains("BayerRG8"),
+        "{}",
+        out.stderr
+    );
+    let out =
+        run("[source.rgb]\ncamera = \"1\"\n[source.tof]\ncamera = \"2\"\npacket_size = 100\n");
     assert!(!out.ok);
-    assert!(out.stderr.contains("`source.tof.packet_size` = 100"), "{}", out.stderr);
+    assert!(
+        out.stderr.contains("`source.tof.packet_size` = 100"),
+        "{}",
+        out.stderr
+    );
     let out = run("[source.rgb]\ncamera = \"1\"\nexposure = 5\n");
     assert!(!out.ok);
-    assert!(out.stderr.contains("exposure"), "a misspelt key is named: {}", out.stderr);
+    assert!(
+        out.stderr.contains("exposure"),
+        "a misspelt key is named: {}",
+        out.stderr
+    );
 }
 
 #[test]
@@ -421,7 +453,9 @@ fn realtime_loop_keeps_the_frame_period_across_the_seam() {
     let mut src = oresight::source::ReplaySource::open(&sim_recording(), true, true).unwrap();
     let t = std::time::Instant::now();
     for _ in 0..7 {
-        src.next_pair(&oresight::source::Stop::new()).unwrap().unwrap();
+        src.next_pair(&oresight::source::Stop::new())
+            .unwrap()
+            .unwrap();
     }
     // Seven pairs 100 ms apart, across two seams of the 3-pair recording.
     assert!(
@@ -654,11 +688,23 @@ fn a_realtime_replay_waiting_out_a_long_gap_stops_when_asked() {
     for sub in ["rgb", "tof"] {
         std::fs::create_dir_all(rec.join(sub)).unwrap();
         for i in 0..2 {
-            std::fs::copy(sim_recording().join(format!("{sub}/{i:06}.png")), rec.join(format!("{sub}/{i:06}.png"))).unwrap();
+            std::fs::copy(
+                sim_recording().join(format!("{sub}/{i:06}.png")),
+                rec.join(format!("{sub}/{i:06}.png")),
+            )
+            .unwrap();
         }
     }
-    std::fs::copy(sim_recording().join("recording.toml"), rec.join("recording.toml")).unwrap();
-    std::fs::write(rec.join("frames.csv"), "index,rgb_ts_ns,tof_ts_ns\n0,0,0\n1,86400000000000,86400000000000\n").unwrap();
+    std::fs::copy(
+        sim_recording().join("recording.toml"),
+        rec.join("recording.toml"),
+    )
+    .unwrap();
+    std::fs::write(
+        rec.join("frames.csv"),
+        "index,rgb_ts_ns,tof_ts_ns\n0,0,0\n1,86400000000000,86400000000000\n",
+    )
+    .unwrap();
     let mut src = oresight::source::ReplaySource::open(&rec, true, false).unwrap();
     let stop = Stop::new();
     src.next_pair(&stop).unwrap().unwrap();

@@ -185,7 +185,10 @@ mod tests {
         assert!(!BoardSpec::has_spacing("circles:7x5") && BoardSpec::has_spacing("circles:7x5:60"));
         let big = BoardSpec::parse("circles:100000x100000:60").unwrap_err();
         assert!(big.msg.contains("too large"), "{}", big.msg);
-        assert!(BoardSpec::parse("circles:65x5:60").unwrap_err().msg.contains("at most 64"));
+        assert!(BoardSpec::parse("circles:65x5:60")
+            .unwrap_err()
+            .msg
+            .contains("at most 64"));
         for bad in [
             "squares:4x11",
             "acircles:4by11",

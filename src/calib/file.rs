@@ -37,7 +37,11 @@ pub struct CalibrationFile {
     #[serde(deserialize_with = "crate::serde_exact::array")]
     pub t_mm: [f64; 3],
     /// RGB image size `[width, height]` the intrinsics were estimated for.
-    #[serde(default, skip_serializing_if = "Option::is_none", deserialize_with = "crate::serde_exact::option_array")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "crate::serde_exact::option_array"
+    )]
     pub image_size: Option<[u32; 2]>,
     /// How `calibrate` made it; absent in hand-written and truth files.
     #[serde(default, flatten, skip_serializing_if = "Option::is_none")]
@@ -109,7 +113,10 @@ impl CalibrationFile {
             ("t_mm", &self.t_mm[..]),
         ] {
             if let Some(v) = values.iter().find(|v| !v.is_finite()) {
-                return Err(bad(field, format!("holds {v}: every value must be a finite number")));
+                return Err(bad(
+                    field,
+                    format!("holds {v}: every value must be a finite number"),
+                ));
             }
         }
         if k[(0, 0)] <= 0.0 || k[(1, 1)] <= 0.0 {
@@ -169,10 +176,13 @@ pub fn parse_calibration(path: &Path, text: &str) -> Result<Calibration, Calibra
 }
 
 pub fn load_calibration(path: &Path) -> Result<Calibration, CalibrationError> {
-    let text = crate::textfile::read_bounded(path, crate::textfile::MAX_TOML_BYTES).map_err(|source| CalibrationError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let text =
+        crate::textfile::read_bounded(path, crate::textfile::MAX_TOML_BYTES).map_err(|source| {
+            CalibrationError::Io {
+                path: path.to_path_buf(),
+                source,
+            }
+        })?;
     parse_calibration(path, &text)
 }
 

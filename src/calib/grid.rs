@@ -232,7 +232,10 @@ pub fn find_grid(blobs: &[Blob], board: &BoardSpec) -> Result<GridDetection, Gri
     } else {
         format!("the largest regular lattice among them has {largest} of the {need} circles of the {board} board")
     };
-    Err(GridError::NotFound(format!("{} circle-like blobs; {found}", blobs.len())))
+    Err(GridError::NotFound(format!(
+        "{} circle-like blobs; {found}",
+        blobs.len()
+    )))
 }
 
 /// Candidate lattice steps at a seed: pairs of near neighbours roughly at
@@ -411,14 +414,21 @@ mod tests {
     fn a_lattice_larger_than_the_board_is_not_called_part_of_it() {
         // A 14x7 field of blobs (a floor pattern) and a 4x11 asymmetric board.
         let pts: Vec<Point2<f64>> = (0..7)
-            .flat_map(|i| (0..14).map(move |j| Point2::new(100.0 + 30.0 * j as f64, 100.0 + 30.0 * i as f64)))
+            .flat_map(|i| {
+                (0..14).map(move |j| Point2::new(100.0 + 30.0 * j as f64, 100.0 + 30.0 * i as f64))
+            })
             .collect();
         let board = BoardSpec::parse("acircles:4x11:40").unwrap();
         match find_grid(&blobs_from(&pts, 6.0), &board) {
             Err(GridError::NotFound(msg)) => {
                 // Before: "the largest regular lattice among them has 98 of the 44 circles".
                 assert!(!msg.contains("98 of the 44"), "{msg}");
-                assert!(msg.contains("up to 98 blobs") && msg.contains("larger than") && msg.contains("44 circles"), "{msg}");
+                assert!(
+                    msg.contains("up to 98 blobs")
+                        && msg.contains("larger than")
+                        && msg.contains("44 circles"),
+                    "{msg}"
+                );
             }
             other => panic!("a square field is no asymmetric board: {other:?}"),
         }

@@ -35,7 +35,8 @@ pub fn apply_camera_overrides(cfg: &mut Config, o: &CameraOverrides) -> Result<(
         cfg.source.tof.camera = c.clone();
     }
     cfg.source.kind = SourceKind::Cameras;
-    cfg.validate(std::path::Path::new("(command line)")).context("after applying --rgb-camera/--tof-camera")?;
+    cfg.validate(std::path::Path::new("(command line)"))
+        .context("after applying --rgb-camera/--tof-camera")?;
     Ok(())
 }
 
@@ -48,7 +49,9 @@ pub struct CamerasArgs {
 
 pub fn cameras(a: &CamerasArgs) -> Result<()> {
     if let Some(id) = &a.features {
-        let cam = device::open(oresight::config::CameraRole::Rgb, id).map_err(|e| anyhow::anyhow!("{}", e.to_string().replacen("rgb camera", "camera", 1)))?;
+        let cam = device::open(oresight::config::CameraRole::Rgb, id).map_err(|e| {
+            anyhow::anyhow!("{}", e.to_string().replacen("rgb camera", "camera", 1))
+        })?;
         for (k, v) in device::describe(&cam) {
             println!("{k:<40} {v}");
         }
@@ -59,9 +62,15 @@ pub fn cameras(a: &CamerasArgs) -> Result<()> {
         eprintln!("no GenICam camera found (GigE Vision cameras must be on a subnet of one of this machine's interfaces)");
         return Ok(());
     }
-    println!("{:<40} {:<16} {:<16} {:<16} protocol", "id", "model", "serial", "address");
+    println!(
+        "{:<40} {:<16} {:<16} {:<16} protocol",
+        "id", "model", "serial", "address"
+    );
     for d in found {
-        println!("{:<40} {:<16} {:<16} {:<16} {}", d.id, d.model, d.serial, d.address, d.protocol);
+        println!(
+            "{:<40} {:<16} {:<16} {:<16} {}",
+            d.id, d.model, d.serial, d.address, d.protocol
+        );
     }
     Ok(())
 }
@@ -109,8 +118,15 @@ pub fn record(a: &RecordArgs) -> Result<()> {
     let stop = Stop::from_flag(super::replay::stop_on_signal());
     let mut source = CameraSource::start(&cfg.source);
     let bar = if std::io::stderr().is_terminal() {
-        let b = a.frames.map_or_else(ProgressBar::new_spinner, ProgressBar::new);
-        b.set_style(ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos} pairs {msg}").expect("template"));
+        let b = a
+            .frames
+            .map_or_else(ProgressBar::new_spinner, ProgressBar::new);
+        b.set_style(
+            ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise}] {bar:40} {pos} pairs {msg}",
+            )
+            .expect("template"),
+        );
         b
     } else {
         ProgressBar::hidden()
@@ -143,7 +159,10 @@ pub fn record(a: &RecordArgs) -> Result<()> {
     drop(source);
     let n = recorder.len();
     let Some(layout) = recorder.finish()? else {
-        bail!("no frame pair was recorded (see the warnings above); {} holds nothing", a.out.display());
+        bail!(
+            "no frame pair was recorded (see the warnings above); {} holds nothing",
+            a.out.display()
+        );
     };
     let c = |s: &oresight::source::camera::acquire::CameraStats| {
         use std::sync::atomic::Ordering::Relaxed;

@@ -278,7 +278,10 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: Option<&PathBuf>, lab: &PathBuf) 
         results.insert(r.frame, r);
     }
     if !lab.is_dir() {
-        bail!("--labels {}: no such directory (it should hold NNNNNN.png label images)", lab.display());
+        bail!(
+            "--labels {}: no such directory (it should hold NNNNNN.png label images)",
+            lab.display()
+        );
     }
     let mut frames = Vec::new();
     let mut missing = Vec::new();
@@ -337,13 +340,22 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: Option<&PathBuf>, lab: &PathBuf) 
                 None
             }
             Err(err) => {
-                tracing::warn!("{}; frame {} scored as finding nothing", oresight::errors::chain(&err), e.index);
+                tracing::warn!(
+                    "{}; frame {} scored as finding nothing",
+                    oresight::errors::chain(&err),
+                    e.index
+                );
                 None
             }
         };
         if let (Some(r), Some(img)) = (results.get(&e.index), &pred_img) {
             let present: std::collections::HashSet<u16> = img.as_raw().iter().copied().collect();
-            let absent: Vec<u32> = r.regions.iter().map(|g| g.id).filter(|id| !present.contains(&(*id as u16))).collect();
+            let absent: Vec<u32> = r
+                .regions
+                .iter()
+                .map(|g| g.id)
+                .filter(|id| !present.contains(&(*id as u16)))
+                .collect();
             if !absent.is_empty() {
                 tracing::warn!(
                     "frame {}: region ids {absent:?} of {} are not in {} (results and labels of different runs?)",

@@ -61,7 +61,11 @@ pub fn serve(a: &FakeCameraArgs) -> Result<()> {
         opts.address,
         camera.frames,
         a.recording.display(),
-        if a.lost_ratio > 0.0 { format!(", dropping {:.1}% of packets", a.lost_ratio * 100.0) } else { String::new() }
+        if a.lost_ratio > 0.0 {
+            format!(", dropping {:.1}% of packets", a.lost_ratio * 100.0)
+        } else {
+            String::new()
+        }
     );
     let stop = super::signals::stop_flag();
     while !stop.load(Ordering::Relaxed) {
@@ -69,7 +73,16 @@ pub fn serve(a: &FakeCameraArgs) -> Result<()> {
     }
     let (filled, mismatched) = camera.filled();
     let (fps, packet, w, h) = camera.settings();
-    eprintln!("settings at exit: AcquisitionFrameRate {fps:.2}, GevSCPSPacketSize {packet}, {w}x{h}");
-    eprintln!("sent {filled} frame(s){}", if mismatched > 0 { format!(", {mismatched} black (the region or pixel format asked for is not the recording's)") } else { String::new() });
+    eprintln!(
+        "settings at exit: AcquisitionFrameRate {fps:.2}, GevSCPSPacketSize {packet}, {w}x{h}"
+    );
+    eprintln!(
+        "sent {filled} frame(s){}",
+        if mismatched > 0 {
+            format!(", {mismatched} black (the region or pixel format asked for is not the recording's)")
+        } else {
+            String::new()
+        }
+    );
     Ok(())
 }

@@ -47,7 +47,12 @@ pub(super) fn analyser(cfg: &Config) -> Result<Analyser> {
     ))
 }
 
-fn check_geometry(analyser: &Analyser, source: &dyn Source, cfg: &Config, what: &str) -> Result<()> {
+fn check_geometry(
+    analyser: &Analyser,
+    source: &dyn Source,
+    cfg: &Config,
+    what: &str,
+) -> Result<()> {
     let m = source.meta();
     if let Some((w, h)) = analyser.calibration.image_size {
         if (w, h) != (m.rgb.width, m.rgb.height) {
@@ -100,7 +105,12 @@ fn warn_if_other_rig(analyser: &Analyser, source: &ReplaySource, cfg: &Config) {
 /// different rigs rather than two estimates of one.
 const OTHER_RIG_PX: f64 = 5.0;
 
-fn execute(source: Box<dyn Source>, cfg: &Config, sinks: Vec<Box<dyn Sink>>, what: &str) -> Result<()> {
+fn execute(
+    source: Box<dyn Source>,
+    cfg: &Config,
+    sinks: Vec<Box<dyn Sink>>,
+    what: &str,
+) -> Result<()> {
     let analyser = analyser(cfg)?;
     check_geometry(&analyser, source.as_ref(), cfg, what)?;
     let expected = source.expected_frames();
@@ -179,14 +189,22 @@ pub fn run_daemon(args: &super::RunArgs) -> Result<()> {
     let mut camera_stats = None;
     let (source, what): (Box<dyn Source>, String) = match cfg.source.kind {
         SourceKind::Replay => {
-            let path = cfg.source.replay.clone().expect("validated: replay has a path");
-            let s = ReplaySource::open(&path, cfg.source.realtime, cfg.source.loop_forever).with_context(|| format!("source.replay = {}", path.display()))?;
+            let path = cfg
+                .source
+                .replay
+                .clone()
+                .expect("validated: replay has a path");
+            let s = ReplaySource::open(&path, cfg.source.realtime, cfg.source.loop_forever)
+                .with_context(|| format!("source.replay = {}", path.display()))?;
             (Box::new(s), format!("recording {}", path.display()))
         }
         SourceKind::Cameras => {
             let s = oresight::source::CameraSource::start(&cfg.source);
             camera_stats = Some(s.stats());
-            (Box::new(s), format!("the configured RGB camera ({})", cfg.source.rgb.camera))
+            (
+                Box::new(s),
+                format!("the configured RGB camera ({})", cfg.source.rgb.camera),
+            )
         }
     };
     let mut sinks: Vec<Box<dyn Sink>> = Vec::new();

@@ -26,7 +26,9 @@ pub fn stop_flag() -> Arc<AtomicBool> {
                 })
                 .expect("spawn the signal thread");
         }
-        Err(e) => tracing::warn!("cannot install the SIGINT/SIGTERM handler ({e}); stopping will not flush results"),
+        Err(e) => tracing::warn!(
+            "cannot install the SIGINT/SIGTERM handler ({e}); stopping will not flush results"
+        ),
     }
     stop
 }

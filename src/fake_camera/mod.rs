@@ -122,7 +122,10 @@ pub struct FakeCamera {
 unsafe impl Send for FakeCamera {}
 
 /// Frame bytes of a recording for one camera kind.
-fn load_frames(kind: FakeKind, root: &Path) -> Result<(RecordingMeta, Vec<(u32, Vec<Vec<u8>>)>), FakeCameraError> {
+fn load_frames(
+    kind: FakeKind,
+    root: &Path,
+) -> Result<(RecordingMeta, Vec<(u32, Vec<Vec<u8>>)>), FakeCameraError> {
     let layout = Layout::new(root);
     let meta = recording::read_meta(&layout)?;
     let entries = recording::read_frames_csv(&layout)?;
@@ -148,7 +151,11 @@ fn load_frames(kind: FakeKind, root: &Path) -> Result<(RecordingMeta, Vec<(u32, 
             for e in &entries {
                 let raw = recording::read_tof_png(&layout.tof(e.index), &meta.tof)?;
                 // GigE Vision sends 16-bit components little-endian.
-                frames.push(raw.iter().flat_map(|p| p.iter().flat_map(|c| c.to_le_bytes())).collect());
+                frames.push(
+                    raw.iter()
+                        .flat_map(|p| p.iter().flat_map(|c| c.to_le_bytes()))
+                        .collect(),
+                );
             }
             Ok((meta, vec![(PFNC_COORD3D_ABCY16, frames)]))
         }
@@ -203,7 +210,12 @@ unsafe extern "C" fn fill_from_recording(
 fn write_bytes(cam: *mut aravis_sys::ArvFakeCamera, address: u32, bytes: &[u8]) {
     let mut b = bytes.to_vec();
     unsafe {
-        aravis_sys::arv_fake_camera_write_memory(cam, address, b.len() as u32, b.as_mut_ptr() as *mut c_void);
+        aravis_sys::arv_fake_camera_write_memory(
+            cam,
+            address,
+            b.len() as u32,
+            b.as_mut_ptr() as *mut c_void,
+        );
     }
 }
 
@@ -219,7 +231,10 @@ fn write_u32(cam: *mut aravis_sys::ArvFakeCamera, address: u32, v: u32) {
 
 impl FakeCamera {
     /// Starts a fake camera answering on `opts.address`, serving `recording`.
-    pub fn start(opts: &FakeCameraOptions, recording: &Path) -> Result<FakeCamera, FakeCameraError> {
+    pub fn start(
+        opts: &FakeCameraOptions,
+        recording: &Path,
+    ) -> Result<FakeCamera, FakeCameraError> {
         if opts.serial.len() > 15 {
             return Err(FakeCameraError::Serial(opts.serial.clone()));
         }
@@ -269,10 +284,22 @@ impl FakeCamera {
             let t = &meta.tof;
             write_u32(cam, reg::OPERATING_MODE, 3);
             for i in 0..3 {
-                write_bytes(cam, reg::COORDINATE_SCALE + 4 * i as u32, &t.scale_mm[i].to_be_bytes());
-                write_bytes(cam, reg::COORDINATE_OFFSET + 4 * i as u32, &t.offset_mm[i].to_be_bytes());
+                write_bytes(
+                    cam,
+                    reg::COORDINATE_SCALE + 4 * i as u32,
+                    &t.scale_mm[i].to_be_bytes(),
+                );
+                write_bytes(
+                    cam,
+                    reg::COORDINATE_OFFSET + 4 * i as u32,
+                    &t.offset_mm[i].to_be_bytes(),
+                );
             }
-            write_bytes(cam, reg::INVALID_VALUE, &(t.invalid_raw as f32).to_be_bytes());
+            write_bytes(
+                cam,
+                reg::INVALID_VALUE,
+                &(t.invalid_raw as f32).to_be_bytes(),
+            );
             // The factory calibration only where the recording has it: zeros
             // read as "not calibrated", so `calibrate` does not trust them.
             let f = t.calib_focal_length_px.unwrap_or([0.0; 2]);
@@ -280,7 +307,12 @@ impl FakeCamera {
             for (i, v) in [f[0], f[1], c[0], c[1]].into_iter().enumerate() {
                 write_bytes(cam, reg::CALIB_FOCAL_X + 8 * i as u32, &v.to_be_bytes());
             }
-            for (i, v) in t.calib_lens_distortion.unwrap_or([0.0; 5]).into_iter().enumerate() {
+            for (i, v) in t
+                .calib_lens_distortion
+                .unwrap_or([0.0; 5])
+                .into_iter()
+                .enumerate()
+            {
                 write_bytes(cam, reg::LENS_DISTORTION + 8 * i as u32, &v.to_be_bytes());
             }
         }
@@ -291,7 +323,11 @@ impl FakeCamera {
             mismatched: AtomicU64::new(0),
         }));
         unsafe {
-            aravis_sys::arv_fake_camera_set_fill_pattern(cam, Some(fill_from_recording), fill as *mut c_void);
+            aravis_sys::arv_fake_camera_set_fill_pattern(
+                cam,
+                Some(fill_from_recording),
+                fill as *mut c_void,
+            );
         }
         if opts.lost_ratio > 0.0 {
             gv.set_gvsp_lost_ratio(opts.lost_ratio.clamp(0.0, 1.0));
@@ -315,14 +351,22 @@ impl FakeCamera {
             unsafe { aravis_sys::arv_fake_camera_read_register(cam, a, &mut v) };
             v
         };
-        (1e6 / f64::from(r(reg::FRAME_PERIOD_US).max(1)), r(reg::PACKET_SIZE) & 0xffff, r(reg::WIDTH), r(reg::HEIGHT))
+        (
+            1e6 / f64::from(r(reg::FRAME_PERIOD_US).max(1)),
+            r(reg::PACKET_SIZE) & 0xffff,
+            r(reg::WIDTH),
+            r(reg::HEIGHT),
+        )
     }
 
     /// Buffers filled so far, and how many of them had no matching frame
     /// (a pixel format or region the recording does not have).
     pub fn filled(&self) -> (u64, u64) {
         let f = unsafe { &*self.fill };
-        (f.filled.load(Ordering::Relaxed), f.mismatched.load(Ordering::Relaxed))
+        (
+            f.filled.load(Ordering::Relaxed),
+            f.mismatched.load(Ordering::Relaxed),
+        )
     }
 }
 

@@ -110,7 +110,11 @@ impl Sink for JsonLines {
     fn publish(&mut self, frame: &Processed) -> Result<(), PublishError> {
         let mut line = serde_json::to_string(&frame.result).map_err(|e| err(self, e))?;
         line.push('\n');
-        match self.out.write_all(line.as_bytes()).and_then(|_| self.out.flush()) {
+        match self
+            .out
+            .write_all(line.as_bytes())
+            .and_then(|_| self.out.flush())
+        {
             Ok(()) => {
                 self.whole += line.len() as u64;
                 Ok(())
@@ -129,10 +133,19 @@ impl Sink for JsonLines {
 /// Writes an image file whole or not at all: into a hidden file beside it,
 /// renamed over the name only once complete (a full disk leaves no
 /// truncated PNG behind). `save` writes the image to the path it is given.
-pub fn save_whole(path: &Path, save: impl FnOnce(&Path) -> image::ImageResult<()>) -> Result<(), String> {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+pub fn save_whole(
+    path: &Path,
+    save: impl FnOnce(&Path) -> image::ImageResult<()>,
+) -> Result<(), String> {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let part = path.with_file_name(format!(".part-{name}"));
-    match save(&part).map_err(|e| e.to_string()).and_then(|_| std::fs::rename(&part, path).map_err(|e| e.to_string())) {
+    match save(&part)
+        .map_err(|e| e.to_string())
+        .and_then(|_| std::fs::rename(&part, path).map_err(|e| e.to_string()))
+    {
         Ok(()) => Ok(()),
         Err(e) => {
             let _ = std::fs::remove_file(&part);

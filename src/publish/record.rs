@@ -2,7 +2,7 @@
 //! raw frames and camera settings, into a new recording that `replay`
 //! reads back bit-exactly.
 
-use super::{PublishError, Processed, Sink};
+use super::{Processed, PublishError, Sink};
 use crate::record::{PairRecorder, WriteError};
 use std::path::{Path, PathBuf};
 

@@ -47,7 +47,8 @@ impl RecordingWriter {
         }
         write_meta(&layout, &meta)?;
         let csv = layout.frames_csv();
-        let mut index = std::io::BufWriter::new(std::fs::File::create(&csv).map_err(|e| werr(&csv, e))?);
+        let mut index =
+            std::io::BufWriter::new(std::fs::File::create(&csv).map_err(|e| werr(&csv, e))?);
         index
             .write_all(recording::frames_csv_text(&[]).as_bytes())
             .and_then(|_| index.flush())
@@ -99,7 +100,11 @@ impl RecordingWriter {
         let csv = self.layout.frames_csv();
         let line = recording::frames_csv_text(&[entry]);
         // Only the data line: the header went in at `create`.
-        let line = line.lines().nth(1).map(|l| format!("{l}\n")).unwrap_or_default();
+        let line = line
+            .lines()
+            .nth(1)
+            .map(|l| format!("{l}\n"))
+            .unwrap_or_default();
         self.index
             .write_all(line.as_bytes())
             .and_then(|_| self.index.flush())
@@ -186,7 +191,9 @@ impl PairRecorder {
                 }
                 w
             }
-            None => self.writer.insert(RecordingWriter::create(&self.dir, (*pair.meta).clone())?),
+            None => self
+                .writer
+                .insert(RecordingWriter::create(&self.dir, (*pair.meta).clone())?),
         };
         let entry = FrameEntry {
             index: writer.len() as u64,

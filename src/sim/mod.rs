@@ -17,8 +17,9 @@ pub use rig::Rig;
 pub use world::{SceneParams, World};
 
 use crate::frame::TofScale;
-use crate::recording::{CameraSettings, 
-    RecordingMeta, RgbMeta, RgbPixelFormat, TofMeta, TruthFloor, TruthFrame, TruthInstance,
+use crate::recording::{
+    CameraSettings, RecordingMeta, RgbMeta, RgbPixelFormat, TofMeta, TruthFloor, TruthFrame,
+    TruthInstance,
 };
 
 /// One simulated frame pair with its truth (instances and floor plane).

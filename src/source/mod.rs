@@ -122,6 +122,9 @@ mod tests {
         std::thread::sleep(Duration::from_millis(30));
         stop.set();
         assert!(sleeper.join().unwrap(), "stopped, not elapsed");
-        assert!(!Stop::new().sleep(Duration::from_millis(1)), "an unstopped sleep elapses");
+        assert!(
+            !Stop::new().sleep(Duration::from_millis(1)),
+            "an unstopped sleep elapses"
+        );
     }
 }

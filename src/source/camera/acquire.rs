@@ -76,7 +76,11 @@ pub struct Backoff {
 
 impl Backoff {
     pub fn new(min: Duration, max: Duration) -> Self {
-        Backoff { min, max: max.max(min), next: min }
+        Backoff {
+            min,
+            max: max.max(min),
+            next: min,
+        }
     }
 
     /// The wait before the next attempt; doubles up to the cap.
@@ -193,7 +197,9 @@ impl CameraThread {
             dev.info.height,
             dev.info.pixel_format
         );
-        let _ = self.tx.send(CameraEvent::Up(role, Box::new(dev.info.clone())));
+        let _ = self
+            .tx
+            .send(CameraEvent::Up(role, Box::new(dev.info.clone())));
         let gv = stream.clone().downcast::<aravis::GvStream>().ok();
         let mut ids = FrameIdTracker::default();
         let started = Instant::now();
@@ -225,7 +231,11 @@ impl CameraThread {
                 match frame {
                     Some(f) if f.data.len() as u64 == dev.info.payload => {
                         if ids.last().is_none() {
-                            tracing::debug!("{} camera: first frame {} ms after the stream started", role.name(), started.elapsed().as_millis());
+                            tracing::debug!(
+                                "{} camera: first frame {} ms after the stream started",
+                                role.name(),
+                                started.elapsed().as_millis()
+                            );
                         }
                         last_frame = Instant::now();
                         let missed = ids.observe(f.frame_id);
@@ -244,7 +254,10 @@ impl CameraThread {
                     }
                 }
             } else if last_frame.elapsed() > self.lost_after {
-                break Ended::Lost(format!("no frame for {} ms", last_frame.elapsed().as_millis()));
+                break Ended::Lost(format!(
+                    "no frame for {} ms",
+                    last_frame.elapsed().as_millis()
+                ));
             }
             if last_stats.elapsed() > Duration::from_millis(500) {
                 self.read_counts(&stream, gv.as_ref(), started);
@@ -267,22 +280,43 @@ impl CameraThread {
 
     fn report_lost(&self, why: &str) {
         self.stats.losses.fetch_add(1, Ordering::Relaxed);
-        tracing::warn!("{} camera {}: lost: {why}; reconnecting", self.settings.role.name(), self.settings.camera);
-        let _ = self.tx.send(CameraEvent::Lost(self.settings.role, why.to_string()));
+        tracing::warn!(
+            "{} camera {}: lost: {why}; reconnecting",
+            self.settings.role.name(),
+            self.settings.camera
+        );
+        let _ = self
+            .tx
+            .send(CameraEvent::Lost(self.settings.role, why.to_string()));
     }
 
     /// Reads Aravis' counters of this stream (each new stream counts from
     /// 0) and stores them on top of the finished streams' totals.
-    fn read_counts(&self, stream: &aravis::Stream, gv: Option<&aravis::GvStream>, started: Instant) -> StreamCounts {
+    fn read_counts(
+        &self,
+        stream: &aravis::Stream,
+        gv: Option<&aravis::GvStream>,
+        started: Instant,
+    ) -> StreamCounts {
         let (_, failures, underruns) = stream.statistics();
         let (resent, missing) = gv.map(|g| g.statistics()).unwrap_or((0, 0));
         let streamed_ms = started.elapsed().as_millis() as u64;
-        let now = StreamCounts { failures, underruns, missing, resent, streamed_ms };
+        let now = StreamCounts {
+            failures,
+            underruns,
+            missing,
+            resent,
+            streamed_ms,
+        };
         let (s, d) = (&self.stats, &self.done);
-        s.streamed_ms.store(d.streamed_ms + now.streamed_ms, Ordering::Relaxed);
-        s.underruns.store(d.underruns + now.underruns, Ordering::Relaxed);
-        s.missing_packets.store(d.missing + now.missing, Ordering::Relaxed);
-        s.resent_packets.store(d.resent + now.resent, Ordering::Relaxed);
+        s.streamed_ms
+            .store(d.streamed_ms + now.streamed_ms, Ordering::Relaxed);
+        s.underruns
+            .store(d.underruns + now.underruns, Ordering::Relaxed);
+        s.missing_packets
+            .store(d.missing + now.missing, Ordering::Relaxed);
+        s.resent_packets
+            .store(d.resent + now.resent, Ordering::Relaxed);
         now
     }
 }

@@ -6,14 +6,18 @@
 use crate::config::{CameraRole, CameraSettings};
 use aravis::glib;
 use aravis::glib::prelude::*;
-use gio::prelude::*;
 use aravis::prelude::*;
+use gio::prelude::*;
 use std::net::{Ipv4Addr, UdpSocket};
 
 #[derive(Debug, thiserror::Error)]
 pub enum DeviceError {
     #[error("{role} camera {id}: not found ({msg})")]
-    NotFound { role: &'static str, id: String, msg: String },
+    NotFound {
+        role: &'static str,
+        id: String,
+        msg: String,
+    },
     #[error("{role} camera {id}: cannot set {feature} to {value}: {msg}")]
     Set {
         role: &'static str,
@@ -38,7 +42,11 @@ pub enum DeviceError {
         want: String,
     },
     #[error("{role} camera {id}: cannot start streaming: {msg}")]
-    Stream { role: &'static str, id: String, msg: String },
+    Stream {
+        role: &'static str,
+        id: String,
+        msg: String,
+    },
 }
 
 /// What a camera said about itself once configured.
@@ -154,7 +162,12 @@ pub fn open(role: CameraRole, id: &str) -> Result<aravis::Camera, DeviceError> {
 }
 
 impl Device {
-    fn set_err(&self, feature: &'static str, value: impl std::fmt::Display, e: glib::Error) -> DeviceError {
+    fn set_err(
+        &self,
+        feature: &'static str,
+        value: impl std::fmt::Display,
+        e: glib::Error,
+    ) -> DeviceError {
         DeviceError::Set {
             role: self.role,
             id: self.id.clone(),
@@ -173,7 +186,12 @@ impl Device {
         }
     }
 
-    fn mismatch(&self, what: &'static str, got: impl Into<String>, want: impl Into<String>) -> DeviceError {
+    fn mismatch(
+        &self,
+        what: &'static str,
+        got: impl Into<String>,
+        want: impl Into<String>,
+    ) -> DeviceError {
         DeviceError::Mismatch {
             role: self.role,
             id: self.id.clone(),
@@ -219,12 +237,19 @@ impl Device {
     }
 
     fn check_model(&self, s: &CameraSettings) -> Result<(), DeviceError> {
-        let model = self.camera.model_name().map_err(|e| self.read_err("DeviceModelName", e))?;
+        let model = self
+            .camera
+            .model_name()
+            .map_err(|e| self.read_err("DeviceModelName", e))?;
         if !model.starts_with(&s.model_prefix) {
             return Err(self.mismatch(
                 "DeviceModelName",
                 model.to_string(),
-                format!("a model starting with {:?} ({}.model_prefix)", s.model_prefix, s.role.key()),
+                format!(
+                    "a model starting with {:?} ({}.model_prefix)",
+                    s.model_prefix,
+                    s.role.key()
+                ),
             ));
         }
         Ok(())
@@ -238,8 +263,19 @@ impl Device {
         let _ = c.stop_acquisition();
         c.set_pixel_format_from_string(&s.pixel_format)
             .map_err(|e| self.set_err("PixelFormat", &s.pixel_format, e))?;
-        c.set_region(s.offset_x as i32, s.offset_y as i32, s.width as i32, s.height as i32)
-            .map_err(|e| self.set_err("Width/Height/OffsetX/OffsetY", format!("{}x{}+{}+{}", s.width, s.height, s.offset_x, s.offset_y), e))?;
+        c.set_region(
+            s.offset_x as i32,
+            s.offset_y as i32,
+            s.width as i32,
+            s.height as i32,
+        )
+        .map_err(|e| {
+            self.set_err(
+                "Width/Height/OffsetX/OffsetY",
+                format!("{}x{}+{}+{}", s.width, s.height, s.offset_x, s.offset_y),
+                e,
+            )
+        })?;
         if self.has("AcquisitionFrameRateEnable") {
             c.set_boolean("AcquisitionFrameRateEnable", true)
                 .map_err(|e| self.set_err("AcquisitionFrameRateEnable", true, e))?;
@@ -247,10 +283,12 @@ impl Device {
         c.set_float("AcquisitionFrameRate", s.frame_rate_hz)
             .map_err(|e| self.set_err("AcquisitionFrameRate", s.frame_rate_hz, e))?;
         if let Some(us) = s.exposure_us {
-            c.set_float("ExposureTime", us).map_err(|e| self.set_err("ExposureTime", us, e))?;
+            c.set_float("ExposureTime", us)
+                .map_err(|e| self.set_err("ExposureTime", us, e))?;
         }
         if let Some(db) = s.gain_db {
-            c.set_float("Gain", db).map_err(|e| self.set_err("Gain", db, e))?;
+            c.set_float("Gain", db)
+                .map_err(|e| self.set_err("Gain", db, e))?;
         }
         if let Some(mode) = &s.operating_mode {
             c.set_string("Scan3dOperatingMode", mode)
@@ -264,9 +302,14 @@ impl Device {
                 .map_err(|e| self.set_err("GevSCPD", s.packet_delay_ns, e))?;
         }
         if self.has("PtpEnable") {
-            c.set_boolean("PtpEnable", ptp).map_err(|e| self.set_err("PtpEnable", ptp, e))?;
+            c.set_boolean("PtpEnable", ptp)
+                .map_err(|e| self.set_err("PtpEnable", ptp, e))?;
         } else if ptp {
-            tracing::warn!("{} camera {}: has no PtpEnable; frames are paired by arrival time", self.role, self.id);
+            tracing::warn!(
+                "{} camera {}: has no PtpEnable; frames are paired by arrival time",
+                self.role,
+                self.id
+            );
         }
         c.set_acquisition_mode(aravis::AcquisitionMode::Continuous)
             .map_err(|e| self.set_err("AcquisitionMode", "Continuous", e))?;
@@ -275,20 +318,37 @@ impl Device {
 
     fn read_info(&self, s: &CameraSettings) -> Result<DeviceInfo, DeviceError> {
         let c = &self.camera;
-        let model = c.model_name().map_err(|e| self.read_err("DeviceModelName", e))?.to_string();
-        let serial = c.device_serial_number().map(|s| s.to_string()).unwrap_or_default();
-        let pixel_format = c.pixel_format_as_string().map_err(|e| self.read_err("PixelFormat", e))?.to_string();
+        let model = c
+            .model_name()
+            .map_err(|e| self.read_err("DeviceModelName", e))?
+            .to_string();
+        let serial = c
+            .device_serial_number()
+            .map(|s| s.to_string())
+            .unwrap_or_default();
+        let pixel_format = c
+            .pixel_format_as_string()
+            .map_err(|e| self.read_err("PixelFormat", e))?
+            .to_string();
         if pixel_format != s.pixel_format {
             return Err(self.mismatch("PixelFormat", pixel_format, s.pixel_format.clone()));
         }
         let (_, _, w, h) = c.region().map_err(|e| self.read_err("Width/Height", e))?;
         if (w as u32, h as u32) != (s.width, s.height) {
-            return Err(self.mismatch("region", format!("{w}x{h}"), format!("{}x{}", s.width, s.height)));
+            return Err(self.mismatch(
+                "region",
+                format!("{w}x{h}"),
+                format!("{}x{}", s.width, s.height),
+            ));
         }
         let payload = c.payload().map_err(|e| self.read_err("PayloadSize", e))? as u64;
         let want = s.width as u64 * s.height as u64 * bytes_per_pixel(&s.pixel_format).unwrap_or(0);
         if payload != want {
-            return Err(self.mismatch("PayloadSize", format!("{payload} bytes"), format!("{want} bytes ({}x{} {})", s.width, s.height, s.pixel_format)));
+            return Err(self.mismatch(
+                "PayloadSize",
+                format!("{payload} bytes"),
+                format!("{want} bytes ({}x{} {})", s.width, s.height, s.pixel_format),
+            ));
         }
         let address = c
             .device()
@@ -297,8 +357,14 @@ impl Device {
             .and_then(|a| a.downcast::<gio::InetSocketAddress>().ok())
             .map(|a| a.address().to_string())
             .unwrap_or_default();
-        let ptp_status = self.has("PtpStatus").then(|| c.string("PtpStatus").ok()).flatten().map(|s| s.to_string());
-        let tof = (s.role == CameraRole::Tof).then(|| self.read_tof()).transpose()?;
+        let ptp_status = self
+            .has("PtpStatus")
+            .then(|| c.string("PtpStatus").ok())
+            .flatten()
+            .map(|s| s.to_string());
+        let tof = (s.role == CameraRole::Tof)
+            .then(|| self.read_tof())
+            .transpose()?;
         Ok(DeviceInfo {
             model,
             serial,
@@ -317,40 +383,64 @@ impl Device {
     fn read_tof(&self) -> Result<TofInfo, DeviceError> {
         let c = &self.camera;
         let (mut scale, mut offset) = ([0f32; 3], [0f32; 3]);
-        for (i, sel) in ["CoordinateA", "CoordinateB", "CoordinateC"].iter().enumerate() {
+        for (i, sel) in ["CoordinateA", "CoordinateB", "CoordinateC"]
+            .iter()
+            .enumerate()
+        {
             c.set_string("Scan3dCoordinateSelector", sel)
                 .map_err(|e| self.set_err("Scan3dCoordinateSelector", sel, e))?;
-            scale[i] = c.float("Scan3dCoordinateScale").map_err(|e| self.read_err("Scan3dCoordinateScale", e))? as f32;
-            offset[i] = c.float("Scan3dCoordinateOffset").map_err(|e| self.read_err("Scan3dCoordinateOffset", e))? as f32;
+            scale[i] =
+                c.float("Scan3dCoordinateScale")
+                    .map_err(|e| self.read_err("Scan3dCoordinateScale", e))? as f32;
+            offset[i] = c
+                .float("Scan3dCoordinateOffset")
+                .map_err(|e| self.read_err("Scan3dCoordinateOffset", e))?
+                as f32;
         }
         if scale.iter().any(|s| !s.is_finite() || *s <= 0.0) {
-            return Err(self.mismatch("Scan3dCoordinateScale", format!("{scale:?}"), "positive scales"));
+            return Err(self.mismatch(
+                "Scan3dCoordinateScale",
+                format!("{scale:?}"),
+                "positive scales",
+            ));
         }
         let invalid_raw = if self.has("Scan3dInvalidDataValue") {
-            c.float("Scan3dInvalidDataValue").map(|v| v.clamp(0.0, 65535.0) as u16).unwrap_or(65535)
+            c.float("Scan3dInvalidDataValue")
+                .map(|v| v.clamp(0.0, 65535.0) as u16)
+                .unwrap_or(65535)
         } else {
             65535
         };
         let float = |f: &str| self.has(f).then(|| c.float(f).ok()).flatten();
         let pair = |a: &str, b: &str| float(a).zip(float(b)).map(|(x, y)| [x, y]);
         // A camera without a factory calibration reports zeros.
-        let focal_length_px = pair("CalibFocalLengthX", "CalibFocalLengthY").filter(|f| f[0] > 0.0 && f[1] > 0.0);
-        let lens_distortion = (focal_length_px.is_some() && self.has("CalibLensDistortionValueSelector")).then(|| {
+        let focal_length_px =
+            pair("CalibFocalLengthX", "CalibFocalLengthY").filter(|f| f[0] > 0.0 && f[1] > 0.0);
+        let lens_distortion = (focal_length_px.is_some()
+            && self.has("CalibLensDistortionValueSelector"))
+        .then(|| {
             let mut d = [0.0; 5];
             for (i, v) in d.iter_mut().enumerate() {
-                c.set_string("CalibLensDistortionValueSelector", &format!("Value{i}")).ok()?;
+                c.set_string("CalibLensDistortionValueSelector", &format!("Value{i}"))
+                    .ok()?;
                 *v = c.float("CalibLensDistortionValue").ok()?;
             }
             Some(d)
-        }).flatten();
+        })
+        .flatten();
         Ok(TofInfo {
             scale_mm: scale,
             offset_mm: offset,
             invalid_raw,
-            optical_center_px: focal_length_px.and(pair("CalibOpticalCenterX", "CalibOpticalCenterY")),
+            optical_center_px: focal_length_px
+                .and(pair("CalibOpticalCenterX", "CalibOpticalCenterY")),
             focal_length_px,
             lens_distortion,
-            operating_mode: self.has("Scan3dOperatingMode").then(|| c.string("Scan3dOperatingMode").ok()).flatten().map(|s| s.to_string()),
+            operating_mode: self
+                .has("Scan3dOperatingMode")
+                .then(|| c.string("Scan3dOperatingMode").ok())
+                .flatten()
+                .map(|s| s.to_string()),
         })
     }
 
@@ -370,7 +460,9 @@ impl Device {
         for _ in 0..s.buffers {
             stream.push_buffer(aravis::Buffer::new_allocate(self.info.payload as usize));
         }
-        self.camera.start_acquisition().map_err(|e| err(glib_msg(e)))?;
+        self.camera
+            .start_acquisition()
+            .map_err(|e| err(glib_msg(e)))?;
         Ok(stream)
     }
 }
@@ -461,7 +553,14 @@ pub fn describe(camera: &aravis::Camera) -> Vec<(String, String)> {
         read(f, &mut out);
     }
     if let Ok(formats) = camera.dup_available_pixel_formats_as_strings() {
-        out.push(("PixelFormat (available)".into(), formats.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", ")));
+        out.push((
+            "PixelFormat (available)".into(),
+            formats
+                .iter()
+                .map(|s| s.to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+        ));
     }
     if has("Scan3dCoordinateSelector") {
         for sel in ["CoordinateA", "CoordinateB", "CoordinateC"] {
@@ -476,9 +575,15 @@ pub fn describe(camera: &aravis::Camera) -> Vec<(String, String)> {
     }
     if has("CalibLensDistortionValueSelector") {
         for i in 0..5 {
-            if camera.set_string("CalibLensDistortionValueSelector", &format!("Value{i}")).is_ok() {
+            if camera
+                .set_string("CalibLensDistortionValueSelector", &format!("Value{i}"))
+                .is_ok()
+            {
                 if let Ok(v) = camera.float("CalibLensDistortionValue") {
-                    out.push((format!("CalibLensDistortionValue[Value{i}]"), format!("{v}")));
+                    out.push((
+                        format!("CalibLensDistortionValue[Value{i}]"),
+                        format!("{v}"),
+                    ));
                 }
             }
         }

@@ -73,7 +73,11 @@ mod tests {
     fn a_camera_restart_is_not_a_loss() {
         let mut t = FrameIdTracker::default();
         t.observe(5000);
-        assert_eq!(t.observe(1), 0, "a jump back by less than half the range is a restart");
+        assert_eq!(
+            t.observe(1),
+            0,
+            "a jump back by less than half the range is a restart"
+        );
         t.reset();
         assert_eq!(t.observe(900), 0);
         assert_eq!(t.lost, 0);

@@ -140,7 +140,11 @@ impl PairingSide {
         let mut h = self.latest.lock();
         h.pair = None;
         h.lost.push_back(SourceError::CameraLost {
-            camera: format!("{} camera {}", role.name(), self.settings[slot(role)].camera),
+            camera: format!(
+                "{} camera {}",
+                role.name(),
+                self.settings[slot(role)].camera
+            ),
             msg: why,
         });
         self.latest.ready.notify_all();
@@ -169,7 +173,11 @@ impl PairingSide {
         }
         self.up[slot(role)] = Some(info);
         if let [Some(r), Some(t)] = &self.up {
-            self.clock = choose_clock(self.link.timestamps, r.ptp_status.as_deref(), t.ptp_status.as_deref());
+            self.clock = choose_clock(
+                self.link.timestamps,
+                r.ptp_status.as_deref(),
+                t.ptp_status.as_deref(),
+            );
             let name = match self.clock {
                 Clock::Camera => "camera",
                 Clock::Host => "host",
@@ -194,7 +202,9 @@ impl PairingSide {
             }
             if !self.warned_zero_ts {
                 self.warned_zero_ts = true;
-                tracing::warn!("a camera sent timestamp 0; pairing such frames by host arrival time");
+                tracing::warn!(
+                    "a camera sent timestamp 0; pairing such frames by host arrival time"
+                );
             }
         }
         f.host_ts_ns
@@ -205,14 +215,23 @@ impl PairingSide {
             // The other camera is lost: nothing to pair with, nothing stale kept.
             return;
         }
-        let stamped = Stamped { ts_ns: self.stamp(&f), item: f };
+        let stamped = Stamped {
+            ts_ns: self.stamp(&f),
+            item: f,
+        };
         let matched = match role {
             CameraRole::Rgb => self.pairer.push_rgb(stamped),
             CameraRole::Tof => self.pairer.push_tof(stamped),
         };
-        self.stats.paired.fetch_add(matched.len() as u64, Ordering::Relaxed);
-        self.stats.unmatched_rgb.store(self.pairer.unmatched_rgb, Ordering::Relaxed);
-        self.stats.unmatched_tof.store(self.pairer.unmatched_tof, Ordering::Relaxed);
+        self.stats
+            .paired
+            .fetch_add(matched.len() as u64, Ordering::Relaxed);
+        self.stats
+            .unmatched_rgb
+            .store(self.pairer.unmatched_rgb, Ordering::Relaxed);
+        self.stats
+            .unmatched_tof
+            .store(self.pairer.unmatched_tof, Ordering::Relaxed);
         if let Some(newest) = matched.into_iter().last() {
             let mut h = self.latest.lock();
             if h.pair.replace((newest, self.shared_meta.clone())).is_some() {
@@ -291,7 +310,10 @@ impl CameraSource {
     /// Starts both acquisition threads and the pairing thread. Never fails
     /// on an absent camera: it is retried (and reported) until it comes.
     pub fn start(cfg: &SourceConfig) -> CameraSource {
-        let settings = [cfg.rgb.resolve(CameraRole::Rgb), cfg.tof.resolve(CameraRole::Tof)];
+        let settings = [
+            cfg.rgb.resolve(CameraRole::Rgb),
+            cfg.tof.resolve(CameraRole::Tof),
+        ];
         let (tx, rx) = bounded(EVENT_QUEUE);
         let own_stop = Stop::new();
         let stats = Arc::new(SourceStats::default());
@@ -356,7 +378,11 @@ impl CameraSource {
         self.stats.clone()
     }
 
-    fn decode(&mut self, m: Matched<RawFrame, RawFrame>, meta: Arc<RecordingMeta>) -> Result<FramePair, SourceError> {
+    fn decode(
+        &mut self,
+        m: Matched<RawFrame, RawFrame>,
+        meta: Arc<RecordingMeta>,
+    ) -> Result<FramePair, SourceError> {
         let index = self.sequence;
         self.sequence += 1;
         if *meta != self.meta {
@@ -365,17 +391,29 @@ impl CameraSource {
         let bad = |msg: String| SourceError::Frame { index, msg };
         let (r, t) = (&m.rgb.item, &m.tof.item);
         let (w, h) = (meta.rgb.width, meta.rgb.height);
-        if (r.width, r.height) != (w, h) || (t.width, t.height) != (meta.tof.width, meta.tof.height) {
+        if (r.width, r.height) != (w, h) || (t.width, t.height) != (meta.tof.width, meta.tof.height)
+        {
             return Err(bad(format!(
                 "frames of {}x{} and {}x{}, configured {w}x{h} and {}x{}",
                 r.width, r.height, t.width, t.height, meta.tof.width, meta.tof.height
             )));
         }
-        let image = decode_rgb(meta.rgb.pixel_format, w, h, &r.data)
-            .ok_or_else(|| bad(format!("RGB frame {} has {} bytes", r.frame_id, r.data.len())))?;
+        let image = decode_rgb(meta.rgb.pixel_format, w, h, &r.data).ok_or_else(|| {
+            bad(format!(
+                "RGB frame {} has {} bytes",
+                r.frame_id,
+                r.data.len()
+            ))
+        })?;
         let raw = decode_abcy16(&t.data)
             .filter(|v| v.len() == (t.width * t.height) as usize)
-            .ok_or_else(|| bad(format!("ToF frame {} has {} bytes", t.frame_id, t.data.len())))?;
+            .ok_or_else(|| {
+                bad(format!(
+                    "ToF frame {} has {} bytes",
+                    t.frame_id,
+                    t.data.len()
+                ))
+            })?;
         Ok(FramePair {
             index,
             rgb: RgbFrame {
@@ -510,10 +548,22 @@ mod tests {
 
     #[test]
     fn camera_time_only_with_both_cameras_locked() {
-        assert_eq!(choose_clock(TimestampMode::Auto, Some("Slave"), Some("Master")), Clock::Camera);
-        assert_eq!(choose_clock(TimestampMode::Auto, Some("Slave"), Some("Listening")), Clock::Host);
+        assert_eq!(
+            choose_clock(TimestampMode::Auto, Some("Slave"), Some("Master")),
+            Clock::Camera
+        );
+        assert_eq!(
+            choose_clock(TimestampMode::Auto, Some("Slave"), Some("Listening")),
+            Clock::Host
+        );
         assert_eq!(choose_clock(TimestampMode::Auto, None, None), Clock::Host);
-        assert_eq!(choose_clock(TimestampMode::Camera, None, None), Clock::Camera);
-        assert_eq!(choose_clock(TimestampMode::Host, Some("Slave"), Some("Slave")), Clock::Host);
+        assert_eq!(
+            choose_clock(TimestampMode::Camera, None, None),
+            Clock::Camera
+        );
+        assert_eq!(
+            choose_clock(TimestampMode::Host, Some("Slave"), Some("Slave")),
+            Clock::Host
+        );
     }
 }

@@ -71,7 +71,11 @@ impl<R, T> Pairer<R, T> {
         while let Some(r_ts) = self.rgb.front().map(|r| r.ts_ns) {
             // ToF frames too old for this RGB frame are too old for every
             // later one.
-            while self.tof.front().is_some_and(|t| t.ts_ns + self.tolerance_ns < r_ts) {
+            while self
+                .tof
+                .front()
+                .is_some_and(|t| t.ts_ns + self.tolerance_ns < r_ts)
+            {
                 self.tof.pop_front();
                 self.unmatched_tof += 1;
             }
@@ -120,7 +124,10 @@ mod tests {
     const MS: u64 = 1_000_000;
 
     fn s(ts_ms: f64, id: u32) -> Stamped<u32> {
-        Stamped { ts_ns: (ts_ms * MS as f64) as u64, item: id }
+        Stamped {
+            ts_ns: (ts_ms * MS as f64) as u64,
+            item: id,
+        }
     }
 
     #[test]
