@@ -101,10 +101,10 @@ enum Ended {
     Lost(String),
 }
 
-/// Aravis' per-stream counters, added to the cumulative ones.
+/// Aravis' per-stream counters, added to the cumulative ones (its failure
+/// count is `CameraStats::failed_buffers`, counted as buffers are popped).
 #[derive(Debug, Default, Clone, Copy)]
 pub struct StreamCounts {
-    failures: u64,
     underruns: u64,
     missing: u64,
     resent: u64,
@@ -114,7 +114,6 @@ pub struct StreamCounts {
 impl StreamCounts {
     fn add(self, o: StreamCounts) -> StreamCounts {
         StreamCounts {
-            failures: self.failures + o.failures,
             underruns: self.underruns + o.underruns,
             missing: self.missing + o.missing,
             resent: self.resent + o.resent,
@@ -298,11 +297,10 @@ impl CameraThread {
         gv: Option<&aravis::GvStream>,
         started: Instant,
     ) -> StreamCounts {
-        let (_, failures, underruns) = stream.statistics();
+        let (_, _, underruns) = stream.statistics();
         let (resent, missing) = gv.map(|g| g.statistics()).unwrap_or((0, 0));
         let streamed_ms = started.elapsed().as_millis() as u64;
         let now = StreamCounts {
-            failures,
             underruns,
             missing,
             resent,

@@ -380,7 +380,7 @@ impl CameraSource {
 
     fn decode(
         &mut self,
-        m: Matched<RawFrame, RawFrame>,
+        mut m: Matched<RawFrame, RawFrame>,
         meta: Arc<RecordingMeta>,
     ) -> Result<FramePair, SourceError> {
         let index = self.sequence;
@@ -389,6 +389,9 @@ impl CameraSource {
             self.meta = (*meta).clone();
         }
         let bad = |msg: String| SourceError::Frame { index, msg };
+        // The RGB bytes become the image buffer: no copy of 3-9 MB a pair.
+        let rgb_bytes = std::mem::take(&mut m.rgb.item.data);
+        let rgb_len = rgb_bytes.len();
         let (r, t) = (&m.rgb.item, &m.tof.item);
         let (w, h) = (meta.rgb.width, meta.rgb.height);
         if (r.width, r.height) != (w, h) || (t.width, t.height) != (meta.tof.width, meta.tof.height)
@@ -398,13 +401,8 @@ impl CameraSource {
                 r.width, r.height, t.width, t.height, meta.tof.width, meta.tof.height
             )));
         }
-        let image = decode_rgb(meta.rgb.pixel_format, w, h, &r.data).ok_or_else(|| {
-            bad(format!(
-                "RGB frame {} has {} bytes",
-                r.frame_id,
-                r.data.len()
-            ))
-        })?;
+        let image = decode_rgb(meta.rgb.pixel_format, w, h, rgb_bytes)
+            .ok_or_else(|| bad(format!("RGB frame {} has {rgb_len} bytes", r.frame_id)))?;
         let raw = decode_abcy16(&t.data)
             .filter(|v| v.len() == (t.width * t.height) as usize)
             .ok_or_else(|| {
@@ -454,11 +452,16 @@ pub fn choose_clock(mode: TimestampMode, rgb_ptp: Option<&str>, tof_ptp: Option<
 }
 
 /// An RGB image from the Triton's bytes (demosaiced when BayerRG8).
-pub fn decode_rgb(format: RgbPixelFormat, w: u32, h: u32, data: &[u8]) -> Option<image::RgbImage> {
+pub fn decode_rgb(
+    format: RgbPixelFormat,
+    w: u32,
+    h: u32,
+    data: Vec<u8>,
+) -> Option<image::RgbImage> {
     match format {
-        RgbPixelFormat::RGB8 => image::RgbImage::from_raw(w, h, data.to_vec()),
+        RgbPixelFormat::RGB8 => image::RgbImage::from_raw(w, h, data),
         RgbPixelFormat::BayerRG8 => {
-            image::GrayImage::from_raw(w, h, data.to_vec()).map(|m| super::bayer::demosaic_rg8(&m))
+            image::GrayImage::from_raw(w, h, data).map(|m| super::bayer::demosaic_rg8(&m))
         }
     }
 }
