@@ -7,12 +7,17 @@
 //! `/etc/oresight/oresight.toml` can say `calibration = "calibration.toml"`.
 
 mod cameras;
+mod publish;
 
 pub use cameras::{CameraConfig, CameraRole, CameraSettings, LinkConfig, TimestampMode};
+pub use publish::{HttpConfig, MqttConfig, MqttTls, PublishConfig, TcpConfig};
 
 use crate::segment::edges::{Curve, EdgeParams};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+
+/// The shipped config/oresight.toml, built in: `run` without any config file.
+pub const BUILTIN: &str = include_str!("../config/oresight.toml");
 
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -306,28 +311,6 @@ impl Default for ClassifyConfig {
     }
 }
 
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct PublishConfig {
-    /// Print every result as a JSON line on standard output.
-    pub stdout: bool,
-    /// Append every result as a JSON line to this file.
-    pub results_file: Option<PathBuf>,
-    /// Record every processed frame pair into this directory (a new
-    /// recording, replayable bit-exactly), for tuning in the office.
-    pub recording: Option<PathBuf>,
-}
-
-impl Default for PublishConfig {
-    fn default() -> Self {
-        PublishConfig {
-            stdout: true,
-            results_file: None,
-            recording: None,
-        }
-    }
-}
-
 struct Checker<'a> {
     path: &'a Path,
 }
@@ -434,6 +417,71 @@ impl Config {
         Ok(cfg)
     }
 
+    /// The configuration built into the binary (config/oresight.toml as
+    /// shipped), its relative paths resolved against the first folder that
+    /// holds its calibration: `$ORESIGHT_DATA_DIR/config` as packaged, the
+    /// source tree's `config/` otherwise. What `run` uses when no file exists.
+    pub fn builtin() -> Result<Config, ConfigError> {
+        let dirs = [
+            option_env!("ORESIGHT_DATA_DIR").map(|d| Path::new(d).join("config")),
+            Some(Path::new(env!("CARGO_MANIFEST_DIR")).join("config")),
+            Some(PathBuf::from("/usr/share/oresight/config")),
+        ];
+        let base = dirs
+            .iter()
+            .flatten()
+            .find(|d| d.join("calibration.toml").is_file())
+            .or(dirs[1].as_ref())
+            .cloned()
+            .unwrap_or_default();
+        Config::parse(&base.join("oresight.toml"), BUILTIN)
+    }
+
+    /// What is allowed but unwise, for the log: a password in a file that
+    /// others can read, a listener open beyond this machine.
+    pub fn warnings(&self, path: &Path) -> Vec<String> {
+        let mut w = Vec::new();
+        if let Some(m) = &self.publish.mqtt {
+            if m.password.is_some() {
+                use std::os::unix::fs::PermissionsExt;
+                if let Ok(meta) = std::fs::metadata(path) {
+                    let mode = meta.permissions().mode();
+                    if mode & 0o077 != 0 {
+                        w.push(format!(
+                            "config {}: publish.mqtt.password is in a file others can read (mode {:o}); chmod 600 it, or move the password to publish.mqtt.password_file",
+                            path.display(),
+                            mode & 0o777
+                        ));
+                    }
+                }
+            }
+        }
+        let open = |a: &std::net::SocketAddr| !a.ip().is_loopback();
+        for (key, addr) in [
+            (
+                "publish.tcp.listen",
+                self.publish
+                    .tcp
+                    .as_ref()
+                    .filter(|c| c.enabled)
+                    .map(|c| c.listen),
+            ),
+            (
+                "publish.http.listen",
+                self.publish
+                    .http
+                    .as_ref()
+                    .filter(|c| c.enabled)
+                    .map(|c| c.listen),
+            ),
+        ] {
+            if let Some(a) = addr.filter(open) {
+                w.push(format!("{key} = {a}: reachable from the network (read-only, no authentication); keep it on the control network"));
+            }
+        }
+        w
+    }
+
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
         let text = crate::textfile::read_bounded(path, crate::textfile::MAX_TOML_BYTES).map_err(
             |source| ConfigError::Io {
@@ -459,6 +507,20 @@ impl Config {
         }
         if let Some(p) = self.publish.recording.as_mut() {
             fix(p);
+        }
+        if let Some(m) = self.publish.mqtt.as_mut() {
+            if let Some(p) = m.password_file.as_mut() {
+                fix(p);
+            }
+            if let Some(t) = m.tls.as_mut() {
+                fix(&mut t.ca_file);
+                for p in [t.client_cert.as_mut(), t.client_key.as_mut()]
+                    .into_iter()
+                    .flatten()
+                {
+                    fix(p);
+                }
+            }
         }
     }
 
@@ -604,6 +666,78 @@ impl Config {
         )?;
         if let Some(a) = k.grizzly_aperture_m {
             c.range("classify.grizzly_aperture_m", a, 0.01, 5.0)?;
+        }
+        self.validate_publish(&c)
+    }
+
+    fn validate_publish(&self, c: &Checker) -> Result<(), ConfigError> {
+        let p = &self.publish;
+        if let Some(t) = &p.tcp {
+            c.range("publish.tcp.client_queue", t.client_queue, 1, 100_000)?;
+            c.range(
+                "publish.tcp.client_timeout_ms",
+                t.client_timeout_ms,
+                100,
+                3_600_000,
+            )?;
+            if t.send_buffer_bytes != 0 {
+                c.range(
+                    "publish.tcp.send_buffer_bytes",
+                    t.send_buffer_bytes,
+                    1024,
+                    1 << 28,
+                )?;
+            }
+        }
+        if let Some(h) = &p.http {
+            c.range(
+                "publish.http.stale_after_ms",
+                h.stale_after_ms,
+                100,
+                3_600_000,
+            )?;
+            c.range("publish.http.client_queue", h.client_queue, 1, 100_000)?;
+            c.range("publish.http.overlay_shrink", h.overlay_shrink, 1, 16)?;
+        }
+        if let Some(m) = &p.mqtt {
+            if m.broker.trim().is_empty() {
+                return Err(c.fail(
+                    "publish.mqtt.broker",
+                    "\"\"".into(),
+                    "needs the broker's host name or address",
+                ));
+            }
+            c.range("publish.mqtt.port", m.port, 1, 65535)?;
+            c.range("publish.mqtt.qos", m.qos, 0, 2)?;
+            c.range("publish.mqtt.keep_alive_s", m.keep_alive_s, 5, 3600)?;
+            c.range("publish.mqtt.queue", m.queue, 1, 100_000)?;
+            c.range("publish.mqtt.retry_ms", m.retry_ms, 10, 600_000)?;
+            let t = &m.topic_prefix;
+            if t.is_empty()
+                || t.contains(['#', '+', '\0'])
+                || t.starts_with('/')
+                || t.ends_with('/')
+            {
+                return Err(c.fail(
+                    "publish.mqtt.topic_prefix",
+                    format!("{t:?}"),
+                    "must be a topic path such as \"oresight/<site>/<winze>\": no wildcards (# +), no leading or trailing /",
+                ));
+            }
+            if m.password.is_some() && m.password_file.is_some() {
+                return Err(c.fail(
+                    "publish.mqtt.password",
+                    "(set)".into(),
+                    "set password or password_file, not both",
+                ));
+            }
+            if (m.password.is_some() || m.password_file.is_some()) && m.username.is_none() {
+                return Err(c.fail(
+                    "publish.mqtt.username",
+                    "(missing)".into(),
+                    "a password needs a username",
+                ));
+            }
         }
         Ok(())
     }

@@ -69,3 +69,41 @@ mod tests {
         assert!((0..10).all(|x| img.get_pixel(x, 5) == &Rgb([0, 255, 0])));
     }
 }
+
+/// Text in the 8x8 bitmap font (font8x8), each font pixel `scale` pixels
+/// wide, on a dark box so it reads over rock and floor alike; (x, y) is the
+/// top left corner.
+pub fn text(img: &mut RgbImage, x: i64, y: i64, s: &str, scale: u32, c: Rgb<u8>) {
+    use font8x8::UnicodeFonts;
+    let scale = scale.max(1) as i64;
+    let (w, h) = (img.width() as i64, img.height() as i64);
+    let mut put = |px: i64, py: i64, col: Rgb<u8>| {
+        if px >= 0 && py >= 0 && px < w && py < h {
+            img.put_pixel(px as u32, py as u32, col);
+        }
+    };
+    let len = s.chars().count() as i64;
+    for py in y - 1..y + 8 * scale + 1 {
+        for px in x - 1..x + 8 * scale * len + 1 {
+            put(px, py, Rgb([0, 0, 0]));
+        }
+    }
+    for (i, ch) in s.chars().enumerate() {
+        let Some(glyph) = font8x8::BASIC_FONTS.get(ch) else {
+            continue;
+        };
+        for (row, bits) in glyph.iter().enumerate() {
+            for col in 0..8 {
+                if bits & (1 << col) != 0 {
+                    let gx = x + (i as i64 * 8 + col) * scale;
+                    let gy = y + row as i64 * scale;
+                    for dy in 0..scale {
+                        for dx in 0..scale {
+                            put(gx + dx, gy + dy, c);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}

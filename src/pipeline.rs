@@ -2,64 +2,43 @@
 //! classification -> publication, one thread per stage, joined by bounded
 //! crossbeam channels.
 //!
-//! Backpressure is explicit. Only the capture stage may drop: a live source
-//! must never block the cameras, so when the capture channel is full the
-//! oldest pending pair is dropped and counted. A source that is not live
-//! (replay without `--realtime`) blocks instead and loses nothing. Stages
-//! after capture always block, so a slow publisher slows everything down to
-//! the capture channel, where the policy above decides.
+//! Backpressure is explicit. Inside the pipeline only the capture stage may
+//! drop: a live source must never block the cameras, so when the capture
+//! channel is full the oldest pending pair is dropped and counted. A source
+//! that is not live (replay without `--realtime`) blocks instead and loses
+//! nothing. Segmentation and analysis always block on a full channel. The
+//! publisher hands each result to every sink's own queue (`publish::fanout`):
+//! a slow sink loses its own oldest results and slows nobody.
+//!
+//! Reload: the segmentation and analysis settings are read per frame from
+//! a `Tuning` that `daemon` swaps; the sinks are swapped under their lock.
 
 use crate::calib::Calibration;
 use crate::classify::{classify, ClassifyParams};
 use crate::cloud::{self, FloorParams, Plane};
 use crate::config::{FloorConfig, FloorMode};
 use crate::frame::FramePair;
-use crate::publish::{Processed, Sink};
+use crate::publish::{Overflow, Processed, Publishers, Sink};
 use crate::result::{FloorResult, FrameResult, SCHEMA};
 use crate::segment::{self, Segmentation};
 use crate::source::{Source, SourceError, Stop};
-use crossbeam_channel::{bounded, Receiver, Sender, TrySendError};
+pub use crate::telemetry::Counters;
+use crate::telemetry::{Stage, Telemetry};
+use arc_swap::ArcSwap;
+use crossbeam_channel::{bounded, Receiver, Sender};
 use nalgebra::{Point3, Vector3};
 use std::panic::AssertUnwindSafe;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// Capacity of the segmentation -> analysis and analysis -> publisher channels.
 pub const STAGE_QUEUE: usize = 2;
 
-#[derive(Debug, Default)]
-pub struct Counters {
-    pub captured: AtomicU64,
-    pub skipped: AtomicU64,
-    /// Times a camera was lost (reported by the source).
-    pub camera_losses: AtomicU64,
-    pub dropped: AtomicU64,
-    pub failed: AtomicU64,
-    pub published: AtomicU64,
-    pub publish_errors: AtomicU64,
-}
-
-/// Sends `pair` downstream under the capture policy; returns how many pending
-/// pairs were dropped to make room (live) or 0 (waits instead), or `None`
-/// when downstream has gone away.
-pub fn push_pair<T>(tx: &Sender<T>, drain: &Receiver<T>, mut item: T, live: bool) -> Option<u64> {
-    if !live {
-        return tx.send(item).ok().map(|_| 0);
-    }
-    let mut dropped = 0;
-    loop {
-        match tx.try_send(item) {
-            Ok(()) => return Some(dropped),
-            Err(TrySendError::Full(back)) => {
-                item = back;
-                if drain.try_recv().is_ok() {
-                    dropped += 1;
-                }
-            }
-            Err(TrySendError::Disconnected(_)) => return None,
-        }
-    }
+/// Sends `pair` downstream under the capture policy (`queue::push`: a live
+/// source drops the oldest, any other waits).
+pub fn push_pair<T>(tx: &Sender<T>, drain: &Receiver<T>, item: T, live: bool) -> Option<u64> {
+    crate::queue::push(tx, drain, item, live)
 }
 
 /// The capture stage: pulls pairs from the source until it ends or `stop`.
@@ -67,9 +46,11 @@ pub fn capture_stage(
     mut source: Box<dyn Source>,
     tx: Sender<FramePair>,
     drain: Receiver<FramePair>,
-    counters: &Counters,
+    telemetry: &Telemetry,
     stop: &Stop,
 ) {
+    let counters = &telemetry.counters;
+    let progress = &telemetry.progress;
     let live = source.is_live();
     let (latest, mut source_dropped) = (source.holds_latest(), 0);
     while !stop.is_set() {
@@ -80,7 +61,13 @@ pub fn capture_stage(
                 std::thread::sleep(Duration::from_millis(1));
             }
         }
+        // Waiting for a camera is not work: only reading a recording's
+        // files is (`next_pair` of a replay), which the watchdog may judge.
+        if !live {
+            progress.begin(Stage::Capture);
+        }
         let next = source.next_pair(stop);
+        progress.end(Stage::Capture);
         let d = source.dropped();
         if d > source_dropped {
             counters
@@ -99,7 +86,7 @@ pub fn capture_stage(
                 tracing::warn!("skipped {e}");
             }
             Some(Ok(pair)) => {
-                counters.captured.fetch_add(1, Ordering::Relaxed);
+                telemetry.captured_now();
                 match push_pair(&tx, &drain, pair, live) {
                     Some(n) if n > 0 => {
                         counters.dropped.fetch_add(n, Ordering::Relaxed);
@@ -190,6 +177,17 @@ impl Analyser {
             params,
             prior: None,
         }
+    }
+
+    /// New settings from a reload. The `auto` floor keeps its prior unless
+    /// the calibration changed (the prior is in the RGB frame it defines).
+    pub fn retune(&mut self, t: &AnalysisTuning) {
+        if t.calibration != self.calibration {
+            self.prior = None;
+        }
+        self.calibration = t.calibration;
+        self.floor = t.floor.clone();
+        self.params = t.params.clone();
     }
 
     /// This frame's floor plane: `in_rgb` are ToF points in the RGB frame
@@ -324,8 +322,26 @@ impl Analyser {
             labels,
             arrived: pair.arrived,
             pair: None,
+            json: Default::default(),
         }
     }
+}
+
+/// What a reload may change in the stages, read once per frame.
+#[derive(Clone, Debug)]
+pub struct Tuning {
+    /// Bumped by every reload; the analysis stage retunes when it moves.
+    pub generation: u64,
+    pub segmenter: Segmenter,
+    pub analysis: Arc<AnalysisTuning>,
+}
+
+/// The analysis stage's reloadable settings.
+#[derive(Clone, Debug)]
+pub struct AnalysisTuning {
+    pub calibration: Calibration,
+    pub floor: FloorSource,
+    pub params: ClassifyParams,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -337,24 +353,65 @@ pub struct Summary {
     pub failed: u64,
     pub published: u64,
     pub publish_errors: u64,
-    pub latencies_ms: Vec<f64>,
+    /// Results whose latency was measured (= published).
+    pub latency_count: u64,
+    pub latency_mean_ms: Option<f64>,
+    pub latency_p50_ms: Option<f64>,
+    pub latency_p99_ms: Option<f64>,
     pub elapsed: Duration,
+    /// Each sink's figures at the end.
+    pub sinks: Vec<SinkFigures>,
+    /// The live cameras' counters, when the source is the cameras.
+    pub cameras: Option<String>,
+}
+
+/// One sink at the end of a run.
+#[derive(Clone, Debug, Default)]
+pub struct SinkFigures {
+    pub name: String,
+    pub delivered: u64,
+    /// Dropped from its queue because it fell behind.
+    pub dropped: u64,
+    pub errors: u64,
+    /// Arrival to delivery by this sink, 99th percentile.
+    pub latency_p99_ms: Option<f64>,
+    /// All of it, and the sink's own counters, for people.
+    pub report: String,
 }
 
 impl Summary {
-    pub fn latency_percentile(&self, pct: f64) -> Option<f64> {
-        if self.latencies_ms.is_empty() {
-            return None;
+    /// The figures of `t` now.
+    pub fn of(t: &Telemetry, elapsed: Duration) -> Summary {
+        let c = &t.counters;
+        let l = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed);
+        let h = &t.latency.total;
+        Summary {
+            captured: l(&c.captured),
+            skipped: l(&c.skipped),
+            camera_losses: l(&c.camera_losses),
+            dropped: l(&c.dropped),
+            failed: l(&c.failed),
+            published: l(&c.published),
+            publish_errors: l(&c.publish_errors),
+            latency_count: h.count(),
+            latency_mean_ms: h.mean_ms(),
+            latency_p50_ms: h.percentile_ms(50.0),
+            latency_p99_ms: h.percentile_ms(99.0),
+            elapsed,
+            sinks: t
+                .sinks()
+                .iter()
+                .map(|s| SinkFigures {
+                    name: s.name.clone(),
+                    delivered: l(&s.delivered),
+                    dropped: l(&s.dropped),
+                    errors: l(&s.errors),
+                    latency_p99_ms: s.latency.percentile_ms(99.0),
+                    report: s.report(),
+                })
+                .collect(),
+            cameras: t.cameras().map(|c| c.report()),
         }
-        let mut v = self.latencies_ms.clone();
-        v.sort_by(f64::total_cmp);
-        let k = ((pct / 100.0) * (v.len() - 1) as f64).round() as usize;
-        Some(v[k])
-    }
-
-    pub fn mean_latency(&self) -> Option<f64> {
-        (!self.latencies_ms.is_empty())
-            .then(|| self.latencies_ms.iter().sum::<f64>() / self.latencies_ms.len() as f64)
     }
 
     pub fn fps(&self) -> f64 {
@@ -369,9 +426,9 @@ impl Summary {
             self.skipped,
             self.dropped,
             self.failed,
-            ms(self.mean_latency()),
-            ms(self.latency_percentile(50.0)),
-            ms(self.latency_percentile(99.0)),
+            ms(self.latency_mean_ms),
+            ms(self.latency_p50_ms),
+            ms(self.latency_p99_ms),
             self.fps(),
             self.elapsed.as_secs_f64(),
             if self.publish_errors > 0 { format!("; {} publish errors", self.publish_errors) } else { String::new() }
@@ -426,58 +483,114 @@ impl Segmenter {
 /// Called by the publisher after each frame (progress display).
 pub type OnPublished = Box<dyn FnMut(&Processed) + Send>;
 
-/// Runs the whole pipeline until the source ends or `stop` is set.
+/// Runs the whole pipeline until the source ends or `stop` is set, with
+/// `sinks` each on its own queue (waiting for them when the source is not
+/// live, so a replay at full speed loses nothing), and no reload.
 pub fn run(
     source: Box<dyn Source>,
     analyser: Analyser,
-    mut sinks: Vec<Box<dyn Sink>>,
+    sinks: Vec<Box<dyn Sink>>,
     opts: &PipelineOptions,
+    stop: Arc<AtomicBool>,
+    on_published: OnPublished,
+) -> Summary {
+    let overflow = if source.is_live() {
+        Overflow::DropOldest
+    } else {
+        Overflow::Wait
+    };
+    let mut publishers = Publishers::new();
+    for (i, sink) in sinks.into_iter().enumerate() {
+        publishers.add(&format!("sink-{i}"), sink, overflow);
+    }
+    let telemetry = Arc::new(Telemetry::default());
+    telemetry.set_sinks(publishers.stats());
+    let tuning = Arc::new(ArcSwap::from_pointee(Tuning {
+        generation: 0,
+        segmenter: opts.segmenter,
+        analysis: Arc::new(AnalysisTuning {
+            calibration: analyser.calibration,
+            floor: analyser.floor.clone(),
+            params: analyser.params.clone(),
+        }),
+    }));
+    let publishers = Arc::new(Mutex::new(Some(publishers)));
+    let stages = Stages {
+        queue_pairs: opts.queue_pairs,
+        segment_threads: opts.segment_threads,
+        tuning,
+        telemetry,
+        publishers,
+    };
+    run_stages(source, analyser, &stages, stop, on_published)
+}
+
+/// What the stages share with whoever runs them (the daemon swaps `tuning`
+/// and the publishers on reload, and reads `telemetry` while they run).
+pub struct Stages {
+    pub queue_pairs: usize,
+    pub segment_threads: usize,
+    pub tuning: Arc<ArcSwap<Tuning>>,
+    pub telemetry: Arc<Telemetry>,
+    /// Taken and finished (every sink flushed) when the pipeline ends.
+    pub publishers: Arc<Mutex<Option<Publishers>>>,
+}
+
+/// Runs the stages until the source ends or `stop`; then finishes every sink.
+pub fn run_stages(
+    source: Box<dyn Source>,
+    analyser: Analyser,
+    stages: &Stages,
     stop: Arc<AtomicBool>,
     mut on_published: OnPublished,
 ) -> Summary {
     let started = Instant::now();
-    let counters = Arc::new(Counters::default());
-    let (cap_tx, cap_rx) = bounded::<FramePair>(opts.queue_pairs.max(1));
+    let telemetry = stages.telemetry.clone();
+    let (cap_tx, cap_rx) = bounded::<FramePair>(stages.queue_pairs.max(1));
     let (seg_tx, seg_rx) = bounded::<(FramePair, Segmentation)>(STAGE_QUEUE);
     let (out_tx, out_rx) = bounded::<Processed>(STAGE_QUEUE);
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(opts.segment_threads)
+        .num_threads(stages.segment_threads)
         .thread_name(|i| format!("segment-{i}"))
         .build()
         .expect("segmentation thread pool");
-    let mut latencies = Vec::new();
 
     std::thread::scope(|s| {
         let drain = cap_rx.clone();
-        let (c, st) = (counters.clone(), Stop::from_flag(stop.clone()));
+        let (t, st) = (telemetry.clone(), Stop::from_flag(stop.clone()));
         // Named threads: per-thread CPU in `top -H` and in the benches.
         let stage = |name: &str| std::thread::Builder::new().name(name.into());
         stage("capture")
-            .spawn_scoped(s, move || capture_stage(source, cap_tx, drain, &c, &st))
+            .spawn_scoped(s, move || capture_stage(source, cap_tx, drain, &t, &st))
             .expect("spawn the capture thread");
 
-        let c = counters.clone();
-        let segmenter = opts.segmenter;
+        let (t, tuning) = (telemetry.clone(), stages.tuning.clone());
         stage("segmentation")
             .spawn_scoped(s, move || {
                 for pair in cap_rx {
-                    match std::panic::catch_unwind(AssertUnwindSafe(|| {
+                    let segmenter = tuning.load().segmenter;
+                    t.progress.begin(Stage::Segmentation);
+                    let began = Instant::now();
+                    let outcome = std::panic::catch_unwind(AssertUnwindSafe(|| {
                         pool.install(|| segmenter.run(&pair.rgb.image))
-                    })) {
+                    }));
+                    t.progress.end(Stage::Segmentation);
+                    match outcome {
                         Ok(Ok(seg)) => {
+                            t.latency.segmentation.record(began.elapsed());
                             if seg_tx.send((pair, seg)).is_err() {
                                 break;
                             }
                         }
                         Ok(Err(e)) => {
-                            c.failed.fetch_add(1, Ordering::Relaxed);
+                            t.counters.failed.fetch_add(1, Ordering::Relaxed);
                             tracing::error!(
                                 "frame {}: cannot segment: {e}; frame skipped",
                                 pair.index
                             );
                         }
                         Err(_) => {
-                            c.failed.fetch_add(1, Ordering::Relaxed);
+                            t.counters.failed.fetch_add(1, Ordering::Relaxed);
                             tracing::error!(
                                 "frame {}: segmentation failed; frame skipped",
                                 pair.index
@@ -488,22 +601,33 @@ pub fn run(
             })
             .expect("spawn a pipeline thread");
 
-        let c = counters.clone();
+        let (t, tuning) = (telemetry.clone(), stages.tuning.clone());
         let mut analyser = analyser;
         stage("analysis")
             .spawn_scoped(s, move || {
+                let mut generation = tuning.load().generation;
                 for (pair, seg) in seg_rx {
-                    match std::panic::catch_unwind(AssertUnwindSafe(|| {
+                    let now = tuning.load();
+                    if now.generation != generation {
+                        analyser.retune(&now.analysis);
+                        generation = now.generation;
+                    }
+                    t.progress.begin(Stage::Analysis);
+                    let began = Instant::now();
+                    let outcome = std::panic::catch_unwind(AssertUnwindSafe(|| {
                         analyser.process(&pair, &seg)
-                    })) {
+                    }));
+                    t.progress.end(Stage::Analysis);
+                    match outcome {
                         Ok(mut out) => {
+                            t.latency.analysis.record(began.elapsed());
                             out.pair = Some(Arc::new(pair));
                             if out_tx.send(out).is_err() {
                                 break;
                             }
                         }
                         Err(_) => {
-                            c.failed.fetch_add(1, Ordering::Relaxed);
+                            t.counters.failed.fetch_add(1, Ordering::Relaxed);
                             tracing::error!("frame {}: analysis failed; frame skipped", pair.index);
                         }
                     }
@@ -511,36 +635,39 @@ pub fn run(
             })
             .expect("spawn a pipeline thread");
 
-        // The publisher runs on this thread.
+        // The publisher runs on this thread: stamp, then every sink's queue.
         for mut out in out_rx {
-            let latency = out.arrived.elapsed().as_secs_f64() * 1000.0;
-            out.result.latency_ms = (latency * 10.0).round() / 10.0;
-            latencies.push(latency);
-            for sink in sinks.iter_mut() {
-                if let Err(e) = sink.publish(&out) {
-                    counters.publish_errors.fetch_add(1, Ordering::Relaxed);
-                    tracing::error!("{e}");
-                }
+            telemetry.progress.begin(Stage::Publisher);
+            let latency = out.arrived.elapsed();
+            out.result.latency_ms = (latency.as_secs_f64() * 10_000.0).round() / 10.0;
+            telemetry.latency.total.record(latency);
+            let out = Arc::new(out);
+            telemetry.published_now(out.clone());
+            if let Some(p) = stages
+                .publishers
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .as_ref()
+            {
+                p.publish(&out);
             }
-            counters.published.fetch_add(1, Ordering::Relaxed);
+            telemetry.progress.end(Stage::Publisher);
             on_published(&out);
         }
     });
-    for sink in sinks.iter_mut() {
-        if let Err(e) = sink.finish() {
-            counters.publish_errors.fetch_add(1, Ordering::Relaxed);
-            tracing::error!("{e}");
-        }
+    let publishers = stages
+        .publishers
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .take();
+    let stats = publishers.as_ref().map(|p| p.stats()).unwrap_or_default();
+    if let Some(p) = publishers {
+        p.finish();
     }
+    let summary = Summary::of(&telemetry, started.elapsed());
+    telemetry.retire_sinks(&stats);
     Summary {
-        captured: counters.captured.load(Ordering::Relaxed),
-        skipped: counters.skipped.load(Ordering::Relaxed),
-        camera_losses: counters.camera_losses.load(Ordering::Relaxed),
-        dropped: counters.dropped.load(Ordering::Relaxed),
-        failed: counters.failed.load(Ordering::Relaxed),
-        published: counters.published.load(Ordering::Relaxed),
-        publish_errors: counters.publish_errors.load(Ordering::Relaxed),
-        latencies_ms: latencies,
-        elapsed: started.elapsed(),
+        publish_errors: telemetry.publish_errors(),
+        ..summary
     }
 }

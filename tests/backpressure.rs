@@ -6,10 +6,11 @@ use nalgebra::{Matrix3, Rotation3, Vector3};
 use oresight::calib::Calibration;
 use oresight::classify::ClassifyParams;
 use oresight::frame::{FramePair, RgbFrame, TofFrame, TofScale};
-use oresight::pipeline::{self, capture_stage, Analyser, Counters, FloorSource, PipelineOptions};
+use oresight::pipeline::{self, capture_stage, Analyser, FloorSource, PipelineOptions};
 use oresight::publish::{Processed, PublishError, Sink};
 use oresight::recording::{RecordingMeta, RgbPixelFormat};
 use oresight::source::{Source, SourceError, Stop};
+use oresight::telemetry::Telemetry;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -70,7 +71,8 @@ impl Source for Burst {
 fn capture_with_slow_consumer(live: bool) -> (u64, u64, Duration) {
     let (tx, rx) = bounded(2);
     let drain = rx.clone();
-    let counters = Counters::default();
+    let telemetry = Telemetry::default();
+    let counters = &telemetry.counters;
     let stop = Stop::new();
     let consumer = std::thread::spawn(move || {
         let mut got = 0u64;
@@ -89,7 +91,7 @@ fn capture_with_slow_consumer(live: bool) -> (u64, u64, Duration) {
         }),
         tx,
         drain,
-        &counters,
+        &telemetry,
         &stop,
     );
     let capture_time = t.elapsed();
@@ -167,7 +169,8 @@ impl Source for Newest {
 fn a_source_keeping_its_newest_pair_is_asked_only_when_there_is_room() {
     let (tx, rx) = bounded(2);
     let drain = rx.clone();
-    let counters = Counters::default();
+    let telemetry = Telemetry::default();
+    let counters = &telemetry.counters;
     let decoded = Arc::new(std::sync::atomic::AtomicU64::new(0));
     let consumer = std::thread::spawn(move || {
         let mut got = 0u64;
@@ -183,7 +186,7 @@ fn a_source_keeping_its_newest_pair_is_asked_only_when_there_is_room() {
         last: Instant::now(),
         left: 15,
     };
-    capture_stage(Box::new(source), tx, drain, &counters, &Stop::new());
+    capture_stage(Box::new(source), tx, drain, &telemetry, &Stop::new());
     let got = consumer.join().unwrap();
     // Asked only when the queue was empty: nothing it decoded was dropped
     // at the queue, and what it replaced meanwhile is counted as dropped.
@@ -213,7 +216,7 @@ impl Sink for SlowSink {
     fn name(&self) -> String {
         "slow".into()
     }
-    fn publish(&mut self, f: &Processed) -> Result<(), PublishError> {
+    fn publish(&mut self, f: &std::sync::Arc<Processed>) -> Result<(), PublishError> {
         std::thread::sleep(Duration::from_millis(4));
         self.seen.lock().unwrap().push(f.result.frame);
         Ok(())
@@ -226,7 +229,7 @@ impl Sink for FailingSink {
     fn name(&self) -> String {
         "failing".into()
     }
-    fn publish(&mut self, _: &Processed) -> Result<(), PublishError> {
+    fn publish(&mut self, _: &std::sync::Arc<Processed>) -> Result<(), PublishError> {
         Err(PublishError {
             sink: self.name(),
             msg: "client went away".into(),
@@ -281,12 +284,19 @@ fn whole_pipeline_live_drops_at_capture_only() {
     let (s, seen) = run_pipeline(true);
     assert!(s.dropped > 0);
     assert_eq!(s.published + s.dropped, 80, "{s:?}");
-    assert_eq!(seen.len() as u64, s.published);
+    // The slow sink falls behind on its own queue: what it missed is its
+    // own count, and the failing sink beside it saw every result.
+    let slow = s.sinks.iter().find(|f| f.name == "slow").unwrap();
+    assert_eq!(seen.len() as u64 + slow.dropped, s.published, "{s:?}");
+    assert_eq!(slow.delivered, seen.len() as u64);
     assert!(seen.windows(2).all(|w| w[0] < w[1]), "frames stay in order");
+    let failing = s.sinks.iter().find(|f| f.name == "failing").unwrap();
     assert_eq!(
-        s.publish_errors, s.published,
+        s.publish_errors + failing.dropped,
+        s.published,
         "a failing sink is counted, and does not stop the others"
     );
+    assert!(s.publish_errors > 0);
 }
 
 #[test]
@@ -294,7 +304,7 @@ fn whole_pipeline_replay_publishes_every_pair() {
     let (s, seen) = run_pipeline(false);
     assert_eq!(s.dropped, 0);
     assert_eq!(seen, (0..80).collect::<Vec<_>>());
-    assert_eq!(s.latencies_ms.len(), 80);
+    assert_eq!(s.latency_count, 80);
 }
 
 #[test]

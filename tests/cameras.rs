@@ -7,155 +7,16 @@
 //! must see none of it. The test re-runs itself under `unshare -r -n`, and
 //! inside refuses to go on if any interface but `lo` exists.
 
-use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::sync::Mutex;
-use std::time::{Duration, Instant, SystemTime};
+mod common;
 
-const BIN: &str = env!("CARGO_BIN_EXE_oresight");
-const IN_NETNS: &str = "ORESIGHT_TEST_IN_NETNS";
+use common::netns::isolated;
+use common::process::{wait_until, Proc, BIN};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant, SystemTime};
 
 fn recording() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("sim-frames/winze-a")
-}
-
-/// One isolated test at a time: each streams two cameras at full size.
-static SERIAL: Mutex<()> = Mutex::new(());
-
-/// Runs `body` in a private network namespace: the outer call re-executes
-/// this test under `unshare -n` and asserts it passed there.
-fn isolated(name: &str, body: impl FnOnce()) {
-    if std::env::var_os(IN_NETNS).is_some() {
-        setup_loopback();
-        body();
-        return;
-    }
-    let _one = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
-    let exe = std::env::current_exe().unwrap();
-    let out = Command::new("unshare")
-        // -r: a user namespace too, so that a developer without root can
-        // run the camera tests (as root it changes nothing).
-        .args(["-r", "-n", "--"])
-        .arg(&exe)
-        .args(["--exact", name, "--nocapture", "--test-threads", "1"])
-        .env(IN_NETNS, "1")
-        .output()
-        .expect("run unshare (util-linux)");
-    let text =
-        String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
-    assert!(
-        out.status.success() && text.contains("1 passed"),
-        "{name} in its network namespace (`unshare -r -n`: util-linux, and unprivileged user namespaces or root):\n{text}"
-    );
-}
-
-/// Loopback up with a second address for the second camera, and nothing
-/// else: discovery is refused while any other interface exists.
-fn setup_loopback() {
-    let interfaces: Vec<String> = std::fs::read_to_string("/proc/net/dev")
-        .unwrap()
-        .lines()
-        .skip(2)
-        .filter_map(|l| l.split(':').next().map(|n| n.trim().to_string()))
-        .collect();
-    assert_eq!(
-        interfaces,
-        ["lo"],
-        "refusing camera discovery: this namespace has {interfaces:?}"
-    );
-    for args in [
-        &["link", "set", "lo", "up"][..],
-        &["addr", "add", "127.0.0.2/8", "dev", "lo"],
-    ] {
-        let st = Command::new("ip")
-            .args(args)
-            .status()
-            .expect("run ip (iproute2)");
-        assert!(st.success(), "ip {args:?}");
-    }
-}
-
-/// A child process whose standard error is collected on a thread.
-struct Proc {
-    child: Child,
-    err: std::sync::Arc<Mutex<String>>,
-}
-
-impl Proc {
-    fn spawn(args: &[&str]) -> Proc {
-        let mut child = Command::new(BIN)
-            .args(args)
-            .env("ORESIGHT_LOG", "info")
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        let err = std::sync::Arc::new(Mutex::new(String::new()));
-        let (e, pipe) = (err.clone(), child.stderr.take().unwrap());
-        std::thread::spawn(move || {
-            for line in BufReader::new(pipe).lines().map_while(Result::ok) {
-                let mut s = e.lock().unwrap();
-                s.push_str(&line);
-                s.push('\n');
-            }
-        });
-        Proc { child, err }
-    }
-
-    fn stderr(&self) -> String {
-        self.err.lock().unwrap().clone()
-    }
-
-    fn wait_for_stderr(&self, needle: &str, timeout: Duration) -> bool {
-        wait_until(timeout, || self.stderr().contains(needle))
-    }
-
-    fn signal(&self, sig: &str) {
-        Command::new("kill")
-            .args(["-s", sig, &self.child.id().to_string()])
-            .status()
-            .unwrap();
-    }
-
-    /// SIGTERM, then the exit status and how long the exit took.
-    fn terminate(mut self) -> (std::process::ExitStatus, Duration, String) {
-        let t = Instant::now();
-        self.signal("TERM");
-        let deadline = t + Duration::from_secs(15);
-        let status = loop {
-            if let Some(s) = self.child.try_wait().unwrap() {
-                break s;
-            }
-            if Instant::now() > deadline {
-                let _ = self.child.kill();
-                panic!("no exit 15 s after SIGTERM:\n{}", self.stderr());
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        };
-        let took = t.elapsed();
-        std::thread::sleep(Duration::from_millis(100));
-        (status, took, self.stderr())
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-fn wait_until(timeout: Duration, mut f: impl FnMut() -> bool) -> bool {
-    let t = Instant::now();
-    while t.elapsed() < timeout {
-        if f() {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    f()
 }
 
 /// A fake camera serving the recording, ready once it has said so.

@@ -318,18 +318,25 @@ fn check_config_accepts_the_default_and_names_a_misspelt_key() {
 
 #[test]
 fn run_replays_the_embedded_default_and_prints_results() {
-    let out = oresight(&["run"]);
-    assert!(out.ok, "{}", out.stderr);
-    let lines: Vec<&str> = out.stdout.lines().collect();
-    assert_eq!(
-        lines.len(),
-        3,
-        "one JSON line per frame of sim-frames/winze-a"
+    // The default config listens on 127.0.0.1:7878 and :8080: in a
+    // namespace of its own, those ports are free.
+    common::netns::isolated(
+        "run_replays_the_embedded_default_and_prints_results",
+        || {
+            let out = oresight(&["run"]);
+            assert!(out.ok, "{}", out.stderr);
+            let lines: Vec<&str> = out.stdout.lines().collect();
+            assert_eq!(
+                lines.len(),
+                3,
+                "one JSON line per frame of sim-frames/winze-a"
+            );
+            for l in lines {
+                let v: serde_json::Value = serde_json::from_str(l).unwrap();
+                assert_eq!(v["schema"], "ore-result/1");
+            }
+        },
     );
-    for l in lines {
-        let v: serde_json::Value = serde_json::from_str(l).unwrap();
-        assert_eq!(v["schema"], "ore-result/1");
-    }
 }
 
 #[test]

@@ -67,7 +67,7 @@ pub fn serve(a: &FakeCameraArgs) -> Result<()> {
             String::new()
         }
     );
-    let stop = super::signals::stop_flag();
+    let stop = super::signals::stop_flag(None);
     while !stop.load(Ordering::Relaxed) {
         std::thread::sleep(Duration::from_millis(50));
     }

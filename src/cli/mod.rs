@@ -98,29 +98,79 @@ pub enum SegmenterArg {
     MeanShift,
 }
 
-#[derive(Args, Debug)]
+#[derive(Args, Debug, Clone)]
 pub struct RunArgs {
     #[command(flatten)]
     pub common: CommonArgs,
     #[command(flatten)]
     pub cameras: cameras::CameraOverrides,
+    /// Run the daemon, every publisher included, on this recording instead of the configured source.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["rgb_camera", "tof_camera"])]
+    pub replay: Option<PathBuf>,
+    /// With --replay: start the recording again at its end, forever.
+    #[arg(long = "loop", requires = "replay")]
+    pub loop_forever: bool,
+    /// With --replay: pace frames by their timestamps, as live cameras would.
+    #[arg(long, requires = "replay")]
+    pub realtime: bool,
 }
 
+/// The config the tools (`segment`, `evaluate`) read when it exists.
 pub fn default_config_path() -> PathBuf {
-    if let Some(p) = std::env::var_os("ORESIGHT_CONFIG") {
-        return PathBuf::from(p);
-    }
-    let local = Path::new("config/oresight.toml");
-    if local.exists() {
-        return local.to_path_buf();
-    }
-    PathBuf::from("/etc/oresight/oresight.toml")
+    config_candidates()
+        .into_iter()
+        .find(|p| p.exists())
+        .unwrap_or_else(|| PathBuf::from("/etc/oresight/oresight.toml"))
 }
 
-/// Loads the config and applies the command-line overrides.
+/// Where the config is looked for when `--config` is not given.
+fn config_candidates() -> Vec<PathBuf> {
+    if let Some(p) = std::env::var_os("ORESIGHT_CONFIG") {
+        return vec![PathBuf::from(p)];
+    }
+    vec![
+        PathBuf::from("config/oresight.toml"),
+        PathBuf::from("/etc/oresight/oresight.toml"),
+    ]
+}
+
+/// The config file `--config` names, or the first that exists of
+/// $ORESIGHT_CONFIG, ./config/oresight.toml, /etc/oresight/oresight.toml;
+/// `None` when there is none (the built-in defaults apply).
+pub fn config_path(common: &CommonArgs) -> Option<PathBuf> {
+    if let Some(p) = &common.config {
+        return Some(p.clone());
+    }
+    let candidates = config_candidates();
+    if std::env::var_os("ORESIGHT_CONFIG").is_some() {
+        // Named on purpose: missing is an error, not a fallback.
+        return candidates.into_iter().next();
+    }
+    candidates.into_iter().find(|p| p.exists())
+}
+
+/// Loads the config (or, with no file anywhere, the built-in defaults,
+/// said once in the log) and applies the command-line overrides.
 pub fn load_config(common: &CommonArgs) -> Result<Config> {
-    let path = common.config.clone().unwrap_or_else(default_config_path);
-    let mut cfg = Config::load(&path)?;
+    let (mut cfg, path) = match config_path(common) {
+        Some(path) => (Config::load(&path)?, path),
+        None => {
+            let cfg = Config::builtin()?;
+            tracing::info!(
+                "no configuration file (looked for {}): running on the built-in defaults, calibration {}",
+                config_candidates()
+                    .iter()
+                    .map(|p| p.display().to_string())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                cfg.calibration.display()
+            );
+            (cfg, PathBuf::from("(built-in defaults)"))
+        }
+    };
+    for w in cfg.warnings(&path) {
+        tracing::warn!("{w}");
+    }
     if let Some(c) = &common.calibration {
         cfg.calibration = c.clone();
     }
@@ -158,7 +208,17 @@ pub fn dispatch(cli: Cli) -> Result<()> {
 fn check_config(file: &Path) -> Result<()> {
     let cfg = Config::load(file)?;
     let cal = oresight::calib::load_calibration(&cfg.calibration)?;
-    print!("{}", cfg.to_toml());
+    for w in cfg.warnings(file) {
+        tracing::warn!("{w}");
+    }
+    // The effective config goes to a terminal or a ticket: not the password.
+    let mut shown = cfg.clone();
+    if let Some(m) = shown.publish.mqtt.as_mut() {
+        if m.password.is_some() {
+            m.password = Some("(hidden)".into());
+        }
+    }
+    print!("{}", shown.to_toml());
     eprintln!(
         "{}: valid; calibration {} loads (fx {:.1}, fy {:.1}, |t| {:.1} mm)",
         file.display(),

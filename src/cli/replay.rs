@@ -5,10 +5,10 @@ use super::CommonArgs;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use oresight::classify::ClassifyParams;
 use oresight::config::{Config, SourceKind};
-use oresight::pipeline::{self, Analyser, FloorSource, PipelineOptions};
-use oresight::publish::{JsonLines, LabelDir, OverlayDir, RecordSink, Sink};
+use oresight::daemon;
+use oresight::pipeline::{self, Analyser, PipelineOptions};
+use oresight::publish::{JsonLines, LabelDir, OverlayDir, Sink};
 use oresight::source::{ReplaySource, Source};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -39,36 +39,11 @@ pub struct ReplayArgs {
 }
 
 pub(super) fn analyser(cfg: &Config) -> Result<Analyser> {
-    let calibration = oresight::calib::load_calibration(&cfg.calibration)?;
-    Ok(Analyser::new(
-        calibration,
-        FloorSource::from_config(&cfg.floor),
-        ClassifyParams::from(&cfg.classify),
-    ))
-}
-
-fn check_geometry(
-    analyser: &Analyser,
-    source: &dyn Source,
-    cfg: &Config,
-    what: &str,
-) -> Result<()> {
-    let m = source.meta();
-    if let Some((w, h)) = analyser.calibration.image_size {
-        if (w, h) != (m.rgb.width, m.rgb.height) {
-            bail!(
-                "calibration {} is for a {w}x{h} RGB image, but {what} has {}x{} (rgb.width/rgb.height); pass the matching --calibration",
-                cfg.calibration.display(),
-                m.rgb.width,
-                m.rgb.height
-            );
-        }
-    }
-    Ok(())
+    Ok(daemon::analyser(&daemon::analysis_tuning(cfg)?))
 }
 
 pub(super) fn stop_on_signal() -> Arc<AtomicBool> {
-    super::signals::stop_flag()
+    super::signals::stop_flag(None)
 }
 
 /// A recording that carries its rig's calibration (`truth/calibration.toml`)
@@ -112,20 +87,8 @@ fn execute(
     what: &str,
 ) -> Result<()> {
     let analyser = analyser(cfg)?;
-    check_geometry(&analyser, source.as_ref(), cfg, what)?;
-    let expected = source.expected_frames();
-    let bar = if std::io::stderr().is_terminal() {
-        let bar = expected.map_or_else(ProgressBar::new_spinner, ProgressBar::new);
-        bar.set_style(
-            ProgressStyle::with_template(
-                "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} frames {msg}",
-            )
-            .expect("template"),
-        );
-        bar
-    } else {
-        ProgressBar::hidden()
-    };
+    daemon::check_geometry(&analyser.calibration, source.as_ref(), cfg, what)?;
+    let bar = progress_bar(source.expected_frames());
     let progress = bar.clone();
     let opts = PipelineOptions {
         queue_pairs: cfg.pipeline.queue_pairs,
@@ -144,7 +107,33 @@ fn execute(
         }),
     );
     bar.finish_and_clear();
+    conclude(&summary)
+}
+
+/// A progress bar on a terminal, nothing otherwise (logs stay clean).
+fn progress_bar(expected: Option<u64>) -> ProgressBar {
+    if !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let bar = expected.map_or_else(ProgressBar::new_spinner, ProgressBar::new);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} frames {msg}",
+        )
+        .expect("template"),
+    );
+    bar
+}
+
+/// Prints the summary; an error when results were lost or nothing could be read.
+fn conclude(summary: &pipeline::Summary) -> Result<()> {
     eprintln!("{}", summary.report());
+    for s in &summary.sinks {
+        eprintln!("  {}", s.report);
+    }
+    if let Some(c) = &summary.cameras {
+        eprintln!("{c}");
+    }
     if summary.publish_errors > 0 {
         bail!(
             "{} result(s) could not be written (see the errors above); what was written is whole",
@@ -183,46 +172,45 @@ pub fn replay(args: &ReplayArgs) -> Result<()> {
     execute(Box::new(source), &cfg, sinks, &what)
 }
 
-pub fn run_daemon(args: &super::RunArgs) -> Result<()> {
+/// The configuration `run` uses: the file (or the built-in defaults) and
+/// every command-line override, read again the same way on SIGHUP.
+fn daemon_config(args: &super::RunArgs) -> Result<Config> {
     let mut cfg = super::load_config(&args.common)?;
     super::cameras::apply_camera_overrides(&mut cfg, &args.cameras)?;
-    let mut camera_stats = None;
-    let (source, what): (Box<dyn Source>, String) = match cfg.source.kind {
-        SourceKind::Replay => {
-            let path = cfg
-                .source
-                .replay
-                .clone()
-                .expect("validated: replay has a path");
-            let s = ReplaySource::open(&path, cfg.source.realtime, cfg.source.loop_forever)
-                .with_context(|| format!("source.replay = {}", path.display()))?;
-            (Box::new(s), format!("recording {}", path.display()))
+    if let Some(dir) = &args.replay {
+        cfg.source.kind = SourceKind::Replay;
+        cfg.source.replay = Some(dir.clone());
+        cfg.source.realtime = args.realtime;
+        cfg.source.loop_forever = args.loop_forever;
+    }
+    Ok(cfg)
+}
+
+pub fn run_daemon(args: &super::RunArgs) -> Result<()> {
+    let cfg = daemon_config(args)?;
+    let (reload_tx, reloads) = crossbeam_channel::unbounded();
+    let again = args.clone();
+    let on_hup = move || match daemon_config(&again) {
+        Ok(c) => {
+            tracing::info!("SIGHUP: configuration read and valid; applying it");
+            let _ = reload_tx.send(c);
         }
-        SourceKind::Cameras => {
-            let s = oresight::source::CameraSource::start(&cfg.source);
-            camera_stats = Some(s.stats());
-            (
-                Box::new(s),
-                format!("the configured RGB camera ({})", cfg.source.rgb.camera),
-            )
-        }
+        Err(e) => tracing::error!(
+            "SIGHUP: configuration refused, the running one stays: {}",
+            oresight::errors::chain(e.as_ref())
+        ),
     };
-    let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
-    if cfg.publish.stdout {
-        sinks.push(Box::new(JsonLines::stdout()));
-    }
-    if let Some(p) = &cfg.publish.results_file {
-        sinks.push(Box::new(JsonLines::create(p)?));
-    }
-    if let Some(d) = &cfg.publish.recording {
-        sinks.push(Box::new(RecordSink::create(d)?));
-    }
-    if sinks.is_empty() {
-        tracing::warn!("no publisher configured (publish.stdout = false, no publish.results_file): results go nowhere");
-    }
-    let outcome = execute(source, &cfg, sinks, &what);
-    if let Some(s) = camera_stats {
-        eprintln!("{}", s.report());
-    }
-    outcome
+    let stop = super::signals::stop_flag(Some(Box::new(on_hup)));
+    let bar = progress_bar(None);
+    let progress = bar.clone();
+    let summary = daemon::run(
+        cfg,
+        daemon::Control { stop, reloads },
+        Box::new(move |p| {
+            progress.inc(1);
+            progress.set_message(format!("{} regions", p.result.regions.len()));
+        }),
+    )?;
+    bar.finish_and_clear();
+    conclude(&summary)
 }

@@ -1,13 +1,17 @@
 //! Signals: SIGINT and SIGTERM stop the command cleanly (the pipeline
-//! drains, sinks flush); SIGHUP, which a daemon must survive, is logged and
-//! ignored until configuration reload exists; SIGPIPE ends a tool whose
-//! output was closed (`oresight evaluate ... | head -1`) quietly.
+//! drains, sinks flush); SIGHUP reloads the daemon's configuration (`run`)
+//! and is logged and ignored by the other commands; SIGPIPE ends a tool
+//! whose output was closed (`oresight evaluate ... | head -1`) quietly.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-/// A flag set by SIGINT or SIGTERM; SIGHUP no longer ends the process.
-pub fn stop_flag() -> Arc<AtomicBool> {
+/// What SIGHUP does: re-read the configuration and hand it on.
+pub type OnHup = Box<dyn Fn() + Send>;
+
+/// A flag set by SIGINT or SIGTERM; SIGHUP calls `on_hup` (on the signal
+/// thread, never in the handler) or, without one, is logged and ignored.
+pub fn stop_flag(on_hup: Option<OnHup>) -> Arc<AtomicBool> {
     use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
     let stop = Arc::new(AtomicBool::new(false));
     match signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) {
@@ -18,7 +22,12 @@ pub fn stop_flag() -> Arc<AtomicBool> {
                 .spawn(move || {
                     for sig in signals.forever() {
                         if sig == SIGHUP {
-                            tracing::warn!("SIGHUP: configuration reload is not built yet; ignored (restart to apply a new config)");
+                            match &on_hup {
+                                Some(f) => f(),
+                                None => tracing::warn!(
+                                    "SIGHUP ignored: only `oresight run` reloads its configuration"
+                                ),
+                            }
                         } else {
                             s.store(true, Ordering::Relaxed);
                         }

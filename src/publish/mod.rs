@@ -1,31 +1,26 @@
-//! Where results go. Every sink receives the same `Processed` frame; a sink
-//! that fails is logged and counted, and the others (and the daemon) go on.
-//! Network publishers (JSON Lines over TCP, MQTT, HTTP) come with their
-//! issue; the sinks here are the ones a replay run needs.
+//! Where results go. Every sink receives the same `Processed` frame on a
+//! thread of its own (`fanout`); a sink that fails is logged and counted,
+//! and the others (and the daemon) go on. Files and standard output here;
+//! `tcp`, `http` and `mqtt` for the breaker's controller and the operators;
+//! `build` makes them all from the `[publish]` config.
 
-use crate::result::FrameResult;
+use crate::telemetry::SinkStats;
 use image::{ImageBuffer, Luma};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+pub mod build;
+pub mod clients;
+pub mod fanout;
+pub mod http;
+pub mod mqtt;
 pub mod overlay;
 pub mod record;
+pub mod tcp;
+pub use crate::processed::Processed;
+pub use fanout::{Overflow, Publishers};
 pub use overlay::OverlayDir;
 pub use record::RecordSink;
-
-/// One processed frame pair: its result and its label image.
-#[derive(Clone, Debug)]
-pub struct Processed {
-    pub result: FrameResult,
-    pub width: u32,
-    pub height: u32,
-    /// Region `id` per RGB pixel, 0 where no listed region is.
-    pub labels: crate::classify::RockLabels,
-    /// When the later frame of the pair reached the daemon.
-    pub arrived: std::time::Instant,
-    /// The frame pair the result was computed from (overlays, recording).
-    pub pair: Option<std::sync::Arc<crate::frame::FramePair>>,
-}
 
 #[derive(Debug, thiserror::Error)]
 #[error("publisher {sink}: {msg}")]
@@ -35,8 +30,15 @@ pub struct PublishError {
 }
 
 pub trait Sink: Send {
+    /// What the sink is, for people: "results file /var/lib/...".
     fn name(&self) -> String;
-    fn publish(&mut self, frame: &Processed) -> Result<(), PublishError>;
+    /// The kind of sink, for metrics labels (`tcp`, `mqtt`, ...).
+    fn kind(&self) -> &'static str {
+        "other"
+    }
+    /// Registers the sink's own counters (clients, broker state) once, at start.
+    fn attach(&mut self, _stats: &SinkStats) {}
+    fn publish(&mut self, frame: &std::sync::Arc<Processed>) -> Result<(), PublishError>;
     fn finish(&mut self) -> Result<(), PublishError> {
         Ok(())
     }
@@ -107,8 +109,15 @@ impl Sink for JsonLines {
     fn name(&self) -> String {
         self.name.clone()
     }
-    fn publish(&mut self, frame: &Processed) -> Result<(), PublishError> {
-        let mut line = serde_json::to_string(&frame.result).map_err(|e| err(self, e))?;
+    fn kind(&self) -> &'static str {
+        if self.file.is_some() {
+            "results_file"
+        } else {
+            "stdout"
+        }
+    }
+    fn publish(&mut self, frame: &std::sync::Arc<Processed>) -> Result<(), PublishError> {
+        let mut line = String::from(&*frame.json());
         line.push('\n');
         match self
             .out
@@ -175,7 +184,10 @@ impl Sink for LabelDir {
     fn name(&self) -> String {
         format!("label directory {}", self.dir.display())
     }
-    fn publish(&mut self, frame: &Processed) -> Result<(), PublishError> {
+    fn kind(&self) -> &'static str {
+        "labels"
+    }
+    fn publish(&mut self, frame: &std::sync::Arc<Processed>) -> Result<(), PublishError> {
         let img: ImageBuffer<Luma<u16>, Vec<u16>> =
             ImageBuffer::from_raw(frame.width, frame.height, frame.labels.full())
                 .ok_or_else(|| err(self, "label buffer does not match the image size"))?;

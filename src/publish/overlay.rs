@@ -1,6 +1,7 @@
-//! A picture of each result for people: the RGB frame at half size with the
-//! outline of every region (ore green, pile orange) and a cross at each crack
-//! point, projected through the RGB intrinsics.
+//! A picture of each result for people: the RGB frame shrunk, with the
+//! outline of every region (ore green, pile orange), a cross at each crack
+//! point (projected through the RGB intrinsics) and, for the operators'
+//! view, each rock's height beside it.
 
 use super::{Processed, PublishError, Sink};
 use crate::calib::Intrinsics;
@@ -68,6 +69,31 @@ pub fn draw(rgb: &RgbImage, frame: &Processed, intr: &Intrinsics, shrink: u32) -
     out
 }
 
+/// `draw`, with each rock's height in metres written at its crack point:
+/// what the operators' live page shows.
+pub fn draw_with_heights(
+    rgb: &RgbImage,
+    frame: &Processed,
+    intr: &Intrinsics,
+    shrink: u32,
+) -> RgbImage {
+    let mut out = draw(rgb, frame, intr, shrink);
+    for r in &frame.result.regions {
+        let p = Point3::from(r.crack_point_m).cast::<f64>();
+        if let Some(px) = intr.project(&p) {
+            let (x, y) = (px.x / shrink as f64, px.y / shrink as f64);
+            let colour = if r.class == RockClass::Pile {
+                PILE
+            } else {
+                ORE
+            };
+            let label = format!("{:.2} m", r.height_m);
+            crate::draw::text(&mut out, x as i64 + 9, y as i64 - 4, &label, 1, colour);
+        }
+    }
+    out
+}
+
 /// `DIR/NNNNNN.jpg`: the overlay of every frame.
 pub struct OverlayDir {
     dir: PathBuf,
@@ -91,7 +117,10 @@ impl Sink for OverlayDir {
     fn name(&self) -> String {
         format!("overlay directory {}", self.dir.display())
     }
-    fn publish(&mut self, frame: &Processed) -> Result<(), PublishError> {
+    fn kind(&self) -> &'static str {
+        "overlays"
+    }
+    fn publish(&mut self, frame: &std::sync::Arc<Processed>) -> Result<(), PublishError> {
         let Some(pair) = &frame.pair else {
             return Ok(());
         };

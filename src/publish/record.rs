@@ -35,8 +35,11 @@ impl Sink for RecordSink {
     fn name(&self) -> String {
         format!("recording {}", self.dir.display())
     }
+    fn kind(&self) -> &'static str {
+        "recording"
+    }
 
-    fn publish(&mut self, frame: &Processed) -> Result<(), PublishError> {
+    fn publish(&mut self, frame: &std::sync::Arc<Processed>) -> Result<(), PublishError> {
         let (Some(pair), Some(rec)) = (&frame.pair, self.recorder.as_mut()) else {
             return Ok(());
         };

@@ -2,6 +2,9 @@
 //! copies of it, and running the real `oresight` binary.
 #![allow(dead_code)]
 
+pub mod netns;
+pub mod process;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

@@ -11,7 +11,8 @@ pub mod device;
 pub mod frame_ids;
 pub mod pairing;
 
-use self::acquire::{Backoff, CameraEvent, CameraStats, CameraThread, RawFrame};
+pub use self::acquire::CameraStats;
+use self::acquire::{Backoff, CameraEvent, CameraThread, RawFrame};
 use self::device::DeviceInfo;
 use self::pairing::{Matched, Pairer, Stamped};
 use super::{SourceError, Stop};
