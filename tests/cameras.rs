@@ -379,7 +379,7 @@ fn a_camera_killed_mid_stream_is_recovered_with_its_settings_written_again() {
             let cfg = camera_config(
                 dir.path(),
                 "host",
-                &format!("results_file = \"{}\"", live.display()),
+                &format!("results_file = \"{}\"\n[publish.http]", live.display()),
             );
             let d = Proc::spawn(&["run", "--config", cfg.to_str().unwrap()]);
             assert!(
@@ -387,6 +387,7 @@ fn a_camera_killed_mid_stream_is_recovered_with_its_settings_written_again() {
                 "no results:\n{}",
                 d.stderr()
             );
+            assert_eq!(common::http("GET", "/healthz").0, 200);
             // Power cut: no goodbye from the camera.
             tof.signal("KILL");
             drop(tof);
@@ -396,6 +397,23 @@ fn a_camera_killed_mid_stream_is_recovered_with_its_settings_written_again() {
                 "{}",
                 d.stderr()
             );
+            // The operators see it: health and the camera counters.
+            let (code, _, body) = common::http("GET", "/healthz");
+            let why = String::from_utf8_lossy(&body).to_string();
+            assert_eq!(code, 503, "{why}");
+            assert!(why.contains("tof camera is not streaming"), "{why}");
+            let metric = |name: &str, camera: &str| -> f64 {
+                let text = String::from_utf8(common::http("GET", "/metrics").2).unwrap();
+                let key = format!("{name}{{camera=\"{camera}\"}} ");
+                text.lines()
+                    .find_map(|l| l.strip_prefix(&key))
+                    .unwrap_or_else(|| panic!("no {key} in\n{text}"))
+                    .parse()
+                    .unwrap()
+            };
+            assert!(metric("oresight_camera_frames_total", "rgb") > 0.0);
+            assert!(metric("oresight_camera_losses_total", "tof") >= 1.0);
+            assert_eq!(metric("oresight_camera_streaming", "tof"), 0.0);
             std::thread::sleep(Duration::from_millis(1500));
             let tof = fake("helios2", "127.0.0.2", &[]);
             let back = now_ns();
@@ -407,6 +425,10 @@ fn a_camera_killed_mid_stream_is_recovered_with_its_settings_written_again() {
                     > back)),
                 "no result after the camera returned:\n{}",
                 d.stderr()
+            );
+            assert!(
+                metric("oresight_camera_connects_total", "tof") >= 2.0,
+                "reconnected"
             );
             let (status, _, err) = d.terminate();
             assert!(status.success(), "{err}");

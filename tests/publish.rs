@@ -10,6 +10,7 @@
 
 mod common;
 
+use common::http;
 use common::netns::isolated;
 use common::process::{wait_until, Proc};
 use std::io::{BufRead, BufReader, Read, Write};
@@ -84,26 +85,6 @@ fn summary_figure(stderr: &str, sink: &str, what: &str) -> u64 {
         .unwrap()
         .parse()
         .unwrap()
-}
-
-/// A plain HTTP/1.1 GET (or another method): status, headers, body.
-fn http(method: &str, path: &str) -> (u16, String, Vec<u8>) {
-    let mut s = TcpStream::connect("127.0.0.1:8080").unwrap();
-    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
-    write!(
-        s,
-        "{method} {path} HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\nContent-Length: 0\r\n\r\n"
-    )
-    .unwrap();
-    let mut raw = Vec::new();
-    s.read_to_end(&mut raw).unwrap();
-    let split = raw
-        .windows(4)
-        .position(|w| w == b"\r\n\r\n")
-        .expect("a header block");
-    let head = String::from_utf8_lossy(&raw[..split]).to_string();
-    let status = head.split(' ').nth(1).unwrap().parse().unwrap();
-    (status, head, raw[split + 4..].to_vec())
 }
 
 /// A TCP client that reads result lines on a thread.
@@ -1097,6 +1078,218 @@ fn mqtt_over_tls_with_a_password_file_reaches_the_broker_and_a_wrong_password_is
                 lines(&d.join("r.jsonl")).len() >= 10,
                 "the other sinks still get every result"
             );
+        },
+    );
+}
+
+#[test]
+fn a_stage_hung_on_one_frame_stops_the_watchdog_keep_alives() {
+    let tmp = tempfile::tempdir().unwrap();
+    // A recording whose second RGB frame is a FIFO nobody writes: reading
+    // it hangs, as a read from a dead network share would.
+    let rec = tmp.path().join("rec");
+    common::copy_dir(&root().join("sim-frames/winze-a"), &rec);
+    let frame = rec.join("rgb/000001.png");
+    std::fs::remove_file(&frame).unwrap();
+    let st = std::process::Command::new("mkfifo")
+        .arg(&frame)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let sock_path = tmp.path().join("notify.sock");
+    let sock = std::os::unix::net::UnixDatagram::bind(&sock_path).unwrap();
+    sock.set_read_timeout(Some(Duration::from_millis(200)))
+        .unwrap();
+    let cfg = config(tmp.path(), "");
+    let text = std::fs::read_to_string(&cfg)
+        .unwrap()
+        .replace(
+            &root().join("sim-frames/winze-a").display().to_string(),
+            &rec.display().to_string(),
+        )
+        .replace("realtime = true", "realtime = false");
+    std::fs::write(&cfg, text).unwrap();
+    let d = Proc::spawn_with(
+        &["run", "--config", cfg.to_str().unwrap()],
+        &[
+            ("NOTIFY_SOCKET", sock_path.to_str().unwrap()),
+            ("WATCHDOG_USEC", "2000000"),
+        ],
+    );
+    let t = Instant::now();
+    let mut pings = Vec::new();
+    let mut buf = [0u8; 4096];
+    while t.elapsed() < Duration::from_secs(11) {
+        if let Ok(n) = sock.recv(&mut buf) {
+            if String::from_utf8_lossy(&buf[..n])
+                .lines()
+                .any(|l| l == "WATCHDOG=1")
+            {
+                pings.push(t.elapsed());
+            }
+        }
+    }
+    let err = d.stderr();
+    drop(d);
+    assert!(!pings.is_empty(), "keep-alives while the stage is young");
+    // Stuck after max(WatchdogSec / 2, 5 s): no keep-alive in the last 4 s.
+    let last = *pings.last().unwrap();
+    assert!(
+        last < Duration::from_secs(7),
+        "keep-alives went on until {last:?}"
+    );
+    assert!(
+        err.contains("the capture stage has been on one frame"),
+        "{err}"
+    );
+}
+
+#[test]
+fn under_systemd_the_logs_go_to_journald_with_their_fields() {
+    common::netns::isolated_with(
+        "under_systemd_the_logs_go_to_journald_with_their_fields",
+        &["-m"],
+        || {
+            // A journald socket of the test's own, where journald's would be.
+            let st = std::process::Command::new("mount")
+                .args(["-t", "tmpfs", "tmpfs", "/run/systemd"])
+                .status()
+                .unwrap();
+            assert!(
+                st.success(),
+                "mount a tmpfs on /run/systemd in this mount namespace"
+            );
+            std::fs::create_dir_all("/run/systemd/journal").unwrap();
+            let journal =
+                std::os::unix::net::UnixDatagram::bind("/run/systemd/journal/socket").unwrap();
+            journal
+                .set_read_timeout(Some(Duration::from_millis(200)))
+                .unwrap();
+            let tmp = tempfile::tempdir().unwrap();
+            let cfg = config(tmp.path(), "");
+            // systemd says which stream is the journal's: stderr's device and inode.
+            use std::os::unix::fs::MetadataExt;
+            let stderr = std::fs::File::create(tmp.path().join("stderr")).unwrap();
+            let meta = stderr.metadata().unwrap();
+            let mut child = std::process::Command::new(common::process::BIN)
+                .args(["run", "--config", cfg.to_str().unwrap()])
+                .env("JOURNAL_STREAM", format!("{}:{}", meta.dev(), meta.ino()))
+                .env("ORESIGHT_LOG", "info")
+                .stderr(stderr)
+                .spawn()
+                .unwrap();
+            let t = Instant::now();
+            let mut entries = Vec::new();
+            let mut buf = vec![0u8; 65536];
+            let is_ready = |e: &std::collections::HashMap<String, String>| {
+                e.get("MESSAGE")
+                    .is_some_and(|m| m.contains("ready: the source delivers"))
+            };
+            while t.elapsed() < Duration::from_secs(10) && !entries.iter().any(is_ready) {
+                if let Ok(n) = journal.recv(&mut buf) {
+                    entries.push(journal_fields(&buf[..n]));
+                }
+            }
+            let _ = child.kill();
+            let _ = child.wait();
+            let ready = entries
+                .iter()
+                .find(|e| is_ready(e))
+                .unwrap_or_else(|| panic!("no journal entry; got {entries:?}"));
+            // INFO is journald's 5 (notice) in tracing-journald's mapping.
+            assert_eq!(
+                ready.get("PRIORITY").map(String::as_str),
+                Some("5"),
+                "{ready:?}"
+            );
+            assert_eq!(
+                ready.get("SYSLOG_IDENTIFIER").map(String::as_str),
+                Some("oresight")
+            );
+            assert_eq!(
+                ready.get("TARGET").map(String::as_str),
+                Some("oresight::systemd")
+            );
+            assert_eq!(
+                ready.get("CODE_FILE").map(String::as_str),
+                Some("src/systemd.rs")
+            );
+            let text = std::fs::read_to_string(tmp.path().join("stderr")).unwrap();
+            assert!(
+                !text.contains("ready: the source delivers"),
+                "not also on stderr: {text}"
+            );
+        },
+    );
+}
+
+/// One entry of journald's native protocol: `KEY=value\n`, or `KEY\n`,
+/// a little-endian u64 length, the value and `\n`.
+fn journal_fields(mut b: &[u8]) -> std::collections::HashMap<String, String> {
+    let mut out = std::collections::HashMap::new();
+    while !b.is_empty() {
+        let end = b
+            .iter()
+            .position(|&c| c == b'\n' || c == b'=')
+            .unwrap_or(b.len());
+        let key = String::from_utf8_lossy(&b[..end]).to_string();
+        if b.get(end) == Some(&b'=') {
+            let rest = &b[end + 1..];
+            let nl = rest.iter().position(|&c| c == b'\n').unwrap_or(rest.len());
+            out.insert(key, String::from_utf8_lossy(&rest[..nl]).to_string());
+            b = &rest[(nl + 1).min(rest.len())..];
+        } else {
+            let rest = &b[end + 1..];
+            let len = u64::from_le_bytes(rest[..8].try_into().unwrap()) as usize;
+            out.insert(key, String::from_utf8_lossy(&rest[8..8 + len]).to_string());
+            b = &rest[(8 + len + 1).min(rest.len())..];
+        }
+    }
+    out
+}
+
+#[test]
+fn a_tcp_client_whose_socket_takes_nothing_is_disconnected_after_the_limit() {
+    isolated(
+        "a_tcp_client_whose_socket_takes_nothing_is_disconnected_after_the_limit",
+        || {
+            let tmp = tempfile::tempdir().unwrap();
+            let cfg = config(
+            tmp.path(),
+            "[publish.tcp]\nclient_queue = 4\nclient_timeout_ms = 1000\nsend_buffer_bytes = 4096\n",
+        );
+            let d = daemon(&cfg);
+            let stuck =
+                socket2::Socket::new(socket2::Domain::IPV4, socket2::Type::STREAM, None).unwrap();
+            stuck.set_recv_buffer_size(2048).unwrap();
+            stuck
+                .connect(
+                    &"127.0.0.1:7878"
+                        .parse::<std::net::SocketAddr>()
+                        .unwrap()
+                        .into(),
+                )
+                .unwrap();
+            let reader = Reader::connect();
+            assert!(
+                d.wait_for_stderr("took nothing for 1000 ms", Duration::from_secs(15)),
+                "{}",
+                d.stderr()
+            );
+            let before = reader.lines().len();
+            assert!(
+                wait_until(Duration::from_secs(5), || reader.lines().len()
+                    >= before + 5),
+                "the reader goes on"
+            );
+            let (status, _, err) = d.terminate();
+            assert!(status.success(), "{err}");
+            assert_eq!(
+                summary_figure(&err, "TCP publisher", "slow_disconnects"),
+                1,
+                "{err}"
+            );
+            drop(stuck);
         },
     );
 }

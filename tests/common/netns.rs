@@ -15,6 +15,11 @@ static SERIAL: Mutex<()> = Mutex::new(());
 /// Runs `body` in a private network namespace: the outer call re-executes
 /// this test under `unshare -r -n` and asserts it passed there.
 pub fn isolated(name: &str, body: impl FnOnce()) {
+    isolated_with(name, &[], body)
+}
+
+/// `isolated`, with more `unshare` namespaces (`-m`: mounts of its own).
+pub fn isolated_with(name: &str, more: &[&str], body: impl FnOnce()) {
     if std::env::var_os(IN_NETNS).is_some() {
         setup_loopback();
         body();
@@ -25,7 +30,9 @@ pub fn isolated(name: &str, body: impl FnOnce()) {
     let out = Command::new("unshare")
         // -r: a user namespace too, so that a developer without root can
         // run these tests (as root it changes nothing).
-        .args(["-r", "-n", "--"])
+        .args(["-r", "-n"])
+        .args(more)
+        .arg("--")
         .arg(&exe)
         .args(["--exact", name, "--nocapture", "--test-threads", "1"])
         .env(IN_NETNS, "1")
