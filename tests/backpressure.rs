@@ -365,3 +365,73 @@ fn one_pair() -> FramePair {
     .unwrap()
     .unwrap()
 }
+
+/// Publishes fine; fails to flush at the end (a full disk at close).
+struct FailsToFinish {
+    published: Arc<Mutex<u64>>,
+}
+
+impl Sink for FailsToFinish {
+    fn name(&self) -> String {
+        "fails to finish".into()
+    }
+    fn publish(&mut self, _: &std::sync::Arc<Processed>) -> Result<(), PublishError> {
+        *self.published.lock().unwrap() += 1;
+        Ok(())
+    }
+    fn finish(&mut self) -> Result<(), PublishError> {
+        Err(PublishError {
+            sink: self.name(),
+            msg: "no space left on device".into(),
+        })
+    }
+}
+
+#[test]
+fn a_sink_whose_finish_fails_is_counted_and_the_others_finish() {
+    let published = Arc::new(Mutex::new(0));
+    let seen = Arc::new(Mutex::new(Vec::new()));
+    let sinks: Vec<Box<dyn Sink>> = vec![
+        Box::new(FailsToFinish {
+            published: published.clone(),
+        }),
+        Box::new(SlowSink { seen: seen.clone() }),
+    ];
+    let opts = PipelineOptions {
+        queue_pairs: 2,
+        segment_threads: 1,
+        segmenter: pipeline::Segmenter::WholeFrame,
+    };
+    let s = pipeline::run(
+        Box::new(Burst {
+            left: 10,
+            next: 0,
+            live: false,
+        }),
+        analyser(),
+        sinks,
+        &opts,
+        Arc::new(AtomicBool::new(false)),
+        Box::new(|_| {}),
+    );
+    assert_eq!(
+        *published.lock().unwrap(),
+        10,
+        "every result reached it first"
+    );
+    assert_eq!(
+        seen.lock().unwrap().len(),
+        10,
+        "the other sink finished its queue"
+    );
+    assert_eq!(
+        s.publish_errors, 1,
+        "the failed flush is one publish error: {s:?}"
+    );
+    let f = s
+        .sinks
+        .iter()
+        .find(|f| f.name == "fails to finish")
+        .unwrap();
+    assert_eq!((f.delivered, f.errors), (10, 1));
+}

@@ -721,3 +721,52 @@ fn a_realtime_replay_waiting_out_a_long_gap_stops_when_asked() {
     stop.set();
     assert!(waiter.join().unwrap(), "the stopped wait returns no pair");
 }
+
+#[test]
+fn sigint_drains_the_pipeline_and_leaves_whole_results() {
+    let tmp = tempfile::tempdir().unwrap();
+    let res = tmp.path().join("r.jsonl");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_oresight"))
+        .args(["replay", "--realtime", "--loop", "--results-out"])
+        .arg(&res)
+        .arg(root().join("sim-frames/winze-a"))
+        .current_dir(root())
+        .env("ORESIGHT_LOG", "warn")
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t = std::time::Instant::now();
+    while std::fs::read_to_string(&res).map_or(0, |s| s.lines().count()) < 5 {
+        assert!(
+            t.elapsed() < std::time::Duration::from_secs(30),
+            "no results"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let st = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "SIGINT is a clean stop:\n{err}");
+    let text = std::fs::read_to_string(&res).unwrap();
+    assert!(text.ends_with('\n'), "the last line is whole");
+    let lines: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("every line one whole object"))
+        .collect();
+    let published: usize = err
+        .split("frames ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("a summary on stderr:\n{err}"));
+    assert_eq!(
+        lines.len(),
+        published,
+        "every result the summary counts is in the file"
+    );
+    assert!(published >= 5);
+}
