@@ -203,7 +203,10 @@ async fn drive(mut eventloop: EventLoop, client: AsyncClient, link: Link) {
             Ok(Event::Incoming(Packet::ConnAck(ack))) => {
                 if !ack.session_present {
                     // A new session: what was sent and not acknowledged is gone.
-                    let lost = c.sent.load(Ordering::Relaxed) - c.acked.load(Ordering::Relaxed);
+                    let lost = c
+                        .sent
+                        .load(Ordering::Relaxed)
+                        .saturating_sub(c.acked.load(Ordering::Relaxed));
                     c.lost_unacked.store(lost, Ordering::Relaxed);
                 }
                 c.connects.fetch_add(1, Ordering::Relaxed);
@@ -318,7 +321,10 @@ impl Sink for MqttSink {
                 tracing::debug!("MQTT connection did not close within {DRAIN:?}");
             }
         }
-        let unacked = c.sent.load(Ordering::Relaxed) - c.acked.load(Ordering::Relaxed);
+        let unacked = c
+            .sent
+            .load(Ordering::Relaxed)
+            .saturating_sub(c.acked.load(Ordering::Relaxed));
         c.lost_unacked.store(unacked, Ordering::Relaxed);
         Ok(())
     }
