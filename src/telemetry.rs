@@ -24,7 +24,8 @@ pub struct Counters {
     pub failed: AtomicU64,
     /// Results handed to the publishers.
     pub published: AtomicU64,
-    /// Results a sink could not deliver because it failed (all sinks).
+    /// Failures of sinks already finished (a reload, the end of the run);
+    /// `Telemetry::publish_errors` adds those of the running sinks.
     pub publish_errors: AtomicU64,
 }
 

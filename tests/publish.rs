@@ -109,6 +109,16 @@ impl Reader {
     }
 }
 
+/// A TCP client that never reads, with a small receive buffer: its queue
+/// on the daemon fills within a few results.
+fn stuck_client() -> socket2::Socket {
+    let s = socket2::Socket::new(socket2::Domain::IPV4, socket2::Type::STREAM, None).unwrap();
+    s.set_recv_buffer_size(2048).unwrap();
+    let addr: std::net::SocketAddr = "127.0.0.1:7878".parse().unwrap();
+    s.connect(&addr.into()).unwrap();
+    s
+}
+
 fn frame_of(line: &str) -> u64 {
     let v: serde_json::Value = serde_json::from_str(line).expect("a whole JSON line");
     v["frame"].as_u64().unwrap()
@@ -125,19 +135,8 @@ fn tcp_clients_get_every_line_and_a_stuck_one_stalls_nobody() {
             "[publish.tcp]\nlisten = \"127.0.0.1:7878\"\nclient_queue = 4\nclient_timeout_ms = 60000\nsend_buffer_bytes = 4096\n",
         );
             let d = daemon(&cfg);
-            // A client that never reads, with a small receive buffer: its
-            // queue fills within a few results.
-            let stuck =
-                socket2::Socket::new(socket2::Domain::IPV4, socket2::Type::STREAM, None).unwrap();
-            stuck.set_recv_buffer_size(2048).unwrap();
-            stuck
-                .connect(
-                    &"127.0.0.1:7878"
-                        .parse::<std::net::SocketAddr>()
-                        .unwrap()
-                        .into(),
-                )
-                .unwrap();
+            // Held, unread, until the end.
+            let _stuck = stuck_client();
             let (a, b) = (Reader::connect(), Reader::connect());
             // A client that takes half a line and goes.
             let mut half = TcpStream::connect("127.0.0.1:7878").unwrap();
@@ -1263,17 +1262,7 @@ fn a_tcp_client_whose_socket_takes_nothing_is_disconnected_after_the_limit() {
             "[publish.tcp]\nclient_queue = 4\nclient_timeout_ms = 1000\nsend_buffer_bytes = 4096\n",
         );
             let d = daemon(&cfg);
-            let stuck =
-                socket2::Socket::new(socket2::Domain::IPV4, socket2::Type::STREAM, None).unwrap();
-            stuck.set_recv_buffer_size(2048).unwrap();
-            stuck
-                .connect(
-                    &"127.0.0.1:7878"
-                        .parse::<std::net::SocketAddr>()
-                        .unwrap()
-                        .into(),
-                )
-                .unwrap();
+            let stuck = stuck_client();
             let reader = Reader::connect();
             assert!(
                 d.wait_for_stderr("took nothing for 1000 ms", Duration::from_secs(15)),

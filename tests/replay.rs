@@ -726,7 +726,7 @@ fn a_realtime_replay_waiting_out_a_long_gap_stops_when_asked() {
 fn sigint_drains_the_pipeline_and_leaves_whole_results() {
     let tmp = tempfile::tempdir().unwrap();
     let res = tmp.path().join("r.jsonl");
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_oresight"))
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_oresight"))
         .args(["replay", "--realtime", "--loop", "--results-out"])
         .arg(&res)
         .arg(root().join("sim-frames/winze-a"))

@@ -46,25 +46,23 @@ pub const SECTIONS: [&str; 6] = [
     "publish.mqtt",
 ];
 
-/// Section `key` of `cfg` as text when it asks for a sink (compared on reload).
-fn section(cfg: &PublishConfig, key: &str) -> Option<String> {
-    let text = |v: &dyn std::fmt::Debug| Some(format!("{v:?}"));
+/// Whether section `key` asks for a different sink in `new` than in `old`
+/// (a section turned off compares as absent).
+fn changed(old: &PublishConfig, new: &PublishConfig, key: &str) -> bool {
     match key {
-        "publish.stdout" => cfg.stdout.then(|| "true".to_string()),
-        "publish.results_file" => cfg.results_file.as_ref().and_then(|p| text(p)),
-        "publish.recording" => cfg.recording.as_ref().and_then(|p| text(p)),
-        "publish.tcp" => cfg.tcp.as_ref().filter(|c| c.enabled).and_then(|c| text(c)),
-        "publish.http" => cfg
-            .http
-            .as_ref()
-            .filter(|c| c.enabled)
-            .and_then(|c| text(c)),
-        "publish.mqtt" => cfg
-            .mqtt
-            .as_ref()
-            .filter(|c| c.enabled)
-            .and_then(|c| text(c)),
-        _ => None,
+        "publish.stdout" => old.stdout != new.stdout,
+        "publish.results_file" => old.results_file != new.results_file,
+        "publish.recording" => old.recording != new.recording,
+        "publish.tcp" => {
+            old.tcp.as_ref().filter(|c| c.enabled) != new.tcp.as_ref().filter(|c| c.enabled)
+        }
+        "publish.http" => {
+            old.http.as_ref().filter(|c| c.enabled) != new.http.as_ref().filter(|c| c.enabled)
+        }
+        "publish.mqtt" => {
+            old.mqtt.as_ref().filter(|c| c.enabled) != new.mqtt.as_ref().filter(|c| c.enabled)
+        }
+        _ => false,
     }
 }
 
@@ -154,7 +152,7 @@ pub fn reconfigure(
     let lock = || publishers.lock().unwrap_or_else(|e| e.into_inner());
     let changed: Vec<&'static str> = SECTIONS
         .into_iter()
-        .filter(|k| section(old, k) != section(new, k))
+        .filter(|k| changed(old, new, k))
         .collect();
     let detached: Vec<_> = match lock().as_mut() {
         Some(p) => changed.iter().filter_map(|k| p.detach(k)).collect(),

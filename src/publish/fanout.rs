@@ -67,10 +67,6 @@ impl Publishers {
         });
     }
 
-    pub fn keys(&self) -> Vec<String> {
-        self.workers.iter().map(|w| w.key.clone()).collect()
-    }
-
     pub fn is_empty(&self) -> bool {
         self.workers.is_empty()
     }

@@ -70,10 +70,6 @@ impl TcpSink {
             counters,
         })
     }
-
-    pub fn local_addr(&self) -> SocketAddr {
-        self.addr
-    }
 }
 
 /// A listener on `addr` for the runtime `rt`, bound now so that a taken

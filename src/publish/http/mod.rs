@@ -112,10 +112,6 @@ impl HttpSink {
             stream_clients,
         })
     }
-
-    pub fn local_addr(&self) -> SocketAddr {
-        self.addr
-    }
 }
 
 fn router(state: Arc<AppState>) -> Router {
@@ -296,7 +292,7 @@ async fn stream(State(s): St) -> Response {
     let queue = s.stream.join();
     let clients = s.stream_clients.clone();
     clients.fetch_add(1, Ordering::Relaxed);
-    let guard = Arc::new(Gauge(clients));
+    let guard = Gauge(clients);
     // Each result as a `result` event, from this client's own queue; the
     // stream ends when the daemon stops.
     let events = futures_util::stream::unfold((queue, guard), |(q, g)| async move {
