@@ -7,20 +7,9 @@ mod common;
 use common::{oresight, root};
 use std::path::{Path, PathBuf};
 
-/// The default config with `floor` replaced and the calibration given,
-/// written to a new file in `dir`.
 fn config_with(dir: &Path, calibration: &Path, floor: &str) -> PathBuf {
-    let text = std::fs::read_to_string(root().join("config/oresight.toml")).unwrap();
-    let (head, rest) = text.split_once("[floor]").unwrap();
-    let tail = &rest[rest.find("\n[classify]").unwrap()..];
-    let head = head.replace(
-        "calibration = \"calibration.toml\"",
-        &format!("calibration = {:?}", calibration.to_str().unwrap()),
-    );
-    let n = std::fs::read_dir(dir).unwrap().count();
-    let path = dir.join(format!("oresight-{n}.toml"));
-    std::fs::write(&path, format!("{head}{floor}\n{tail}")).unwrap();
-    path
+    // Callers pass a whole `[floor]` section (as fit-floor writes it).
+    common::config_with_floor(dir, Some(calibration), &floor.replacen("[floor]\n", "", 1))
 }
 
 fn truth_floor(rec: &Path) -> ([f64; 3], f64) {

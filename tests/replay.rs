@@ -22,10 +22,66 @@ const REGION_FIELDS: &[&str] = &[
     "confidence",
 ];
 
+/// Per-label pixel count, bounding box (inclusive-exclusive) and centroid
+/// of a label image, counted here rather than taken from the result.
+fn label_stats(
+    labels: &image::ImageBuffer<image::Luma<u16>, Vec<u16>>,
+) -> HashMap<u32, (u64, [u32; 4], [f64; 2])> {
+    let mut s: HashMap<u32, (u64, [u32; 4], [f64; 2])> = HashMap::new();
+    for (x, y, p) in labels.enumerate_pixels().filter(|(_, _, p)| p.0[0] > 0) {
+        let e = s
+            .entry(p.0[0] as u32)
+            .or_insert((0, [u32::MAX, u32::MAX, 0, 0], [0.0; 2]));
+        e.0 += 1;
+        e.1 = [
+            e.1[0].min(x),
+            e.1[1].min(y),
+            e.1[2].max(x + 1),
+            e.1[3].max(y + 1),
+        ];
+        e.2[0] += x as f64;
+        e.2[1] += y as f64;
+    }
+    for e in s.values_mut() {
+        e.2 = [e.2[0] / e.0 as f64, e.2[1] / e.0 as f64];
+    }
+    s
+}
+
+/// The true instance a region overlaps best and their IoU.
+fn best_truth(
+    truth: &image::ImageBuffer<image::Luma<u16>, Vec<u16>>,
+    ours: &image::ImageBuffer<image::Luma<u16>, Vec<u16>>,
+    id: u32,
+) -> Option<(u32, f64)> {
+    let (mut joint, mut size_t, mut size_o): (HashMap<u32, u64>, HashMap<u32, u64>, u64) =
+        Default::default();
+    for (t, o) in truth.pixels().zip(ours.pixels()) {
+        let t = t.0[0] as u32;
+        *size_t.entry(t).or_default() += 1;
+        if o.0[0] as u32 == id {
+            size_o += 1;
+            if t > 0 {
+                *joint.entry(t).or_default() += 1;
+            }
+        }
+    }
+    joint
+        .iter()
+        .map(|(&t, &n)| (t, n as f64 / (size_t[&t] + size_o - n) as f64))
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+}
+
+/// The committed recording replayed end to end: one result per frame pair,
+/// in the spec's shape, checked against what the simulator put there (its
+/// floor plane and range noise, each rock's class and height) and against
+/// the label images the replay wrote (areas, boxes, centroids).
 #[test]
 fn sim_frames_replay_end_to_end() {
     let rec = sim_recording();
+    let started = std::time::Instant::now();
     let run = replay_to_temp(&rec);
+    let wall_ms = started.elapsed().as_secs_f64() * 1000.0;
     let (out, res, lab) = (&run.out, run.results(), run.labels());
     assert!(out.ok, "{}", out.stderr);
     assert!(
@@ -38,12 +94,24 @@ fn sim_frames_replay_end_to_end() {
     let entries = recording::read_frames_csv(&layout).unwrap();
     let results = results(&res);
     assert_eq!(results.len(), entries.len(), "one result per frame pair");
+    let mut matched = 0;
     for (r, e) in results.iter().zip(&entries) {
         assert_eq!(r["schema"], "ore-result/1");
         assert_eq!(r["frame"].as_u64(), Some(e.index));
         assert_eq!(r["rgb_ts_ns"].as_u64(), Some(e.rgb_ts_ns));
         assert_eq!(r["tof_ts_ns"].as_u64(), Some(e.tof_ts_ns));
-        assert!(r["latency_ms"].as_f64().unwrap() > 0.0);
+        // Milliseconds, within the life of the process that measured it.
+        let latency = r["latency_ms"].as_f64().unwrap();
+        assert!(
+            latency > 1.0 && latency < wall_ms,
+            "latency {latency} ms in a run of {wall_ms:.0} ms"
+        );
+
+        // The floor the simulator rendered: the same plane, normal towards
+        // the cameras, and a residual at the rendered range noise
+        // (1 mm + 0.8 mm per metre, 5 mm at the winze's 5 m).
+        let truth = recording::read_truth(&layout, e.index).unwrap();
+        let tf = truth.floor.clone().expect("the simulator writes its floor");
         let floor = &r["floor"];
         let n: Vec<f64> = floor["normal"]
             .as_array()
@@ -51,36 +119,75 @@ fn sim_frames_replay_end_to_end() {
             .iter()
             .map(|v| v.as_f64().unwrap())
             .collect();
-        assert!((n.iter().map(|v| v * v).sum::<f64>() - 1.0).abs() < 1e-6);
-        assert!(floor["d_m"].as_f64().unwrap() > 0.0 && floor["rms_m"].as_f64().is_some());
+        let cos: f64 = n.iter().zip(tf.normal).map(|(a, b)| a * b).sum();
+        let angle = cos.clamp(-1.0, 1.0).acos().to_degrees();
+        assert!(
+            angle < 0.2,
+            "floor normal {n:?} is {angle:.3} deg off the truth"
+        );
+        let d = floor["d_m"].as_f64().unwrap();
+        assert!(
+            (d - tf.d_m).abs() < 0.005,
+            "floor d {d} m, truth {}",
+            tf.d_m
+        );
+        let noise = 0.001 + 0.0008 * tf.d_m;
+        let rms = floor["rms_m"].as_f64().unwrap();
+        assert!(
+            (0.7 * noise..1.3 * noise).contains(&rms),
+            "floor RMS {rms} m for a range noise of {noise} m"
+        );
 
-        // The label image holds exactly the listed ids, with their areas.
+        // The label image holds exactly the listed ids, with their areas,
+        // boxes and centroids.
         let labels = recording::read_label_png(&lab.join(format!("{:06}.png", e.index))).unwrap();
         assert_eq!(labels.dimensions(), (2048, 1536));
-        let mut area: HashMap<u32, u64> = HashMap::new();
-        for p in labels.pixels().filter(|p| p.0[0] > 0) {
-            *area.entry(p.0[0] as u32).or_default() += 1;
-        }
+        let stats = label_stats(&labels);
         let regions = r["regions"].as_array().unwrap();
-        assert!(!regions.is_empty(), "the sim frames have rocks");
         let listed: BTreeSet<u32> = regions
             .iter()
             .map(|g| g["id"].as_u64().unwrap() as u32)
             .collect();
-        assert_eq!(listed, area.keys().copied().collect::<BTreeSet<_>>());
+        assert_eq!(listed, stats.keys().copied().collect::<BTreeSet<_>>());
+        let truth_png = recording::read_label_png(&layout.truth_labels(e.index)).unwrap();
         for g in regions {
             for f in REGION_FIELDS {
                 assert!(g.get(*f).is_some(), "region field {f} missing: {g}");
             }
-            assert_eq!(
-                g["area_px"].as_u64(),
-                Some(area[&(g["id"].as_u64().unwrap() as u32)])
+            let id = g["id"].as_u64().unwrap() as u32;
+            let (area, bbox, centroid) = stats[&id];
+            assert_eq!(g["area_px"].as_u64(), Some(area), "{g}");
+            let b: Vec<u64> = g["bbox_px"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_u64().unwrap())
+                .collect();
+            assert_eq!(b, bbox.map(u64::from), "{g}");
+            for k in 0..2 {
+                let c = g["centroid_px"][k].as_f64().unwrap();
+                assert!((c - centroid[k]).abs() < 1e-6, "{g}");
+            }
+            // A region that is one true rock has its class and its height.
+            let Some((t, iou)) = best_truth(&truth_png, &labels, id) else {
+                continue;
+            };
+            if iou < 0.5 {
+                continue;
+            }
+            let inst = truth.instances.iter().find(|i| i.id == t).unwrap();
+            assert_eq!(g["class"].as_str(), Some(inst.class.as_str()), "{g}");
+            let h = g["height_m"].as_f64().unwrap();
+            assert!(
+                (h - inst.height_m).abs() < 0.03,
+                "frame {}: region {id} is {h:.3} m high, true rock {t} {:.3} m",
+                e.index,
+                inst.height_m
             );
-            assert!(["ore", "pile"].contains(&g["class"].as_str().unwrap()));
-            let c = g["confidence"].as_f64().unwrap();
-            assert!((0.0..=1.0).contains(&c));
+            matched += 1;
         }
     }
+    assert!(matched >= 12, "{matched} regions matched a true rock");
 }
 
 /// Whether a pixel of instance `id` has another instance within `r` px
@@ -210,20 +317,47 @@ fn missing_frame_file_is_skipped() {
     assert_eq!(results(&res).len(), 2);
 }
 
+/// The first `n` pairs of the committed recording, copied as they are.
+fn first_pairs(n: usize, to: &std::path::Path) {
+    let from = sim_recording();
+    for sub in ["rgb", "tof", "truth"] {
+        std::fs::create_dir_all(to.join(sub)).unwrap();
+    }
+    for i in 0..n {
+        for f in ["rgb", "tof"].map(|s| format!("{s}/{i:06}.png")) {
+            std::fs::copy(from.join(&f), to.join(&f)).unwrap();
+        }
+    }
+    for f in ["recording.toml", "truth/calibration.toml"] {
+        std::fs::copy(from.join(f), to.join(f)).unwrap();
+    }
+    let csv = std::fs::read_to_string(from.join("frames.csv")).unwrap();
+    let head: Vec<&str> = csv.lines().take(n + 1).collect();
+    std::fs::write(to.join("frames.csv"), head.join("\n") + "\n").unwrap();
+}
+
+/// A recording stored as RGB8 (the demosaiced image) replays to the same
+/// results and labels as the BayerRG8 recording it came from.
 #[test]
 fn rgb8_recording_replays_like_bayer() {
-    // Re-store the committed BayerRG8 recording as RGB8 and replay both.
     let tmp = tempfile::tempdir().unwrap();
-    let src = oresight::source::ReplaySource::open(&sim_recording(), false, false).unwrap();
+    let bayer = tmp.path().join("bayer");
+    first_pairs(1, &bayer);
+    let src = oresight::source::ReplaySource::open(&bayer, false, false).unwrap();
     let mut meta = src.meta().clone();
     meta.rgb.pixel_format = recording::RgbPixelFormat::RGB8;
     let rec = tmp.path().join("rgb8");
     let mut w = oresight::record::RecordingWriter::create(&rec, meta).unwrap();
-    let entries = recording::read_frames_csv(src.layout()).unwrap();
-    let e = entries[0];
+    let e = recording::read_frames_csv(src.layout()).unwrap()[0];
     let pair = src.read(&e).unwrap();
     w.write_pair(e, &pair.rgb.image, &pair.tof.raw).unwrap();
     w.finish().unwrap();
+    std::fs::create_dir_all(rec.join("truth")).unwrap();
+    std::fs::copy(
+        bayer.join("truth/calibration.toml"),
+        rec.join("truth/calibration.toml"),
+    )
+    .unwrap();
     let back = oresight::source::ReplaySource::open(&rec, false, false)
         .unwrap()
         .read(&e)
@@ -234,17 +368,22 @@ fn rgb8_recording_replays_like_bayer() {
     );
     assert_eq!(back.tof.raw, pair.tof.raw, "ToF counts are unmodified");
 
-    let res = tmp.path().join("r.jsonl");
-    let out = oresight(&[
-        "replay",
-        rec.to_str().unwrap(),
-        "--results-out",
-        res.to_str().unwrap(),
-    ]);
-    assert!(out.ok, "{}", out.stderr);
-    let a = results(&res);
-    assert_eq!(a.len(), 1);
-    assert!(!a[0]["regions"].as_array().unwrap().is_empty());
+    let replay = |rec: &std::path::Path| {
+        let run = replay_to_temp(rec);
+        assert!(run.out.ok, "{}", run.out.stderr);
+        let mut r = results(&run.results());
+        r.iter_mut().for_each(|v| {
+            v.as_object_mut().unwrap().remove("latency_ms");
+        });
+        let labels = recording::read_label_png(&run.labels().join("000000.png")).unwrap();
+        (r, labels)
+    };
+    let (from_rgb8, labels_rgb8) = replay(&rec);
+    let (from_bayer, labels_bayer) = replay(&bayer);
+    assert_eq!(from_rgb8.len(), 1);
+    assert!(!from_bayer[0]["regions"].as_array().unwrap().is_empty());
+    assert_eq!(from_rgb8, from_bayer, "the same results, latency aside");
+    assert!(labels_rgb8 == labels_bayer, "the same label image");
 }
 
 #[test]
@@ -388,21 +527,16 @@ fn loop_repeats_the_recording_with_rising_sequence_numbers() {
     );
 }
 
+/// Realtime pacing itself is tested with an injected clock
+/// (`source::pace`); here, that a realtime replay counts as live (so the
+/// capture stage drops rather than waits) and a plain one does not.
 #[test]
-fn realtime_paces_by_timestamps_and_counts_as_live() {
+fn realtime_counts_as_live() {
     use oresight::source::Source;
-    let mut src = oresight::source::ReplaySource::open(&sim_recording(), true, false).unwrap();
-    assert!(src.is_live());
-    let t = std::time::Instant::now();
-    while let Some(p) = src.next_pair(&oresight::source::Stop::new()) {
-        p.unwrap();
+    for realtime in [false, true] {
+        let src = oresight::source::ReplaySource::open(&sim_recording(), realtime, false).unwrap();
+        assert_eq!(src.is_live(), realtime);
     }
-    // Three pairs 100 ms apart: the last is due 200 ms after the first.
-    assert!(
-        t.elapsed() >= std::time::Duration::from_millis(195),
-        "{:?}",
-        t.elapsed()
-    );
 }
 
 #[test]
@@ -454,24 +588,6 @@ fn a_cameras_config_names_the_camera_key_it_lacks_or_gets_wrong() {
     );
 }
 
-#[test]
-fn realtime_loop_keeps_the_frame_period_across_the_seam() {
-    use oresight::source::Source;
-    let mut src = oresight::source::ReplaySource::open(&sim_recording(), true, true).unwrap();
-    let t = std::time::Instant::now();
-    for _ in 0..7 {
-        src.next_pair(&oresight::source::Stop::new())
-            .unwrap()
-            .unwrap();
-    }
-    // Seven pairs 100 ms apart, across two seams of the 3-pair recording.
-    assert!(
-        t.elapsed() >= std::time::Duration::from_millis(595),
-        "{:?}",
-        t.elapsed()
-    );
-}
-
 /// Two replays of one recording publish the same results, to the last digit
 /// (latency aside): operators diff result files, and tests compare them.
 #[test]
@@ -502,18 +618,13 @@ fn replay_meets_the_rock_targets_on_the_committed_recording() {
     let rec = sim_recording();
     let run = replay_to_temp(&rec);
     assert!(run.out.ok, "{}", run.out.stderr);
-    let (score, _) = evaluate_json(
-        &[
-            "--recording",
-            rec.to_str().unwrap(),
-            "--results",
-            run.results().to_str().unwrap(),
-            "--labels",
-            run.labels().to_str().unwrap(),
-        ],
-        &run.dir.path().join("score.json"),
-    );
-    let o = &score["overall"];
+    let score = run.score(&rec);
+    assert_rock_targets(&score["overall"]);
+}
+
+/// Issue 7's targets, each loosened a little so that a change of
+/// scheduling or platform does not flake.
+fn assert_rock_targets(o: &serde_json::Value) {
     let f = |k: &str| o[k].as_f64().unwrap_or_else(|| panic!("{k} in {o}"));
     for (k, lo) in [
         ("ore_f1", 0.9),
@@ -534,59 +645,100 @@ fn replay_meets_the_rock_targets_on_the_committed_recording() {
     }
 }
 
+/// The same targets when the calibration in use is not the simulator's
+/// true one but what `oresight calibrate` makes of 8 simulated board views
+/// of the same rig: calibration error reaches the accuracy figures.
+#[test]
+fn replay_with_a_calibration_from_calibrate_meets_the_rock_targets() {
+    let tmp = tempfile::tempdir().unwrap();
+    let views = tmp.path().join("views");
+    let o = oresight(&[
+        "simulate",
+        "calibration",
+        "--out",
+        views.to_str().unwrap(),
+        "--views",
+        "8",
+        "--seed",
+        "3",
+        "--rig-seed",
+        "1",
+    ]);
+    assert!(o.ok, "{}", o.stderr);
+    let cal = tmp.path().join("calibration.toml");
+    let o = oresight(&[
+        "calibrate",
+        views.to_str().unwrap(),
+        "--out",
+        cal.to_str().unwrap(),
+    ]);
+    assert!(o.ok, "{}", o.stderr);
+    let truth = sim_recording().join("truth/calibration.toml");
+    let (s, _) = evaluate_json(
+        &[
+            "--calibration-truth",
+            truth.to_str().unwrap(),
+            "--calibration",
+            cal.to_str().unwrap(),
+        ],
+        &tmp.path().join("cal.json"),
+    );
+    let t = s["translation_err_mm"].as_f64().unwrap();
+    assert!(t > 0.0, "an estimate, not the truth file: {s}");
+    let rec = sim_recording();
+    let run = replay_to_temp_with(&rec, &["--calibration", cal.to_str().unwrap()]);
+    assert!(run.out.ok, "{}", run.out.stderr);
+    let score = run.score(&rec);
+    eprintln!("calibration: {s}\nrocks: {}", score["overall"]);
+    assert_rock_targets(&score["overall"]);
+}
+
+/// `--segmenter mean-shift` carries the paper's edge feature, and it tells
+/// the classes apart as the truth has them: every region that is one true
+/// pile (IoU >= 0.5) has a short-edge ratio at or over the config's
+/// `edge_short_ratio_pile` (0.3), every one that is one true ore rock is
+/// under it. (Measured: piles 0.48 to 0.80, ore 0.00 to 0.15.)
 #[test]
 fn replay_with_mean_shift_regions() {
     let rec = sim_recording();
-    let dir = tempfile::tempdir().unwrap();
-    let (res, lab) = (dir.path().join("r.jsonl"), dir.path().join("lab"));
-    let out = oresight(&[
-        "replay",
-        rec.to_str().unwrap(),
-        "--segmenter",
-        "mean-shift",
-        "--results-out",
-        res.to_str().unwrap(),
-        "--labels-out",
-        lab.to_str().unwrap(),
-    ]);
-    assert!(out.ok, "{}", out.stderr);
-    let results = results(&res);
+    let run = replay_to_temp_with(&rec, &["--segmenter", "mean-shift"]);
+    assert!(run.out.ok, "{}", run.out.stderr);
+    let results = results(&run.results());
     assert_eq!(results.len(), 3);
     let layout = Layout::new(&rec);
-    let mut found = 0;
+    let (mut piles, mut ore) = (0, 0);
     for r in &results {
-        let regions = r["regions"].as_array().unwrap();
-        assert!(!regions.is_empty(), "frame {} finds rocks", r["frame"]);
-        for g in regions {
-            let e = g["edge_short_ratio"].as_f64();
-            assert!(e.is_none_or(|e| (0.0..=1.0).contains(&e)), "{g}");
-        }
-        // The tallest true rock of the frame is mostly covered by one rock.
         let idx = r["frame"].as_u64().unwrap();
         let truth = recording::read_label_png(&layout.truth_labels(idx)).unwrap();
-        let ours = recording::read_label_png(&lab.join(format!("{idx:06}.png"))).unwrap();
-        let tallest = recording::read_truth(&layout, idx)
-            .unwrap()
-            .instances
-            .into_iter()
-            .max_by(|a, b| a.height_m.total_cmp(&b.height_m))
-            .unwrap();
-        let mut overlap: HashMap<u16, u64> = HashMap::new();
-        let mut size = 0;
-        for (t, o) in truth.pixels().zip(ours.pixels()) {
-            if t.0[0] as u32 == tallest.id {
-                size += 1;
-                if o.0[0] > 0 {
-                    *overlap.entry(o.0[0]).or_default() += 1;
-                }
+        let ours = recording::read_label_png(&run.labels().join(format!("{idx:06}.png"))).unwrap();
+        let instances = recording::read_truth(&layout, idx).unwrap().instances;
+        for g in r["regions"].as_array().unwrap() {
+            let id = g["id"].as_u64().unwrap() as u32;
+            let Some((t, iou)) = best_truth(&truth, &ours, id).filter(|m| m.1 >= 0.5) else {
+                continue;
+            };
+            let class = &instances.iter().find(|i| i.id == t).unwrap().class;
+            let ratio = g["edge_short_ratio"]
+                .as_f64()
+                .unwrap_or_else(|| panic!("frame {idx}: no edge feature for {g}"));
+            if class == "pile" {
+                assert!(
+                    ratio >= 0.3,
+                    "frame {idx}: pile {t} (IoU {iou:.2}) has {ratio:.3}"
+                );
+                piles += 1;
+            } else {
+                assert!(
+                    ratio < 0.3,
+                    "frame {idx}: ore {t} (IoU {iou:.2}) has {ratio:.3}"
+                );
+                ore += 1;
             }
         }
-        let best = overlap.values().copied().max().unwrap_or(0);
-        found += (best * 2 > size) as u32;
     }
     assert!(
-        found >= 2,
-        "the tallest rock is found in {found} of 3 frames"
+        piles >= 3 && ore >= 10,
+        "{piles} piles and {ore} ore rocks checked"
     );
 }
 
@@ -769,4 +921,313 @@ fn sigint_drains_the_pipeline_and_leaves_whole_results() {
         "every result the summary counts is in the file"
     );
     assert!(published >= 5);
+}
+
+/// A recording of `n` pairs `period_ms` apart, cycling through the
+/// committed recording's three.
+fn cycled_recording(n: usize, period_ms: u64, to: &std::path::Path) {
+    let from = sim_recording();
+    for sub in ["rgb", "tof"] {
+        std::fs::create_dir_all(to.join(sub)).unwrap();
+    }
+    let mut csv = String::from("index,rgb_ts_ns,tof_ts_ns\n");
+    for i in 0..n {
+        for sub in ["rgb", "tof"] {
+            std::fs::copy(
+                from.join(format!("{sub}/{:06}.png", i % 3)),
+                to.join(format!("{sub}/{i:06}.png")),
+            )
+            .unwrap();
+        }
+        let ts = 1_000_000_000 + i as u64 * period_ms * 1_000_000;
+        csv.push_str(&format!("{i},{ts},{}\n", ts + 2_000_000));
+    }
+    std::fs::write(to.join("frames.csv"), csv).unwrap();
+    std::fs::copy(from.join("recording.toml"), to.join("recording.toml")).unwrap();
+}
+
+/// The number before `word` in the summary line on stderr.
+fn summary_count(stderr: &str, word: &str) -> u64 {
+    let line = stderr
+        .lines()
+        .find(|l| l.contains(" published, "))
+        .unwrap_or_else(|| panic!("no summary in:\n{stderr}"));
+    let before = line.split(word).next().unwrap().trim_end();
+    let n = before.rsplit([' ', ',']).next().unwrap();
+    n.parse()
+        .unwrap_or_else(|_| panic!("no count before {word:?} in {line:?}"))
+}
+
+/// A realtime replay is a live source: pairs stamped 10 ms apart (100 fps)
+/// arrive faster than full-resolution analysis (hundreds of ms a pair), so
+/// the capture stage drops the oldest and counts them. Every pair is
+/// either published or counted as dropped, published ones stay in order,
+/// and the newest pair (the last) is never the one dropped.
+#[test]
+fn a_realtime_replay_faster_than_analysis_drops_the_oldest_and_counts_them() {
+    let tmp = tempfile::tempdir().unwrap();
+    let rec = tmp.path().join("fast");
+    cycled_recording(30, 10, &rec);
+    let res = tmp.path().join("r.jsonl");
+    let out = oresight(&[
+        "replay",
+        rec.to_str().unwrap(),
+        "--realtime",
+        "--results-out",
+        res.to_str().unwrap(),
+    ]);
+    assert!(out.ok, "{}", out.stderr);
+    let (published, dropped) = (
+        summary_count(&out.stderr, "published"),
+        summary_count(&out.stderr, "dropped"),
+    );
+    let frames: Vec<u64> = results(&res)
+        .iter()
+        .map(|r| r["frame"].as_u64().unwrap())
+        .collect();
+    assert_eq!(frames.len() as u64, published, "{}", out.stderr);
+    assert!(dropped > 0, "nothing dropped: {}", out.stderr);
+    assert_eq!(published + dropped, 30, "{}", out.stderr);
+    assert!(frames.windows(2).all(|w| w[0] < w[1]), "{frames:?}");
+    assert_eq!(
+        frames.last(),
+        Some(&29),
+        "the newest pair survives: {frames:?}"
+    );
+}
+
+/// Replays the committed recording with `config`: its results.
+fn replay_with_config(config: &std::path::Path) -> Vec<serde_json::Value> {
+    let cal = root().join("config/calibration.toml");
+    let run = replay_to_temp_with(
+        &sim_recording(),
+        &[
+            "--config",
+            config.to_str().unwrap(),
+            "--calibration",
+            cal.to_str().unwrap(),
+        ],
+    );
+    assert!(run.out.ok, "{}", run.out.stderr);
+    results(&run.results())
+}
+
+fn floor_of(r: &serde_json::Value) -> ([f64; 3], f64) {
+    let f = &r["floor"];
+    let n: Vec<f64> = f["normal"]
+        .as_array()
+        .unwrap_or_else(|| panic!("no floor in {r}"))
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    ([n[0], n[1], n[2]], f["d_m"].as_f64().unwrap())
+}
+
+fn tallest(r: &serde_json::Value) -> f64 {
+    r["regions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|g| g["height_m"].as_f64().unwrap())
+        .fold(0.0, f64::max)
+}
+
+/// `floor.mode = "fixed"` through the pipeline: every result carries the
+/// configured plane, and heights are measured from it: the same plane
+/// moved 5 cm towards the cameras makes the tallest rock of every frame
+/// 5 cm lower.
+#[test]
+fn a_fixed_floor_is_the_plane_every_result_measures_from() {
+    let tmp = tempfile::tempdir().unwrap();
+    let tf = recording::read_truth(&Layout::new(sim_recording()), 0)
+        .unwrap()
+        .floor
+        .unwrap();
+    let fixed = |d: f64| {
+        config_with_floor(
+            tmp.path(),
+            None,
+            &format!(
+                "mode = \"fixed\"\nnormal = [{}, {}, {}]\nd_m = {d}",
+                tf.normal[0], tf.normal[1], tf.normal[2]
+            ),
+        )
+    };
+    let at_truth = replay_with_config(&fixed(tf.d_m));
+    let raised = replay_with_config(&fixed(tf.d_m - 0.05));
+    assert_eq!(at_truth.len(), 3);
+    for (a, b) in at_truth.iter().zip(&raised) {
+        let (n, d) = floor_of(a);
+        for k in 0..3 {
+            assert!(
+                (n[k] - tf.normal[k]).abs() < 1e-9,
+                "{n:?} vs {:?}",
+                tf.normal
+            );
+        }
+        assert!((d - tf.d_m).abs() < 1e-9, "d {d}");
+        assert!((floor_of(b).1 - (tf.d_m - 0.05)).abs() < 1e-9);
+        let (ha, hb) = (tallest(a), tallest(b));
+        assert!(
+            (ha - hb - 0.05).abs() < 0.01,
+            "frame {}: tallest {ha:.3} m, {hb:.3} m over the raised floor",
+            a["frame"]
+        );
+    }
+}
+
+/// `floor.mode = "points"` through the pipeline: marks surveyed on the
+/// true floor give every result that plane, its normal towards the cameras.
+#[test]
+fn floor_marks_give_every_result_their_plane() {
+    let tmp = tempfile::tempdir().unwrap();
+    let tf = recording::read_truth(&Layout::new(sim_recording()), 0)
+        .unwrap()
+        .floor
+        .unwrap();
+    let n = tf.normal;
+    // Four points of the plane n.X + d = 0 in front of the cameras.
+    let marks: Vec<String> = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.2, 0.8)]
+        .iter()
+        .map(|&(x, y): &(f64, f64)| {
+            let z = -(tf.d_m + n[0] * x + n[1] * y) / n[2];
+            format!("[{x}, {y}, {z}]")
+        })
+        .collect();
+    let cfg = config_with_floor(
+        tmp.path(),
+        None,
+        &format!("mode = \"points\"\nmarks_m = [{}]", marks.join(", ")),
+    );
+    let got = replay_with_config(&cfg);
+    assert_eq!(got.len(), 3);
+    for r in &got {
+        let (normal, d) = floor_of(r);
+        for k in 0..3 {
+            assert!((normal[k] - n[k]).abs() < 1e-6, "{normal:?} vs {n:?}");
+        }
+        assert!((d - tf.d_m).abs() < 1e-6, "d {d} vs {}", tf.d_m);
+    }
+}
+
+/// `replay --overlay-out`: one half-size picture per frame in which every
+/// rock's outline is drawn in its class's colour (ore green, pile orange),
+/// a red cross marks each crack point where the calibration projects it,
+/// and the rest is the camera's image.
+#[test]
+fn the_overlay_draws_each_rock_in_its_class_colour_and_its_crack_point() {
+    let rec = sim_recording();
+    let tmp = tempfile::tempdir().unwrap();
+    let ov = tmp.path().join("ov");
+    let run = replay_to_temp_with(&rec, &["--overlay-out", ov.to_str().unwrap()]);
+    assert!(run.out.ok, "{}", run.out.stderr);
+    let cal = oresight::calib::load_calibration(&root().join("config/calibration.toml")).unwrap();
+    let src = oresight::source::ReplaySource::open(&rec, false, false).unwrap();
+    let (mut ore_px, mut pile_px) = (0, 0);
+    for r in results(&run.results()) {
+        let idx = r["frame"].as_u64().unwrap();
+        let pic = image::open(ov.join(format!("{idx:06}.jpg")))
+            .unwrap()
+            .to_rgb8();
+        assert_eq!(pic.dimensions(), (1024, 768));
+        let labels =
+            recording::read_label_png(&run.labels().join(format!("{idx:06}.png"))).unwrap();
+        let class: HashMap<u16, String> = r["regions"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|g| {
+                (
+                    g["id"].as_u64().unwrap() as u16,
+                    g["class"].as_str().unwrap().to_string(),
+                )
+            })
+            .collect();
+        // Outline pixels: the 3x3 source block from (2x, 2y) holds two
+        // labels. The mean
+        // colour over each class's outline is that class's colour.
+        let mut sums: HashMap<&str, ([f64; 3], u64)> = HashMap::new();
+        let mut plain = (0.0, 0u64);
+        let frame = src.read(&src.entries()[idx as usize]).unwrap().rgb.image;
+        let small =
+            image::imageops::resize(&frame, 1024, 768, image::imageops::FilterType::Triangle);
+        for y in 0..767u32 {
+            for x in 0..1023u32 {
+                let block: BTreeSet<u16> = (0..=2)
+                    .flat_map(|dy| (0..=2).map(move |dx| (2 * x + dx, 2 * y + dy)))
+                    .map(|(u, v)| labels.get_pixel(u, v).0[0])
+                    .collect();
+                let p = pic.get_pixel(x, y).0.map(f64::from);
+                if block.len() == 1 && block.contains(&0) {
+                    let s = small.get_pixel(x, y).0.map(f64::from);
+                    plain.0 += (0..3).map(|k| (p[k] - s[k]).abs()).sum::<f64>() / 3.0;
+                    plain.1 += 1;
+                    continue;
+                }
+                if block.len() < 2 {
+                    continue;
+                }
+                let Some(c) = block.iter().find_map(|l| class.get(l)) else {
+                    continue;
+                };
+                if block.iter().filter(|l| class.contains_key(l)).count() > 1 {
+                    continue; // between two rocks: either colour
+                }
+                let e = sums.entry(c.as_str()).or_insert(([0.0; 3], 0));
+                (0..3).for_each(|k| e.0[k] += p[k]);
+                e.1 += 1;
+            }
+        }
+        let mean = |c: &str| sums.get(c).map(|(s, n)| s.map(|v| v / *n as f64));
+        if let Some(m) = mean("ore") {
+            assert!(
+                m[1] > m[0] + 60.0 && m[1] > m[2] + 60.0,
+                "frame {idx}: ore outline {m:?}"
+            );
+            ore_px += sums["ore"].1;
+        }
+        if let Some(m) = mean("pile") {
+            assert!(
+                m[0] > m[1] + 30.0 && m[1] > m[2] + 30.0,
+                "frame {idx}: pile outline {m:?}"
+            );
+            pile_px += sums["pile"].1;
+        }
+        let off = plain.0 / plain.1 as f64;
+        assert!(
+            off < 6.0,
+            "frame {idx}: floor away from outlines is {off:.1} off the image"
+        );
+        for g in r["regions"].as_array().unwrap() {
+            let c: Vec<f64> = g["crack_point_m"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect();
+            let px = cal
+                .rgb
+                .project(&nalgebra::Point3::new(c[0], c[1], c[2]))
+                .unwrap();
+            let (cx, cy) = ((px.x / 2.0) as i64, (px.y / 2.0) as i64);
+            // Along the cross's arms (not its centre, where an outline may
+            // pass), red stands out from green and blue.
+            let arms: Vec<[f64; 3]> = (3..=6)
+                .flat_map(|d| [(cx + d, cy), (cx - d, cy), (cx, cy + d), (cx, cy - d)])
+                .filter(|&(x, y)| (0..1024).contains(&x) && (0..768).contains(&y))
+                .map(|(x, y)| pic.get_pixel(x as u32, y as u32).0.map(f64::from))
+                .collect();
+            let redness =
+                arms.iter().map(|p| p[0] - p[1].max(p[2])).sum::<f64>() / arms.len() as f64;
+            assert!(
+                redness > 60.0,
+                "frame {idx}: crack point of {} at ({cx}, {cy}): {redness:.0}",
+                g["id"]
+            );
+        }
+    }
+    assert!(
+        ore_px > 1000 && pile_px > 100,
+        "outlines seen: ore {ore_px}, pile {pile_px} px"
+    );
 }

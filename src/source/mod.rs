@@ -4,6 +4,7 @@
 
 pub mod bayer;
 pub mod camera;
+pub mod pace;
 pub mod replay;
 
 pub use camera::CameraSource;

@@ -3,10 +3,11 @@
 //! truncated, wrong size, wrong format) is reported with its file name and
 //! skipped; the next frames still come.
 
+use super::pace::{Pace, MAX_GAP};
 use crate::frame::{FramePair, RgbFrame, TofFrame};
 use crate::recording::{self, FrameEntry, Layout, RecordingError, RecordingMeta};
 use std::path::Path;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 pub struct ReplaySource {
     layout: Layout,
@@ -18,8 +19,7 @@ pub struct ReplaySource {
     /// Pace frames by their recorded timestamps.
     realtime: bool,
     loop_forever: bool,
-    /// Wall-clock start and first timestamp of the current pass.
-    pace: Option<(Instant, u64)>,
+    pace: Pace,
     passes: u64,
     /// Frames read whole in the current pass: a loop over a recording none
     /// of whose frames can be read must end, not spin.
@@ -48,7 +48,7 @@ impl ReplaySource {
             next: 0,
             realtime,
             loop_forever,
-            pace: None,
+            pace: Pace::default(),
             passes: 0,
             good_in_pass: 0,
         })
@@ -100,31 +100,21 @@ impl ReplaySource {
         })
     }
 
-    /// Waits until `entry` is due; true when stopped meanwhile. A gap
-    /// longer than `MAX_GAP` in the timestamps (a clock jump, a paused
-    /// recording) is shortened to it, with a warning.
+    /// Waits until `entry` is due; true when stopped meanwhile.
     fn wait_for(&mut self, entry: &FrameEntry, stop: &super::Stop) -> bool {
-        let ts = entry.rgb_ts_ns.max(entry.tof_ts_ns);
-        let (start, first) = *self.pace.get_or_insert((Instant::now(), ts));
-        let mut due = start + Duration::from_nanos(ts.saturating_sub(first));
         let now = Instant::now();
-        if due > now + MAX_GAP {
+        let due = self.pace.due(entry.rgb_ts_ns.max(entry.tof_ts_ns), now);
+        if let Some(asked) = due.shortened_from {
             tracing::warn!(
                 "frame {}: stamped {:.1} s after the previous pace; waiting {} s instead",
                 entry.index,
-                (due - now).as_secs_f64(),
+                asked.as_secs_f64(),
                 MAX_GAP.as_secs()
             );
-            // Re-anchor the pace so later frames keep their spacing.
-            self.pace = Some((now + MAX_GAP, ts));
-            due = now + MAX_GAP;
         }
-        due > now && stop.sleep(due - now)
+        due.at > now && stop.sleep(due.at - now)
     }
 }
-
-/// The longest wait between two replayed frames.
-const MAX_GAP: Duration = Duration::from_secs(10);
 
 impl super::Source for ReplaySource {
     fn meta(&self) -> &RecordingMeta {
@@ -147,20 +137,10 @@ impl super::Source for ReplaySource {
             self.good_in_pass = 0;
             self.next = 0;
             self.passes += 1;
-            // The next pass starts one mean frame period after the last
-            // frame, as a camera would deliver it, not at once.
             let ts = |e: &FrameEntry| e.rgb_ts_ns.max(e.tof_ts_ns);
-            let (first, last) = (
-                ts(&self.entries[0]),
-                ts(&self.entries[self.entries.len() - 1]),
-            );
-            let period = last.saturating_sub(first) / (self.entries.len() as u64 - 1).max(1);
-            self.pace = self.pace.map(|(start, _)| {
-                (
-                    start + Duration::from_nanos(last.saturating_sub(first) + period),
-                    first,
-                )
-            });
+            let last = &self.entries[self.entries.len() - 1];
+            self.pace
+                .next_pass(ts(&self.entries[0]), ts(last), self.entries.len());
         }
         let entry = self.entries[self.next];
         self.next += 1;

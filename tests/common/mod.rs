@@ -83,6 +83,41 @@ impl ReplayRun {
     pub fn labels(&self) -> PathBuf {
         self.dir.path().join("lab")
     }
+    /// `oresight evaluate` of this run against the truth of `rec`.
+    pub fn score(&self, rec: &Path) -> serde_json::Value {
+        let (report, _) = evaluate_json(
+            &[
+                "--recording",
+                rec.to_str().unwrap(),
+                "--results",
+                self.results().to_str().unwrap(),
+                "--labels",
+                self.labels().to_str().unwrap(),
+            ],
+            &self.dir.path().join("score.json"),
+        );
+        report
+    }
+}
+
+/// The default config (`config/oresight.toml`) with its `[floor]` section
+/// replaced by `floor` and, when given, its calibration path: a new file
+/// in `dir`.
+pub fn config_with_floor(dir: &Path, calibration: Option<&Path>, floor: &str) -> PathBuf {
+    let text = std::fs::read_to_string(root().join("config/oresight.toml")).unwrap();
+    let (head, rest) = text.split_once("[floor]").unwrap();
+    let tail = &rest[rest.find("\n[classify]").unwrap()..];
+    let head = match calibration {
+        Some(c) => head.replace(
+            "calibration = \"calibration.toml\"",
+            &format!("calibration = {:?}", c.to_str().unwrap()),
+        ),
+        None => head.to_string(),
+    };
+    let n = std::fs::read_dir(dir).unwrap().count();
+    let path = dir.join(format!("oresight-{n}.toml"));
+    std::fs::write(&path, format!("{head}[floor]\n{floor}\n{tail}")).unwrap();
+    path
 }
 
 pub fn replay_to_temp(rec: &Path) -> ReplayRun {
