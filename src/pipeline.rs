@@ -169,6 +169,32 @@ pub struct Analyser {
     prior: Option<Plane>,
 }
 
+/// What the analysis stage does with one segmented pair. The daemon's is
+/// `Analyser`; the stage needs only these steps, so its failure paths can
+/// be driven by an analysis that fails on purpose.
+pub trait Analysis: Send {
+    fn process(&mut self, pair: &FramePair, seg: &Segmentation) -> Processed;
+    fn retune(&mut self, t: &AnalysisTuning);
+    /// The calibration, floor and classification it runs with now.
+    fn tuning(&self) -> AnalysisTuning;
+}
+
+impl Analysis for Analyser {
+    fn process(&mut self, pair: &FramePair, seg: &Segmentation) -> Processed {
+        Analyser::process(self, pair, seg)
+    }
+    fn retune(&mut self, t: &AnalysisTuning) {
+        Analyser::retune(self, t)
+    }
+    fn tuning(&self) -> AnalysisTuning {
+        AnalysisTuning {
+            calibration: self.calibration,
+            floor: self.floor.clone(),
+            params: self.params.clone(),
+        }
+    }
+}
+
 impl Analyser {
     pub fn new(calibration: Calibration, floor: FloorSource, params: ClassifyParams) -> Self {
         Analyser {
@@ -488,7 +514,7 @@ pub type OnPublished = Box<dyn FnMut(&Processed) + Send>;
 /// live, so a replay at full speed loses nothing), and no reload.
 pub fn run(
     source: Box<dyn Source>,
-    analyser: Analyser,
+    analyser: impl Analysis,
     sinks: Vec<Box<dyn Sink>>,
     opts: &PipelineOptions,
     stop: Arc<AtomicBool>,
@@ -508,11 +534,7 @@ pub fn run(
     let tuning = Arc::new(ArcSwap::from_pointee(Tuning {
         generation: 0,
         segmenter: opts.segmenter,
-        analysis: Arc::new(AnalysisTuning {
-            calibration: analyser.calibration,
-            floor: analyser.floor.clone(),
-            params: analyser.params.clone(),
-        }),
+        analysis: Arc::new(analyser.tuning()),
     }));
     let publishers = Arc::new(Mutex::new(Some(publishers)));
     let stages = Stages {
@@ -539,7 +561,7 @@ pub struct Stages {
 /// Runs the stages until the source ends or `stop`; then finishes every sink.
 pub fn run_stages(
     source: Box<dyn Source>,
-    analyser: Analyser,
+    analyser: impl Analysis,
     stages: &Stages,
     stop: Arc<AtomicBool>,
     mut on_published: OnPublished,

@@ -6,7 +6,7 @@ use nalgebra::{Matrix3, Rotation3, Vector3};
 use oresight::calib::Calibration;
 use oresight::classify::ClassifyParams;
 use oresight::frame::{FramePair, RgbFrame, TofFrame, TofScale};
-use oresight::pipeline::{self, capture_stage, Analyser, FloorSource, PipelineOptions};
+use oresight::pipeline::{self, capture_stage, Analyser, Analysis, FloorSource, PipelineOptions};
 use oresight::publish::{Processed, PublishError, Sink};
 use oresight::recording::{RecordingMeta, RgbPixelFormat};
 use oresight::source::{Source, SourceError, Stop};
@@ -68,21 +68,30 @@ impl Source for Burst {
     }
 }
 
-fn capture_with_slow_consumer(live: bool) -> (u64, u64, Duration) {
+/// Runs the capture stage over 60 pairs into a queue of 2 whose consumer
+/// takes nothing until its gate opens (at once, or only after the capture
+/// stage has returned): the indices of the pairs consumed, and the count
+/// dropped.
+fn capture_into_a_stalled_queue(live: bool, open_gate_first: bool) -> (Vec<u64>, u64) {
     let (tx, rx) = bounded(2);
     let drain = rx.clone();
     let telemetry = Telemetry::default();
     let counters = &telemetry.counters;
     let stop = Stop::new();
+    let (gate_tx, gate_rx) = bounded::<()>(1);
     let consumer = std::thread::spawn(move || {
-        let mut got = 0u64;
-        for _ in rx {
-            std::thread::sleep(Duration::from_millis(20));
-            got += 1;
+        gate_rx.recv().unwrap();
+        let mut got = Vec::new();
+        for pair in rx.iter() {
+            let pair: FramePair = pair;
+            std::thread::sleep(Duration::from_millis(2));
+            got.push(pair.index);
         }
         got
     });
-    let t = Instant::now();
+    if open_gate_first {
+        gate_tx.send(()).unwrap();
+    }
     capture_stage(
         Box::new(Burst {
             left: 60,
@@ -94,33 +103,29 @@ fn capture_with_slow_consumer(live: bool) -> (u64, u64, Duration) {
         &telemetry,
         &stop,
     );
-    let capture_time = t.elapsed();
+    if !open_gate_first {
+        gate_tx.send(()).unwrap();
+    }
     let got = consumer.join().unwrap();
     assert_eq!(counters.captured.load(Ordering::Relaxed), 60);
-    (got, counters.dropped.load(Ordering::Relaxed), capture_time)
+    (got, counters.dropped.load(Ordering::Relaxed))
 }
 
+/// A live source never waits for downstream: the capture stage goes
+/// through all 60 pairs while the consumer takes none (a source that
+/// waited would never return), keeps the newest 2 and counts the rest.
 #[test]
 fn live_source_drops_oldest_and_counts() {
-    let (got, dropped, took) = capture_with_slow_consumer(true);
-    assert!(dropped > 0, "a slow consumer makes a live source drop");
-    assert_eq!(
-        got + dropped,
-        60,
-        "every pair is either delivered or counted as dropped"
-    );
-    // 60 pairs at 20 ms each would take 1.2 s if the source waited.
-    assert!(
-        took < Duration::from_millis(600),
-        "the live source was blocked for {took:?}"
-    );
+    let (got, dropped) = capture_into_a_stalled_queue(true, false);
+    assert_eq!(got, vec![58, 59], "the newest pairs are kept");
+    assert_eq!(dropped, 58);
 }
 
 #[test]
 fn replay_source_waits_and_loses_nothing() {
-    let (got, dropped, _) = capture_with_slow_consumer(false);
+    let (got, dropped) = capture_into_a_stalled_queue(false, true);
     assert_eq!(dropped, 0);
-    assert_eq!(got, 60);
+    assert_eq!(got, (0..60).collect::<Vec<_>>());
 }
 
 /// A live source that keeps its newest pair, like the camera source: every
@@ -252,29 +257,41 @@ fn analyser_with(r: Rotation3<f64>) -> Analyser {
     )
 }
 
+/// The whole pipeline (whole-frame segmenter, queues of 2, one
+/// segmentation thread) over `pairs` in-memory pairs into `sinks`.
+fn run_burst(
+    pairs: u64,
+    live: bool,
+    analysis: impl Analysis,
+    sinks: Vec<Box<dyn Sink>>,
+) -> pipeline::Summary {
+    let opts = PipelineOptions {
+        queue_pairs: 2,
+        segment_threads: 1,
+        segmenter: pipeline::Segmenter::WholeFrame,
+    };
+    let source = Burst {
+        left: pairs,
+        next: 0,
+        live,
+    };
+    pipeline::run(
+        Box::new(source),
+        analysis,
+        sinks,
+        &opts,
+        Arc::new(AtomicBool::new(false)),
+        Box::new(|_| {}),
+    )
+}
+
 fn run_pipeline(live: bool) -> (pipeline::Summary, Vec<u64>) {
     let seen = Arc::new(Mutex::new(Vec::new()));
     let sinks: Vec<Box<dyn Sink>> = vec![
         Box::new(FailingSink),
         Box::new(SlowSink { seen: seen.clone() }),
     ];
-    let opts = PipelineOptions {
-        queue_pairs: 2,
-        segment_threads: 1,
-        segmenter: pipeline::Segmenter::WholeFrame,
-    };
-    let summary = pipeline::run(
-        Box::new(Burst {
-            left: 80,
-            next: 0,
-            live,
-        }),
-        analyser(),
-        sinks,
-        &opts,
-        Arc::new(AtomicBool::new(false)),
-        Box::new(|_| {}),
-    );
+    let summary = run_burst(80, live, analyser(), sinks);
     let seen = seen.lock().unwrap().clone();
     (summary, seen)
 }
@@ -397,23 +414,7 @@ fn a_sink_whose_finish_fails_is_counted_and_the_others_finish() {
         }),
         Box::new(SlowSink { seen: seen.clone() }),
     ];
-    let opts = PipelineOptions {
-        queue_pairs: 2,
-        segment_threads: 1,
-        segmenter: pipeline::Segmenter::WholeFrame,
-    };
-    let s = pipeline::run(
-        Box::new(Burst {
-            left: 10,
-            next: 0,
-            live: false,
-        }),
-        analyser(),
-        sinks,
-        &opts,
-        Arc::new(AtomicBool::new(false)),
-        Box::new(|_| {}),
-    );
+    let s = run_burst(10, false, analyser(), sinks);
     assert_eq!(
         *published.lock().unwrap(),
         10,
@@ -434,4 +435,43 @@ fn a_sink_whose_finish_fails_is_counted_and_the_others_finish() {
         .find(|f| f.name == "fails to finish")
         .unwrap();
     assert_eq!((f.delivered, f.errors), (10, 1));
+}
+
+/// The real analysis, except that it panics on the pair `broken`: a
+/// defect that only one frame's content triggers.
+struct PanicsOn {
+    inner: Analyser,
+    broken: u64,
+}
+
+impl Analysis for PanicsOn {
+    fn process(&mut self, pair: &FramePair, seg: &oresight::segment::Segmentation) -> Processed {
+        assert_ne!(pair.index, self.broken, "a defect on this pair");
+        self.inner.process(pair, seg)
+    }
+    fn retune(&mut self, t: &oresight::pipeline::AnalysisTuning) {
+        self.inner.retune(t)
+    }
+    fn tuning(&self) -> oresight::pipeline::AnalysisTuning {
+        self.inner.tuning()
+    }
+}
+
+/// A stage that panics on one pair counts it as failed, and the pipeline
+/// goes on with the next pairs: all the others are published, in order.
+#[test]
+fn a_stage_that_panics_on_one_pair_fails_that_pair_only() {
+    let seen = Arc::new(Mutex::new(Vec::new()));
+    let s = run_burst(
+        10,
+        false,
+        PanicsOn {
+            inner: analyser(),
+            broken: 4,
+        },
+        vec![Box::new(SlowSink { seen: seen.clone() })],
+    );
+    assert_eq!(s.failed, 1, "{s:?}");
+    assert_eq!(s.published, 9, "{s:?}");
+    assert_eq!(*seen.lock().unwrap(), vec![0, 1, 2, 3, 5, 6, 7, 8, 9]);
 }
