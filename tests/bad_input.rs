@@ -614,3 +614,52 @@ fn evaluate_names_every_label_and_result_it_cannot_use() {
         out.stderr
     );
 }
+
+/// A malformed `frames.csv` is refused before any frame is read, naming
+/// the file and, for a bad row, its line number and text.
+#[test]
+fn a_malformed_frames_csv_is_refused_naming_file_and_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("rec");
+    copy_dir(&sim_recording(), &rec);
+    for (csv, says) in [
+        ("", "the first line must be the header"),
+        (
+            "index;rgb_ts_ns;tof_ts_ns\n0;0;0\n",
+            "the first line must be the header",
+        ),
+        (
+            "index,rgb_ts_ns,tof_ts_ns\n0,0,0\n1,100,x\n",
+            "line 3: expected three unsigned integers, got \"1,100,x\"",
+        ),
+        (
+            "index,rgb_ts_ns,tof_ts_ns\n0,0,0\n\n1,100\n",
+            "line 4: expected three unsigned integers, got \"1,100\"",
+        ),
+        (
+            "index,rgb_ts_ns,tof_ts_ns\n0,-5,0\n",
+            "line 2: expected three unsigned integers, got \"0,-5,0\"",
+        ),
+        ("index,rgb_ts_ns,tof_ts_ns\n", "lists no frames"),
+    ] {
+        std::fs::write(rec.join("frames.csv"), csv).unwrap();
+        let res = dir.path().join("r.jsonl");
+        let out = oresight(&[
+            "replay",
+            rec.to_str().unwrap(),
+            "--results-out",
+            res.to_str().unwrap(),
+        ]);
+        assert!(!out.ok, "{csv:?} was accepted");
+        assert!(
+            out.stderr.contains("frames.csv") && out.stderr.contains(says),
+            "{csv:?}: {}",
+            out.stderr
+        );
+        assert!(!out.stderr.contains("panicked"), "{}", out.stderr);
+        assert!(
+            std::fs::read_to_string(&res).map_or(true, |s| s.is_empty()),
+            "no results from a refused recording"
+        );
+    }
+}

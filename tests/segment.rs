@@ -3,6 +3,7 @@
 mod common;
 
 use common::*;
+use std::collections::HashMap;
 
 #[test]
 fn segment_writes_labels_and_overlay_and_refuses_16_bit() {
@@ -159,7 +160,7 @@ fn fast_mode_is_no_worse_than_exact_mode_on_a_sim_frame() {
     eprintln!(
         "vs truth: exact ARI {ari_x:.3} recall {rec_x:.3}; fast ARI {ari_f:.3} recall {rec_f:.3}; fast vs exact ARI {between:.3}"
     );
-    // Measured: exact 0.358 / 0.370, fast 0.757 / 0.522 (fast keeps a pale rock
+    // Measured: exact 0.342 / 0.394, fast 0.722 / 0.504 (fast keeps a pale rock
     // that exact merges into the floor).
     assert!(
         ari_f >= ari_x - 0.05,
@@ -169,7 +170,10 @@ fn fast_mode_is_no_worse_than_exact_mode_on_a_sim_frame() {
         rec_f >= rec_x - 0.05,
         "fast recall {rec_f:.3} vs exact {rec_x:.3}"
     );
-    // Measured 0.49: large floor regions split differently; a fast mode
+    // Against the truth, not only relative to exact mode.
+    assert!(ari_f >= 0.65, "fast ARI against the truth {ari_f:.3}");
+    assert!(rec_f >= 0.45, "fast recall against the truth {rec_f:.3}");
+    // Measured 0.45: large floor regions split differently; a fast mode
     // that lost the method (one region, or noise) falls far below.
     assert!(between > 0.35, "fast vs exact ARI {between:.3}");
 }
@@ -215,6 +219,10 @@ fn at_the_default_bandwidths_fast_mode_finds_the_rock_outlines() {
         ari_fm >= ari_xm - 0.02,
         "merged ARI fast {ari_fm:.3} vs exact {ari_xm:.3}"
     );
+    assert!(
+        ari_fm >= 0.75,
+        "merged fast ARI against the truth {ari_fm:.3}"
+    );
 }
 
 #[test]
@@ -257,12 +265,52 @@ fn segment_a_recording_and_score_its_labels_alone() {
         report["missing_results"].as_array().unwrap().is_empty(),
         "labels alone are scored, not counted missing"
     );
-    // Mean-shift finds every rock as at least one region of its own.
     assert!(
         o["mean_largest_region_cover"].as_f64().unwrap() > 0.7,
         "{o}"
     );
-    assert!(o["mean_regions_per_rock"].as_f64().unwrap() >= 1.0, "{o}");
+    // How many true rocks (500 px or more, as the scorer counts them) are
+    // found as regions of their own: one that lies at least 90% inside the
+    // rock and covers at least a third of it. Counted here from the label
+    // images. Measured: 12 of 18. Colour alone joins four pale rocks to the
+    // floor region (frame 1 rocks 1 and 3, frame 2 rocks 1 and 4) and two
+    // touching rocks to a neighbour (frame 0 rocks 1 and 6, half of their
+    // regions outside them); the height map finds those
+    // (tests/replay.rs, replay_finds_the_true_rocks).
+    let layout = oresight::recording::Layout::new(&rec);
+    let (mut found, mut rocks, mut missed) = (0, 0, Vec::new());
+    for i in 0..3u64 {
+        let truth = oresight::recording::read_label_png(&layout.truth_labels(i)).unwrap();
+        let ours =
+            oresight::recording::read_label_png(&labels.join(format!("{i:06}.png"))).unwrap();
+        let mut joint: HashMap<(u16, u16), u64> = HashMap::new();
+        let (mut size_t, mut size_p) = (HashMap::<u16, u64>::new(), HashMap::<u16, u64>::new());
+        for (t, p) in truth.pixels().zip(ours.pixels()) {
+            *joint.entry((t.0[0], p.0[0])).or_default() += 1;
+            *size_t.entry(t.0[0]).or_default() += 1;
+            *size_p.entry(p.0[0]).or_default() += 1;
+        }
+        for (&t, &n) in size_t.iter().filter(|(&t, &n)| t > 0 && n >= 500) {
+            let own = joint
+                .iter()
+                .filter(|(&(tt, p), &j)| tt == t && j * 10 >= size_p[&p] * 9)
+                .map(|(_, &j)| j)
+                .max()
+                .unwrap_or(0);
+            rocks += 1;
+            if own * 3 >= n {
+                found += 1;
+            } else {
+                missed.push((i, t, own as f64 / n as f64));
+            }
+        }
+    }
+    eprintln!("{found} of {rocks} rocks have a region of their own; missed {missed:?}");
+    assert!(rocks >= 15, "{rocks} rocks scored");
+    assert!(
+        found >= 11,
+        "{found} of {rocks}; missed (frame, rock, cover): {missed:?}"
+    );
 }
 
 /// Edge-supported merging on a simulated frame: fewer regions, still a
