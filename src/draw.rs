@@ -68,6 +68,40 @@ mod tests {
         assert_eq!(img.get_pixel(3, 0), &Rgb([255, 0, 0]));
         assert!((0..10).all(|x| img.get_pixel(x, 5) == &Rgb([0, 255, 0])));
     }
+
+    #[test]
+    fn a_ring_is_a_closed_one_pixel_circle_of_its_radius() {
+        let (c, r) = (20.0, 10.0);
+        let mut img = RgbImage::new(41, 41);
+        ring(&mut img, c, c, r, Rgb([0, 0, 255]));
+        let lit: Vec<(i64, i64)> = img
+            .enumerate_pixels()
+            .filter(|p| p.2 .0 == [0, 0, 255])
+            .map(|p| (p.0 as i64, p.1 as i64))
+            .collect();
+        // Every pixel lies on the circle (to rounding), and the circle's
+        // four extreme points are drawn.
+        for &(x, y) in &lit {
+            let d = ((x as f64 - c).powi(2) + (y as f64 - c).powi(2)).sqrt();
+            assert!(
+                (d - r).abs() <= 0.71,
+                "({x}, {y}) is {d:.2} from the centre"
+            );
+        }
+        for p in [(30, 20), (10, 20), (20, 30), (20, 10)] {
+            assert!(lit.contains(&p), "{p:?} missing");
+        }
+        // Closed: every lit pixel has at least two lit 8-neighbours; and
+        // thin: about 2 pi r pixels, not a filled disc.
+        for &(x, y) in &lit {
+            let n = lit
+                .iter()
+                .filter(|&&(u, v)| (u, v) != (x, y) && (u - x).abs() <= 1 && (v - y).abs() <= 1)
+                .count();
+            assert!(n >= 2, "({x}, {y}) has {n} neighbours: a gap");
+        }
+        assert!((40..=80).contains(&lit.len()), "{} pixels", lit.len());
+    }
 }
 
 /// Text in the 8x8 bitmap font (font8x8), each font pixel `scale` pixels

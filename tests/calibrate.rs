@@ -82,6 +82,8 @@ fn light_circles_on_a_dark_board_are_found_too() {
         image::imageops::invert(&mut img);
         let d = detect_board(&img, &light).unwrap_or_else(|e| panic!("{n} inverted: {e}"));
         let original = detect_board(&grey(&real("acircles_4x11_1280x720").join(n)), &dark).unwrap();
+        assert_eq!(d.centres.len(), light.len(), "{n}: every circle");
+        assert_eq!(original.centres.len(), dark.len(), "{n}: every circle");
         for (a, b) in d.centres.iter().zip(&original.centres) {
             assert!((a - b).norm() < 0.05, "{n}: {a:?} against {b:?}");
         }
@@ -248,6 +250,7 @@ fn simulated_views_are_detected_in_board_order_in_both_cameras() {
             .collect();
         let grey = image::DynamicImage::ImageRgb8(view.pair.rgb).to_luma8();
         let d = detect_board(&grey, &spec).unwrap();
+        assert_eq!(d.centres.len(), truth.len(), "{kind:?}: every RGB circle");
         for (k, (c, t)) in d.centres.iter().zip(&truth).enumerate() {
             let px = rig.calibration.rgb.project(t).unwrap();
             assert!(
@@ -265,6 +268,7 @@ fn simulated_views_are_detected_in_board_order_in_both_cameras() {
         }
         .decode();
         let dt = detect_board(&oresight::calib::tof::intensity_image(&tof), &spec).unwrap();
+        assert_eq!(dt.centres.len(), truth.len(), "{kind:?}: every ToF circle");
         let to_tof = rig.calibration.tof_to_rgb.inverse();
         for (k, (c, t)) in dt.centres.iter().zip(&truth).enumerate() {
             let q = to_tof * t;
@@ -352,7 +356,9 @@ fn calibrate_recovers_the_simulated_rig() {
     assert!(t < 4.0, "translation error {t} mm");
     assert!(fx < 0.002, "fx relative error {fx}");
     assert!(pp < 2.5, "principal point error {pp} px");
-    for m in s["misalignment_rms_px"].as_array().unwrap() {
+    let misalignment = s["misalignment_rms_px"].as_array().unwrap();
+    assert_eq!(misalignment.len(), 3, "3, 4.5 and 6 m: {s}");
+    for m in misalignment {
         let px = m[1].as_f64().unwrap();
         assert!(px < 1.0, "misalignment {px} px at {} m", m[0]);
     }

@@ -82,10 +82,15 @@ fn predict_from_truth(
     (res, lab)
 }
 
-fn evaluate(dir: &std::path::Path, keep: fn(&str) -> bool) -> serde_json::Value {
-    let (res, lab) = predict_from_truth(dir, keep);
+/// `oresight evaluate` of a results file and label directory against the
+/// committed recording's truth; the report is written into `dir`.
+fn score(
+    dir: &std::path::Path,
+    res: &std::path::Path,
+    lab: &std::path::Path,
+) -> (serde_json::Value, Output) {
     let rec = sim_recording();
-    let (report, out) = evaluate_json(
+    evaluate_json(
         &[
             "--recording",
             rec.to_str().unwrap(),
@@ -95,7 +100,12 @@ fn evaluate(dir: &std::path::Path, keep: fn(&str) -> bool) -> serde_json::Value 
             lab.to_str().unwrap(),
         ],
         &dir.join("report.json"),
-    );
+    )
+}
+
+fn evaluate(dir: &std::path::Path, keep: fn(&str) -> bool) -> serde_json::Value {
+    let (res, lab) = predict_from_truth(dir, keep);
+    let (report, out) = score(dir, &res, &lab);
     assert!(
         out.stdout.contains("overall over 3 frames"),
         "{}",
@@ -335,4 +345,99 @@ fn outline_visibility_grows_as_hr_shrinks() {
     let count = |c: [u8; 3]| pic.pixels().filter(|p| p.0 == c).count();
     assert!(count([0, 230, 0]) > 1000, "{} green", count([0, 230, 0]));
     assert_eq!((count([255, 210, 0]), count([255, 0, 60])), (0, 0));
+}
+
+/// Every scene scorer against a prediction whose errors are known, each
+/// figure worked out by hand: the truth with every ore rock 2 cm too high,
+/// its volume 25% too large, its centroid 3 cm off along the floor and 4 cm
+/// along the normal (5 cm in all), every fourth row of its outline lost to
+/// the floor, one ore rock called a pile, and each frame's floor 1 degree
+/// and 1 cm off.
+#[test]
+fn known_errors_score_their_hand_computed_figures() {
+    use nalgebra::{Unit, UnitQuaternion, Vector3};
+    let tmp = tempfile::tempdir().unwrap();
+    let (res, lab) = predict_from_truth(tmp.path(), |_| true);
+    let layout = Layout::new(sim_recording());
+    let (mut ore_n, mut pile_n) = (0u32, 0u32);
+    let (mut iou_sum, mut flipped) = (0.0, false);
+    let mut lines = String::new();
+    for line in std::fs::read_to_string(&res).unwrap().lines() {
+        let mut r: FrameResult = serde_json::from_str(line).unwrap();
+        let truth = recording::read_truth(&layout, r.frame).unwrap();
+        let tf = truth.floor.clone().unwrap();
+        let n = Vector3::from(tf.normal);
+        let along = n.cross(&Vector3::x()).normalize();
+        let label_path = lab.join(format!("{:06}.png", r.frame));
+        let mut img = recording::read_label_png(&label_path).unwrap();
+        let size = |id: u32| img.pixels().filter(|p| p.0[0] as u32 == id).count() as f64;
+        for g in &mut r.regions {
+            let inst = truth.instances.iter().find(|i| i.id == g.id).unwrap();
+            let n_px = size(g.id);
+            if n_px < 500.0 {
+                continue; // not scored
+            }
+            if inst.class == "pile" {
+                pile_n += 1;
+                continue;
+            }
+            ore_n += 1;
+            g.height_m += 0.02;
+            g.volume_m3 *= 1.25;
+            let c = Vector3::from(g.centroid_m) + along * 0.03 + n * 0.04;
+            g.centroid_m = [c.x, c.y, c.z];
+            let kept = img
+                .enumerate_pixels()
+                .filter(|(_, y, p)| p.0[0] as u32 == g.id && y % 4 != 0)
+                .count() as f64;
+            iou_sum += kept / n_px;
+            if !flipped {
+                g.class = RockClass::Pile;
+                flipped = true;
+            }
+        }
+        let ore: Vec<u32> = truth
+            .instances
+            .iter()
+            .filter(|i| i.class == "ore")
+            .map(|i| i.id)
+            .collect();
+        for (_, y, p) in img.enumerate_pixels_mut() {
+            if y % 4 == 0 && ore.contains(&(p.0[0] as u32)) {
+                p.0[0] = 0;
+            }
+        }
+        img.save(&label_path).unwrap();
+        let tilt = UnitQuaternion::from_axis_angle(&Unit::new_normalize(along), 1f64.to_radians());
+        let tilted = tilt * n;
+        r.floor = Some(FloorResult {
+            normal: [tilted.x, tilted.y, tilted.z],
+            d_m: tf.d_m + 0.01,
+            rms_m: 0.0,
+        });
+        lines.push_str(&serde_json::to_string(&r).unwrap());
+        lines.push('\n');
+    }
+    std::fs::write(&res, lines).unwrap();
+    let (report, _) = score(tmp.path(), &res, &lab);
+    let o = &report["overall"];
+    let f = |k: &str| o[k].as_f64().unwrap_or_else(|| panic!("{k} in {o}"));
+    assert!(ore_n >= 10 && pile_n >= 2, "{ore_n} ore, {pile_n} piles");
+    let (no, np) = (ore_n as f64, pile_n as f64);
+    for (k, want) in [
+        ("ore_height_mae_m", 0.02),
+        ("ore_volume_mean_rel_err", 0.25),
+        ("ore_centroid_mean_err_m", 0.05),
+        ("ore_centroid_floor_mean_err_m", 0.03),
+        ("floor_mean_angle_deg", 1.0),
+        ("floor_mean_dist_m", 0.01),
+        ("mean_iou_matched_ore", iou_sum / no),
+        // One ore rock called a pile: ore TP N-1 of N, pile TP M of M+1.
+        ("ore_f1", 2.0 * (no - 1.0) / (2.0 * no - 1.0)),
+        ("pile_f1", 2.0 * np / (2.0 * np + 1.0)),
+        ("class_accuracy", (no + np - 1.0) / (no + np)),
+    ] {
+        assert!((f(k) - want).abs() < 1e-6, "{k} = {}, by hand {want}", f(k));
+    }
+    assert_eq!(o["matched"].as_u64(), Some((ore_n + pile_n) as u64));
 }

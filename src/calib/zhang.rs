@@ -545,22 +545,35 @@ mod tests {
             .collect()
     }
 
-    #[test]
-    fn closed_form_and_lm_recover_exact_intrinsics() {
-        let board = BoardSpec::parse("circles:7x5:60").unwrap();
-        let object = board.object_points();
+    /// The board's circles seen in every view of `poses()` through the true
+    /// intrinsics, each coordinate plus `noise()` pixels.
+    fn views_with(
+        object: &[Point2<f64>],
+        mut noise: impl FnMut() -> f64,
+    ) -> Vec<Option<Vec<Point2<f64>>>> {
         let t = truth();
-        let views: Vec<Option<Vec<Point2<f64>>>> = poses()
+        poses()
             .iter()
             .map(|p| {
                 Some(
                     object
                         .iter()
-                        .map(|o| t.project(&(p * Point3::new(o.x, o.y, 0.0))).unwrap())
+                        .map(|o| {
+                            let q = t.project(&(p * Point3::new(o.x, o.y, 0.0))).unwrap();
+                            Point2::new(q.x + noise(), q.y + noise())
+                        })
                         .collect(),
                 )
             })
-            .collect();
+            .collect()
+    }
+
+    #[test]
+    fn closed_form_and_lm_recover_exact_intrinsics() {
+        let board = BoardSpec::parse("circles:7x5:60").unwrap();
+        let object = board.object_points();
+        let t = truth();
+        let views = views_with(&object, || 0.0);
         let est = calibrate_intrinsics(&object, &views, (2048, 1536), None, K3::Estimated).unwrap();
         let k = est.intrinsics.k;
         assert!(est.rms_px < 1e-6, "rms {}", est.rms_px);
@@ -603,7 +616,6 @@ mod tests {
     fn noisy_views_give_honest_sigmas_and_a_wrong_view_is_dropped() {
         let board = BoardSpec::parse("acircles:4x11:40").unwrap();
         let object = board.object_points();
-        let t = truth();
         let mut k = 0u64;
         let mut noise = || {
             // A fixed pseudo-random sequence, uniform with sigma 0.3 px.
@@ -612,20 +624,7 @@ mod tests {
                 .wrapping_add(1442695040888963407);
             ((k >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.3 * 12f64.sqrt()
         };
-        let mut views: Vec<Option<Vec<Point2<f64>>>> = poses()
-            .iter()
-            .map(|p| {
-                Some(
-                    object
-                        .iter()
-                        .map(|o| {
-                            let q = t.project(&(p * Point3::new(o.x, o.y, 0.0))).unwrap();
-                            Point2::new(q.x + noise(), q.y + noise())
-                        })
-                        .collect(),
-                )
-            })
-            .collect();
+        let mut views = views_with(&object, &mut noise);
         views.push(None);
         // One view with two circles swapped: a wrong detection.
         let mut bad = views[2].clone().unwrap();
@@ -645,17 +644,51 @@ mod tests {
             est.rms_px
         );
         let fx = est.intrinsics.k[(0, 0)];
-        // The error is within a few sigmas, and sigma is neither 0 nor huge.
-        assert!(
-            est.sigma.fx > 0.05 && est.sigma.fx < 20.0,
-            "{:?}",
-            est.sigma
-        );
         assert!(
             (fx - 1740.0).abs() < 4.0 * est.sigma.fx + 0.5,
             "fx {fx} sigma {}",
             est.sigma.fx
         );
         assert!(calibrate_intrinsics(&object, &views[..2], (2048, 1536), None, K3::Fixed).is_err());
+    }
+
+    /// The reported sigmas are the scatter the estimates really have: 40
+    /// calibrations of the same 8 views, each with its own image noise
+    /// (Gaussian, 0.3 px per coordinate), scatter in fx, fy, cx and cy as
+    /// the mean reported sigma says, within 30% (the standard deviation of
+    /// 40 samples is itself uncertain by about 11%).
+    #[test]
+    fn reported_sigmas_match_the_scatter_of_repeated_calibrations() {
+        use rand::{Rng, SeedableRng};
+        let board = BoardSpec::parse("acircles:4x11:40").unwrap();
+        let object = board.object_points();
+        // Box-Muller: one Gaussian sample of sigma 0.3 px.
+        let gauss = |rng: &mut rand_chacha::ChaCha8Rng| {
+            let (u, v): (f64, f64) = (rng.gen::<f64>().max(1e-300), rng.gen());
+            0.3 * (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+        };
+        let (mut est, mut sig) = (Vec::new(), Vec::new());
+        for seed in 0..40 {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let views = views_with(&object, || gauss(&mut rng));
+            let e =
+                calibrate_intrinsics(&object, &views, (2048, 1536), None, K3::Estimated).unwrap();
+            let k = e.intrinsics.k;
+            est.push([k[(0, 0)], k[(1, 1)], k[(0, 2)], k[(1, 2)]]);
+            sig.push([e.sigma.fx, e.sigma.fy, e.sigma.cx, e.sigma.cy]);
+        }
+        let n = est.len() as f64;
+        for (c, name) in ["fx", "fy", "cx", "cy"].iter().enumerate() {
+            let mean = est.iter().map(|e| e[c]).sum::<f64>() / n;
+            let scatter =
+                (est.iter().map(|e| (e[c] - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+            let reported = sig.iter().map(|s| s[c]).sum::<f64>() / n;
+            let ratio = reported / scatter;
+            eprintln!("{name}: reported {reported:.3} px, scatter {scatter:.3} px");
+            assert!(
+                (0.7..1.3).contains(&ratio),
+                "{name}: reported sigma {reported:.3} px, scatter {scatter:.3} px"
+            );
+        }
     }
 }

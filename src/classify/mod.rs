@@ -337,6 +337,38 @@ pub(crate) fn decide(id: u32, f: &Fragment, n_points: usize, p: &ClassifyParams)
     }
 }
 
+/// How far past its threshold edge_short_ratio must be to overrule the
+/// flatness rule.
+pub(crate) const EDGE_MARGIN: f64 = 0.1;
+
+/// The paper's edge rule joins `decide`'s flatness rule: a rock whose
+/// outline and surface are mostly short edge chains (`short_ratio`, of its
+/// own label mask) is a pile. Where the two rules disagree, the edge rule
+/// wins only when it is clear of its threshold by `EDGE_MARGIN`, and never
+/// makes a pile of a rock narrower than `pile_min_size_m` (a small rock's
+/// outline is all short chains by its size alone); either way the
+/// disagreement lowers the confidence.
+pub(crate) fn apply_edge_rule(r: &mut RegionResult, short_ratio: Option<f64>, p: &ClassifyParams) {
+    r.edge_short_ratio = short_ratio;
+    let Some(s) = short_ratio else {
+        return;
+    };
+    let by_edges = s >= p.edge_short_ratio_pile;
+    let by_shape = r.class == RockClass::Pile;
+    if by_edges == by_shape {
+        return;
+    }
+    let too_small_for_pile = by_edges && r.size_m[0] < p.pile_min_size_m;
+    if (s - p.edge_short_ratio_pile).abs() > EDGE_MARGIN && !too_small_for_pile {
+        r.class = if by_edges {
+            RockClass::Pile
+        } else {
+            RockClass::Ore
+        };
+    }
+    r.confidence *= 0.7;
+}
+
 /// Whether a rock of extents `size` (longest, middle on the floor, height)
 /// passes the square openings of a grizzly of side `aperture`: its smallest
 /// cross-section, the two smaller of its three extents, must fit, so the
@@ -352,7 +384,163 @@ fn passes_grizzly(size: [f64; 3], aperture: f64) -> bool {
 
 #[cfg(test)]
 mod tests {
-    use super::{passes_grizzly, RockLabels};
+    use super::geometry::Fragment;
+    use super::*;
+
+    /// The default config's thresholds: height 0.07 m, 20 points, flatness
+    /// 0.3, pile size 0.7 m, short-edge ratio 0.3; no grizzly.
+    fn params() -> ClassifyParams {
+        ClassifyParams::from(&crate::config::ClassifyConfig::default())
+    }
+
+    fn fragment(height: f64, size: [f64; 3]) -> Fragment {
+        Fragment {
+            height_m: height,
+            centroid_m: [0.1, -0.2, 4.8],
+            size_m: size,
+            volume_m3: 0.05,
+            crack_point_m: [0.12, -0.25, 4.5],
+            crack_normal: [0.0, 0.0, -1.0],
+        }
+    }
+
+    fn close(a: f64, b: f64) -> bool {
+        (a - b).abs() < 1e-9
+    }
+
+    #[test]
+    fn the_defaults_are_the_thresholds_these_tests_compute_with() {
+        let p = params();
+        assert_eq!(
+            (p.height_threshold_m, p.min_points, p.pile_height_to_size),
+            (0.07, 20, 0.3)
+        );
+        assert_eq!((p.pile_min_size_m, p.edge_short_ratio_pile), (0.7, 0.3));
+    }
+
+    #[test]
+    fn decide_makes_low_wide_mounds_piles_and_the_rest_ore() {
+        let p = params();
+        // A chunky rock 0.4 m high, 0.5 m long: flatness 0.8, ore. Its
+        // longest extent is 0.2 m under the pile size (scale 0.35 m):
+        // class confidence 0.5 + 0.5 * 0.2 / 0.35; height and points clear.
+        let r = decide(7, &fragment(0.4, [0.5, 0.4, 0.4]), 100, &p);
+        assert_eq!((r.id, r.class, r.points), (7, RockClass::Ore, 100));
+        assert!(
+            close(r.confidence, 0.5 + 0.5 * 0.2 / 0.35),
+            "{}",
+            r.confidence
+        );
+        assert_eq!(r.crack_point_m, [0.12, -0.25, 4.5]);
+        assert_eq!(r.passes_grizzly, None);
+        // A mound 0.2 m high, 1.2 m long: flatness 1/6 under 0.3, a pile.
+        // Class confidence 0.5 + 0.5 * (0.3 - 1/6) / 0.15; 50 points of the
+        // 100 that give full support: times 0.75.
+        let r = decide(1, &fragment(0.2, [1.2, 1.0, 0.2]), 50, &p);
+        assert_eq!(r.class, RockClass::Pile);
+        let class_conf = 0.5 + 0.5 * ((0.3 - 0.2 / 1.2) / 0.15);
+        assert!(close(r.confidence, class_conf * 0.75), "{}", r.confidence);
+        // Just as flat but 0.5 m long: too small for a heap of pieces.
+        let r = decide(2, &fragment(0.1, [0.5, 0.4, 0.1]), 100, &p);
+        assert_eq!(r.class, RockClass::Ore);
+        // At the height threshold itself the height is a coin toss: 0.5.
+        let r = decide(3, &fragment(0.07, [0.3, 0.3, 0.07]), 100, &p);
+        let class_conf = 0.5 + 0.5 * (0.4 / 0.35f64).min(1.0);
+        assert!(close(r.confidence, class_conf * 0.5), "{}", r.confidence);
+        // With a grizzly, the verdict comes with the rock.
+        let p = ClassifyParams {
+            grizzly_aperture_m: Some(0.35),
+            ..params()
+        };
+        let r = decide(4, &fragment(0.3, [0.5, 0.3, 0.3]), 100, &p);
+        assert_eq!(r.passes_grizzly, Some(true));
+    }
+
+    #[test]
+    fn the_edge_rule_overrules_the_shape_only_when_clear_and_never_for_a_small_rock() {
+        let p = params();
+        let rock = |class, longest: f64| RegionResult {
+            class,
+            confidence: 0.8,
+            ..decide(1, &fragment(0.3, [longest, 0.5, 0.3]), 100, &p)
+        };
+        for (class, longest, ratio, want, conf, why) in [
+            (
+                RockClass::Pile,
+                1.2,
+                Some(0.6),
+                RockClass::Pile,
+                0.8,
+                "both say pile",
+            ),
+            (
+                RockClass::Ore,
+                1.2,
+                Some(0.1),
+                RockClass::Ore,
+                0.8,
+                "both say ore",
+            ),
+            (
+                RockClass::Ore,
+                1.2,
+                Some(0.45),
+                RockClass::Pile,
+                0.56,
+                "edges clear: pile",
+            ),
+            (
+                RockClass::Ore,
+                1.2,
+                Some(0.35),
+                RockClass::Ore,
+                0.56,
+                "edges within the margin",
+            ),
+            (
+                RockClass::Ore,
+                0.5,
+                Some(0.9),
+                RockClass::Ore,
+                0.56,
+                "too small for a pile",
+            ),
+            (
+                RockClass::Pile,
+                1.2,
+                Some(0.15),
+                RockClass::Ore,
+                0.56,
+                "edges clear: ore",
+            ),
+            (
+                RockClass::Pile,
+                1.2,
+                Some(0.25),
+                RockClass::Pile,
+                0.56,
+                "ore within the margin",
+            ),
+            (
+                RockClass::Pile,
+                1.2,
+                None,
+                RockClass::Pile,
+                0.8,
+                "no edge feature",
+            ),
+        ] {
+            let mut r = rock(class, longest);
+            apply_edge_rule(&mut r, ratio, &p);
+            assert_eq!(r.class, want, "{why}");
+            assert!(
+                close(r.confidence, conf),
+                "{why}: confidence {}",
+                r.confidence
+            );
+            assert_eq!(r.edge_short_ratio, ratio, "{why}");
+        }
+    }
 
     #[test]
     fn a_rock_passes_the_grizzly_when_its_smallest_cross_section_fits() {

@@ -38,9 +38,9 @@
 //! The feature is measured on each rock's own label mask.
 
 use super::geometry::Fragment;
-use super::{decide, Classified, ClassifyParams};
+use super::{apply_edge_rule, decide, Classified, ClassifyParams};
 use crate::cloud::{Plane, ProjectedCloud};
-use crate::result::{RegionResult, RockClass};
+use crate::result::RegionResult;
 use crate::segment::merge::edge_lengths_by;
 use crate::segment::{EdgeEvidence, Segmentation};
 use nalgebra::Point3;
@@ -62,9 +62,6 @@ const CREASE_PX: usize = 24;
 const CELL_PX: u32 = 6;
 /// Points lower than this above the floor are not part of a rock's fragment.
 const FRAGMENT_MIN_HEIGHT_M: f64 = 0.03;
-/// How far past its threshold edge_short_ratio must be to overrule the
-/// flatness rule.
-const EDGE_MARGIN: f64 = 0.1;
 /// Fewest points for a region's raised/floor vote.
 const MIN_REGION_POINTS: usize = 3;
 
@@ -746,25 +743,7 @@ pub fn classify_regions(
     }
     // The edge rule joins the flatness rule.
     for (k, r) in regions.iter_mut().enumerate() {
-        r.edge_short_ratio = features[k + 1].short_ratio();
-        let Some(s) = r.edge_short_ratio else {
-            continue;
-        };
-        let by_edges = s >= p.edge_short_ratio_pile;
-        let by_shape = r.class == RockClass::Pile;
-        if by_edges != by_shape {
-            // A heap of small pieces is wider than `pile_min_size_m`: a
-            // smaller rock's outline is all short chains by its size alone.
-            let too_small_for_pile = by_edges && r.size_m[0] < p.pile_min_size_m;
-            if (s - p.edge_short_ratio_pile).abs() > EDGE_MARGIN && !too_small_for_pile {
-                r.class = if by_edges {
-                    RockClass::Pile
-                } else {
-                    RockClass::Ore
-                };
-            }
-            r.confidence *= 0.7;
-        }
+        apply_edge_rule(r, features[k + 1].short_ratio(), p);
     }
     Classified {
         regions,

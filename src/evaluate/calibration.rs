@@ -124,4 +124,44 @@ mod tests {
         let m = &s.misalignment_rms_px;
         assert!(m[0].1 > 2.0 && m[0].1 < 5.0 && m[2].1 < m[0].1, "{m:?}");
     }
+
+    /// A pinhole rig (no distortion) whose estimate differs in one known
+    /// way, so that each figure can be worked out by hand.
+    fn pinhole(cx: f64, cy: f64, tx: f64) -> Calibration {
+        let k = Matrix3::new(1740.0, 0.0, cx, 0.0, 1740.0, cy, 0.0, 0.0, 1.0);
+        Calibration::new(
+            k,
+            [0.0; 5],
+            Rotation3::identity(),
+            Vector3::new(tx, 0.0, 0.0),
+        )
+    }
+
+    #[test]
+    fn a_known_offset_scores_its_hand_computed_figures() {
+        // The ToF camera 10 mm further right than the truth says: every
+        // point shifts by f * 0.01 / z pixels, 5.8 px at 3 m, 3.867 at 4.5 m,
+        // 2.9 at 6 m; no rotation, no intrinsics error.
+        let s = score_calibration(
+            &pinhole(1024.0, 768.0, 0.0),
+            &pinhole(1024.0, 768.0, 0.01),
+            (2048, 1536),
+        );
+        assert!(s.rotation_err_deg.abs() < 1e-9 && (s.translation_err_mm - 10.0).abs() < 1e-9);
+        for (z, px) in &s.misalignment_rms_px {
+            assert!((px - 17.4 / z).abs() < 1e-6, "{px} px at {z} m");
+        }
+        // The principal point 3 px right and 4 px down: 5 px off, and every
+        // point shifts by those 5 px at every distance.
+        let s = score_calibration(
+            &pinhole(1024.0, 768.0, 0.0),
+            &pinhole(1027.0, 772.0, 0.0),
+            (2048, 1536),
+        );
+        assert!((s.principal_point_err_px - 5.0).abs() < 1e-12);
+        assert!(s.translation_err_mm.abs() < 1e-12 && s.fx_rel_err == 0.0);
+        for (z, px) in &s.misalignment_rms_px {
+            assert!((px - 5.0).abs() < 1e-6, "{px} px at {z} m");
+        }
+    }
 }

@@ -127,5 +127,10 @@ mod tests {
         let c = Contingency::from_labels([1, 1, 1, 2, 2, 2], [1, 1, 2, 2, 3, 3]);
         assert!((adjusted_rand_index(&c) - 0.8 / 3.3).abs() < 1e-9);
         assert!((c.iou(1, 1) - 2.0 / 3.0).abs() < 1e-12);
+        // VI = 2 H(joint) - H(truth) - H(pred): the joint is 2/6, 1/6, 1/6,
+        // 2/6, so H = 2/3 log2 3 + 1/3 log2 6; H(truth) = 1, H(pred) =
+        // log2 3; VI = log2 3 - 1/3 bits.
+        let vi = variation_of_information(&c);
+        assert!((vi - (3f64.log2() - 1.0 / 3.0)).abs() < 1e-12, "VI {vi}");
     }
 }

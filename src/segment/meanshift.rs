@@ -417,6 +417,35 @@ mod tests {
         );
     }
 
+    /// The baseline path (the one a processor without AVX2 runs) against
+    /// the brute-force procedure, on every machine: the AVX2 comparison
+    /// below only runs where AVX2 is.
+    #[test]
+    fn baseline_climbs_match_brute_force() {
+        let (w, h) = (24, 18);
+        let luv = textured(w, h);
+        for hs in [2.0, 3.5] {
+            let bw = Bandwidth { hs, hr: 6.5 };
+            let win = Window::new(bw);
+            let img = Planes::new(&luv, w, h, &win);
+            let at: Vec<_> = (0..h).flat_map(|y| (0..w).map(move |x| (x, y))).collect();
+            let mut base = vec![[0.0f32; 3]; at.len()];
+            climb_all_with(&img, &at, &win, &mut base);
+            let slow = brute_force(&luv, w, h, bw);
+            let mut moved = 0;
+            for (k, (a, b)) in base.iter().zip(&slow).enumerate() {
+                for c in 0..3 {
+                    assert!(
+                        (a[c] - b[c]).abs() < 1e-3,
+                        "hs {hs}, pixel {k}: {a:?} vs {b:?}"
+                    );
+                }
+                moved += (*a != luv[k]) as usize;
+            }
+            assert!(moved > at.len() / 2, "hs {hs}: only {moved} modes moved");
+        }
+    }
+
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn avx2_and_baseline_climbs_agree_to_the_bit() {

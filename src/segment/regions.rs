@@ -694,6 +694,7 @@ impl RegionMap {
 mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
+    use std::collections::BTreeMap;
 
     #[test]
     fn map_of_replicated_labels_equals_the_full_size_count() {
@@ -709,9 +710,45 @@ mod tests {
         let full: Vec<u32> = (0..w * h)
             .map(|i| half[(i / w / 2) * hw + (i % w) / 2])
             .collect();
-        let direct = RegionMap::build(&full, w, 4, |i| colours[(i / w / 2) * hw + (i % w) / 2]);
-        let half_map = RegionMap::build(&half, hw, 4, |i| colours[i]);
-        assert_eq!(half_map.replicated(), direct);
+        let colour = |i: usize| colours[(i / w / 2) * hw + (i % w) / 2];
+        // Counted directly on the full-size image, without RegionMap: areas,
+        // mean colours and boxes per label, and 4-adjacent pixel pairs.
+        let mut stats: BTreeMap<u32, (u64, [f64; 3], [u32; 4])> = BTreeMap::new();
+        let mut pairs: BTreeMap<(u32, u32), u32> = BTreeMap::new();
+        for (i, &l) in full.iter().enumerate() {
+            let (x, y) = (i % w, i / w);
+            let e = stats
+                .entry(l)
+                .or_insert((0, [0.0; 3], [u32::MAX, u32::MAX, 0, 0]));
+            e.0 += 1;
+            (0..3).for_each(|k| e.1[k] += colour(i)[k] as f64);
+            e.2 = [
+                e.2[0].min(x as u32),
+                e.2[1].min(y as u32),
+                e.2[2].max(x as u32 + 1),
+                e.2[3].max(y as u32 + 1),
+            ];
+            let right = (x + 1 < w).then(|| full[i + 1]);
+            let below = (y + 1 < h).then(|| full[i + w]);
+            for o in [right, below].into_iter().flatten().filter(|&o| o != l) {
+                *pairs.entry((l.min(o), l.max(o))).or_default() += 1;
+            }
+        }
+        let got = RegionMap::build(&half, hw, 4, |i| colours[i]).replicated();
+        assert_eq!(got.stats.len(), stats.len());
+        for (s, (l, want)) in got.stats.iter().zip(&stats) {
+            assert_eq!((s.area, s.bbox), (want.0, want.2), "label {l}");
+            for k in 0..3 {
+                let mean = want.1[k] / want.0 as f64;
+                assert!((s.mean[k] as f64 - mean).abs() < 1e-4, "label {l}");
+            }
+        }
+        let got_pairs: BTreeMap<(u32, u32), u32> = got
+            .adjacency
+            .iter()
+            .map(|a| ((a.a, a.b), a.boundary_px))
+            .collect();
+        assert_eq!(got_pairs, pairs);
     }
 
     /// EDISON's fill as written: grow from each unlabelled pixel in raster
