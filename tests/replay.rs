@@ -875,7 +875,15 @@ fn a_realtime_replay_waiting_out_a_long_gap_stops_when_asked() {
 }
 
 #[test]
-fn sigint_drains_the_pipeline_and_leaves_whole_results() {
+fn sigint_and_sigterm_drain_the_pipeline_and_leave_whole_results() {
+    for signal in ["-INT", "-TERM"] {
+        drains_on(signal);
+    }
+}
+
+/// `replay --realtime --loop` stopped by `signal` after 5 results: a clean
+/// exit with a summary, every counted result whole in the file.
+fn drains_on(signal: &str) {
     let tmp = tempfile::tempdir().unwrap();
     let res = tmp.path().join("r.jsonl");
     let child = std::process::Command::new(env!("CARGO_BIN_EXE_oresight"))
@@ -896,13 +904,13 @@ fn sigint_drains_the_pipeline_and_leaves_whole_results() {
         std::thread::sleep(std::time::Duration::from_millis(50));
     }
     let st = std::process::Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
+        .args([signal, &child.id().to_string()])
         .status()
         .unwrap();
     assert!(st.success());
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "SIGINT is a clean stop:\n{err}");
+    assert!(out.status.success(), "{signal} is a clean stop:\n{err}");
     let text = std::fs::read_to_string(&res).unwrap();
     assert!(text.ends_with('\n'), "the last line is whole");
     let lines: Vec<serde_json::Value> = text
