@@ -92,20 +92,29 @@ fn capture_into_a_stalled_queue(live: bool, open_gate_first: bool) -> (Vec<u64>,
     if open_gate_first {
         gate_tx.send(()).unwrap();
     }
-    capture_stage(
-        Box::new(Burst {
-            left: 60,
-            next: 0,
-            live,
-        }),
-        tx,
-        drain,
-        &telemetry,
-        &stop,
+    let (done_tx, done_rx) = bounded::<()>(1);
+    let returned = std::thread::scope(|s| {
+        s.spawn(|| {
+            let source = Burst {
+                left: 60,
+                next: 0,
+                live,
+            };
+            capture_stage(Box::new(source), tx, drain, &telemetry, &stop);
+            done_tx.send(()).unwrap();
+        });
+        // A capture stage that waits for this consumer never returns: a
+        // failure, reported after a minute rather than a hung test.
+        let returned = done_rx.recv_timeout(Duration::from_secs(60)).is_ok();
+        if !open_gate_first {
+            gate_tx.send(()).unwrap();
+        }
+        returned
+    });
+    assert!(
+        returned,
+        "the capture stage waited for a consumer that took nothing"
     );
-    if !open_gate_first {
-        gate_tx.send(()).unwrap();
-    }
     let got = consumer.join().unwrap();
     assert_eq!(counters.captured.load(Ordering::Relaxed), 60);
     (got, counters.dropped.load(Ordering::Relaxed))
