@@ -7,6 +7,7 @@
 //! `result` the published contract, `sim` the synthetic winze, `draw` the
 //! marks on pictures, `memory` the allocator.
 
+pub mod build_info;
 pub mod calib;
 pub mod classify;
 pub mod cloud;

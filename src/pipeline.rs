@@ -331,6 +331,7 @@ impl Analyser {
         Processed {
             result: FrameResult {
                 schema: SCHEMA.into(),
+                build: crate::build_info::BUILD.into(),
                 frame: pair.index,
                 rgb_ts_ns: pair.rgb.ts_ns,
                 tof_ts_ns: pair.tof.ts_ns,

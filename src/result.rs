@@ -10,6 +10,10 @@ pub const SCHEMA: &str = "ore-result/1";
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct FrameResult {
     pub schema: String,
+    /// The build that made it (`build_info::BUILD`), an addition to the
+    /// spec's fields: a result can be traced to its binary.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub build: String,
     pub frame: u64,
     pub rgb_ts_ns: u64,
     pub tof_ts_ns: u64,

@@ -324,6 +324,7 @@ fn calibrate_recovers_the_simulated_rig() {
         "views_used",
         "created",
         "rgb_serial",
+        "build = \"oresight ",
         "[sigma]",
     ] {
         assert!(text.contains(key), "{key} missing from\n{text}");

@@ -63,6 +63,7 @@ fn predict_from_truth(
         img.save(lab.join(format!("{:06}.png", e.index))).unwrap();
         let r = FrameResult {
             schema: SCHEMA.into(),
+            build: String::new(),
             frame: e.index,
             rgb_ts_ns: e.rgb_ts_ns,
             tof_ts_ns: e.tof_ts_ns,

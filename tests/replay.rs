@@ -1239,3 +1239,29 @@ fn the_overlay_draws_each_rock_in_its_class_colour_and_its_crack_point() {
         "outlines seen: ore {ore_px}, pile {pile_px} px"
     );
 }
+
+/// `oresight --version` names the version and the git commit it was built
+/// from, and every result carries the same line, so a result can be traced
+/// to the build that made it.
+#[test]
+fn the_version_names_the_commit_and_every_result_carries_it() {
+    let out = oresight(&["--version"]);
+    assert!(out.ok, "{}", out.stderr);
+    let version = out.stdout.trim();
+    let head = std::process::Command::new("git")
+        .args(["rev-parse", "--short=12", "HEAD"])
+        .current_dir(root())
+        .output()
+        .unwrap();
+    let commit = String::from_utf8_lossy(&head.stdout).trim().to_string();
+    assert!(head.status.success() && commit.len() == 12, "a git checkout");
+    assert_eq!(
+        version,
+        format!("oresight {} (commit {commit})", env!("CARGO_PKG_VERSION"))
+    );
+    let run = replay_to_temp(&sim_recording());
+    assert!(run.out.ok, "{}", run.out.stderr);
+    for r in results(&run.results()) {
+        assert_eq!(r["build"].as_str(), Some(version), "{r}");
+    }
+}

@@ -61,6 +61,9 @@ pub struct Provenance {
     pub rig_points_used: usize,
     /// UTC, RFC 3339.
     pub created: String,
+    /// The build that made it (`build_info::BUILD`); absent in older files.
+    #[serde(default)]
+    pub build: String,
     pub rgb_serial: String,
     pub tof_serial: String,
     pub board: String,

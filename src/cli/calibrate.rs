@@ -214,6 +214,7 @@ fn rgb_only(a: &CalibrateArgs, dir: &Path, board: BoardSpec) -> Result<()> {
     }
     if let Some(j) = &a.json {
         let v = serde_json::json!({
+            "build": oresight::build_info::BUILD,
             "image_size": [size.0, size.1],
             "views_found": found, "views": files.len(),
             "K": est.intrinsics.k.row_iter().map(|r| r.iter().copied().collect::<Vec<f64>>()).collect::<Vec<_>>(),
@@ -245,8 +246,8 @@ fn intrinsics_text(
     let s = &est.sigma;
     let d = est.intrinsics.dist.to_array();
     let mut t = format!(
-        "RGB intrinsics ({}x{}, {found} of {} views, {} points)\n  fx {:.2} +- {:.2}   fy {:.2} +- {:.2}\n  cx {:.2} +- {:.2}   cy {:.2} +- {:.2}\n  dist k1 {:.5} +- {:.5}  k2 {:.5} +- {:.5}  p1 {:.6} +- {:.6}  p2 {:.6} +- {:.6}  k3 {:.5} +- {:.5}\n  RMS reprojection error {:.3} px\n  per view:",
-        size.0, size.1, names.len(), est.points_used,
+        "{}\nRGB intrinsics ({}x{}, {found} of {} views, {} points)\n  fx {:.2} +- {:.2}   fy {:.2} +- {:.2}\n  cx {:.2} +- {:.2}   cy {:.2} +- {:.2}\n  dist k1 {:.5} +- {:.5}  k2 {:.5} +- {:.5}  p1 {:.6} +- {:.6}  p2 {:.6} +- {:.6}  k3 {:.5} +- {:.5}\n  RMS reprojection error {:.3} px\n  per view:",
+        oresight::build_info::BUILD, size.0, size.1, names.len(), est.points_used,
         k[(0, 0)], s.fx, k[(1, 1)], s.fy, k[(0, 2)], s.cx, k[(1, 2)], s.cy,
         d[0], s.dist[0], d[1], s.dist[1], d[2], s.dist[2], d[3], s.dist[3], d[4], s.dist[4],
         est.rms_px
@@ -367,6 +368,7 @@ fn recording(a: &CalibrateArgs, rec: &Path, board: Option<BoardSpec>) -> Result<
         points_used: rig.intrinsics.points_used,
         rig_points_used: rig.pnp.inliers.iter().filter(|i| **i).count(),
         created: utc_now(),
+        build: oresight::build_info::BUILD.into(),
         rgb_serial: meta.rgb.serial.clone(),
         tof_serial: meta.tof.serial.clone(),
         board: board.to_string(),
@@ -395,6 +397,7 @@ fn recording(a: &CalibrateArgs, rec: &Path, board: Option<BoardSpec>) -> Result<
     }
     if let Some(j) = &a.json {
         let v = serde_json::json!({
+            "build": oresight::build_info::BUILD,
             "rms_px": rig.intrinsics.rms_px,
             "rig_rms_px": rig.pnp.rms_px,
             "views": usable.len(),

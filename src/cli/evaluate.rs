@@ -423,6 +423,7 @@ fn scene(a: &EvaluateArgs, rec: &PathBuf, res: Option<&PathBuf>, lab: &PathBuf) 
         }
         let empty = FrameResult {
             schema: oresight::result::SCHEMA.into(),
+            build: String::new(),
             frame: e.index,
             rgb_ts_ns: e.rgb_ts_ns,
             tof_ts_ns: e.tof_ts_ns,

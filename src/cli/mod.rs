@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 #[derive(Parser, Debug)]
 #[command(
     name = "oresight",
-    version,
+    version = oresight::build_info::VERSION,
     about = "Sees ore above a winze: RGB + ToF segmentation, classification and 3D measurement for a rock breaker"
 )]
 pub struct Cli {

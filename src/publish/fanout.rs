@@ -183,6 +183,7 @@ mod tests {
         Arc::new(Processed {
             result: crate::result::FrameResult {
                 schema: crate::result::SCHEMA.into(),
+                build: String::new(),
                 frame,
                 rgb_ts_ns: 0,
                 tof_ts_ns: 0,
