@@ -893,7 +893,7 @@ fn the_service_unit_verifies_and_is_hardened() {
     let copy = tmp.path().join("oresight.service");
     std::fs::write(
         &copy,
-        unit.replace("/usr/local/bin/oresight", common::process::BIN),
+        unit.replace("/usr/bin/oresight", common::process::BIN),
     )
     .unwrap();
     let out = std::process::Command::new("systemd-analyze")

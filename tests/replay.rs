@@ -1254,7 +1254,10 @@ fn the_version_names_the_commit_and_every_result_carries_it() {
         .output()
         .unwrap();
     let commit = String::from_utf8_lossy(&head.stdout).trim().to_string();
-    assert!(head.status.success() && commit.len() == 12, "a git checkout");
+    assert!(
+        head.status.success() && commit.len() == 12,
+        "a git checkout"
+    );
     assert_eq!(
         version,
         format!("oresight {} (commit {commit})", env!("CARGO_PKG_VERSION"))

@@ -171,6 +171,16 @@ impl CalibrationFile {
 }
 
 pub fn parse_calibration(path: &Path, text: &str) -> Result<Calibration, CalibrationError> {
+    // The package installs a placeholder of comments only: say what to do.
+    if text
+        .lines()
+        .all(|l| l.trim().is_empty() || l.trim_start().starts_with('#'))
+    {
+        return Err(CalibrationError::Parse {
+            path: path.to_path_buf(),
+            msg: "holds no calibration yet (only comments): calibrate the rig with `oresight calibrate` (docs/service.md, \"Calibrate\") and write its output here".into(),
+        });
+    }
     let file: CalibrationFile = toml::from_str(text).map_err(|e| CalibrationError::Parse {
         path: path.to_path_buf(),
         msg: e.to_string(),
