@@ -272,7 +272,23 @@ fn the_debian_package_installs_upgrades_keeping_site_edits_and_purges() {
         "the site's edit survives"
     );
 
-    // Purge: nothing of it is left.
+    // Remove keeps what a site made (its config, results, the user);
+    // purge then leaves nothing.
+    ok("dpkg", &["-r", "oresight"]);
+    assert!(!Path::new("/usr/bin/oresight").exists());
+    assert_eq!(
+        std::fs::read_to_string(site).unwrap(),
+        edited,
+        "remove keeps the config"
+    );
+    assert!(
+        Path::new("/var/lib/oresight").is_dir(),
+        "remove keeps the results"
+    );
+    assert!(
+        succeeds("getent", &["passwd", "oresight"]),
+        "remove keeps the user"
+    );
     ok("dpkg", &["--purge", "oresight"]);
     assert!(!succeeds("dpkg", &["-s", "oresight"]));
     let after = traces();
