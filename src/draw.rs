@@ -55,6 +55,44 @@ pub fn ramp(t: f64) -> Rgb<u8> {
     Rgb([(255.0 * r) as u8, (255.0 * g) as u8, (255.0 * b) as u8])
 }
 
+/// Text in the 8x8 bitmap font (font8x8), each font pixel `scale` pixels
+/// wide, on a dark box so it reads over rock and floor alike; (x, y) is the
+/// top left corner.
+pub fn text(img: &mut RgbImage, x: i64, y: i64, s: &str, scale: u32, c: Rgb<u8>) {
+    use font8x8::UnicodeFonts;
+    let scale = scale.max(1) as i64;
+    let (w, h) = (img.width() as i64, img.height() as i64);
+    let mut put = |px: i64, py: i64, col: Rgb<u8>| {
+        if px >= 0 && py >= 0 && px < w && py < h {
+            img.put_pixel(px as u32, py as u32, col);
+        }
+    };
+    let len = s.chars().count() as i64;
+    for py in y - 1..y + 8 * scale + 1 {
+        for px in x - 1..x + 8 * scale * len + 1 {
+            put(px, py, Rgb([0, 0, 0]));
+        }
+    }
+    for (i, ch) in s.chars().enumerate() {
+        let Some(glyph) = font8x8::BASIC_FONTS.get(ch) else {
+            continue;
+        };
+        for (row, bits) in glyph.iter().enumerate() {
+            for col in 0..8 {
+                if bits & (1 << col) != 0 {
+                    let gx = x + (i as i64 * 8 + col) * scale;
+                    let gy = y + row as i64 * scale;
+                    for dy in 0..scale {
+                        for dx in 0..scale {
+                            put(gx + dx, gy + dy, c);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -101,43 +139,5 @@ mod tests {
             assert!(n >= 2, "({x}, {y}) has {n} neighbours: a gap");
         }
         assert!((40..=80).contains(&lit.len()), "{} pixels", lit.len());
-    }
-}
-
-/// Text in the 8x8 bitmap font (font8x8), each font pixel `scale` pixels
-/// wide, on a dark box so it reads over rock and floor alike; (x, y) is the
-/// top left corner.
-pub fn text(img: &mut RgbImage, x: i64, y: i64, s: &str, scale: u32, c: Rgb<u8>) {
-    use font8x8::UnicodeFonts;
-    let scale = scale.max(1) as i64;
-    let (w, h) = (img.width() as i64, img.height() as i64);
-    let mut put = |px: i64, py: i64, col: Rgb<u8>| {
-        if px >= 0 && py >= 0 && px < w && py < h {
-            img.put_pixel(px as u32, py as u32, col);
-        }
-    };
-    let len = s.chars().count() as i64;
-    for py in y - 1..y + 8 * scale + 1 {
-        for px in x - 1..x + 8 * scale * len + 1 {
-            put(px, py, Rgb([0, 0, 0]));
-        }
-    }
-    for (i, ch) in s.chars().enumerate() {
-        let Some(glyph) = font8x8::BASIC_FONTS.get(ch) else {
-            continue;
-        };
-        for (row, bits) in glyph.iter().enumerate() {
-            for col in 0..8 {
-                if bits & (1 << col) != 0 {
-                    let gx = x + (i as i64 * 8 + col) * scale;
-                    let gy = y + row as i64 * scale;
-                    for dy in 0..scale {
-                        for dx in 0..scale {
-                            put(gx + dx, gy + dy, c);
-                        }
-                    }
-                }
-            }
-        }
     }
 }

@@ -69,13 +69,11 @@ proptest! {
         field in 0..5usize,
         value in toml_value(),
     ) {
-        let mut fields = vec![
-            ("K", "[[1740.0, 0.0, 1024.0], [0.0, 1740.0, 768.0], [0.0, 0.0, 1.0]]".to_string()),
+        let mut fields = [("K", "[[1740.0, 0.0, 1024.0], [0.0, 1740.0, 768.0], [0.0, 0.0, 1.0]]".to_string()),
             ("dist", "[-0.12, 0.05, 0.0002, -0.0001, 0.0]".to_string()),
             ("R", "[[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]".to_string()),
             ("t_mm", "[0.0, 65.0, 0.0]".to_string()),
-            ("image_size", "[2048, 1536]".to_string()),
-        ];
+            ("image_size", "[2048, 1536]".to_string())];
         fields[field].1 = value;
         let text: String = fields.iter().map(|(k, v)| format!("{k} = {v}\n")).collect();
         if let Err(e) = oresight::calib::file::parse_calibration(Path::new("fuzz-cal.toml"), &text) {

@@ -491,14 +491,15 @@ fn solve(
     };
     let mut warnings = Vec::new();
     let rel_f = sigma.fx.max(sigma.fy) / x[0];
-    if !(rel_f < 0.01) {
+    // NaN (an unconstrained focal length) warns too.
+    if rel_f.is_nan() || rel_f >= 0.01 {
         warnings.push(format!(
             "focal length poorly determined: sigma fx = {:.1} px ({:.1}%) although the RMS is {rms:.3} px; add views tilted 20-40 degrees in different directions",
             sigma.fx,
             100.0 * rel_f
         ));
     }
-    if !(sigma.cx.max(sigma.cy) < 10.0) {
+    if sigma.cx.is_nan() || sigma.cy.is_nan() || sigma.cx.max(sigma.cy) >= 10.0 {
         warnings.push(format!(
             "principal point poorly determined: sigma cx = {:.1} px, cy = {:.1} px; add views with the board near the image corners",
             sigma.cx, sigma.cy

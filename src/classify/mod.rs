@@ -230,13 +230,11 @@ fn classify_cells(
     }
     // Gather each candidate's cells and points.
     let mut groups: std::collections::BTreeMap<u32, (Vec<usize>, Vec<u32>)> = Default::default();
-    for c in 0..n_cells {
-        if raised[c] == Some(true) {
-            let r = union_find_root(&mut parent, c as u32);
-            let g = groups.entry(r).or_default();
-            g.0.push(c);
-            g.1.extend_from_slice(&cells.members[c]);
-        }
+    for (c, _) in raised.iter().enumerate().filter(|(_, r)| **r == Some(true)) {
+        let r = union_find_root(&mut parent, c as u32);
+        let g = groups.entry(r).or_default();
+        g.0.push(c);
+        g.1.extend_from_slice(&cells.members[c]);
     }
     let mut cell_id = vec![0u16; n_cells];
     let mut regions = Vec::new();

@@ -481,10 +481,13 @@ pub fn classify_regions(
     }
     // Rocks: groups of units, measured.
     let mut groups: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
-    for u in 1..next_unit {
-        if !unit_pts[u].is_empty() {
-            groups.entry(root(&mut parent, u)).or_default().push(u);
-        }
+    for (u, _) in unit_pts
+        .iter()
+        .enumerate()
+        .skip(1)
+        .filter(|(_, p)| !p.is_empty())
+    {
+        groups.entry(root(&mut parent, u)).or_default().push(u);
     }
     let mut rock_of_unit = vec![0u16; next_unit];
     // Each rock's fragment, as point indices (a hugging piece joins it

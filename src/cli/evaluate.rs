@@ -9,7 +9,7 @@ use oresight::recording::{self, Layout};
 use oresight::result::{FrameResult, RockClass};
 use serde::Serialize;
 use std::collections::HashMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(Args, Debug)]
 pub struct EvaluateArgs {
@@ -82,7 +82,7 @@ fn write_json<T: Serialize>(path: &Option<PathBuf>, value: &T) -> Result<()> {
     Ok(())
 }
 
-fn calibration(a: &EvaluateArgs, truth: &PathBuf, est: &PathBuf) -> Result<()> {
+fn calibration(a: &EvaluateArgs, truth: &Path, est: &Path) -> Result<()> {
     let t = oresight::calib::load_calibration(truth)?;
     let e = oresight::calib::load_calibration(est)?;
     let size = t.image_size.or(e.image_size).unwrap_or((2048, 1536));
@@ -247,7 +247,7 @@ fn opt(v: Option<f64>, scale: f64, digits: usize) -> String {
     v.map_or("-".into(), |v| format!("{:.*}", digits, v * scale))
 }
 
-fn scene(a: &EvaluateArgs, rec: &PathBuf, res: Option<&PathBuf>, lab: &PathBuf) -> Result<()> {
+fn scene(a: &EvaluateArgs, rec: &Path, res: Option<&PathBuf>, lab: &Path) -> Result<()> {
     let layout = Layout::new(rec);
     let entries = recording::read_frames_csv(&layout)?;
     let labels_only = res.is_none();

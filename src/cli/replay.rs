@@ -93,7 +93,7 @@ fn execute(
     let opts = PipelineOptions {
         queue_pairs: cfg.pipeline.queue_pairs,
         segment_threads: cfg.pipeline.segment_threads,
-        segmenter: pipeline::Segmenter::from_config(&cfg),
+        segmenter: pipeline::Segmenter::from_config(cfg),
     };
     let summary = pipeline::run(
         source,

@@ -136,7 +136,7 @@ pub fn fit_floor(
             }
         }
         let n = count(&cand);
-        if best.map_or(true, |(_, b)| n > b) {
+        if best.is_none_or(|(_, b)| n > b) {
             best = Some((cand, n));
         }
     }

@@ -56,11 +56,11 @@ pub struct CameraConfig {
     /// is unreliable and does not work on loopback) [1400: any network; use
     /// 8192 or more with jumbo frames, docs/cameras.md].
     pub packet_size: Option<u32>,
-    /// Inter-packet delay (GevSCPD), nanoseconds [0].
+    /// Inter-packet delay (GevSCPD), nanoseconds (default 0).
     pub packet_delay_ns: u64,
     /// Receive socket buffer of the stream, bytes [16 MiB].
     pub socket_buffer_bytes: Option<u32>,
-    /// Stream buffers queued for Aravis [8].
+    /// Stream buffers queued for Aravis (default 8).
     pub buffers: Option<u32>,
     /// Helios2 only: Scan3dOperatingMode, e.g. "Distance6000mmSingleFreq";
     /// unset leaves the camera's own.

@@ -121,11 +121,14 @@ pub struct FakeCamera {
 // GvFakeCamera (and its thread) is gone.
 unsafe impl Send for FakeCamera {}
 
+/// Per frame: its id and its image bytes (one buffer per part).
+type FrameBytes = Vec<(u32, Vec<Vec<u8>>)>;
+
 /// Frame bytes of a recording for one camera kind.
 fn load_frames(
     kind: FakeKind,
     root: &Path,
-) -> Result<(RecordingMeta, Vec<(u32, Vec<Vec<u8>>)>), FakeCameraError> {
+) -> Result<(RecordingMeta, FrameBytes), FakeCameraError> {
     let layout = Layout::new(root);
     let meta = recording::read_meta(&layout)?;
     let entries = recording::read_frames_csv(&layout)?;

@@ -431,7 +431,7 @@ pub fn detect(g: &[f32], w: usize, h: usize, p: &EdgeParams) -> EdgeMap {
         if y == 0 || y + 1 >= h {
             return; // the window has no neighbour row: no ridge on the rim
         }
-        for x in 1..w.saturating_sub(1) {
+        for (x, is_ridge) in out.iter_mut().enumerate().take(w.saturating_sub(1)).skip(1) {
             let i = y * w + x;
             let m = mag[i];
             if m <= 1e-6 {
@@ -462,7 +462,7 @@ pub fn detect(g: &[f32], w: usize, h: usize, p: &EdgeParams) -> EdgeMap {
             };
             // Strict on one side: of two equal neighbours across a sharp
             // step, exactly one is kept.
-            out[x] = m > ahead && m >= behind;
+            *is_ridge = m > ahead && m >= behind;
         }
     });
     // 0 = not an edge candidate, 1 = weak (low curve), 2 = strong.

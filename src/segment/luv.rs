@@ -153,11 +153,7 @@ mod tests {
                 for b in (0..=255).step_by(15) {
                     let back = luv_to_rgb(rgb_to_luv([r as u8, g as u8, b as u8]));
                     for (x, y) in back.iter().zip([r, g, b]) {
-                        assert!(
-                            (*x as i32 - y as i32).abs() <= 1,
-                            "{:?} -> {back:?}",
-                            [r, g, b]
-                        );
+                        assert!((*x as i32 - y).abs() <= 1, "{:?} -> {back:?}", [r, g, b]);
                     }
                 }
             }

@@ -605,7 +605,7 @@ pub(crate) fn upsample<T: Copy + Send + Sync>(
         // runtime block size.
         small[(y / block) * sw..][..sw]
             .iter()
-            .flat_map(move |&v| std::iter::repeat(v).take(block))
+            .flat_map(move |&v| std::iter::repeat_n(v, block))
             .take(w)
     })
 }
@@ -714,7 +714,7 @@ mod tests {
     #[test]
     #[should_panic(expected = "row 1 has 2 of 3 values")]
     fn a_short_row_is_an_error_not_uninitialised_memory() {
-        par_rows(3, 2, |y| std::iter::repeat(7u8).take(3 - y));
+        par_rows(3, 2, |y| std::iter::repeat_n(7u8, 3 - y));
     }
 
     #[test]

@@ -532,8 +532,8 @@ impl MergeGraph {
             if r != i && self.area[i as usize] > 0 {
                 let (a, s) = (self.area[i as usize], self.sum[i as usize]);
                 self.area[r as usize] += a;
-                for k in 0..3 {
-                    self.sum[r as usize][k] += s[k];
+                for (t, v) in self.sum[r as usize].iter_mut().zip(s) {
+                    *t += v;
                 }
                 self.area[i as usize] = 0;
                 self.sum[i as usize] = [0.0; 3];

@@ -236,7 +236,7 @@ pub fn render_tof(
         .for_each(|(v, row)| {
             let mut rng =
                 ChaCha8Rng::seed_from_u64(seed ^ 0x70F ^ (v as u64).wrapping_mul(0x2545_F491));
-            for u in 0..w as usize {
+            for (u, px) in row.iter_mut().enumerate() {
                 let ray = |du: f64, dv: f64| {
                     Vector3::new(
                         (u as f64 + du - rig.tof_cx) / rig.tof_fx,
@@ -251,7 +251,7 @@ pub fn render_tof(
                 if rng.gen_range(0.0..1.0) < look.dust.tof_specks() {
                     let r = rng.gen_range(0.5..3.0);
                     let q = centre * r * 1000.0;
-                    row[u] = [
+                    *px = [
                         scale.encode_mm(0, q.x as f32),
                         scale.encode_mm(1, q.y as f32),
                         scale.encode_mm(2, q.z as f32),
@@ -260,7 +260,7 @@ pub fn render_tof(
                     continue;
                 }
                 let Some(hit) = world.hit(origin, rot * centre, pixel_rad) else {
-                    row[u] = invalid;
+                    *px = invalid;
                     continue;
                 };
                 let p = hit.p;
@@ -282,12 +282,12 @@ pub fn render_tof(
                 let ir = (hit.albedo[0] + hit.albedo[1] + hit.albedo[2]) as f64 / 3.0;
                 let strength = ir * cos_i * 25.0 / (range * range);
                 if strength < 0.04 || rng.gen_range(0.0..1.0) < 0.002 + look.dust.tof_dropouts() {
-                    row[u] = invalid;
+                    *px = invalid;
                     continue;
                 }
                 range += normal(&mut rng) * (0.001 + 0.0008 * range) * hit.range_noise;
                 let q = centre * range * 1000.0;
-                row[u] = [
+                *px = [
                     scale.encode_mm(0, q.x as f32),
                     scale.encode_mm(1, q.y as f32),
                     scale.encode_mm(2, q.z as f32),

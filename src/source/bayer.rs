@@ -80,10 +80,8 @@ fn site(src: &[u8], w: usize, h: usize, x: usize, y: usize) -> [u8; 3] {
     std::array::from_fn(|c| {
         if c == own {
             src[y * w + x]
-        } else if n[c] > 0 {
-            ((sum[c] + n[c] / 2) / n[c]) as u8
         } else {
-            0
+            (sum[c] + n[c] / 2).checked_div(n[c]).unwrap_or(0) as u8
         }
     })
 }

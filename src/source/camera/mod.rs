@@ -469,7 +469,7 @@ pub fn decode_rgb(
 
 /// Coord3D_ABCY16 pixels from the Helios2's bytes (16-bit little-endian).
 pub fn decode_abcy16(data: &[u8]) -> Option<Vec<Abcy>> {
-    if data.len() % 8 != 0 {
+    if !data.len().is_multiple_of(8) {
         return None;
     }
     Some(

@@ -81,7 +81,7 @@ impl<R, T> Pairer<R, T> {
             }
             // Decide only once a ToF frame at or after this RGB frame has
             // come: no later ToF frame can be nearer then.
-            if !self.tof.back().is_some_and(|t| t.ts_ns >= r_ts) {
+            if self.tof.back().is_none_or(|t| t.ts_ns < r_ts) {
                 if self.rgb.len() > self.max_pending {
                     self.rgb.pop_front();
                     self.unmatched_rgb += 1;
