@@ -33,3 +33,4 @@ pub mod source;
 pub mod systemd;
 pub mod telemetry;
 pub mod textfile;
+pub mod union_find;

@@ -114,22 +114,13 @@ struct Run {
     x1: u32,
 }
 
-fn find(parent: &mut [u32], mut i: u32) -> u32 {
-    while parent[i as usize] != i {
-        let p = parent[i as usize];
-        parent[i as usize] = parent[p as usize];
-        i = p;
-    }
-    i
-}
-
 /// Runs of pixels below `t` (8-connected components), and the components
 /// that pass the shape filters.
 fn components_at(img: &GrayImage, t: u8, p: &BlobParams) -> Vec<Component> {
     let (w, h) = img.dimensions();
     let raw = img.as_raw();
     let mut runs: Vec<Run> = Vec::new();
-    let mut parent: Vec<u32> = Vec::new();
+    let mut sets = crate::union_find::UnionFind::default();
     let mut prev = 0..0;
     for y in 0..h {
         let row = &raw[(y * w) as usize..((y + 1) * w) as usize];
@@ -146,7 +137,7 @@ fn components_at(img: &GrayImage, t: u8, p: &BlobParams) -> Vec<Component> {
                     x0: x0 as u32,
                     x1: (x - 1) as u32,
                 });
-                parent.push((runs.len() - 1) as u32);
+                sets.push();
             } else {
                 x += 1;
             }
@@ -160,10 +151,7 @@ fn components_at(img: &GrayImage, t: u8, p: &BlobParams) -> Vec<Component> {
             }
             let mut m = k;
             while m < prev.end && runs[m].x0 <= b1 + 1 {
-                let (ra, rb) = (find(&mut parent, m as u32), find(&mut parent, r as u32));
-                if ra != rb {
-                    parent[ra.max(rb) as usize] = ra.min(rb);
-                }
+                sets.union(m as u32, r as u32);
                 m += 1;
             }
         }
@@ -172,7 +160,7 @@ fn components_at(img: &GrayImage, t: u8, p: &BlobParams) -> Vec<Component> {
     let mut moments: Vec<Moments> = vec![Moments::default(); runs.len()];
     let mut roots = vec![0u32; runs.len()];
     for (i, r) in runs.iter().enumerate() {
-        let root = find(&mut parent, i as u32);
+        let root = sets.find(i as u32);
         roots[i] = root;
         let m = &mut moments[root as usize];
         m.add_run(r.y as f64, r.x0 as f64, r.x1 as f64);

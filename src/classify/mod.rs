@@ -126,14 +126,6 @@ impl Cells {
     }
 }
 
-fn union_find_root(parent: &mut [u32], mut i: u32) -> u32 {
-    while parent[i as usize] != i {
-        parent[i as usize] = parent[parent[i as usize] as usize];
-        i = parent[i as usize];
-    }
-    i
-}
-
 /// Rocks of one frame: from image regions when the segmentation carries
 /// the edge stage's features (`regions::classify_regions`, the method), else
 /// from raised cells (the whole-frame stand-in's rule, above).
@@ -206,7 +198,7 @@ fn classify_cells(
         let y = ((c / cells.gw) as u32 * cells.g + cells.g / 2).min(h - 1);
         seg.label(x, y)
     };
-    let mut parent: Vec<u32> = (0..n_cells as u32).collect();
+    let mut sets = crate::union_find::UnionFind::new(n_cells);
     for c in 0..n_cells {
         if raised[c] != Some(true) {
             continue;
@@ -218,20 +210,14 @@ fn classify_cells(
             }
             let nc = ny * cells.gw + nx;
             if raised[nc] == Some(true) && seg_of_cell(nc) == seg_of_cell(c) {
-                let (a, b) = (
-                    union_find_root(&mut parent, c as u32),
-                    union_find_root(&mut parent, nc as u32),
-                );
-                if a != b {
-                    parent[a.max(b) as usize] = a.min(b);
-                }
+                sets.union(c as u32, nc as u32);
             }
         }
     }
     // Gather each candidate's cells and points.
     let mut groups: std::collections::BTreeMap<u32, (Vec<usize>, Vec<u32>)> = Default::default();
     for (c, _) in raised.iter().enumerate().filter(|(_, r)| **r == Some(true)) {
-        let r = union_find_root(&mut parent, c as u32);
+        let r = sets.find(c as u32);
         let g = groups.entry(r).or_default();
         g.0.push(c);
         g.1.extend_from_slice(&cells.members[c]);

@@ -43,6 +43,7 @@ use crate::cloud::{Plane, ProjectedCloud};
 use crate::result::RegionResult;
 use crate::segment::merge::edge_lengths_by;
 use crate::segment::{EdgeEvidence, Segmentation};
+use crate::union_find::UnionFind;
 use nalgebra::Point3;
 use rayon::prelude::*;
 use std::collections::{BTreeMap, BinaryHeap};
@@ -102,14 +103,6 @@ impl Buckets {
     fn get(&self, k: usize) -> &[u32] {
         &self.items[self.start[k] as usize..self.start[k + 1] as usize]
     }
-}
-
-fn root(p: &mut [usize], mut i: usize) -> usize {
-    while p[i] != i {
-        p[i] = p[p[i]];
-        i = p[i];
-    }
-    i
 }
 
 /// Unlabelled pixels inside rock `id`'s box that the rock encloses: not
@@ -452,14 +445,11 @@ pub fn classify_regions(
             }
         }
     }
-    let mut parent: Vec<usize> = (0..next_unit).collect();
+    let mut units = UnionFind::new(next_unit);
     for ((a, b), (mut step, mut rise)) in meets {
         let crease = !rise.is_empty() && median(&mut rise) > MIN_CREASE_M;
         if median(&mut step) < MAX_STEP_M && !crease {
-            let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
-            if ra != rb {
-                parent[ra.max(rb)] = ra.min(rb);
-            }
+            units.union(a as u32, b as u32);
         }
     }
     // Each unit's points: a region's own, or its cells' points inside it.
@@ -487,7 +477,10 @@ pub fn classify_regions(
         .skip(1)
         .filter(|(_, p)| !p.is_empty())
     {
-        groups.entry(root(&mut parent, u)).or_default().push(u);
+        groups
+            .entry(units.find(u as u32) as usize)
+            .or_default()
+            .push(u);
     }
     let mut rock_of_unit = vec![0u16; next_unit];
     // Each rock's fragment, as point indices (a hugging piece joins it
@@ -811,7 +804,7 @@ fn split_at_saddles(cells: &[usize], height: &[Option<f64>], cw: usize, ch: usiz
         .collect();
     order.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
     // Union-find over cells; a root carries its top's height and size.
-    let mut parent: Vec<usize> = (0..cells.len()).collect();
+    let mut basin = UnionFind::new(cells.len());
     let mut top = vec![0.0f64; cells.len()];
     let mut size = vec![0u32; cells.len()];
     let mut done = vec![false; cells.len()];
@@ -822,7 +815,7 @@ fn split_at_saddles(cells: &[usize], height: &[Option<f64>], cw: usize, ch: usiz
         for j in neighbours8(cells[k], cw, ch) {
             if let Some(j) = in_group(j) {
                 if done[j] {
-                    let r = root(&mut parent, j);
+                    let r = basin.find(j as u32) as usize;
                     if !around[..count].contains(&r) {
                         around[count] = r;
                         count += 1;
@@ -847,11 +840,11 @@ fn split_at_saddles(cells: &[usize], height: &[Option<f64>], cw: usize, ch: usiz
                 && size[r] >= SADDLE_MIN_CELLS
                 && size[main] >= SADDLE_MIN_CELLS;
             if !apart {
-                parent[r] = main;
+                basin.attach(r as u32, main as u32);
                 size[main] += size[r];
             }
         }
-        parent[k] = main;
+        basin.attach(k as u32, main as u32);
         size[main] += 1;
     }
     // Basins numbered by their first cell in `cells` order.
@@ -862,7 +855,7 @@ fn split_at_saddles(cells: &[usize], height: &[Option<f64>], cw: usize, ch: usiz
             if !done[k] {
                 return u32::MAX;
             }
-            let r = root(&mut parent, k);
+            let r = basin.find(k as u32) as usize;
             if number[r] == u32::MAX {
                 number[r] = basins;
                 basins += 1;

@@ -167,14 +167,7 @@ pub fn merge_weak_boundaries(
     t_c: f64,
 ) -> (u32, RegionMap) {
     let n = map.stats.len();
-    let mut parent: Vec<usize> = (0..n).collect();
-    fn find(p: &mut [usize], mut i: usize) -> usize {
-        while p[i] != i {
-            p[i] = p[p[i]];
-            i = p[i];
-        }
-        i
-    }
+    let mut sets = crate::union_find::UnionFind::new(n);
     // The boundaries of the current regions: (a, b, n_w, n_e) with a < b.
     // Each round contracts the list to the merged regions' roots, summing
     // the counts of boundaries that became one, so later rounds walk only
@@ -193,7 +186,10 @@ pub fn merge_weak_boundaries(
         .collect();
     loop {
         for e in current.iter_mut() {
-            let (a, b) = (find(&mut parent, e.0), find(&mut parent, e.1));
+            let (a, b) = (
+                sets.find(e.0 as u32) as usize,
+                sets.find(e.1 as u32) as usize,
+            );
             (e.0, e.1) = (a.min(b), a.max(b));
         }
         current.retain(|e| e.0 != e.1);
@@ -224,11 +220,11 @@ pub fn merge_weak_boundaries(
                 taken[a] = true;
                 taken[b] = true;
                 // The smaller index stays the root: ids keep raster order.
-                parent[b.max(a)] = a.min(b);
+                sets.union(a as u32, b as u32);
             }
         }
     }
-    let roots: Vec<usize> = (0..n).map(|i| find(&mut parent, i)).collect();
+    let roots: Vec<usize> = (0..n).map(|i| sets.find(i as u32) as usize).collect();
     let mut new_id = vec![0u32; n];
     let mut next = 0u32;
     for i in 0..n {

@@ -16,6 +16,7 @@
 //! per-region statistics the edge-merging stage consumes.
 
 use super::luv::Luv;
+use crate::union_find::UnionFind;
 use rayon::prelude::*;
 
 /// Statistics of one region (label = index + 1).
@@ -50,30 +51,6 @@ pub struct RegionMap {
 pub(crate) fn weighted_dist2(a: &Luv, b: &Luv) -> f32 {
     let wl = if a[0] > 80.0 { 4.0 } else { 1.0 };
     wl * (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)
-}
-
-struct UnionFind(Vec<u32>);
-
-impl UnionFind {
-    fn new(n: usize) -> Self {
-        UnionFind((0..n as u32).collect())
-    }
-    fn find(&mut self, mut i: u32) -> u32 {
-        while self.0[i as usize] != i {
-            let p = self.0[self.0[i as usize] as usize];
-            self.0[i as usize] = p;
-            i = p;
-        }
-        i
-    }
-    fn union(&mut self, a: u32, b: u32) -> bool {
-        let (ra, rb) = (self.find(a), self.find(b));
-        if ra == rb {
-            return false;
-        }
-        self.0[ra.max(rb) as usize] = ra.min(rb);
-        true
-    }
 }
 
 /// Per-channel tolerance under which two filtered pixels share a mode.
@@ -151,12 +128,12 @@ pub fn fuse(modes: &[Luv], w: usize, h: usize) -> (Vec<u32>, u32) {
     // a region's root is the label of its first pixel. Pixels copy labels,
     // so finds are needed only where two labels meet, not at every pixel.
     let mut labels = vec![0u32; w * h];
-    let parents: Vec<Vec<u32>> = labels
+    let parents: Vec<UnionFind> = labels
         .par_chunks_mut(strip * w)
         .enumerate()
         .map(|(k, out)| {
             let m = &modes[k * strip * w..][..out.len()];
-            let mut parent = vec![0u32];
+            let mut sets = UnionFind::new(1);
             for y in 0..out.len() / w {
                 for x in 0..w {
                     let i = y * w + x;
@@ -174,19 +151,18 @@ pub fn fuse(modes: &[Luv], w: usize, h: usize) -> (Vec<u32>, u32) {
                                 label = if label == 0 {
                                     other
                                 } else {
-                                    join(&mut parent, label, other)
+                                    sets.union(label, other)
                                 };
                             }
                         }
                     }
                     if label == 0 {
-                        label = parent.len() as u32;
-                        parent.push(label);
+                        label = sets.push();
                     }
                     out[i] = label;
                 }
             }
-            parent
+            sets
         })
         .collect();
     // Pass 2: the strips' labels in one numbering, joined across the strip
@@ -200,10 +176,11 @@ pub fn fuse(modes: &[Luv], w: usize, h: usize) -> (Vec<u32>, u32) {
             Some(at)
         })
         .collect();
-    let mut parent = vec![0u32];
+    let mut joined = vec![0u32];
     for (p, &o) in parents.iter().zip(&offsets) {
-        parent.extend(p[1..].iter().map(|&q| q + o));
+        joined.extend(p.parents()[1..].iter().map(|&q| q + o));
     }
+    let mut sets = UnionFind::from_parents(joined);
     for k in 1..parents.len() {
         let y = k * strip;
         for x in 0..w {
@@ -211,13 +188,14 @@ pub fn fuse(modes: &[Luv], w: usize, h: usize) -> (Vec<u32>, u32) {
             for j in above(i, x, w) {
                 if same(&modes[i], &modes[j]) {
                     let (a, b) = (labels[i] + offsets[k], labels[j] + offsets[k - 1]);
-                    join(&mut parent, a, b);
+                    sets.union(a, b);
                 }
             }
         }
     }
     // Pass 3: roots numbered in label order, which is the raster order of
     // the regions' first pixels (parent[l] <= l, so one pass suffices).
+    let parent = sets.parents();
     let mut number = vec![0u32; parent.len()];
     let mut next = 0u32;
     for l in 1..parent.len() {
@@ -244,25 +222,6 @@ pub fn fuse(modes: &[Luv], w: usize, h: usize) -> (Vec<u32>, u32) {
 /// wide, not the first row).
 fn above(i: usize, x: usize, w: usize) -> std::ops::Range<usize> {
     i - w - x.min(1)..i - w + 1 + (x + 1 < w) as usize
-}
-
-/// The root of label `l` (roots are the smallest label of their set),
-/// halving the path on the way.
-fn root(parent: &mut [u32], mut l: u32) -> u32 {
-    while parent[l as usize] != l {
-        let up = parent[parent[l as usize] as usize];
-        parent[l as usize] = up;
-        l = up;
-    }
-    l
-}
-
-/// Joins the sets of labels `a` and `b`; returns the joined set's root.
-fn join(parent: &mut [u32], a: u32, b: u32) -> u32 {
-    let (ra, rb) = (root(parent, a), root(parent, b));
-    let r = ra.min(rb);
-    parent[ra.max(rb) as usize] = r;
-    r
 }
 
 /// Rows per work item of the parallel image passes.
@@ -573,7 +532,7 @@ impl MergeGraph {
             let mut merged = false;
             for (a, b, ma, mb) in means {
                 if self.rules.close(&ma, &mb, hr) {
-                    merged |= self.uf.union(a, b);
+                    merged |= self.uf.join(a, b);
                 }
             }
             if merged {
@@ -606,7 +565,7 @@ impl MergeGraph {
             // Small regions in id order, each into its closest neighbour.
             for (small, &(_, other)) in best.iter().enumerate() {
                 if other != u32::MAX {
-                    merged |= self.uf.union(small as u32, other);
+                    merged |= self.uf.join(small as u32, other);
                 }
             }
             if !merged {
