@@ -32,10 +32,12 @@ impl UnionFind {
         id
     }
 
+    /// How many ids there are.
     pub fn len(&self) -> usize {
         self.parent.len()
     }
 
+    /// Whether there are no ids at all.
     pub fn is_empty(&self) -> bool {
         self.parent.is_empty()
     }

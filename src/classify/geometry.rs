@@ -12,7 +12,7 @@
 //! of that vertical; its normal is the fragment's local plane there.
 
 use crate::cloud::Plane;
-use nalgebra::{Matrix2, Matrix3, Point3, SymmetricEigen, Vector2, Vector3};
+use nalgebra::{Matrix2, Point3, SymmetricEigen, Vector2, Vector3};
 
 pub const COLUMN_M: f64 = 0.02;
 pub const CRACK_RADIUS_M: f64 = 0.04;
@@ -233,24 +233,7 @@ impl Fragment {
 }
 
 fn local_normal(pts: &[Vector3<f64>]) -> Option<Vector3<f64>> {
-    if pts.len() < 3 {
-        return None;
-    }
-    let mean = pts.iter().fold(Vector3::zeros(), |a, p| a + p) / pts.len() as f64;
-    let cov = pts.iter().fold(Matrix3::zeros(), |a, p| {
-        let d = p - mean;
-        a + d * d.transpose()
-    });
-    let eig = SymmetricEigen::new(cov);
-    let (i, _) = eig
-        .eigenvalues
-        .iter()
-        .enumerate()
-        .fold(
-            (0, f64::INFINITY),
-            |b, (i, &v)| if v < b.1 { (i, v) } else { b },
-        );
-    Some(eig.eigenvectors.column(i).into_owned())
+    crate::cloud::floor::smallest_axis(pts.iter().copied()).map(|(n, _)| n)
 }
 
 #[cfg(test)]

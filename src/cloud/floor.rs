@@ -73,14 +73,21 @@ pub enum FloorError {
     NoSupport { needed: usize, total: usize },
 }
 
-/// Least-squares plane through points (smallest principal axis).
-pub fn fit_lsq(points: &[Point3<f64>]) -> Result<FloorFit, FloorError> {
-    if points.len() < 3 {
-        return Err(FloorError::TooFewPoints(points.len()));
+/// The one least-squares plane fit: the mean of the points and the
+/// smallest principal axis of their scatter (the plane's normal, either
+/// sign); `None` for fewer than 3 points. The iterator is walked twice.
+pub fn smallest_axis(
+    points: impl Iterator<Item = Vector3<f64>> + Clone,
+) -> Option<(Vector3<f64>, Vector3<f64>)> {
+    let (sum, n) = points
+        .clone()
+        .fold((Vector3::zeros(), 0usize), |(a, n), p| (a + p, n + 1));
+    if n < 3 {
+        return None;
     }
-    let mean = points.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / points.len() as f64;
-    let cov = points.iter().fold(Matrix3::zeros(), |a, p| {
-        let d = p.coords - mean;
+    let mean = sum / n as f64;
+    let cov = points.fold(Matrix3::zeros(), |a, p| {
+        let d = p - mean;
         a + d * d.transpose()
     });
     let eig = SymmetricEigen::new(cov);
@@ -92,7 +99,14 @@ pub fn fit_lsq(points: &[Point3<f64>]) -> Result<FloorFit, FloorError> {
             (0, f64::INFINITY),
             |b, (i, &v)| if v < b.1 { (i, v) } else { b },
         );
-    let n: Vector3<f64> = eig.eigenvectors.column(i).into_owned();
+    Some((eig.eigenvectors.column(i).into_owned(), mean))
+}
+
+/// Least-squares plane through points (smallest principal axis).
+pub fn fit_lsq(points: &[Point3<f64>]) -> Result<FloorFit, FloorError> {
+    let Some((n, mean)) = smallest_axis(points.iter().map(|p| p.coords)) else {
+        return Err(FloorError::TooFewPoints(points.len()));
+    };
     let plane = Plane::facing_origin(n, -n.dot(&mean));
     let rms =
         (points.iter().map(|p| plane.height(p).powi(2)).sum::<f64>() / points.len() as f64).sqrt();
