@@ -184,6 +184,13 @@ pub struct TruthFrame {
     pub board_pose: Option<TruthBoardPose>,
 }
 
+/// The file name of frame `index` with extension `ext`, `NNNNNN.ext`: the
+/// one spelling for a recording's frames and for the label, edge and
+/// overlay directories written beside them (specs: `DIR/NNNNNN.png`).
+pub fn frame_file(index: u64, ext: &str) -> String {
+    format!("{index:06}.{ext}")
+}
+
 /// Paths inside a recording directory.
 #[derive(Clone, Debug)]
 pub struct Layout {
@@ -201,16 +208,16 @@ impl Layout {
         self.root.join("frames.csv")
     }
     pub fn rgb(&self, index: u64) -> PathBuf {
-        self.root.join("rgb").join(format!("{index:06}.png"))
+        self.root.join("rgb").join(frame_file(index, "png"))
     }
     pub fn tof(&self, index: u64) -> PathBuf {
-        self.root.join("tof").join(format!("{index:06}.png"))
+        self.root.join("tof").join(frame_file(index, "png"))
     }
     pub fn truth_labels(&self, index: u64) -> PathBuf {
-        self.root.join("truth").join(format!("{index:06}.png"))
+        self.root.join("truth").join(frame_file(index, "png"))
     }
     pub fn truth_instances(&self, index: u64) -> PathBuf {
-        self.root.join("truth").join(format!("{index:06}.toml"))
+        self.root.join("truth").join(frame_file(index, "toml"))
     }
     pub fn truth_calibration(&self) -> PathBuf {
         self.root.join("truth").join("calibration.toml")

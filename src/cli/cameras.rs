@@ -3,12 +3,10 @@
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use oresight::config::{Config, SourceKind};
 use oresight::record::PairRecorder;
 use oresight::source::camera::device;
 use oresight::source::{CameraSource, Source, SourceError, Stop};
-use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -117,20 +115,7 @@ pub fn record(a: &RecordArgs) -> Result<()> {
     }
     let stop = Stop::from_flag(super::replay::stop_on_signal());
     let mut source = CameraSource::start(&cfg.source);
-    let bar = if std::io::stderr().is_terminal() {
-        let b = a
-            .frames
-            .map_or_else(ProgressBar::new_spinner, ProgressBar::new);
-        b.set_style(
-            ProgressStyle::with_template(
-                "{spinner} [{elapsed_precise}] {bar:40} {pos} pairs {msg}",
-            )
-            .expect("template"),
-        );
-        b
-    } else {
-        ProgressBar::hidden()
-    };
+    let bar = super::progress::bar(a.frames, "recording", "pairs");
     let mut started: Option<Instant> = None;
     let deadline = a.seconds.map(Duration::from_secs_f64);
     while !stop.is_set() {

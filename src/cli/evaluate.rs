@@ -324,7 +324,7 @@ fn scene(a: &EvaluateArgs, rec: &Path, res: Option<&PathBuf>, lab: &Path) -> Res
         let tf = recording::read_truth(&layout, e.index)?;
         // The labels to score, read once. One that cannot be read, or is
         // not the truth's size, is named and scored as finding nothing.
-        let lab_path = lab.join(format!("{:06}.png", e.index));
+        let lab_path = lab.join(recording::frame_file(e.index, "png"));
         let pred_img = match recording::read_label_png(&lab_path) {
             Ok(p) if p.dimensions() == truth_img.dimensions() => Some(p),
             Ok(p) => {
@@ -405,7 +405,7 @@ fn scene(a: &EvaluateArgs, rec: &Path, res: Option<&PathBuf>, lab: &Path) -> Res
                 if let (Some(dir), Some(pic)) = (&a.visibility_out, picture) {
                     std::fs::create_dir_all(dir)
                         .with_context(|| format!("cannot create {}", dir.display()))?;
-                    let path = dir.join(format!("{:06}.png", e.index));
+                    let path = dir.join(recording::frame_file(e.index, "png"));
                     pic.save(&path)
                         .with_context(|| format!("cannot write {}", path.display()))?;
                 }

@@ -6,13 +6,11 @@
 use super::{load_config, CommonArgs};
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use nalgebra::Point3;
 use oresight::cloud::floor::{fit_floor_frames, fit_lsq, FloorFit};
 use oresight::config::FloorMode;
 use oresight::pipeline::FloorSource;
 use oresight::source::replay::ReplaySource;
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
 #[derive(Args, Debug)]
@@ -32,15 +30,7 @@ pub fn fit_floor(a: &FitFloorArgs) -> Result<()> {
     let calibration = analyser.calibration;
     let src = ReplaySource::open(&a.recording, false, false)?;
     let entries = src.entries().to_vec();
-    let bar = if std::io::stderr().is_terminal() {
-        ProgressBar::new(entries.len() as u64)
-    } else {
-        ProgressBar::hidden()
-    };
-    bar.set_style(
-        ProgressStyle::with_template("fitting {bar:40} {pos}/{len} frames [{elapsed_precise}]")
-            .expect("template"),
-    );
+    let bar = super::progress::bar(Some(entries.len() as u64), "fitting", "frames");
     let mut clouds: Vec<Vec<Point3<f64>>> = Vec::new();
     let mut per_mark_fits: Vec<FloorFit> = Vec::new();
     for e in &entries {

@@ -6,6 +6,7 @@ mod evaluate;
 mod fake_camera;
 mod fit_floor;
 pub mod logging;
+mod progress;
 mod replay;
 mod segment;
 mod signals;

@@ -4,13 +4,12 @@
 use super::CommonArgs;
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use oresight::config::{Config, SourceKind};
 use oresight::daemon;
 use oresight::pipeline::{self, Analyser, PipelineOptions};
 use oresight::publish::{JsonLines, LabelDir, OverlayDir, Sink};
 use oresight::source::{ReplaySource, Source};
-use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
@@ -112,17 +111,7 @@ fn execute(
 
 /// A progress bar on a terminal, nothing otherwise (logs stay clean).
 fn progress_bar(expected: Option<u64>) -> ProgressBar {
-    if !std::io::stderr().is_terminal() {
-        return ProgressBar::hidden();
-    }
-    let bar = expected.map_or_else(ProgressBar::new_spinner, ProgressBar::new);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} frames {msg}",
-        )
-        .expect("template"),
-    );
-    bar
+    super::progress::bar(expected, "replaying", "frames")
 }
 
 /// Prints the summary; an error when results were lost or nothing could be read.

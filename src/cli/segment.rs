@@ -178,17 +178,20 @@ fn segment_recording(a: &SegmentArgs, params: &MeanShiftParams, merge: &MergePar
             before,
             t.elapsed().as_secs_f64()
         );
-        save_labels(&out.join(format!("{:06}.png", e.index)), seg)?;
+        save_labels(
+            &out.join(oresight::recording::frame_file(e.index, "png")),
+            seg,
+        )?;
         if let (Some(d), Some(edges)) = (&a.edges_out, edges_of(&segmented)) {
             save_edges(
-                &d.join(format!("{:06}.png", e.index)),
+                &d.join(oresight::recording::frame_file(e.index, "png")),
                 edges,
                 seg.width,
                 seg.height,
             )?;
         }
         if let Some(d) = &a.overlay_out {
-            let p = d.join(format!("{:06}.png", e.index));
+            let p = d.join(oresight::recording::frame_file(e.index, "png"));
             boundaries(&pair.rgb.image, &seg.labels)
                 .save(&p)
                 .with_context(|| format!("cannot write {}", p.display()))?;

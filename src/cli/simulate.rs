@@ -2,13 +2,12 @@
 
 use anyhow::{bail, Result};
 use clap::{Args, Subcommand, ValueEnum};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use oresight::record::RecordingWriter;
 use oresight::recording::{BoardMeta, FrameEntry, RgbPixelFormat, TruthBoardPose, TruthFrame};
 use oresight::sim::board::{Board, BoardKind};
 use oresight::sim::render::Dust;
 use oresight::sim::{self, Rig, SceneParams};
-use std::io::IsTerminal;
 use std::path::PathBuf;
 
 #[derive(Subcommand, Debug)]
@@ -135,18 +134,7 @@ fn pixel_format(p: PixelFormat) -> RgbPixelFormat {
 }
 
 fn progress(len: u64, what: &str) -> ProgressBar {
-    let bar = if std::io::stderr().is_terminal() {
-        ProgressBar::new(len)
-    } else {
-        ProgressBar::hidden()
-    };
-    bar.set_style(
-        ProgressStyle::with_template(&format!(
-            "rendering {{bar:40}} {{pos}}/{{len}} {what} [{{elapsed_precise}}]"
-        ))
-        .expect("template"),
-    );
-    bar
+    super::progress::bar(Some(len), "rendering", what)
 }
 
 const T0_NS: u64 = 1_765_540_000_000_000_000;

@@ -191,7 +191,9 @@ impl Sink for LabelDir {
         let img: ImageBuffer<Luma<u16>, Vec<u16>> =
             ImageBuffer::from_raw(frame.width, frame.height, frame.labels.full())
                 .ok_or_else(|| err(self, "label buffer does not match the image size"))?;
-        let path = self.dir.join(format!("{:06}.png", frame.result.frame));
+        let path = self
+            .dir
+            .join(crate::recording::frame_file(frame.result.frame, "png"));
         save_whole(&path, |p| img.save(p)).map_err(|e| err(self, e))
     }
 }

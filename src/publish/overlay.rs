@@ -126,7 +126,9 @@ impl Sink for OverlayDir {
         };
         let rgb = &pair.rgb.image;
         let img = draw(rgb, frame, &self.intrinsics, 2);
-        let path = self.dir.join(format!("{:06}.jpg", frame.result.frame));
+        let path = self
+            .dir
+            .join(crate::recording::frame_file(frame.result.frame, "jpg"));
         super::save_whole(&path, |p| img.save(p)).map_err(|msg| PublishError {
             sink: self.name(),
             msg,
