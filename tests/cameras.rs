@@ -94,7 +94,9 @@ fn png_bytes(path: &Path) -> Vec<u8> {
 
 /// For each frame of `rec`, the index of the source frame with the same
 /// pixels in rgb/ and in tof/ (panics if a frame matches none).
-fn source_frames_of(rec: &Path) -> Vec<usize> {
+/// Which served frame each recorded pair holds, RGB and ToF: every
+/// recorded frame must be one the fake cameras served, whole.
+fn served_frames_of(rec: &Path) -> Vec<(usize, usize)> {
     let src = recording();
     let n_src = std::fs::read_dir(src.join("rgb")).unwrap().count();
     let src_rgb: Vec<Vec<u8>> = (0..n_src)
@@ -116,7 +118,19 @@ fn source_frames_of(rec: &Path) -> Vec<usize> {
                 .iter()
                 .position(|s| *s == tof)
                 .unwrap_or_else(|| panic!("recorded tof {i} is none of the served frames"));
-            let csv = std::fs::read_to_string(rec.join("frames.csv")).unwrap();
+            (k, kt)
+        })
+        .collect()
+}
+
+/// `served_frames_of`, and each pair holds the RGB and ToF frames the
+/// fakes served together: the served frame index of each pair.
+fn source_frames_of(rec: &Path) -> Vec<usize> {
+    let csv = std::fs::read_to_string(rec.join("frames.csv")).unwrap();
+    served_frames_of(rec)
+        .into_iter()
+        .enumerate()
+        .map(|(i, (k, kt))| {
             assert_eq!(
                 k, kt,
                 "pair {i}: RGB frame {k} paired with ToF frame {kt}; frames.csv:\n{csv}"
@@ -495,7 +509,11 @@ fn packet_loss_is_counted_and_streaming_goes_on() {
             "0.2% packet loss went uncounted: {line}"
         );
         // What was recorded is whole: damaged frames were not passed on.
-        source_frames_of(&rec);
+        // (Not which partner each got: pairing by host arrival time, a frame
+        // that waited for resent packets can arrive beside the other
+        // camera's next frame. PTP timestamps pair it right; the pairing
+        // itself is tested without loss.)
+        assert!(!served_frames_of(&rec).is_empty());
     });
 }
 
