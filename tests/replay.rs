@@ -1248,16 +1248,16 @@ fn the_version_names_the_commit_and_every_result_carries_it() {
     let out = oresight(&["--version"]);
     assert!(out.ok, "{}", out.stderr);
     let version = out.stdout.trim();
-    let head = std::process::Command::new("git")
+    // The commit git names here; built outside a checkout (a source
+    // tarball), the binary says "unknown", and so must this.
+    let commit = std::process::Command::new("git")
         .args(["rev-parse", "--short=12", "HEAD"])
         .current_dir(root())
         .output()
-        .unwrap();
-    let commit = String::from_utf8_lossy(&head.stdout).trim().to_string();
-    assert!(
-        head.status.success() && commit.len() == 12,
-        "a git checkout"
-    );
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_else(|| "unknown".into());
     assert_eq!(
         version,
         format!("oresight {} (commit {commit})", env!("CARGO_PKG_VERSION"))
