@@ -7,8 +7,9 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::{Point2, Point3};
 use oresight::calib::blobs::{detect_blobs, BlobParams};
 use oresight::calib::board::BoardSpec;
+use oresight::calib::rays::fit_rays;
 use oresight::calib::rig::{detect_board, detect_view, solve_rig, ViewDetection};
-use oresight::calib::tof::{fit_rays, intensity_image, BoardPoints};
+use oresight::calib::tof::{intensity_image, BoardPoints};
 use oresight::calib::zhang::K3;
 use oresight::cloud::floor::Plane;
 use oresight::sim::{self, board::Board, board::BoardKind, Rig};
@@ -47,7 +48,7 @@ fn bench(c: &mut Criterion) {
         })
     });
     g.bench_function("detect view (RGB + ToF)", |b| {
-        b.iter(|| detect_view(&grey, &cloud, &board, 0.015, None))
+        b.iter(|| detect_view(&grey, &cloud, &board, 0.015))
     });
     // 15 views of exactly projected points with 0.1 px of deterministic jitter.
     let cal = rig.calibration;
@@ -91,11 +92,12 @@ fn bench(c: &mut Criterion) {
                     plane_points: 100,
                 }),
                 tof_grid: None,
+                rays: None,
             }
         })
         .collect();
     g.bench_function("solve 15 views (Zhang + LM + bias correction + PnP)", |b| {
-        b.iter(|| solve_rig(&board, &views, (2048, 1536), 0.015, K3::Fixed).unwrap())
+        b.iter(|| solve_rig(&board, &views, (2048, 1536), 0.015, K3::Fixed, None).unwrap())
     });
     g.finish();
 }

@@ -6,4 +6,4 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 rm -rf sim-frames/winze-a
-cargo run --release -- simulate scene --out sim-frames/winze-a --frames 3 --seed 1 --rig-seed 1 --pixel-format BayerRG8
+cargo run --release -- simulate scene --out sim-frames/winze-a --frames 3 --seed 1 --rig-seed 1 --pixel-format BayerRG8 --tof-lens pinhole --rgb-k3 zero

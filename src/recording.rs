@@ -120,6 +120,20 @@ pub struct TofMeta {
 }
 
 impl TofMeta {
+    /// The camera's factory lens, when the recording has its focal length
+    /// and centre (distortion zero where not recorded).
+    pub fn factory_lens(&self) -> Option<crate::calib::Intrinsics> {
+        let (f, c) = self
+            .calib_focal_length_px
+            .zip(self.calib_optical_center_px)?;
+        Some(crate::calib::Intrinsics {
+            k: crate::calib::model::camera_matrix(f[0], f[1], c[0], c[1]),
+            dist: crate::calib::Distortion::from_array(
+                self.calib_lens_distortion.unwrap_or_default(),
+            ),
+        })
+    }
+
     pub fn scale(&self) -> TofScale {
         TofScale {
             scale_mm: self.scale_mm,

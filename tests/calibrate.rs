@@ -272,10 +272,7 @@ fn simulated_views_are_detected_in_board_order_in_both_cameras() {
         let to_tof = rig.calibration.tof_to_rgb.inverse();
         for (k, (c, t)) in dt.centres.iter().zip(&truth).enumerate() {
             let q = to_tof * t;
-            let px = Point2::new(
-                rig.tof_fx * q.x / q.z + rig.tof_cx,
-                rig.tof_fy * q.y / q.z + rig.tof_cy,
-            );
+            let px = rig.tof_pixel(&q).unwrap();
             assert!(
                 (c - px).norm() < 0.6,
                 "{kind:?} ToF circle {k}: {c:?} against {px:?}"
@@ -347,21 +344,103 @@ fn calibrate_recovers_the_simulated_rig() {
         ],
         &dir.path().join("score.json"),
     );
-    // Twice the targets (15 views): 8 views here, and a broken
-    // solver misses these by degrees and centimetres.
+    // The rig's ToF lens is distorted. Pinhole rays fitted to its cloud
+    // (builds before 0.2) gave 11.9 mm, 0.14 deg and 3.3 px of overlay
+    // here; the lens fit and the joint refinement give 0.78 mm, 0.015 deg
+    // and 0.22 px from 8 views (6 with the board in the ToF image).
     let rot = s["rotation_err_deg"].as_f64().unwrap();
     let t = s["translation_err_mm"].as_f64().unwrap();
     let fx = s["fx_rel_err"].as_f64().unwrap();
     let pp = s["principal_point_err_px"].as_f64().unwrap();
-    assert!(rot < 0.1, "rotation error {rot} deg");
-    assert!(t < 4.0, "translation error {t} mm");
-    assert!(fx < 0.002, "fx relative error {fx}");
-    assert!(pp < 2.5, "principal point error {pp} px");
+    assert!(rot < 0.05, "rotation error {rot} deg");
+    assert!(t < 1.5, "translation error {t} mm");
+    assert!(fx < 5e-4, "fx relative error {fx}");
+    assert!(pp < 1.0, "principal point error {pp} px");
     let misalignment = s["misalignment_rms_px"].as_array().unwrap();
     assert_eq!(misalignment.len(), 3, "3, 4.5 and 6 m: {s}");
     for m in misalignment {
         let px = m[1].as_f64().unwrap();
-        assert!(px < 1.0, "misalignment {px} px at {} m", m[0]);
+        assert!(px < 0.4, "misalignment {px} px at {} m", m[0]);
+    }
+    // The ToF lens came from the cloud: the simulator's own lens.
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let lens = &j["tof_lens"];
+    let truth_lens = Rig::from_seed(2, 5.0).tof;
+    let (k, d) = (truth_lens.k, truth_lens.dist);
+    let near = |key: &str, want: f64, tol: f64| {
+        let got = lens[key].as_f64().unwrap();
+        assert!(
+            (got - want).abs() < tol,
+            "ToF {key} {got} against {want}: {lens}"
+        );
+    };
+    near("fx", k[(0, 0)], 0.1);
+    near("fy", k[(1, 1)], 0.1);
+    near("cx", k[(0, 2)], 0.05);
+    near("cy", k[(1, 2)], 0.05);
+    assert!(
+        (lens["dist"][0].as_f64().unwrap() - d.k1).abs() < 2e-3,
+        "{lens} k1 {}",
+        d.k1
+    );
+    assert!(lens["fit_rms_px"].as_f64().unwrap() < 0.05, "{lens}");
+    assert!(
+        lens["factory_rms_px"].is_null(),
+        "no factory lens recorded: {lens}"
+    );
+    let text = std::fs::read_to_string(report.join("report.txt")).unwrap();
+    assert!(text.contains("ToF lens (fitted to the cloud"), "{text}");
+    // A recorded factory lens is compared with the fit: the true one
+    // agrees, one with its centre 3 px off is named in a warning.
+    for (shift, agrees) in [(0.0, true), (3.0, false)] {
+        let with = dir.path().join(format!("factory-{shift}"));
+        common::copy_dir(&rec, &with);
+        let meta_path = with.join("recording.toml");
+        let mut meta: toml::Table = std::fs::read_to_string(&meta_path)
+            .unwrap()
+            .parse()
+            .unwrap();
+        let tof = meta["tof"].as_table_mut().unwrap();
+        let arr =
+            |v: &[f64]| toml::Value::Array(v.iter().map(|x| toml::Value::Float(*x)).collect());
+        tof.insert("calib_focal_length_px".into(), arr(&[k[(0, 0)], k[(1, 1)]]));
+        tof.insert(
+            "calib_optical_center_px".into(),
+            arr(&[k[(0, 2)] + shift, k[(1, 2)]]),
+        );
+        tof.insert("calib_lens_distortion".into(), arr(&d.to_array()));
+        std::fs::write(&meta_path, toml::to_string(&meta).unwrap()).unwrap();
+        let fj = dir.path().join(format!("factory-{shift}.json"));
+        let o = oresight(&[
+            "calibrate",
+            with.to_str().unwrap(),
+            "--out",
+            dir.path()
+                .join(format!("factory-{shift}.toml"))
+                .to_str()
+                .unwrap(),
+            "--json",
+            fj.to_str().unwrap(),
+        ]);
+        assert!(o.ok, "{}", o.stderr);
+        let j: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&fj).unwrap()).unwrap();
+        let rms = j["tof_lens"]["factory_rms_px"].as_f64().unwrap();
+        let warned = o.stdout.contains("factory lens differs");
+        if agrees {
+            assert!(
+                rms < 0.05 && !warned,
+                "true factory lens: {rms} px\n{}",
+                o.stdout
+            );
+        } else {
+            assert!(
+                (rms - 3.0).abs() < 0.2 && warned,
+                "shifted factory lens: {rms} px\n{}",
+                o.stdout
+            );
+        }
     }
     // A view whose image is corrupt is named and skipped; the others still
     // calibrate, and the report's pictures keep their view numbers.

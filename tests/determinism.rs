@@ -117,7 +117,19 @@ fn calibration_recording_has_board_and_poses() {
 fn committed_sim_frames_match_the_simulator() {
     let tmp = tempfile::tempdir().unwrap();
     let out_dir = tmp.path().join("again");
-    simulate_one(&out_dir, "1", "1", &["--pixel-format", "BayerRG8"]);
+    simulate_one(
+        &out_dir,
+        "1",
+        "1",
+        &[
+            "--pixel-format",
+            "BayerRG8",
+            "--tof-lens",
+            "pinhole",
+            "--rgb-k3",
+            "zero",
+        ],
+    );
     for f in [
         "rgb/000000.png",
         "tof/000000.png",

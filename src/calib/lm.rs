@@ -93,7 +93,9 @@ pub fn levenberg_marquardt(
     while iterations < max_iter {
         iterations += 1;
         if lambda < 0.0 {
-            lambda = 1e-3 * jtj.diagonal().max().max(1e-12);
+            // Marquardt's scaling below makes the damping relative to each
+            // parameter's own curvature, so lambda is a pure number.
+            lambda = 1e-3;
         }
         let mut improved = false;
         for _ in 0..12 {

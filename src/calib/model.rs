@@ -55,6 +55,11 @@ impl Distortion {
     }
 }
 
+/// The camera matrix of focal lengths and principal point, zero skew.
+pub fn camera_matrix(fx: f64, fy: f64, cx: f64, cy: f64) -> Matrix3<f64> {
+    Matrix3::new(fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0)
+}
+
 /// Pinhole intrinsics `K` with distortion, for an image of known size.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Intrinsics {

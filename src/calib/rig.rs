@@ -9,10 +9,12 @@
 
 use super::blobs::{detect_blobs, detect_blobs_coarse, BlobParams};
 use super::board::BoardSpec;
+use super::bundle::{refine, Bundle, BundleView};
 use super::grid::{find_grid, symmetries, GridDetection, GridError};
 use super::model::{Calibration, Intrinsics};
 use super::pnp::{solve_pnp, PnpError, PnpParams, PnpSolution};
-use super::tof::{board_points, factory_rays, fit_rays, intensity_image, BoardPoints};
+use super::rays::{fit_rays, TofRays};
+use super::tof::{board_points, intensity_image, BoardPoints};
 use super::zhang::{calibrate_intrinsics, IntrinsicsError, IntrinsicsEstimate, K3};
 use crate::frame::TofCloud;
 use image::GrayImage;
@@ -59,23 +61,21 @@ pub struct ViewDetection {
     pub tof: Result<BoardPoints, String>,
     /// The ToF detection in the intensity image, for the report.
     pub tof_grid: Option<GridDetection>,
+    /// The ToF rays this view's cloud gave.
+    pub rays: Option<TofRays>,
 }
 
 /// Detects the board in one view (RGB as grey, ToF cloud). The ToF rays
-/// come from `factory` intrinsics (focal, centre) when the recording has
-/// them, else from the cloud.
+/// always come from the cloud; a camera's factory lens is only compared
+/// with them (`ToFLens`), since the cloud is what the points were made with.
 pub fn detect_view(
     rgb: &GrayImage,
     tof: &TofCloud,
     board: &BoardSpec,
     circle_radius_m: f64,
-    factory: Option<([f64; 2], [f64; 2])>,
 ) -> ViewDetection {
     let rgb_det = detect_board(rgb, board).map_err(|e| format!("RGB: {e}"));
-    let rays = match factory {
-        Some((f, c)) => Ok(factory_rays(tof, f, c)),
-        None => fit_rays(tof).map_err(|e| format!("ToF: {e}")),
-    };
+    let rays = fit_rays(tof).map_err(|e| format!("ToF: {e}"));
     let grid = detect_board(&intensity_image(tof), board).map_err(|e| format!("ToF: {e}"));
     let tof_pts = match (&rays, &grid) {
         (Ok(r), Ok(g)) => {
@@ -87,7 +87,39 @@ pub fn detect_view(
         rgb: rgb_det,
         tof: tof_pts,
         tof_grid: grid.ok(),
+        rays: rays.ok(),
     }
+}
+
+/// Above this RMS the cloud does not follow a lens model: it has been
+/// resampled or filtered, and its rays rest on the correction grid alone.
+pub const RAYS_WARN_PX: f64 = 0.1;
+/// A factory lens further than this from the cloud's rays is not the lens
+/// the points were made with.
+pub const FACTORY_WARN_PX: f64 = 0.5;
+
+/// What the ToF lens fit found over the views, for the report.
+#[derive(Clone, Debug)]
+pub struct TofLens {
+    /// The rays of the view whose fit used the most pixels.
+    pub rays: TofRays,
+    /// The worst view's fit residual, pixels RMS.
+    pub worst_rms_px: f64,
+    /// The camera's factory lens against the fitted rays: (RMS, largest)
+    /// pixel difference over the frame, when the recording has one.
+    pub factory_px: Option<(f64, f64)>,
+}
+
+/// Sums up the views' ray fits, and compares a factory lens with them.
+fn tof_lens(views: &[ViewDetection], factory: Option<Intrinsics>) -> Option<TofLens> {
+    let fits: Vec<&TofRays> = views.iter().filter_map(|v| v.rays.as_ref()).collect();
+    let best = fits.iter().max_by_key(|r| r.samples)?;
+    let factory_px = factory.map(|f| best.disagreement_px(&TofRays::from_lens(f, best.size)));
+    Some(TofLens {
+        rays: (*best).clone(),
+        worst_rms_px: fits.iter().map(|r| r.rms_px).fold(0.0, f64::max),
+        factory_px,
+    })
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -104,7 +136,10 @@ pub enum RigError {
 #[derive(Clone, Debug)]
 pub struct RigCalibration {
     pub calibration: Calibration,
+    /// The RGB-only estimate (Zhang), which the joint refinement starts from.
     pub intrinsics: IntrinsicsEstimate,
+    /// Both cameras refined together: the calibration's intrinsics and pose.
+    pub bundle: Bundle,
     pub pnp: PnpSolution,
     /// Per view: the ToF centres' reprojection error in the RGB image
     /// (pixels, RMS), where the view took part in the pose.
@@ -112,6 +147,8 @@ pub struct RigCalibration {
     /// Per view: the ToF centres projected into the RGB image by the result.
     pub tof_reprojected: Vec<Option<Vec<Point2<f64>>>>,
     pub pairs_used: usize,
+    /// The ToF lens, when any view's cloud gave its rays.
+    pub tof_lens: Option<TofLens>,
     pub warnings: Vec<String>,
 }
 
@@ -122,7 +159,9 @@ pub fn solve_rig(
     image_size: (u32, u32),
     circle_radius_m: f64,
     k3: K3,
+    tof_factory: Option<Intrinsics>,
 ) -> Result<RigCalibration, RigError> {
+    let tof_lens = tof_lens(views, tof_factory);
     let object = board.object_points();
     let detected: Vec<Option<Vec<Point2<f64>>>> = views
         .iter()
@@ -184,6 +223,24 @@ pub fn solve_rig(
             sol = solve_pnp(&k, &w, &m, &params)?;
         }
     }
+    // Both cameras at once (see `bundle`): the ToF boards pin the RGB
+    // principal point that Zhang's planes leave loose.
+    let bundle = joint_refinement(
+        board, views, &intr, &rgb_views, &pairs, &syms, &perm, &sol, k3,
+    );
+    let k = bundle.intrinsics;
+    sol.pose = bundle.tof_to_rgb;
+    sol.sigma_rotation_deg = bundle.sigma_rotation_deg;
+    sol.sigma_translation_mm = bundle.sigma_translation_mm;
+    let (w, m) = stack(&perm);
+    let kept: Vec<f64> = w
+        .iter()
+        .zip(&m)
+        .zip(&sol.inliers)
+        .filter(|(_, &inlier)| inlier)
+        .filter_map(|((p, obs), _)| k.project(&(sol.pose * p)).map(|q| (q - obs).norm_squared()))
+        .collect();
+    sol.rms_px = (kept.iter().sum::<f64>() / kept.len().max(1) as f64).sqrt();
     let mut view_pose_rms = vec![None; views.len()];
     let mut tof_reprojected = vec![None; views.len()];
     for &i in &pairs {
@@ -214,6 +271,19 @@ pub fn solve_rig(
             sol.sigma_rotation_deg, sol.sigma_translation_mm
         ));
     }
+    if let Some(l) = &tof_lens {
+        if l.worst_rms_px > RAYS_WARN_PX {
+            warnings.push(format!(
+                "the ToF cloud does not follow a lens model (fit residual up to {:.2} px RMS): its rays come from the correction grid; check that the camera's point filters and resampling are off",
+                l.worst_rms_px
+            ));
+        }
+        if let Some((rms, worst)) = l.factory_px.filter(|f| f.1 > FACTORY_WARN_PX) {
+            warnings.push(format!(
+                "the ToF camera's factory lens differs from the rays its cloud was made with by {rms:.2} px RMS, {worst:.2} px at worst: the fitted rays were used"
+            ));
+        }
+    }
     let rot = sol.pose.rotation.to_rotation_matrix();
     let mut calibration =
         Calibration::new(k.k, k.dist.to_array(), rot, sol.pose.translation.vector);
@@ -225,8 +295,66 @@ pub fn solve_rig(
         pnp: sol,
         view_pose_rms_px: view_pose_rms,
         tof_reprojected,
+        tof_lens,
+        bundle,
         warnings,
     })
+}
+
+/// The views as `bundle` takes them: every view the intrinsics used, with
+/// its ToF centres (in RGB board order, the pose's outliers left out)
+/// where the view has them.
+#[allow(clippy::too_many_arguments)]
+fn joint_refinement(
+    board: &BoardSpec,
+    views: &[ViewDetection],
+    intr: &IntrinsicsEstimate,
+    rgb_views: &[Option<Vec<Point2<f64>>>],
+    pairs: &[usize],
+    syms: &[Vec<usize>],
+    perm: &[usize],
+    sol: &PnpSolution,
+    k3: K3,
+) -> Bundle {
+    let object: Vec<Point3<f64>> = board
+        .object_points()
+        .iter()
+        .map(|p| Point3::new(p.x, p.y, 0.0))
+        .collect();
+    let mut stacked = 0usize;
+    let bviews: Vec<BundleView> = (0..views.len())
+        .filter_map(|i| {
+            let board_to_rgb = intr.poses[i]?;
+            let rgb = rgb_views[i].clone()?;
+            let mut tof_normal = nalgebra::Vector3::z();
+            let tof = if pairs.contains(&i) {
+                let b = views[i].tof.as_ref().expect("paired");
+                tof_normal = b.plane.normal;
+                let t = &b.centres;
+                let p = &syms[perm[i]];
+                let tof = (0..rgb.len())
+                    .map(|c| sol.inliers[stacked + c].then_some(t[p[c]]))
+                    .collect();
+                stacked += rgb.len();
+                tof
+            } else {
+                vec![None; rgb.len()]
+            };
+            Some(BundleView {
+                rgb,
+                tof,
+                tof_normal,
+                board_to_rgb,
+            })
+        })
+        .collect();
+    refine(
+        &object,
+        &bviews,
+        &intr.intrinsics,
+        &sol.pose,
+        k3 == K3::Estimated,
+    )
 }
 
 fn view_error(

@@ -5,121 +5,23 @@
 //! Instead: fit a plane to the board's light surface around the circles
 //! (RANSAC, then least squares on the inliers), and intersect the ray
 //! through each sub-pixel circle centre with it. The rays come from the
-//! cloud itself: every valid pixel's point lies on its pixel's ray, so a
-//! pinhole fitted to (pixel, x/z, y/z) over the whole frame gives the ray of
-//! any sub-pixel position, with the fit's residual as a check.
+//! cloud itself (`rays`), lens distortion included.
 
 use super::board::BoardSpec;
 use super::grid::GridDetection;
 use super::homography::homography;
+use super::rays::TofRays;
 use crate::cloud::floor::{fit_floor, FloorParams, Plane};
 use crate::frame::TofCloud;
 use image::GrayImage;
 use nalgebra::{Point2, Point3, Vector3};
 
-/// Pinhole model of the ToF pixel rays: `u = fx x/z + cx`, `v = fy y/z + cy`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct TofRays {
-    pub fx: f64,
-    pub fy: f64,
-    pub cx: f64,
-    pub cy: f64,
-    /// RMS pixel residual of the fit (near 0 for an undistorted cloud).
-    pub rms_px: f64,
-}
-
-impl TofRays {
-    pub fn ray(&self, px: &Point2<f64>) -> Vector3<f64> {
-        Vector3::new((px.x - self.cx) / self.fx, (px.y - self.cy) / self.fy, 1.0)
-    }
-
-    pub fn pixel(&self, p: &Point3<f64>) -> Point2<f64> {
-        Point2::new(self.fx * p.x / p.z + self.cx, self.fy * p.y / p.z + self.cy)
-    }
-}
-
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum TofError {
-    #[error("the ToF frame has only {0} valid points; the rays cannot be fitted")]
-    TooFewPoints(usize),
     #[error("only {0} valid ToF points on the board around the circles; at least 30 are needed for its plane")]
     BoardTooSparse(usize),
     #[error("the board plane does not fit the ToF points ({0})")]
     NoPlane(String),
-}
-
-/// Fits the pinhole rays to the cloud, one axis at a time (two linear
-/// regressions; subsampled, the frame has 300k points).
-pub fn fit_rays(cloud: &TofCloud) -> Result<TofRays, TofError> {
-    let w = cloud.width as usize;
-    let mut sx = [0.0f64; 5];
-    let mut sy = [0.0f64; 5];
-    let mut n = 0usize;
-    for (i, p) in cloud.valid_points().step_by(7) {
-        if p.z <= 0.0 {
-            continue;
-        }
-        let (u, v) = ((i % w) as f64, (i / w) as f64);
-        let (a, b) = (p.x as f64 / p.z as f64, p.y as f64 / p.z as f64);
-        for (s, t, q) in [(&mut sx, a, u), (&mut sy, b, v)] {
-            s[0] += t;
-            s[1] += t * t;
-            s[2] += q;
-            s[3] += t * q;
-            s[4] += q * q;
-        }
-        n += 1;
-    }
-    if n < 100 {
-        return Err(TofError::TooFewPoints(n));
-    }
-    let nf = n as f64;
-    let line = |s: &[f64; 5]| {
-        let den = nf * s[1] - s[0] * s[0];
-        let f = (nf * s[3] - s[0] * s[2]) / den;
-        let c = (s[2] - f * s[0]) / nf;
-        // Residual sum of squares of q - (f t + c).
-        let rss =
-            s[4] - 2.0 * f * s[3] - 2.0 * c * s[2] + f * f * s[1] + 2.0 * f * c * s[0] + nf * c * c;
-        (f, c, rss.max(0.0))
-    };
-    let (fx, cx, rx) = line(&sx);
-    let (fy, cy, ry) = line(&sy);
-    Ok(TofRays {
-        fx,
-        fy,
-        cx,
-        cy,
-        rms_px: ((rx + ry) / nf).sqrt(),
-    })
-}
-
-/// Rays from the camera's factory intrinsics (the Helios2's
-/// `CalibFocalLengthX/Y`, `CalibOpticalCenterX/Y`), with their RMS
-/// disagreement with the cloud as the check.
-pub fn factory_rays(cloud: &TofCloud, focal: [f64; 2], centre: [f64; 2]) -> TofRays {
-    let w = cloud.width as usize;
-    let (mut ss, mut n) = (0.0, 0usize);
-    for (i, p) in cloud.valid_points().step_by(7) {
-        if p.z <= 0.0 {
-            continue;
-        }
-        let du = focal[0] * p.x as f64 / p.z as f64 + centre[0] - (i % w) as f64;
-        let dv = focal[1] * p.y as f64 / p.z as f64 + centre[1] - (i / w) as f64;
-        ss += du * du + dv * dv;
-        n += 1;
-    }
-    TofRays {
-        fx: focal[0],
-        fy: focal[1],
-        cx: centre[0],
-        cy: centre[1],
-        rms_px: if n > 0 {
-            (ss / n as f64).sqrt()
-        } else {
-            f64::NAN
-        },
-    }
 }
 
 /// The Y channel as 8 bits, scaled so the brightest 0.5% saturate: the
@@ -209,16 +111,23 @@ pub fn board_points(
         .iter()
         .map(|&(x, y)| Point2::new(x as f64, y as f64))
         .collect();
-    // The circle centres of a plane seen by a pinhole lie on one homography
-    // of the board: fitting it averages the centroid noise of small circles.
-    // Only when the rays are a pinhole (the fit residual says so).
-    let pixels: Vec<Point2<f64>> = match (rays.rms_px < 0.05)
-        .then(|| homography(&lattice, &det.centres))
-        .flatten()
-    {
+    // The circle centres of a plane lie on one homography of the board in
+    // undistorted ray coordinates: fitting it there averages the centroid
+    // noise of small circles without bending the lens straight.
+    let detected: Vec<Point2<f64>> = det
+        .centres
+        .iter()
+        .map(|c| Point2::from(rays.ray(c).xy()))
+        .collect();
+    let ray_xy: Vec<Point2<f64>> = match homography(&lattice, &detected) {
         Some(h) => lattice.iter().map(|l| h.apply(l)).collect(),
-        None => det.centres.clone(),
+        None => detected,
     };
+    let pixels: Vec<Point2<f64>> = ray_xy
+        .iter()
+        .zip(&det.centres)
+        .map(|(n, c)| rays.pixel(&Point3::new(n.x, n.y, 1.0)).unwrap_or(*c))
+        .collect();
     let h = det.homography;
     // Board points: inside the grid's outline plus most of a spacing (a
     // narrower plate's margin lets floor points in, which RANSAC rejects),
@@ -272,10 +181,10 @@ pub fn board_points(
     };
     let fit = fit_floor(&pts, &params, None).map_err(|e| TofError::NoPlane(e.to_string()))?;
     let plane = fit.plane;
-    let centres: Result<Vec<Point3<f64>>, TofError> = pixels
+    let centres: Result<Vec<Point3<f64>>, TofError> = ray_xy
         .iter()
-        .map(|px| {
-            let r = rays.ray(px);
+        .map(|n| {
+            let r = Vector3::new(n.x, n.y, 1.0);
             let den = plane.normal.dot(&r);
             if den.abs() < 1e-9 {
                 return Err(TofError::NoPlane("the board is seen edge-on".into()));
@@ -296,56 +205,4 @@ pub fn board_points(
         plane_rms_m: fit.rms_m,
         plane_points: fit.inliers,
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// A tilted plane seen by a pinhole ToF camera, every fifth pixel missing.
-    fn plane_cloud(fx: f64, fy: f64, cx: f64, cy: f64) -> TofCloud {
-        let (w, h) = (160u32, 120u32);
-        let mut points = Vec::new();
-        for v in 0..h {
-            for u in 0..w {
-                let ray = Vector3::new((u as f64 - cx) / fx, (v as f64 - cy) / fy, 1.0);
-                // z = 3 + 0.2 x: solve along the ray.
-                let t = 3.0 / (1.0 - 0.2 * ray.x);
-                let p = ray * t;
-                points.push(
-                    ((u + v) % 5 != 0).then(|| Point3::new(p.x as f32, p.y as f32, p.z as f32)),
-                );
-            }
-        }
-        TofCloud {
-            width: w,
-            height: h,
-            intensity: vec![1000; (w * h) as usize],
-            points,
-        }
-    }
-
-    #[test]
-    fn rays_are_recovered_from_the_cloud_and_factory_values_checked() {
-        let cloud = plane_cloud(116.0, 118.0, 79.5, 59.5);
-        let r = fit_rays(&cloud).unwrap();
-        assert!(
-            (r.fx - 116.0).abs() < 0.01 && (r.cy - 59.5).abs() < 0.01,
-            "{r:?}"
-        );
-        assert!(r.rms_px < 0.01);
-        let good = factory_rays(&cloud, [116.0, 118.0], [79.5, 59.5]);
-        let bad = factory_rays(&cloud, [116.0, 118.0], [82.0, 59.5]);
-        assert!(
-            good.rms_px < 0.01 && bad.rms_px > 2.0,
-            "{} {}",
-            good.rms_px,
-            bad.rms_px
-        );
-        let empty = TofCloud {
-            points: vec![None; cloud.points.len()],
-            ..cloud
-        };
-        assert_eq!(fit_rays(&empty).unwrap_err(), TofError::TooFewPoints(0));
-    }
 }

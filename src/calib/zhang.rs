@@ -69,9 +69,9 @@ pub fn pose_from_params(v: &[f64]) -> Isometry3<f64> {
 
 /// Intrinsics from the first parameters: fx, fy, cx, cy, k1, k2, p1, p2
 /// and, when estimated, k3 (`v.len()` says which).
-fn intrinsics_from(v: &[f64]) -> Intrinsics {
+pub(crate) fn intrinsics_from(v: &[f64]) -> Intrinsics {
     Intrinsics {
-        k: Matrix3::new(v[0], 0.0, v[2], 0.0, v[1], v[3], 0.0, 0.0, 1.0),
+        k: super::model::camera_matrix(v[0], v[1], v[2], v[3]),
         dist: Distortion::from_array([v[4], v[5], v[6], v[7], v.get(8).copied().unwrap_or(0.0)]),
     }
 }

@@ -290,10 +290,7 @@ fn recording(a: &CalibrateArgs, rec: &Path, board: Option<BoardSpec>) -> Result<
         ),
     };
     let size = (meta.rgb.width, meta.rgb.height);
-    let factory = meta
-        .tof
-        .calib_focal_length_px
-        .zip(meta.tof.calib_optical_center_px);
+    let factory = meta.tof.factory_lens();
     let entries = src.entries().to_vec();
     let bar = progress(entries.len(), "views");
     let start = Instant::now();
@@ -304,7 +301,7 @@ fn recording(a: &CalibrateArgs, rec: &Path, board: Option<BoardSpec>) -> Result<
             let v = src.read(e).map_err(|e| e.to_string()).map(|pair| {
                 let grey = image::DynamicImage::ImageRgb8(pair.rgb.image).to_luma8();
                 let t = Instant::now();
-                let d = detect_view(&grey, &pair.tof.decode(), &board, radius_m, factory);
+                let d = detect_view(&grey, &pair.tof.decode(), &board, radius_m);
                 (d, t.elapsed().as_secs_f64())
             });
             bar.inc(1);
@@ -340,7 +337,7 @@ fn recording(a: &CalibrateArgs, rec: &Path, board: Option<BoardSpec>) -> Result<
             }
         }
     }
-    let rig = solve_rig(&board, &usable, size, radius_m, a.k3.into()).with_context(|| {
+    let rig = solve_rig(&board, &usable, size, radius_m, a.k3.into(), factory).with_context(|| {
         format!(
             "{}: calibration failed ({} views read, {} with the board in the RGB image, {} in the ToF image)",
             rec.display(),
@@ -373,10 +370,10 @@ fn recording(a: &CalibrateArgs, rec: &Path, board: Option<BoardSpec>) -> Result<
         tof_serial: meta.tof.serial.clone(),
         board: board.to_string(),
         sigma: Sigmas {
-            fx: s.fx,
-            fy: s.fy,
-            cx: s.cx,
-            cy: s.cy,
+            fx: rig.bundle.sigma_k[0],
+            fy: rig.bundle.sigma_k[1],
+            cx: rig.bundle.sigma_k[2],
+            cy: rig.bundle.sigma_k[3],
             dist: s.dist,
             rotation_deg: rig.pnp.sigma_rotation_deg,
             translation_mm: rig.pnp.sigma_translation_mm,
@@ -404,8 +401,18 @@ fn recording(a: &CalibrateArgs, rec: &Path, board: Option<BoardSpec>) -> Result<
             "views_rgb": found,
             "views_tof": usable.iter().filter(|v| v.tof.is_ok()).count(),
             "pairs_used": rig.pairs_used,
-            "sigma": {"fx": s.fx, "fy": s.fy, "cx": s.cx, "cy": s.cy,
+            "sigma": {"fx": rig.bundle.sigma_k[0], "fy": rig.bundle.sigma_k[1],
+                      "cx": rig.bundle.sigma_k[2], "cy": rig.bundle.sigma_k[3],
                       "rotation_deg": rig.pnp.sigma_rotation_deg, "translation_mm": rig.pnp.sigma_translation_mm},
+            "tof_lens": rig.tof_lens.as_ref().map(|l| serde_json::json!({
+                "fx": l.rays.lens.k[(0, 0)], "fy": l.rays.lens.k[(1, 1)],
+                "cx": l.rays.lens.k[(0, 2)], "cy": l.rays.lens.k[(1, 2)],
+                "dist": l.rays.lens.dist.to_array(),
+                "fit_rms_px": l.rays.rms_px, "worst_view_rms_px": l.worst_rms_px,
+                "correction_px": l.rays.correction_px(),
+                "factory_rms_px": l.factory_px.map(|f| f.0),
+                "factory_max_px": l.factory_px.map(|f| f.1),
+            })),
             "warnings": rig.warnings,
             "detection_s_per_view": detect_s / usable.len().max(1) as f64,
             "total_s": total_s,
@@ -419,7 +426,17 @@ fn recording(a: &CalibrateArgs, rec: &Path, board: Option<BoardSpec>) -> Result<
 fn rig_text(rig: &RigCalibration, index: &[u64]) -> String {
     let t = rig.calibration.tof_to_rgb.translation.vector * 1000.0;
     let (r, p, y) = rig.calibration.tof_to_rgb.rotation.euler_angles();
+    let b = &rig.bundle;
+    let k = b.intrinsics.k;
+    let d = b.intrinsics.dist;
     let mut s = format!(
+        "Both cameras refined together (the calibration)\n  fx {:.2} +- {:.2}   fy {:.2} +- {:.2}\n  cx {:.2} +- {:.2}   cy {:.2} +- {:.2}\n  dist k1 {:.5}  k2 {:.5}  p1 {:.6}  p2 {:.6}  k3 {:.5}\n  RMS: RGB circles {:.3} px, ToF circle centres {:.2} mm\n",
+        k[(0, 0)], b.sigma_k[0], k[(1, 1)], b.sigma_k[1],
+        k[(0, 2)], b.sigma_k[2], k[(1, 2)], b.sigma_k[3],
+        d.k1, d.k2, d.p1, d.p2, d.k3,
+        b.rgb_rms_px, b.tof_rms_m * 1000.0
+    );
+    s += &format!(
         "ToF -> RGB ({} views with the board in both cameras, {} of {} correspondences inliers)\n  t = [{:.2}, {:.2}, {:.2}] mm  +- {:.2} mm\n  rotation (roll, pitch, yaw) = [{:.4}, {:.4}, {:.4}] deg  +- {:.4} deg\n  RMS of ToF centres in the RGB image {:.3} px\n  per view:",
         rig.pairs_used,
         rig.pnp.inliers.iter().filter(|i| **i).count(),
@@ -435,6 +452,21 @@ fn rig_text(rig: &RigCalibration, index: &[u64]) -> String {
         }
     }
     s += "\n";
+    if let Some(l) = &rig.tof_lens {
+        let k = l.rays.lens.k;
+        let d = l.rays.lens.dist;
+        s += &format!(
+            "ToF lens (fitted to the cloud, {} pixels)\n  fx {:.2}  fy {:.2}  cx {:.2}  cy {:.2}\n  dist k1 {:.5}  k2 {:.5}  p1 {:.6}  p2 {:.6}  k3 {:.5}\n  fit residual {:.3} px RMS (worst view {:.3}), correction grid up to {:.3} px\n",
+            l.rays.samples, k[(0, 0)], k[(1, 1)], k[(0, 2)], k[(1, 2)],
+            d.k1, d.k2, d.p1, d.p2, d.k3,
+            l.rays.rms_px, l.worst_rms_px, l.rays.correction_px()
+        );
+        if let Some((rms, worst)) = l.factory_px {
+            s += &format!(
+                "  factory lens against the fit: {rms:.3} px RMS, {worst:.3} px at worst\n"
+            );
+        }
+    }
     for w in rig
         .warnings
         .iter()

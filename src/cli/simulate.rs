@@ -27,6 +27,60 @@ pub enum DustArg {
     Heavy,
 }
 
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum TofLensArg {
+    /// Drawn per rig: k1 within +-0.08, k2 +-0.04, p1 and p2 +-0.0015,
+    /// k3 +-0.01, centre within 4 px of the sensor's, focal within 1%.
+    Distorted,
+    /// Undistorted and centred, as builds before 0.2 rendered it.
+    Pinhole,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum RgbK3Arg {
+    /// Drawn per rig within +-0.02.
+    Drawn,
+    /// Zero, as builds before 0.2 drew it (sim-frames/ was made so).
+    Zero,
+}
+
+/// The lens flags both recordings share.
+#[derive(Args, Debug, Clone, Copy)]
+pub struct LensArgs {
+    /// The ToF camera's lens.
+    #[arg(long, value_enum, default_value_t = TofLensArg::Distorted)]
+    pub tof_lens: TofLensArg,
+    /// The RGB lens's sixth-order radial term.
+    #[arg(long, value_enum, default_value_t = RgbK3Arg::Drawn)]
+    pub rgb_k3: RgbK3Arg,
+}
+
+impl LensArgs {
+    /// What the description of a recording adds for non-default lenses.
+    fn describe(&self) -> String {
+        let mut s = String::new();
+        if self.tof_lens == TofLensArg::Pinhole {
+            s += " --tof-lens pinhole";
+        }
+        if self.rgb_k3 == RgbK3Arg::Zero {
+            s += " --rgb-k3 zero";
+        }
+        s
+    }
+}
+
+/// The camera rig the flags ask for.
+fn rig_of(rig_seed: u64, height_m: f64, lens: LensArgs) -> Rig {
+    let mut rig = Rig::from_seed(rig_seed, height_m);
+    if lens.tof_lens == TofLensArg::Pinhole {
+        rig = rig.with_pinhole_tof();
+    }
+    if lens.rgb_k3 == RgbK3Arg::Zero {
+        rig = rig.without_rgb_k3();
+    }
+    rig
+}
+
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum BoardArg {
     /// Symmetric 7x5, 60 mm spacing, 30 mm circles.
@@ -57,6 +111,12 @@ pub struct CalibrationArgs {
     /// How the RGB frames are stored.
     #[arg(long, value_enum, default_value_t = PixelFormat::Rgb8)]
     pub pixel_format: PixelFormat,
+    #[command(flatten)]
+    pub lens: LensArgs,
+    /// Record the true ToF lens as the camera's factory calibration
+    /// (`calib_focal_length_px`, `calib_optical_center_px`, `calib_lens_distortion`).
+    #[arg(long)]
+    pub factory_lens: bool,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -109,6 +169,8 @@ pub struct SceneArgs {
     /// Frame period, milliseconds.
     #[arg(long, default_value_t = 100)]
     pub period_ms: u64,
+    #[command(flatten)]
+    pub lens: LensArgs,
 }
 
 pub fn simulate(cmd: SimulateCommand) -> Result<()> {
@@ -153,7 +215,7 @@ fn scene(a: &SceneArgs) -> Result<()> {
     if a.frames == 0 {
         bail!("--frames must be at least 1");
     }
-    let rig = Rig::from_seed(a.rig_seed, a.height_m);
+    let rig = rig_of(a.rig_seed, a.height_m, a.lens);
     let params = SceneParams {
         ore: a.ore,
         piles: a.piles,
@@ -167,9 +229,10 @@ fn scene(a: &SceneArgs) -> Result<()> {
         winze: a.winze,
     };
     let desc = format!(
-        "oresight simulate scene --frames {} --seed {} --rig-seed {} --ore {} --piles {} --height-m {} --light {:?} --dust {:?}{}",
+        "oresight simulate scene --frames {} --seed {} --rig-seed {} --ore {} --piles {} --height-m {} --light {:?} --dust {:?}{}{}",
         a.frames, a.seed, a.rig_seed, a.ore, a.piles, a.height_m, a.light, a.dust,
-        if a.winze { " --winze" } else { "" }
+        if a.winze { " --winze" } else { "" },
+        a.lens.describe()
     );
     let mut w = RecordingWriter::create(
         &a.out,
@@ -204,19 +267,26 @@ fn calibration(a: &CalibrationArgs) -> Result<()> {
     if a.views == 0 {
         bail!("--views must be at least 1");
     }
-    let rig = Rig::from_seed(a.rig_seed, a.height_m);
+    let rig = rig_of(a.rig_seed, a.height_m, a.lens);
     let board = Board::standard(match a.board {
         BoardArg::Circles => BoardKind::Circles,
         BoardArg::Acircles => BoardKind::Acircles,
     });
     let desc = format!(
-        "oresight simulate calibration --views {} --seed {} --rig-seed {} --board {}",
+        "oresight simulate calibration --views {} --seed {} --rig-seed {} --board {}{}",
         a.views,
         a.seed,
         a.rig_seed,
-        board.kind.name()
+        board.kind.name(),
+        a.lens.describe()
     );
     let mut meta = sim::recording_meta(&desc, pixel_format(a.pixel_format), a.rig_seed);
+    if a.factory_lens {
+        let (k, d) = (rig.tof.k, rig.tof.dist);
+        meta.tof.calib_focal_length_px = Some([k[(0, 0)], k[(1, 1)]]);
+        meta.tof.calib_optical_center_px = Some([k[(0, 2)], k[(1, 2)]]);
+        meta.tof.calib_lens_distortion = Some(d.to_array());
+    }
     meta.board = Some(BoardMeta {
         kind: board.kind.name().into(),
         cols: board.cols,

@@ -217,16 +217,12 @@ pub fn random_pose(board: &Board, rig: &Rig, rng: &mut ChaCha8Rng) -> Isometry3<
         );
         let rgb_to_tof = rig.calibration.tof_to_rgb.inverse();
         let in_tof = corners.iter().all(|c| {
-            let q = rgb_to_tof * (pose * c);
-            let (u, v) = (
-                rig.tof_fx * q.x / q.z + rig.tof_cx,
-                rig.tof_fy * q.y / q.z + rig.tof_cy,
-            );
-            q.z > 0.0
-                && u > 2.0
-                && v > 2.0
-                && u < super::rig::TOF_SIZE.0 as f64 - 3.0
-                && v < super::rig::TOF_SIZE.1 as f64 - 3.0
+            rig.tof_pixel(&(rgb_to_tof * (pose * c))).is_some_and(|p| {
+                p.x > 2.0
+                    && p.y > 2.0
+                    && p.x < super::rig::TOF_SIZE.0 as f64 - 3.0
+                    && p.y < super::rig::TOF_SIZE.1 as f64 - 3.0
+            })
         });
         let inside = in_tof
             && corners.iter().all(|c| {

@@ -238,15 +238,13 @@ pub fn render_tof(
                 ChaCha8Rng::seed_from_u64(seed ^ 0x70F ^ (v as u64).wrapping_mul(0x2545_F491));
             for (u, px) in row.iter_mut().enumerate() {
                 let ray = |du: f64, dv: f64| {
-                    Vector3::new(
-                        (u as f64 + du - rig.tof_cx) / rig.tof_fx,
-                        (v as f64 + dv - rig.tof_cy) / rig.tof_fy,
-                        1.0,
-                    )
-                    .normalize()
+                    let n = rig
+                        .tof
+                        .unproject(&Point2::new(u as f64 + du, v as f64 + dv));
+                    Vector3::new(n.x, n.y, 1.0).normalize()
                 };
                 let centre = ray(0.0, 0.0);
-                let pixel_rad = 1.0 / rig.tof_fx;
+                let pixel_rad = 1.0 / rig.tof.k[(0, 0)];
                 // Airborne dust returns light from close to the camera.
                 if rng.gen_range(0.0..1.0) < look.dust.tof_specks() {
                     let r = rng.gen_range(0.5..3.0);

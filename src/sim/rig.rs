@@ -1,6 +1,13 @@
 //! The simulated camera rig: where the RGB camera hangs above the floor, its
 //! intrinsics and lens, and how the ToF camera sits below it.
+//!
+//! Both lenses distort, each drawn per rig: the RGB lens with a sixth-order
+//! term (k3), the ToF lens with all five of OpenCV's terms. The Helios2
+//! delivers points, not pixels, so its lens shows only in which ray each
+//! pixel samples; a calibration that assumes a pinhole ToF is wrong here
+//! by millimetres, as it would be on a real camera.
 
+use crate::calib::model::camera_matrix;
 use crate::calib::{Calibration, Distortion, Intrinsics};
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
@@ -13,11 +20,9 @@ pub const TOF_SIZE: (u32, u32) = (640, 480);
 pub struct Rig {
     /// The true calibration: RGB intrinsics and ToF-to-RGB transform.
     pub calibration: Calibration,
-    /// ToF pinhole (the Helios2 delivers points; this is how it samples rays).
-    pub tof_fx: f64,
-    pub tof_fy: f64,
-    pub tof_cx: f64,
-    pub tof_cy: f64,
+    /// How the ToF camera samples rays: pixel (u, v) sees along
+    /// `tof.unproject((u, v))`.
+    pub tof: Intrinsics,
     /// RGB camera frame to world (floor z = 0, z up).
     pub rgb_to_world: Isometry3<f64>,
     /// Lamp position in the world, near the cameras.
@@ -31,17 +36,10 @@ impl Rig {
     pub fn from_seed(rig_seed: u64, height_m: f64) -> Rig {
         let mut rng = ChaCha8Rng::seed_from_u64(rig_seed ^ 0x5249_4721);
         let f = rng.gen_range(1700.0..1780.0);
-        let k = Matrix3::new(
-            f,
-            0.0,
-            1024.0 + rng.gen_range(-12.0..12.0),
-            0.0,
-            f * rng.gen_range(0.998..1.002),
-            768.0 + rng.gen_range(-12.0..12.0),
-            0.0,
-            0.0,
-            1.0,
-        );
+        // Drawn in this order (cx, fy, cy): the rigs of older builds.
+        let cx = 1024.0 + rng.gen_range(-12.0..12.0);
+        let fy = f * rng.gen_range(0.998..1.002);
+        let k = camera_matrix(f, fy, cx, 768.0 + rng.gen_range(-12.0..12.0));
         let dist = Distortion::from_array([
             rng.gen_range(-0.15..-0.08),
             rng.gen_range(0.02..0.08),
@@ -49,6 +47,7 @@ impl Rig {
             rng.gen_range(-0.0005..0.0005),
             0.0,
         ]);
+        let mut dist = dist;
         let small = |rng: &mut ChaCha8Rng, deg: f64| rng.gen_range(-deg..deg).to_radians();
         let r_tof = Rotation3::from_euler_angles(
             small(&mut rng, 1.0),
@@ -60,7 +59,7 @@ impl Rig {
             rng.gen_range(0.050..0.080),
             rng.gen_range(-0.005..0.005),
         );
-        let calibration = Calibration {
+        let mut calibration = Calibration {
             rgb: Intrinsics { k, dist },
             tof_to_rgb: Isometry3::from_parts(
                 Translation3::from(t_tof),
@@ -84,21 +83,57 @@ impl Rig {
             UnitQuaternion::from_rotation_matrix(&rot),
         );
         let tof_hfov: f64 = 69.0f64.to_radians();
-        let tof_vfov: f64 = 51.0f64.to_radians();
         let lamp = Point3::new(
             rng.gen_range(-0.6..0.6),
             rng.gen_range(0.3..0.7),
             height_m - 0.1,
         );
+        // Drawn last, so the rest of a rig stays what older builds drew.
+        dist.k3 = rng.gen_range(-0.02..0.02);
+        calibration.rgb.dist = dist;
+        let tof_f = 320.0 / (tof_hfov / 2.0).tan() * rng.gen_range(0.99..1.01);
+        let tof_cx = 319.5 + rng.gen_range(-4.0..4.0);
+        let tof_fy = tof_f * rng.gen_range(0.998..1.002);
+        let tof_k = camera_matrix(tof_f, tof_fy, tof_cx, 239.5 + rng.gen_range(-4.0..4.0));
+        let tof_dist = Distortion::from_array([
+            rng.gen_range(-0.08..0.08),
+            rng.gen_range(-0.04..0.04),
+            rng.gen_range(-0.0015..0.0015),
+            rng.gen_range(-0.0015..0.0015),
+            rng.gen_range(-0.01..0.01),
+        ]);
         Rig {
             calibration,
-            tof_fx: 320.0 / (tof_hfov / 2.0).tan(),
-            tof_fy: 240.0 / (tof_vfov / 2.0).tan(),
-            tof_cx: 319.5,
-            tof_cy: 239.5,
+            tof: Intrinsics {
+                k: tof_k,
+                dist: tof_dist,
+            },
             rgb_to_world,
             lamp,
         }
+    }
+
+    /// The same rig with the RGB lens's k3 at zero, as older builds drew it.
+    pub fn without_rgb_k3(mut self) -> Rig {
+        self.calibration.rgb.dist.k3 = 0.0;
+        self
+    }
+
+    /// The same rig with an undistorted ToF lens centred on the sensor, as
+    /// older builds rendered it: to show what the lens costs.
+    pub fn with_pinhole_tof(mut self) -> Rig {
+        let f = 320.0 / (69.0f64.to_radians() / 2.0).tan();
+        let fy = 240.0 / (51.0f64.to_radians() / 2.0).tan();
+        self.tof = Intrinsics {
+            k: camera_matrix(f, fy, 319.5, 239.5),
+            dist: Distortion::default(),
+        };
+        self
+    }
+
+    /// The ToF pixel a point in the ToF frame falls on, if in front.
+    pub fn tof_pixel(&self, p: &Point3<f64>) -> Option<nalgebra::Point2<f64>> {
+        self.tof.project(p)
     }
 
     pub fn tof_to_world(&self) -> Isometry3<f64> {

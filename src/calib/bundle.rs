@@ -1,0 +1,236 @@
+//! The joint refinement of both cameras: RGB intrinsics, the ToF-to-RGB
+//! pose and every board's pose, fitted at once to what each camera saw.
+//!
+//! Zhang's method sees each board alone, so the RGB principal point rests
+//! on how much each plate is tilted, and is uncertain by most of a pixel
+//! from fifteen views; the stacked PnP then bends the rig pose to match.
+//! The ToF camera, however, measures every board in one frame, in metres,
+//! so the boards together form one 3D target spanning metres of depth. Here
+//! each board's pose lives in the ToF frame: the RGB circles must reproject
+//! through the rig pose (pixels), and the ToF circle centres must lie where
+//! the board puts them (metres). Each term is weighted by its own scatter,
+//! measured from the starting solution, so neither camera is trusted more
+//! than its noise allows.
+
+use super::lm::{levenberg_marquardt, LeastSquares};
+use super::model::Intrinsics;
+use super::zhang::{intrinsics_from, pose_from_params, pose_params};
+use nalgebra::{DVector, Isometry3, Point2, Point3, Vector3};
+
+/// One board view as both cameras saw it.
+#[derive(Clone, Debug)]
+pub struct BundleView {
+    /// RGB circle centres (bias-corrected), board order.
+    pub rgb: Vec<Point2<f64>>,
+    /// ToF circle centres in the ToF frame, in the same order; `None` for
+    /// a circle left out (an outlier of the pose, or a view without ToF).
+    pub tof: Vec<Option<Point3<f64>>>,
+    /// The board plane's normal as the ToF camera measured it: the ToF
+    /// centres are far surer along it (a plane fitted to hundreds of
+    /// points) than across it (a circle's centroid in a 640x480 image).
+    pub tof_normal: Vector3<f64>,
+    /// Board frame to RGB frame, to start from.
+    pub board_to_rgb: Isometry3<f64>,
+}
+
+/// The refined rig.
+#[derive(Clone, Debug)]
+pub struct Bundle {
+    pub intrinsics: Intrinsics,
+    pub tof_to_rgb: Isometry3<f64>,
+    /// RMS of the RGB residuals (pixels) and of the ToF residuals (metres).
+    pub rgb_rms_px: f64,
+    pub tof_rms_m: f64,
+    /// One standard deviation of fx, fy, cx, cy (pixels), of the rig
+    /// rotation (degrees) and translation (millimetres).
+    pub sigma_k: [f64; 4],
+    pub sigma_rotation_deg: f64,
+    pub sigma_translation_mm: f64,
+}
+
+struct Joint<'a> {
+    object: &'a [Point3<f64>],
+    views: &'a [BundleView],
+    /// Intrinsic parameters: 8, or 9 with k3.
+    ni: usize,
+    /// Residual weights: 1 / scatter, the ToF's along and across the
+    /// board's normal.
+    w_rgb: f64,
+    w_normal: f64,
+    w_across: f64,
+}
+
+impl Joint<'_> {
+    fn rows(&self) -> usize {
+        self.views
+            .iter()
+            .map(|v| 2 * v.rgb.len() + 3 * v.tof.iter().flatten().count())
+            .sum()
+    }
+
+    /// Unweighted residuals: RGB in pixels; ToF in metres, along the
+    /// normal and across it (two in-plane axes), per circle.
+    fn raw(&self, x: &DVector<f64>) -> (Vec<f64>, Vec<[f64; 3]>) {
+        let x = x.as_slice();
+        let k = intrinsics_from(&x[..self.ni]);
+        let rig = pose_from_params(&x[self.ni..self.ni + 6]);
+        let (mut rgb, mut tof) = (Vec::new(), Vec::new());
+        for (v, view) in self.views.iter().enumerate() {
+            let o = self.ni + 6 + 6 * v;
+            let board = pose_from_params(&x[o..o + 6]);
+            let to_rgb = rig * board;
+            for (p, m) in self.object.iter().zip(&view.rgb) {
+                let q = k.project(&(to_rgb * p)).unwrap_or(Point2::new(1e6, 1e6));
+                rgb.extend([q.x - m.x, q.y - m.y]);
+            }
+            let n = view.tof_normal;
+            let a = n
+                .cross(&Vector3::x())
+                .try_normalize(1e-6)
+                .unwrap_or(n.cross(&Vector3::y()).normalize());
+            let b = n.cross(&a);
+            for (p, t) in self.object.iter().zip(&view.tof) {
+                if let Some(t) = t {
+                    let e = board * p - t;
+                    tof.push([n.dot(&e), a.dot(&e), b.dot(&e)]);
+                }
+            }
+        }
+        (rgb, tof)
+    }
+}
+
+impl LeastSquares for Joint<'_> {
+    fn residuals(&self, x: &DVector<f64>) -> DVector<f64> {
+        let (rgb, tof) = self.raw(x);
+        let mut r = DVector::zeros(self.rows());
+        for (i, e) in rgb.iter().enumerate() {
+            r[i] = e * self.w_rgb;
+        }
+        for (i, e) in tof.iter().enumerate() {
+            let o = rgb.len() + 3 * i;
+            r[o] = e[0] * self.w_normal;
+            r[o + 1] = e[1] * self.w_across;
+            r[o + 2] = e[2] * self.w_across;
+        }
+        r
+    }
+}
+
+fn rms(v: &[f64], per: usize) -> f64 {
+    let n = (v.len() / per).max(1) as f64;
+    (v.iter().map(|e| e * e).sum::<f64>() / n).sqrt()
+}
+
+/// Refines intrinsics (`k3` estimated when `with_k3`) and the rig from
+/// the starting values. The boards start at `tof_to_rgb^-1 * board_to_rgb`.
+pub fn refine(
+    object: &[Point3<f64>],
+    views: &[BundleView],
+    start: &Intrinsics,
+    tof_to_rgb: &Isometry3<f64>,
+    with_k3: bool,
+) -> Bundle {
+    let ni = if with_k3 { 9 } else { 8 };
+    let k = start.k;
+    let d = start.dist.to_array();
+    let mut x0 = vec![k[(0, 0)], k[(1, 1)], k[(0, 2)], k[(1, 2)]];
+    x0.extend_from_slice(&d[..ni - 4]);
+    x0.extend(pose_params(tof_to_rgb).iter());
+    let to_tof = tof_to_rgb.inverse();
+    for v in views {
+        x0.extend(pose_params(&(to_tof * v.board_to_rgb)).iter());
+    }
+    let mut x = DVector::from_vec(x0);
+    let mut joint = Joint {
+        object,
+        views,
+        ni,
+        w_rgb: 1.0,
+        w_normal: 1.0,
+        w_across: 1.0,
+    };
+    // Weights from the scatter each camera shows at the current solution,
+    // twice: the start's ToF residuals carry the start's rig error.
+    for _ in 0..2 {
+        let (rgb, tof) = joint.raw(&x);
+        let normal: Vec<f64> = tof.iter().map(|e| e[0]).collect();
+        let across: Vec<f64> = tof.iter().flat_map(|e| [e[1], e[2]]).collect();
+        joint.w_rgb = 1.0 / rms(&rgb, 1).max(0.003);
+        joint.w_normal = 1.0 / rms(&normal, 1).max(3e-5);
+        joint.w_across = 1.0 / rms(&across, 1).max(3e-5);
+        x = levenberg_marquardt(&joint, x, 50).x;
+    }
+    let fit = levenberg_marquardt(&joint, x, 5);
+    let (rgb, tof) = joint.raw(&fit.x);
+    let sig = fit.sigmas();
+    let s = |i: usize| sig[i];
+    Bundle {
+        intrinsics: intrinsics_from(&fit.x.as_slice()[..ni]),
+        tof_to_rgb: pose_from_params(&fit.x.as_slice()[ni..ni + 6]),
+        rgb_rms_px: rms(&rgb, 2),
+        tof_rms_m: rms(&tof.iter().flatten().copied().collect::<Vec<_>>(), 3),
+        sigma_k: [s(0), s(1), s(2), s(3)],
+        sigma_rotation_deg: (s(ni).powi(2) + s(ni + 1).powi(2) + s(ni + 2).powi(2))
+            .sqrt()
+            .to_degrees(),
+        sigma_translation_mm: (s(ni + 3).powi(2) + s(ni + 4).powi(2) + s(ni + 5).powi(2)).sqrt()
+            * 1000.0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::calib::model::Distortion;
+    use nalgebra::{Matrix3, Rotation3, Translation3, UnitQuaternion};
+
+    #[test]
+    fn a_wrong_start_is_pulled_to_the_true_rig_by_both_cameras() {
+        let truth = Intrinsics {
+            k: Matrix3::new(1740.0, 0.0, 1030.0, 0.0, 1741.0, 760.0, 0.0, 0.0, 1.0),
+            dist: Distortion::from_array([-0.12, 0.05, 0.0003, -0.0002, 0.0]),
+        };
+        let rig = Isometry3::from_parts(
+            Translation3::new(0.002, 0.061, -0.003),
+            UnitQuaternion::from_euler_angles(0.004, -0.01, 0.006),
+        );
+        let object: Vec<Point3<f64>> = (0..5)
+            .flat_map(|i| (0..7).map(move |j| Point3::new(j as f64 * 0.06, i as f64 * 0.06, 0.0)))
+            .collect();
+        let views: Vec<BundleView> = (0..8)
+            .map(|v| {
+                let f = v as f64;
+                let board_to_rgb = Isometry3::from_parts(
+                    Translation3::new(-0.4 + 0.1 * f, 0.3 - 0.08 * f, 1.6 + 0.35 * f),
+                    UnitQuaternion::from_rotation_matrix(&Rotation3::from_euler_angles(
+                        0.5 * (f * 1.3).sin(),
+                        0.5 * (f * 0.7).cos(),
+                        0.2 * f,
+                    )),
+                );
+                let to_tof = rig.inverse() * board_to_rgb;
+                BundleView {
+                    rgb: object
+                        .iter()
+                        .map(|p| truth.project(&(board_to_rgb * p)).unwrap())
+                        .collect(),
+                    tof: object.iter().map(|p| Some(to_tof * p)).collect(),
+                    tof_normal: to_tof.rotation * Vector3::z(),
+                    board_to_rgb,
+                }
+            })
+            .collect();
+        let mut start = truth;
+        start.k[(0, 2)] += 3.0;
+        start.k[(0, 0)] += 4.0;
+        let start_rig = Translation3::new(0.003, 0.0, 0.002) * rig;
+        let b = refine(&object, &views, &start, &start_rig, false);
+        let k = b.intrinsics.k;
+        assert!((k[(0, 2)] - 1030.0).abs() < 0.01, "{k}");
+        assert!((k[(0, 0)] - 1740.0).abs() < 0.01, "{k}");
+        let dt = (b.tof_to_rgb.translation.vector - rig.translation.vector).norm();
+        assert!(dt < 1e-5, "rig translation off by {dt} m");
+        assert!(b.rgb_rms_px < 1e-3 && b.tof_rms_m < 1e-6, "{b:?}");
+    }
+}
