@@ -17,8 +17,15 @@ use oresight::sim::{self, board::Board, board::BoardKind, Rig};
 fn bench(c: &mut Criterion) {
     let rig = Rig::from_seed(1, 5.0);
     let sboard = Board::standard(BoardKind::Circles);
-    let poses = sim::board::poses(&sboard, &rig, 15, 1);
-    let view = sim::simulate_calibration_view(&rig, &sboard, poses[0], 1, 0);
+    let poses = sim::board::poses(&sboard, &rig, 15, sim::board::DISTANCE_M, 1);
+    let view = sim::simulate_calibration_view(
+        &rig,
+        &sboard,
+        poses[0],
+        sim::render::Look::plain(false, sim::render::Dust::None),
+        1,
+        0,
+    );
     let grey = image::DynamicImage::ImageRgb8(view.pair.rgb.clone()).to_luma8();
     let cloud = oresight::frame::TofFrame {
         frame_id: 0,

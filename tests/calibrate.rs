@@ -241,8 +241,15 @@ fn simulated_views_are_detected_in_board_order_in_both_cameras() {
             true,
         )
         .unwrap();
-        let pose = sim::board::poses(&sboard, &rig, 3, 11)[2];
-        let view = sim::simulate_calibration_view(&rig, &sboard, pose, 11, 2);
+        let pose = sim::board::poses(&sboard, &rig, 3, sim::board::DISTANCE_M, 11)[2];
+        let view = sim::simulate_calibration_view(
+            &rig,
+            &sboard,
+            pose,
+            sim::render::Look::plain(false, sim::render::Dust::None),
+            11,
+            2,
+        );
         let truth: Vec<Point3<f64>> = spec
             .object_points()
             .iter()

@@ -105,8 +105,15 @@ fn board_circle_centres_project_onto_the_rendered_circles() {
     for (kind, seed) in [(BoardKind::Circles, 5), (BoardKind::Acircles, 6)] {
         let rig = Rig::from_seed(2, 5.0);
         let board = Board::standard(kind);
-        let pose = poses(&board, &rig, 1, seed)[0];
-        let view = sim::simulate_calibration_view(&rig, &board, pose, seed, 0);
+        let pose = poses(&board, &rig, 1, oresight::sim::board::DISTANCE_M, seed)[0];
+        let view = sim::simulate_calibration_view(
+            &rig,
+            &board,
+            pose,
+            sim::render::Look::plain(false, sim::render::Dust::None),
+            seed,
+            0,
+        );
         let intr = rig.calibration.rgb;
         let mut worst: f64 = 0.0;
         for c in board.centres() {

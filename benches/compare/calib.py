@@ -1,7 +1,7 @@
 """Cross-check of oresight's calibration against OpenCV on the same
 calibration recordings: findCirclesGrid + calibrateCamera (RGB intrinsics),
-the same ToF 3D circle centres (board plane x pixel rays, written here with
-numpy), and solvePnP SQPNP + LM refinement over all views. Both results are
+the same ToF 3D circle centres (board plane x pixel rays from a lens that
+calibrateCamera fits to the cloud, written here with numpy), and solvePnP SQPNP + LM refinement over all views. Both results are
 scored by `oresight evaluate --calibration-truth` against the recording's
 true rig, so the figures are directly comparable.
 
@@ -90,9 +90,22 @@ def tof_centres(pts, valid, centres, board):
         n = vt[2]
         d = (p - m) @ n
         keep = np.abs(d) < max(3 * np.std(d[keep]), 0.003)
-    rays = np.stack([(centres[:, 0] - cx) / fx, (centres[:, 1] - cy) / fy, np.ones(len(centres))], axis=1)
+    rays = tof_rays(q, u, v, fx, fy, cx, cy, w, h, centres)
     t = (m @ n) / (rays @ n)
     return rays * t[:, None]
+
+
+def tof_rays(q, u, v, fx, fy, cx, cy, w, h, centres):
+    """The ToF lens as OpenCV fits one: calibrateCamera on the cloud's own
+    points (every 7th, in the camera frame, so the pose is the identity)
+    against their pixels, from the pinhole guess; then undistortPoints."""
+    sel = slice(None, None, 7)
+    obj = q[sel].astype(np.float32)
+    img = np.stack([u[sel], v[sel]], axis=1).astype(np.float32)
+    K0 = np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1]], np.float64)
+    _, K, dist, _, _ = cv2.calibrateCamera([obj], [img], (w, h), K0, None, flags=cv2.CALIB_USE_INTRINSIC_GUESS)
+    n = cv2.undistortPoints(centres.reshape(-1, 1, 2).astype(np.float64), K, dist).reshape(-1, 2)
+    return np.concatenate([n, np.ones((len(n), 1))], axis=1)
 
 
 def opencv_calibration(rec, fix_k3):

@@ -17,9 +17,9 @@ bin=target/release/oresight
 if [ $# -eq 0 ]; then
   for spec in "circles 1" "acircles 2"; do
     set -- $spec
-    out="$work/calib-$1"
+    out="$work/calib-$1-distorted"
     [ -d "$out" ] || "$bin" simulate calibration --out "$out" --views 15 --board "$1" --seed "$2" >/dev/null 2>&1
   done
-  set -- "$work/calib-circles" "$work/calib-acircles"
+  set -- "$work/calib-circles-distorted" "$work/calib-acircles-distorted"
 fi
 "$work/venv/bin/python" benches/compare/calib.py "$bin" "$@"

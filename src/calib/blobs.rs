@@ -313,24 +313,51 @@ pub fn detect_blobs(img: &GrayImage, p: &BlobParams) -> Vec<Blob> {
         areas: Vec<f64>,
     }
     let mut groups: Vec<Group> = Vec::new();
+    // The first group (in creation order) near a component, looked up in a
+    // grid of cells: a dim, noisy view has tens of thousands of specks per
+    // sweep, and a scan over every group made grouping quadratic (1.5 s a
+    // view). A component joins a group within half its radius plus half a
+    // pixel, so with cells twice that wide (and a margin for the group's
+    // centre drifting as it averages) the 3x3 cells around it hold every
+    // candidate.
+    let largest = per_level
+        .iter()
+        .flatten()
+        .map(|c| c.area)
+        .fold(0.0, f64::max);
+    let cell = 2.0 * (0.5 * (largest / std::f64::consts::PI).sqrt() + 0.5) + 4.0;
+    let key = |p: &Point2<f64>| ((p.x / cell).floor() as i64, (p.y / cell).floor() as i64);
+    let mut grid: std::collections::HashMap<(i64, i64), Vec<usize>> = Default::default();
     for comps in &per_level {
         for c in comps {
             let r = (c.area / std::f64::consts::PI).sqrt();
-            let near = groups.iter_mut().find(|g| {
-                let rg = (g.areas[g.areas.len() / 2] / std::f64::consts::PI).sqrt();
-                (g.centre - c.centre).norm() < 0.5 * r.min(rg) + 0.5
-            });
+            let (kx, ky) = key(&c.centre);
+            let near = (-1..=1)
+                .flat_map(|dy| (-1..=1).map(move |dx| (kx + dx, ky + dy)))
+                .filter_map(|k| grid.get(&k))
+                .flatten()
+                .copied()
+                .filter(|&i| {
+                    let g = &groups[i];
+                    let rg = (g.areas[g.areas.len() / 2] / std::f64::consts::PI).sqrt();
+                    (g.centre - c.centre).norm() < 0.5 * r.min(rg) + 0.5
+                })
+                .min();
             match near {
-                Some(g) => {
+                Some(i) => {
+                    let g = &mut groups[i];
                     g.sum += c.centre.coords;
                     g.areas.push(c.area);
                     g.centre = g.sum / g.areas.len() as f64;
                 }
-                None => groups.push(Group {
-                    centre: c.centre,
-                    sum: c.centre,
-                    areas: vec![c.area],
-                }),
+                None => {
+                    grid.entry(key(&c.centre)).or_default().push(groups.len());
+                    groups.push(Group {
+                        centre: c.centre,
+                        sum: c.centre,
+                        areas: vec![c.area],
+                    });
+                }
             }
         }
     }

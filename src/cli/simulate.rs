@@ -6,7 +6,7 @@ use indicatif::ProgressBar;
 use oresight::record::RecordingWriter;
 use oresight::recording::{BoardMeta, FrameEntry, RgbPixelFormat, TruthBoardPose, TruthFrame};
 use oresight::sim::board::{Board, BoardKind};
-use oresight::sim::render::Dust;
+use oresight::sim::render::{Dust, Look};
 use oresight::sim::{self, Rig, SceneParams};
 use std::path::PathBuf;
 
@@ -113,6 +113,10 @@ pub struct CalibrationArgs {
     pub pixel_format: PixelFormat,
     #[command(flatten)]
     pub lens: LensArgs,
+    /// Site-quality views: boards 2.5-5 m away (else 1.5-5 m), a dim lamp
+    /// (a quarter of the light) and a soft focus (Gaussian blur, sigma 1.2 px).
+    #[arg(long)]
+    pub site: bool,
     /// Record the true ToF lens as the camera's factory calibration
     /// (`calib_focal_length_px`, `calib_optical_center_px`, `calib_lens_distortion`).
     #[arg(long)]
@@ -278,7 +282,7 @@ fn calibration(a: &CalibrationArgs) -> Result<()> {
         a.seed,
         a.rig_seed,
         board.kind.name(),
-        a.lens.describe()
+        a.lens.describe() + if a.site { " --site" } else { "" }
     );
     let mut meta = sim::recording_meta(&desc, pixel_format(a.pixel_format), a.rig_seed);
     if a.factory_lens {
@@ -298,13 +302,25 @@ fn calibration(a: &CalibrationArgs) -> Result<()> {
     let mut w = RecordingWriter::create(&a.out, meta)?;
     w.write_truth_calibration(&rig.calibration)?;
     let bar = progress(a.views, "views");
-    for (i, pose) in sim::board::poses(&board, &rig, a.views as usize, a.seed)
+    let (distance, look) = if a.site {
+        (
+            2.5..5.0,
+            Look {
+                gain: 0.25,
+                focus_blur_px: 1.2,
+                ..Look::plain(false, Dust::None)
+            },
+        )
+    } else {
+        (sim::board::DISTANCE_M, Look::plain(false, Dust::None))
+    };
+    for (i, pose) in sim::board::poses(&board, &rig, a.views as usize, distance, a.seed)
         .into_iter()
         .enumerate()
     {
         let i = i as u64;
         let start = std::time::Instant::now();
-        let v = sim::simulate_calibration_view(&rig, &board, pose, a.seed, i);
+        let v = sim::simulate_calibration_view(&rig, &board, pose, look, a.seed, i);
         // One view every two seconds: the technician moves the board between views.
         w.write_pair(entry(i, 2000), &v.pair.rgb, &v.pair.tof)?;
         let r = v.pose.rotation.to_rotation_matrix();

@@ -184,9 +184,15 @@ impl Surface for BoardScene<'_> {
     }
 }
 
-/// A random board pose (board frame to RGB frame) 1.5-5 m away with the
-/// whole plate inside both the RGB and the ToF image, tilted up to 35 degrees.
-pub fn random_pose(board: &Board, rig: &Rig, rng: &mut ChaCha8Rng) -> Isometry3<f64> {
+/// A random board pose (board frame to RGB frame) `distance_m` away with
+/// the whole plate inside both the RGB and the ToF image, tilted up to 35
+/// degrees.
+pub fn random_pose(
+    board: &Board,
+    rig: &Rig,
+    distance_m: std::ops::Range<f64>,
+    rng: &mut ChaCha8Rng,
+) -> Isometry3<f64> {
     let (lo, hi) = board.plate();
     let centre = Vector3::new((lo.x + hi.x) / 2.0, (lo.y + hi.y) / 2.0, 0.0);
     let corners = [
@@ -196,7 +202,7 @@ pub fn random_pose(board: &Board, rig: &Rig, rng: &mut ChaCha8Rng) -> Isometry3<
         Point3::new(hi.x, hi.y, 0.0),
     ];
     loop {
-        let z = rng.gen_range(1.5..5.0);
+        let z = rng.gen_range(distance_m.clone());
         let tilt = Rotation3::from_euler_angles(
             rng.gen_range(-35f64..35.0).to_radians(),
             rng.gen_range(-35f64..35.0).to_radians(),
@@ -237,10 +243,19 @@ pub fn random_pose(board: &Board, rig: &Rig, rng: &mut ChaCha8Rng) -> Isometry3<
     }
 }
 
-/// Seeded poses for `views` views.
-pub fn poses(board: &Board, rig: &Rig, views: usize, seed: u64) -> Vec<Isometry3<f64>> {
+/// How far from the cameras boards are held: a technician's 1.5-5 m.
+pub const DISTANCE_M: std::ops::Range<f64> = 1.5..5.0;
+
+/// Seeded poses for `views` views, `distance_m` away.
+pub fn poses(
+    board: &Board,
+    rig: &Rig,
+    views: usize,
+    distance_m: std::ops::Range<f64>,
+    seed: u64,
+) -> Vec<Isometry3<f64>> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xB0A2D);
     (0..views)
-        .map(|_| random_pose(board, rig, &mut rng))
+        .map(|_| random_pose(board, rig, distance_m.clone(), &mut rng))
         .collect()
 }

@@ -69,10 +69,7 @@ pub fn recording_meta(
 pub fn simulate_scene_frame(rig: &Rig, params: &SceneParams, seed: u64, index: u64) -> SimFrame {
     let frame_seed = seed.wrapping_mul(1_000_003).wrapping_add(index);
     let world = World::generate(frame_seed, params, rig);
-    let look = render::Look {
-        harsh: params.harsh_light,
-        dust: params.dust,
-    };
+    let look = render::Look::plain(params.harsh_light, params.dust);
     let pair = render_pair(&world, rig, look, &TofScale::default(), frame_seed);
     let world_to_rgb = rig.rgb_to_world.inverse();
     let present: std::collections::HashSet<u16> = pair.truth.pixels().map(|p| p.0[0]).collect();
@@ -118,6 +115,7 @@ pub fn simulate_calibration_view(
     rig: &Rig,
     board: &board::Board,
     pose: nalgebra::Isometry3<f64>,
+    look: render::Look,
     seed: u64,
     index: u64,
 ) -> CalibrationView {
@@ -132,10 +130,6 @@ pub fn simulate_calibration_view(
         board,
         pose_world: rig.rgb_to_world * pose,
         floor: &floor,
-    };
-    let look = render::Look {
-        harsh: false,
-        dust: render::Dust::None,
     };
     let pair = render_pair(&scene, rig, look, &TofScale::default(), frame_seed);
     CalibrationView { pair, pose }

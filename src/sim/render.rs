@@ -83,6 +83,23 @@ pub struct Look {
     /// Lamp strength relative to ambient: harsh light casts hard shadows.
     pub harsh: bool,
     pub dust: Dust,
+    /// All light times this: below 1 a dim scene, where shot noise and
+    /// the 8-bit steps weigh more.
+    pub gain: f64,
+    /// Gaussian blur of a soft focus, sigma in pixels (0: sharp).
+    pub focus_blur_px: f64,
+}
+
+impl Look {
+    /// A sharp, well-lit view.
+    pub fn plain(harsh: bool, dust: Dust) -> Look {
+        Look {
+            harsh,
+            dust,
+            gain: 1.0,
+            focus_blur_px: 0.0,
+        }
+    }
 }
 
 /// Airborne dust after blasting or tipping.
@@ -171,13 +188,50 @@ pub fn render_rgb_linear(world: &dyn Surface, rig: &Rig, look: Look) -> (Vec<[f3
                     0.0
                 };
                 let vignette = 1.0 / (1.0 + 0.25 * (n.x * n.x + n.y * n.y)).powi(2);
-                let e = (lamp_gain * direct + ambient * occl as f64) * occl as f64 * vignette;
+                let e = (lamp_gain * direct + ambient * occl as f64)
+                    * occl as f64
+                    * vignette
+                    * look.gain;
                 for c in 0..3 {
                     crow[u][c] = (albedo[c] as f64 * e) as f32;
                 }
             }
         });
     (colour, ids)
+}
+
+/// A separable Gaussian blur of `sigma` pixels, in place, edges clamped.
+fn gaussian_blur(img: &mut [[f32; 3]], width: usize, sigma: f64) {
+    let r = (3.0 * sigma).ceil() as i64;
+    let k: Vec<f32> = (-r..=r)
+        .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp() as f32)
+        .collect();
+    let sum: f32 = k.iter().sum();
+    let k: Vec<f32> = k.iter().map(|v| v / sum).collect();
+    let height = img.len() / width;
+    let pass = |src: &[[f32; 3]], dst: &mut [[f32; 3]], along_x: bool| {
+        dst.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
+            for (x, out) in row.iter_mut().enumerate() {
+                let mut acc = [0.0f32; 3];
+                for (j, w) in k.iter().enumerate() {
+                    let d = j as i64 - r;
+                    let (sx, sy) = if along_x {
+                        ((x as i64 + d).clamp(0, width as i64 - 1), y as i64)
+                    } else {
+                        (x as i64, (y as i64 + d).clamp(0, height as i64 - 1))
+                    };
+                    let p = src[sy as usize * width + sx as usize];
+                    for c in 0..3 {
+                        acc[c] += w * p[c];
+                    }
+                }
+                *out = acc;
+            }
+        });
+    };
+    let mut tmp = vec![[0.0f32; 3]; img.len()];
+    pass(img, &mut tmp, true);
+    pass(&tmp, img, false);
 }
 
 /// A slight 3x3 optical blur, then shot and read noise, then sRGB encoding.
@@ -304,7 +358,10 @@ pub fn render_pair(
     scale: &TofScale,
     seed: u64,
 ) -> RenderedPair {
-    let (linear, ids) = render_rgb_linear(world, rig, look);
+    let (mut linear, ids) = render_rgb_linear(world, rig, look);
+    if look.focus_blur_px > 0.0 {
+        gaussian_blur(&mut linear, RGB_SIZE.0 as usize, look.focus_blur_px);
+    }
     let rgb = finish_rgb(&linear, look.dust, seed);
     let tof = render_tof(world, rig, look, scale, seed);
     let truth = ImageBuffer::from_raw(RGB_SIZE.0, RGB_SIZE.1, ids).expect("sized");
