@@ -44,20 +44,25 @@ pub struct Bundle {
     /// One standard deviation of fx, fy, cx, cy (pixels), of the rig
     /// rotation (degrees) and translation (millimetres).
     pub sigma_k: [f64; 4],
+    /// One standard deviation of k3 (0 when it was held at 0).
+    pub sigma_k3: f64,
     pub sigma_rotation_deg: f64,
     pub sigma_translation_mm: f64,
 }
+
+/// One circle's residual and the view it belongs to.
+type Residual<const N: usize> = (usize, [f64; N]);
 
 struct Joint<'a> {
     object: &'a [Point3<f64>],
     views: &'a [BundleView],
     /// Intrinsic parameters: 8, or 9 with k3.
     ni: usize,
-    /// Residual weights: 1 / scatter, the ToF's along and across the
-    /// board's normal.
-    w_rgb: f64,
-    w_normal: f64,
-    w_across: f64,
+    /// Residual weights per view: 1 / scatter, the ToF's along and across
+    /// the board's normal (a far board's centres scatter more).
+    w_rgb: Vec<f64>,
+    w_normal: Vec<f64>,
+    w_across: Vec<f64>,
 }
 
 impl Joint<'_> {
@@ -70,7 +75,7 @@ impl Joint<'_> {
 
     /// Unweighted residuals: RGB in pixels; ToF in metres, along the
     /// normal and across it (two in-plane axes), per circle.
-    fn raw(&self, x: &DVector<f64>) -> (Vec<f64>, Vec<[f64; 3]>) {
+    fn raw(&self, x: &DVector<f64>) -> (Vec<Residual<2>>, Vec<Residual<3>>) {
         let x = x.as_slice();
         let k = intrinsics_from(&x[..self.ni]);
         let rig = pose_from_params(&x[self.ni..self.ni + 6]);
@@ -81,7 +86,7 @@ impl Joint<'_> {
             let to_rgb = rig * board;
             for (p, m) in self.object.iter().zip(&view.rgb) {
                 let q = k.project(&(to_rgb * p)).unwrap_or(Point2::new(1e6, 1e6));
-                rgb.extend([q.x - m.x, q.y - m.y]);
+                rgb.push((v, [q.x - m.x, q.y - m.y]));
             }
             let n = view.tof_normal;
             let a = n
@@ -92,7 +97,7 @@ impl Joint<'_> {
             for (p, t) in self.object.iter().zip(&view.tof) {
                 if let Some(t) = t {
                     let e = board * p - t;
-                    tof.push([n.dot(&e), a.dot(&e), b.dot(&e)]);
+                    tof.push((v, [n.dot(&e), a.dot(&e), b.dot(&e)]));
                 }
             }
         }
@@ -104,14 +109,15 @@ impl LeastSquares for Joint<'_> {
     fn residuals(&self, x: &DVector<f64>) -> DVector<f64> {
         let (rgb, tof) = self.raw(x);
         let mut r = DVector::zeros(self.rows());
-        for (i, e) in rgb.iter().enumerate() {
-            r[i] = e * self.w_rgb;
+        for (i, (v, e)) in rgb.iter().enumerate() {
+            r[2 * i] = e[0] * self.w_rgb[*v];
+            r[2 * i + 1] = e[1] * self.w_rgb[*v];
         }
-        for (i, e) in tof.iter().enumerate() {
-            let o = rgb.len() + 3 * i;
-            r[o] = e[0] * self.w_normal;
-            r[o + 1] = e[1] * self.w_across;
-            r[o + 2] = e[2] * self.w_across;
+        for (i, (v, e)) in tof.iter().enumerate() {
+            let o = 2 * rgb.len() + 3 * i;
+            r[o] = e[0] * self.w_normal[*v];
+            r[o + 1] = e[1] * self.w_across[*v];
+            r[o + 2] = e[2] * self.w_across[*v];
         }
         r
     }
@@ -146,19 +152,26 @@ pub fn refine(
         object,
         views,
         ni,
-        w_rgb: 1.0,
-        w_normal: 1.0,
-        w_across: 1.0,
+        w_rgb: vec![1.0; views.len()],
+        w_normal: vec![1.0; views.len()],
+        w_across: vec![1.0; views.len()],
     };
     // Weights from the scatter each camera shows at the current solution,
     // twice: the start's ToF residuals carry the start's rig error.
     for _ in 0..2 {
         let (rgb, tof) = joint.raw(&x);
-        let normal: Vec<f64> = tof.iter().map(|e| e[0]).collect();
-        let across: Vec<f64> = tof.iter().flat_map(|e| [e[1], e[2]]).collect();
-        joint.w_rgb = 1.0 / rms(&rgb, 1).max(0.003);
-        joint.w_normal = 1.0 / rms(&normal, 1).max(3e-5);
-        joint.w_across = 1.0 / rms(&across, 1).max(3e-5);
+        for v in 0..views.len() {
+            let px: Vec<f64> = rgb.iter().filter(|e| e.0 == v).flat_map(|e| e.1).collect();
+            let normal: Vec<f64> = tof.iter().filter(|e| e.0 == v).map(|e| e.1[0]).collect();
+            let across: Vec<f64> = tof
+                .iter()
+                .filter(|e| e.0 == v)
+                .flat_map(|e| [e.1[1], e.1[2]])
+                .collect();
+            joint.w_rgb[v] = 1.0 / rms(&px, 1).max(0.003);
+            joint.w_normal[v] = 1.0 / rms(&normal, 1).max(3e-5);
+            joint.w_across[v] = 1.0 / rms(&across, 1).max(3e-5);
+        }
         x = levenberg_marquardt(&joint, x, 50).x;
     }
     let fit = levenberg_marquardt(&joint, x, 5);
@@ -168,9 +181,10 @@ pub fn refine(
     Bundle {
         intrinsics: intrinsics_from(&fit.x.as_slice()[..ni]),
         tof_to_rgb: pose_from_params(&fit.x.as_slice()[ni..ni + 6]),
-        rgb_rms_px: rms(&rgb, 2),
-        tof_rms_m: rms(&tof.iter().flatten().copied().collect::<Vec<_>>(), 3),
+        rgb_rms_px: rms(&rgb.iter().flat_map(|e| e.1).collect::<Vec<_>>(), 2),
+        tof_rms_m: rms(&tof.iter().flat_map(|e| e.1).collect::<Vec<_>>(), 3),
         sigma_k: [s(0), s(1), s(2), s(3)],
+        sigma_k3: if with_k3 { s(8) } else { 0.0 },
         sigma_rotation_deg: (s(ni).powi(2) + s(ni + 1).powi(2) + s(ni + 2).powi(2))
             .sqrt()
             .to_degrees(),

@@ -40,6 +40,19 @@ pub struct GridDetection {
 /// from its printed face, so its handedness in the image is fixed).
 const ROTATIONS: [[i32; 4]; 4] = [[1, 0, 0, 1], [0, -1, 1, 0], [-1, 0, 0, -1], [0, 1, -1, 0]];
 
+/// Unimodular shears of the lattice coordinates. A board tilted steeply
+/// enough that its rows and columns meet at under 41 degrees in the image
+/// is grown on a diagonal basis (the seed's steps must be near right
+/// angles), so its circles are the same points under coordinates one shear
+/// away from the board's.
+const SHEARS: [[i32; 4]; 5] = [
+    [1, 0, 0, 1],
+    [1, 1, 0, 1],
+    [1, -1, 0, 1],
+    [1, 0, 1, 1],
+    [1, 0, -1, 1],
+];
+
 fn rotate(m: &[i32; 4], (a, b): (i32, i32)) -> (i32, i32) {
     (m[0] * a + m[1] * b, m[2] * a + m[3] * b)
 }
@@ -279,10 +292,13 @@ fn match_pattern(
     cells: &[(i32, i32)],
 ) -> Result<Option<GridDetection>, GridError> {
     let mut found: Vec<(Vec<usize>, f64)> = Vec::new();
-    for m in ROTATIONS {
+    for (m, shear) in ROTATIONS
+        .iter()
+        .flat_map(|m| SHEARS.iter().map(move |s| (m, s)))
+    {
         let mapped: HashMap<(i32, i32), usize> = lattice
             .iter()
-            .map(|(&k, &i)| (to_cell(board.kind, rotate(&m, k)), i))
+            .map(|(&k, &i)| (to_cell(board.kind, rotate(m, rotate(shear, k))), i))
             .collect();
         for &origin in mapped.keys() {
             let o = (origin.0 - cells[0].0, origin.1 - cells[0].1);
@@ -408,6 +424,40 @@ mod tests {
         Homography::from_matrix(nalgebra::Matrix3::new(
             38.0, -9.0, 300.0, 7.0, 35.0, 200.0, 0.0004, 0.0009, 1.0,
         ))
+    }
+
+    #[test]
+    fn a_steeply_tilted_board_is_found_on_a_sheared_basis() {
+        // Rows and columns meet at 35 degrees in the image, so no pair of
+        // neighbours is near a right angle but a diagonal one; an extra
+        // blob on the lattice beyond the board makes it 36 points.
+        let board = BoardSpec::parse("circles:7x5:60").unwrap();
+        let (a, b) = (35f64.to_radians(), 14.0);
+        let h = Homography::from_matrix(nalgebra::Matrix3::new(
+            b,
+            b * a.cos(),
+            400.0,
+            0.0,
+            b * a.sin(),
+            300.0,
+            0.0,
+            0.0,
+            1.0,
+        ));
+        let mut pts = view(&board, &h);
+        pts.push(h.apply(&Point2::new(7.0, 0.0)));
+        let d = find_grid(&blobs_from(&pts, 2.5), &board).expect("the board");
+        assert_eq!(d.centres.len(), 35);
+        for (c, want) in d.centres.iter().zip(view(&board, &h)) {
+            assert!(
+                (c - want).norm() < 1e-6 || d.centres.contains(&want),
+                "{c:?}"
+            );
+        }
+        assert!(
+            !d.centres.contains(&pts[35]),
+            "the extra blob is not a circle"
+        );
     }
 
     #[test]

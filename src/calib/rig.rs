@@ -37,7 +37,22 @@ pub fn detect_board(img: &GrayImage, board: &BoardSpec) -> Result<GridDetection,
         }
     }
     let blobs = detect_blobs(img, &params);
-    find_grid(&blobs, board).map_err(|e| match e {
+    let found = find_grid(&blobs, board);
+    // A small image (the ToF's 640x480) of a far board has circles two or
+    // three pixels across, too coarse for the shape filters; at twice the
+    // size (bilinear) they are ellipses again.
+    if found.is_err() && (img.width() as u64 * img.height() as u64) < 500_000 {
+        let big = image::imageops::resize(
+            img,
+            img.width() * 2,
+            img.height() * 2,
+            image::imageops::FilterType::Triangle,
+        );
+        if let Ok(d) = find_grid(&detect_blobs(&big, &params), board) {
+            return Ok(half_scale(d));
+        }
+    }
+    found.map_err(|e| match e {
         GridError::NotFound(msg) => {
             let tiny = blobs.iter().filter(|b| b.radius < 1.6).count();
             if tiny * 2 >= board.len() {
@@ -52,6 +67,22 @@ pub fn detect_board(img: &GrayImage, board: &BoardSpec) -> Result<GridDetection,
         }
         other => other,
     })
+}
+
+/// A detection in an image of twice the size, in the original's pixels
+/// (pixel centres at integer coordinates in both: x = (X - 0.5) / 2).
+fn half_scale(d: GridDetection) -> GridDetection {
+    let to_half = nalgebra::Matrix3::new(0.5, 0.0, -0.25, 0.0, 0.5, -0.25, 0.0, 0.0, 1.0);
+    GridDetection {
+        centres: d
+            .centres
+            .iter()
+            .map(|c| Point2::new((c.x - 0.5) / 2.0, (c.y - 0.5) / 2.0))
+            .collect(),
+        radius_px: d.radius_px / 2.0,
+        step_px: d.step_px / 2.0,
+        homography: super::homography::Homography::from_matrix(to_half * d.homography.matrix()),
+    }
 }
 
 /// What one view gave.
@@ -90,6 +121,10 @@ pub fn detect_view(
         rays: rays.ok(),
     }
 }
+
+/// A k3 more uncertain than this moves the image corners by tenths of a
+/// pixel (r^6 is about 0.15 there for the Triton's lens).
+pub const K3_LOOSE: f64 = 0.004;
 
 /// Above this RMS the cloud does not follow a lens model: it has been
 /// resampled or filtered, and its rays rest on the correction grid alone.
@@ -269,6 +304,12 @@ pub fn solve_rig(
         warnings.push(format!(
             "the rig pose is poorly determined (sigma {:.3} deg, {:.1} mm): add views nearer the cameras and at different depths",
             sol.sigma_rotation_deg, sol.sigma_translation_mm
+        ));
+    }
+    if bundle.sigma_k3 > K3_LOOSE {
+        warnings.push(format!(
+            "k3 is poorly determined (+- {:.4}): the boards left the image corners empty; record views with the board in every corner, or use --k3 fixed",
+            bundle.sigma_k3
         ));
     }
     if let Some(l) = &tof_lens {

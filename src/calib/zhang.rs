@@ -79,12 +79,15 @@ pub(crate) fn intrinsics_from(v: &[f64]) -> Intrinsics {
 /// Which distortion terms are estimated.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum K3 {
-    /// k3 = 0: the default. A C-mount lens of the Triton's field needs no
-    /// sixth-order term, and when the board does not reach the image
-    /// corners a free k3 trades against k2 and bends the edges of the image.
-    #[default]
+    /// k3 = 0. When the board never reaches the image corners a free k3
+    /// trades against k2 and bends the edges of the image.
     Fixed,
-    /// Estimated, as OpenCV's calibrateCamera does by default.
+    /// Estimated, as OpenCV's calibrateCamera does by default: the default,
+    /// since lenses have one (the simulator's within +-0.02, an
+    /// independent renderer's -0.011) and fixing it at 0 put the simulated
+    /// overlay 2-3 times further off (0.06-0.31 px against 0.03-0.10 px
+    /// over seven recordings); the report warns when it is loose.
+    #[default]
     Estimated,
 }
 

@@ -45,9 +45,9 @@ pub struct CalibrateArgs {
     /// Also write the figures as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
-    /// The sixth-order radial term: fixed at 0 (right for the Triton's
-    /// C-mount lenses), or estimated like OpenCV's default.
-    #[arg(long, value_enum, default_value_t = K3Arg::Fixed)]
+    /// The sixth-order radial term: estimated like OpenCV's default (the
+    /// report warns when the views leave it loose), or fixed at 0.
+    #[arg(long, value_enum, default_value_t = K3Arg::Estimated)]
     pub k3: K3Arg,
 }
 
@@ -430,10 +430,10 @@ fn rig_text(rig: &RigCalibration, index: &[u64]) -> String {
     let k = b.intrinsics.k;
     let d = b.intrinsics.dist;
     let mut s = format!(
-        "Both cameras refined together (the calibration)\n  fx {:.2} +- {:.2}   fy {:.2} +- {:.2}\n  cx {:.2} +- {:.2}   cy {:.2} +- {:.2}\n  dist k1 {:.5}  k2 {:.5}  p1 {:.6}  p2 {:.6}  k3 {:.5}\n  RMS: RGB circles {:.3} px, ToF circle centres {:.2} mm\n",
+        "Both cameras refined together (the calibration)\n  fx {:.2} +- {:.2}   fy {:.2} +- {:.2}\n  cx {:.2} +- {:.2}   cy {:.2} +- {:.2}\n  dist k1 {:.5}  k2 {:.5}  p1 {:.6}  p2 {:.6}  k3 {:.5} +- {:.5}\n  RMS: RGB circles {:.3} px, ToF circle centres {:.2} mm\n",
         k[(0, 0)], b.sigma_k[0], k[(1, 1)], b.sigma_k[1],
         k[(0, 2)], b.sigma_k[2], k[(1, 2)], b.sigma_k[3],
-        d.k1, d.k2, d.p1, d.p2, d.k3,
+        d.k1, d.k2, d.p1, d.p2, d.k3, b.sigma_k3,
         b.rgb_rms_px, b.tof_rms_m * 1000.0
     );
     s += &format!(
