@@ -152,6 +152,8 @@ def opencv_calibration(rec, fix_k3):
                 best = (e, order)
         W.append(best[1])
         M.append(img.astype(np.float64))
+    if not W:
+        return None
     W, M = np.concatenate(W), np.concatenate(M)
     ok, rvec, tvec = cv2.solvePnP(W, M, K, dist, flags=cv2.SOLVEPNP_SQPNP)
     rvec, tvec = cv2.solvePnPRefineLM(W, M, K, dist, rvec, tvec)
@@ -204,6 +206,9 @@ def main():
                 print(row(f"oresight, k3 {k3}", score(bin, rec, cal, work), found, t), flush=True)
             for fix in (True, False):
                 c = opencv_calibration(rec, fix)
+                if c is None:
+                    print(f"| OpenCV, k3 {'fixed' if fix else 'estimated'} | no view with the board in the ToF image | | | | | | |", flush=True)
+                    continue
                 cal = os.path.join(work, "cv.toml")
                 write_toml(cal, c)
                 found = f"{c['found'][0]}/{c['found'][1]} of {c['found'][2]}"
