@@ -22,7 +22,7 @@ fn bench(c: &mut Criterion) {
         &rig,
         &sboard,
         poses[0],
-        sim::render::Look::plain(false, sim::render::Dust::None),
+        sim::render::Look::calibration(),
         1,
         0,
     );

@@ -259,7 +259,7 @@ fn simulated_views_are_detected_in_board_order_in_both_cameras() {
             &rig,
             &sboard,
             pose,
-            sim::render::Look::plain(false, sim::render::Dust::None),
+            sim::render::Look::calibration(),
             11,
             2,
         );
@@ -357,7 +357,7 @@ fn calibrate_recovers_the_simulated_rig() {
         &dir.path().join("score.json"),
     );
     // The rig's ToF lens is distorted. Pinhole rays fitted to its cloud
-    // (builds before 0.2) gave 11.9 mm, 0.14 deg and 3.3 px of overlay
+    // (builds before commit 08a68a3) gave 11.9 mm, 0.14 deg and 3.3 px of overlay
     // here; the lens fit and the joint refinement give 0.38 mm, 0.032 deg
     // and 0.08 px from 8 views, all found in both cameras. The principal
     // point is 1.07 px off on this rig (reported sigma 0.2 px): an open
@@ -510,14 +510,8 @@ fn a_far_tilted_board_is_found_whole_in_the_tof_image() {
     let sboard = Board::standard(BoardKind::Acircles);
     let spec = BoardSpec::parse("acircles:4x11:40").unwrap();
     let pose = sim::board::poses(&sboard, &rig, 1, sim::board::DISTANCE_M, 2)[0];
-    let view = sim::simulate_calibration_view(
-        &rig,
-        &sboard,
-        pose,
-        sim::render::Look::plain(false, sim::render::Dust::None),
-        2,
-        0,
-    );
+    let view =
+        sim::simulate_calibration_view(&rig, &sboard, pose, sim::render::Look::calibration(), 2, 0);
     let tof = simulated_cloud(view.pair.tof);
     let d = detect_board(&oresight::calib::tof::intensity_image(&tof), &spec)
         .expect("the whole board in the ToF image");

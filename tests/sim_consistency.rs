@@ -110,7 +110,7 @@ fn board_circle_centres_project_onto_the_rendered_circles() {
             &rig,
             &board,
             pose,
-            sim::render::Look::plain(false, sim::render::Dust::None),
+            sim::render::Look::calibration(),
             seed,
             0,
         );

@@ -44,8 +44,9 @@ pub struct Bundle {
     /// One standard deviation of fx, fy, cx, cy (pixels), of the rig
     /// rotation (degrees) and translation (millimetres).
     pub sigma_k: [f64; 4],
-    /// One standard deviation of k3 (0 when it was held at 0).
-    pub sigma_k3: f64,
+    /// One standard deviation of k1, k2, p1, p2, k3 (k3's 0 when it was
+    /// held at 0).
+    pub sigma_dist: [f64; 5],
     pub sigma_rotation_deg: f64,
     pub sigma_translation_mm: f64,
 }
@@ -184,7 +185,7 @@ pub fn refine(
         rgb_rms_px: rms(&rgb.iter().flat_map(|e| e.1).collect::<Vec<_>>(), 2),
         tof_rms_m: rms(&tof.iter().flat_map(|e| e.1).collect::<Vec<_>>(), 3),
         sigma_k: [s(0), s(1), s(2), s(3)],
-        sigma_k3: if with_k3 { s(8) } else { 0.0 },
+        sigma_dist: [s(4), s(5), s(6), s(7), if with_k3 { s(8) } else { 0.0 }],
         sigma_rotation_deg: (s(ni).powi(2) + s(ni + 1).powi(2) + s(ni + 2).powi(2))
             .sqrt()
             .to_degrees(),

@@ -98,7 +98,7 @@ pub struct ViewDetection {
 
 /// Detects the board in one view (RGB as grey, ToF cloud). The ToF rays
 /// always come from the cloud; a camera's factory lens is only compared
-/// with them (`ToFLens`), since the cloud is what the points were made with.
+/// with them (`TofLens`), since the cloud is what the points were made with.
 pub fn detect_view(
     rgb: &GrayImage,
     tof: &TofCloud,
@@ -306,10 +306,10 @@ pub fn solve_rig(
             sol.sigma_rotation_deg, sol.sigma_translation_mm
         ));
     }
-    if bundle.sigma_k3 > K3_LOOSE {
+    if bundle.sigma_dist[4] > K3_LOOSE {
         warnings.push(format!(
             "k3 is poorly determined (+- {:.4}): the boards left the image corners empty; record views with the board in every corner, or use --k3 fixed",
-            bundle.sigma_k3
+            bundle.sigma_dist[4]
         ));
     }
     if let Some(l) = &tof_lens {

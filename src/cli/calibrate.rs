@@ -356,7 +356,6 @@ fn recording(a: &CalibrateArgs, rec: &Path, board: Option<BoardSpec>) -> Result<
         detect_s / usable.len().max(1) as f64
     );
     print!("{text}");
-    let s = &rig.intrinsics.sigma;
     let mut file = CalibrationFile::from_calibration(&rig.calibration);
     file.provenance = Some(Provenance {
         rms_px: rig.intrinsics.rms_px,
@@ -374,7 +373,7 @@ fn recording(a: &CalibrateArgs, rec: &Path, board: Option<BoardSpec>) -> Result<
             fy: rig.bundle.sigma_k[1],
             cx: rig.bundle.sigma_k[2],
             cy: rig.bundle.sigma_k[3],
-            dist: s.dist,
+            dist: rig.bundle.sigma_dist,
             rotation_deg: rig.pnp.sigma_rotation_deg,
             translation_mm: rig.pnp.sigma_translation_mm,
         },
@@ -433,7 +432,7 @@ fn rig_text(rig: &RigCalibration, index: &[u64]) -> String {
         "Both cameras refined together (the calibration)\n  fx {:.2} +- {:.2}   fy {:.2} +- {:.2}\n  cx {:.2} +- {:.2}   cy {:.2} +- {:.2}\n  dist k1 {:.5}  k2 {:.5}  p1 {:.6}  p2 {:.6}  k3 {:.5} +- {:.5}\n  RMS: RGB circles {:.3} px, ToF circle centres {:.2} mm\n",
         k[(0, 0)], b.sigma_k[0], k[(1, 1)], b.sigma_k[1],
         k[(0, 2)], b.sigma_k[2], k[(1, 2)], b.sigma_k[3],
-        d.k1, d.k2, d.p1, d.p2, d.k3, b.sigma_k3,
+        d.k1, d.k2, d.p1, d.p2, d.k3, b.sigma_dist[4],
         b.rgb_rms_px, b.tof_rms_m * 1000.0
     );
     s += &format!(

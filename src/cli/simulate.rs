@@ -32,7 +32,7 @@ pub enum TofLensArg {
     /// Drawn per rig: k1 within +-0.08, k2 +-0.04, p1 and p2 +-0.0015,
     /// k3 +-0.01, centre within 4 px of the sensor's, focal within 1%.
     Distorted,
-    /// Undistorted and centred, as builds before 0.2 rendered it.
+    /// Undistorted and centred, as builds before commit 08a68a3 rendered it.
     Pinhole,
 }
 
@@ -40,7 +40,7 @@ pub enum TofLensArg {
 pub enum RgbK3Arg {
     /// Drawn per rig within +-0.02.
     Drawn,
-    /// Zero, as builds before 0.2 drew it (sim-frames/ was made so).
+    /// Zero, as builds before commit 08a68a3 drew it (sim-frames/ was made so).
     Zero,
 }
 
@@ -308,11 +308,11 @@ fn calibration(a: &CalibrationArgs) -> Result<()> {
             Look {
                 gain: 0.25,
                 focus_blur_px: 1.2,
-                ..Look::plain(false, Dust::None)
+                ..Look::calibration()
             },
         )
     } else {
-        (sim::board::DISTANCE_M, Look::plain(false, Dust::None))
+        (sim::board::DISTANCE_M, Look::calibration())
     };
     for (i, pose) in sim::board::poses(&board, &rig, a.views as usize, distance, a.seed)
         .into_iter()

@@ -100,6 +100,11 @@ impl Look {
             focus_blur_px: 0.0,
         }
     }
+
+    /// How a calibration board is recorded: even light, no dust, sharp.
+    pub fn calibration() -> Look {
+        Look::plain(false, Dust::None)
+    }
 }
 
 /// Airborne dust after blasting or tipping.
