@@ -430,9 +430,14 @@ pub fn detect_blobs_coarse(img: &GrayImage, p: &BlobParams) -> Vec<Blob> {
 }
 
 /// Grey-weighted centroid of a dark blob: weight = how much darker than the
-/// surrounding board a pixel is. Binary centroids move by whole pixels as
+/// surrounding board a pixel is, relative to the board. Binary centroids move by whole pixels as
 /// the threshold changes; this uses the anti-aliased edge, which matters for
 /// the ToF image where a circle may be three pixels wide.
+///
+/// The board around the blob is a plane in grey, not a constant: a tilted
+/// board's ToF return falls with range across the window, and against a
+/// constant the darker side of the rim would pull the centroid towards it
+/// by tenths of a millimetre per view, the same way on every circle.
 pub fn refine_centre(img: &GrayImage, c: Point2<f64>, radius: f64) -> Point2<f64> {
     let (w, h) = (img.width() as i64, img.height() as i64);
     let (inner, outer) = (radius * 1.4 + 1.0, radius * 1.9 + 1.5);
@@ -441,26 +446,25 @@ pub fn refine_centre(img: &GrayImage, c: Point2<f64>, radius: f64) -> Point2<f64
     if x0 < 0 || y0 < 0 || x1 >= w || y1 >= h {
         return c;
     }
-    let mut ring = Vec::new();
-    for y in y0..=y1 {
-        for x in x0..=x1 {
-            let d = ((x as f64 - c.x).powi(2) + (y as f64 - c.y).powi(2)).sqrt();
-            if d > inner && d <= outer {
-                ring.push(img.get_pixel(x as u32, y as u32)[0]);
-            }
-        }
-    }
-    if ring.is_empty() {
+    let grey = |x: i64, y: i64| img.get_pixel(x as u32, y as u32)[0] as f64;
+    let dist = |x: i64, y: i64| ((x as f64 - c.x).powi(2) + (y as f64 - c.y).powi(2)).sqrt();
+    let ring: Vec<(f64, f64, f64)> = (y0..=y1)
+        .flat_map(|y| (x0..=x1).map(move |x| (x, y)))
+        .filter(|&(x, y)| dist(x, y) > inner && dist(x, y) <= outer)
+        .map(|(x, y)| (x as f64 - c.x, y as f64 - c.y, grey(x, y)))
+        .collect();
+    let Some(bg) = background_plane(&ring) else {
         return c;
-    }
-    ring.sort_unstable();
-    let bg = ring[ring.len() / 2] as f64;
+    };
     let (mut sw, mut sx, mut sy) = (0.0, 0.0, 0.0);
     for y in y0..=y1 {
         for x in x0..=x1 {
-            let d = ((x as f64 - c.x).powi(2) + (y as f64 - c.y).powi(2)).sqrt();
-            if d <= inner {
-                let wgt = (bg - img.get_pixel(x as u32, y as u32)[0] as f64).max(0.0);
+            if dist(x, y) <= inner {
+                let (dx, dy) = (x as f64 - c.x, y as f64 - c.y);
+                // Relative darkness: light falls on circle and board alike,
+                // so the circle's grey scales with the board's around it.
+                let board = (bg[0] + bg[1] * dx + bg[2] * dy).max(1.0);
+                let wgt = (1.0 - grey(x, y) / board).max(0.0);
                 sw += wgt;
                 sx += wgt * x as f64;
                 sy += wgt * y as f64;
@@ -478,6 +482,42 @@ pub fn refine_centre(img: &GrayImage, c: Point2<f64>, radius: f64) -> Point2<f64
     } else {
         c
     }
+}
+
+/// Grey level around a blob as `a + b dx + c dy`, fitted to the ring
+/// (offsets from the blob, grey) by least squares on the pixels near its
+/// median, then again on those near the first fit: a neighbouring circle's
+/// blurred rim or a shadow may reach into the ring of a small blob.
+fn background_plane(ring: &[(f64, f64, f64)]) -> Option<[f64; 3]> {
+    let fit = |pts: &mut dyn Iterator<Item = &(f64, f64, f64)>| {
+        let (mut a, mut b) = (
+            nalgebra::Matrix3::<f64>::zeros(),
+            nalgebra::Vector3::<f64>::zeros(),
+        );
+        for &(x, y, g) in pts {
+            let v = nalgebra::Vector3::new(1.0, x, y);
+            a += v * v.transpose();
+            b += v * g;
+        }
+        a.try_inverse().map(|inv| inv * b)
+    };
+    // Residuals of a background, and the limit beyond which a pixel is not
+    // the board: three median deviations, at least three grey levels.
+    let limit = |res: &dyn Fn(&(f64, f64, f64)) -> f64| {
+        let mut abs: Vec<f64> = ring.iter().map(|p| res(p).abs()).collect();
+        abs.sort_unstable_by(f64::total_cmp);
+        3.0 * abs.get(abs.len() / 2).copied().unwrap_or(0.0).max(1.0)
+    };
+    let mut grey: Vec<f64> = ring.iter().map(|p| p.2).collect();
+    grey.sort_unstable_by(f64::total_cmp);
+    let median = *grey.get(grey.len() / 2)?;
+    let flat = |p: &(f64, f64, f64)| p.2 - median;
+    let l = limit(&flat);
+    let first = fit(&mut ring.iter().filter(|p| flat(p).abs() <= l))?;
+    let plane = |p: &(f64, f64, f64)| p.2 - (first[0] + first[1] * p.0 + first[2] * p.1);
+    let l = limit(&plane);
+    let second = fit(&mut ring.iter().filter(|p| plane(p).abs() <= l)).unwrap_or(first);
+    Some([second[0], second[1], second[2]])
 }
 
 #[cfg(test)]
@@ -577,5 +617,22 @@ mod tests {
         assert_eq!(blobs.len(), 1);
         assert!((blobs[0].centre - c).norm() < 0.05);
         assert!(detect_blobs(&inverted, &small_image()).is_empty());
+    }
+
+    #[test]
+    fn a_board_darkening_across_a_small_circle_does_not_pull_its_centre() {
+        // A tilted board in the ToF image: its return, circles included,
+        // falls by a fifth across the circle's window (250 to 200 over 40
+        // pixels).
+        let c = Point2::new(20.37, 19.71);
+        let disc = ellipse(40, 40, c, 3.5, 3.0, 0.3);
+        let img = GrayImage::from_fn(40, 40, |x, y| {
+            let board = 250.0 - 1.25 * x as f64;
+            let cover = (220.0 - disc.get_pixel(x, y)[0] as f64) / 180.0;
+            image::Luma([(board * (1.0 - 0.92 * cover)).round() as u8])
+        });
+        let r = refine_centre(&img, Point2::new(20.0, 20.0), 3.2);
+        let r = refine_centre(&img, r, 3.2);
+        assert!((r - c).norm() < 0.01, "centre {r} for {c}");
     }
 }

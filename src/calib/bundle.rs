@@ -10,7 +10,8 @@
 //! through the rig pose (pixels), and the ToF circle centres must lie where
 //! the board puts them (metres). Each term is weighted by its own scatter,
 //! measured from the starting solution, so neither camera is trusted more
-//! than its noise allows.
+//! than its noise allows; along the board's normal, where every ToF centre
+//! lies on one fitted plane, by how sure that plane fit is.
 
 use super::lm::{levenberg_marquardt, LeastSquares};
 use super::model::Intrinsics;
@@ -29,6 +30,11 @@ pub struct BundleView {
     /// centres are far surer along it (a plane fitted to hundreds of
     /// points) than across it (a circle's centroid in a 640x480 image).
     pub tof_normal: Vector3<f64>,
+    /// One standard deviation of the board plane's offset along its
+    /// normal, from the plane fit (its scatter over the root of its point
+    /// count). Every centre lies on that one plane, so their scatter along
+    /// the normal says nothing of how sure the plane is.
+    pub tof_plane_sigma_m: f64,
     /// Board frame to RGB frame, to start from.
     pub board_to_rgb: Isometry3<f64>,
 }
@@ -154,7 +160,15 @@ pub fn refine(
         views,
         ni,
         w_rgb: vec![1.0; views.len()],
-        w_normal: vec![1.0; views.len()],
+        // The plane's own sureness, spread over the view's centres so that
+        // their sum weighs the plane's offset by it.
+        w_normal: views
+            .iter()
+            .map(|v| {
+                let n = v.tof.iter().flatten().count().max(1) as f64;
+                1.0 / (v.tof_plane_sigma_m.max(1e-6) * n.sqrt())
+            })
+            .collect(),
         w_across: vec![1.0; views.len()],
     };
     // Weights from the scatter each camera shows at the current solution,
@@ -163,14 +177,12 @@ pub fn refine(
         let (rgb, tof) = joint.raw(&x);
         for v in 0..views.len() {
             let px: Vec<f64> = rgb.iter().filter(|e| e.0 == v).flat_map(|e| e.1).collect();
-            let normal: Vec<f64> = tof.iter().filter(|e| e.0 == v).map(|e| e.1[0]).collect();
             let across: Vec<f64> = tof
                 .iter()
                 .filter(|e| e.0 == v)
                 .flat_map(|e| [e.1[1], e.1[2]])
                 .collect();
             joint.w_rgb[v] = 1.0 / rms(&px, 1).max(0.003);
-            joint.w_normal[v] = 1.0 / rms(&normal, 1).max(3e-5);
             joint.w_across[v] = 1.0 / rms(&across, 1).max(3e-5);
         }
         x = levenberg_marquardt(&joint, x, 50).x;
@@ -232,6 +244,7 @@ mod tests {
                         .collect(),
                     tof: object.iter().map(|p| Some(to_tof * p)).collect(),
                     tof_normal: to_tof.rotation * Vector3::z(),
+                    tof_plane_sigma_m: 1e-5,
                     board_to_rgb,
                 }
             })

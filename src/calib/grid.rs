@@ -252,7 +252,9 @@ pub fn find_grid(blobs: &[Blob], board: &BoardSpec) -> Result<GridDetection, Gri
 }
 
 /// Candidate lattice steps at a seed: pairs of near neighbours roughly at
-/// right angles and of similar length, the shortest first. More than one,
+/// right angles, the shortest first, the longer at most 2.5 times the
+/// shorter (a board tilted about its diagonal brings one diagonal
+/// neighbour to under half the distance of the other). More than one,
 /// because in a tilted asymmetric grid a row neighbour (two spacings away)
 /// can look as near, and as square, as the true diagonal one.
 fn initial_steps(blobs: &[Blob], seed: usize) -> Vec<(Vector2<f64>, Vector2<f64>)> {
@@ -275,7 +277,7 @@ fn initial_steps(blobs: &[Blob], seed: usize) -> Vec<(Vector2<f64>, Vector2<f64>
         }
         for &(l, d) in near.iter().skip(a + 1) {
             let cos = u.dot(&d) / (lu * l);
-            if cos.abs() < 0.75 && l < 1.8 * lu && out.len() < 8 {
+            if cos.abs() < 0.75 && l < 2.5 * lu && out.len() < 8 {
                 // Right-handed in the image (y down): v is u turned clockwise on screen.
                 let v = if u.x * d.y - u.y * d.x > 0.0 { d } else { -d };
                 out.push((u, v));
@@ -549,5 +551,30 @@ mod tests {
             .map(|i| Point2::new((i * 37 % 101) as f64 * 6.0, (i * 53 % 89) as f64 * 7.0))
             .collect();
         assert!(find_grid(&blobs_from(&scatter, 4.0), &board).is_err());
+    }
+
+    #[test]
+    fn an_asymmetric_board_foreshortened_along_a_diagonal_is_found() {
+        // Tilted about one of its diagonals: the circles along the other
+        // diagonal come 0.45 times as close, so a circle's nearest
+        // neighbours are 2.2 times nearer one way than the other.
+        let board = BoardSpec::parse("acircles:4x11:40").unwrap();
+        let n = nalgebra::Vector2::new(1.0, 1.0).normalize();
+        let m = (nalgebra::Matrix2::identity() - n * n.transpose() * 0.55) * 20.0;
+        let h = Homography::from_matrix(nalgebra::Matrix3::new(
+            m[(0, 0)],
+            m[(0, 1)],
+            300.0,
+            m[(1, 0)],
+            m[(1, 1)],
+            200.0,
+            0.0,
+            0.0,
+            1.0,
+        ));
+        let pts = view(&board, &h);
+        let d = find_grid(&blobs_from(&pts, 3.0), &board).expect("the board");
+        assert_eq!(d.centres.len(), 44);
+        assert!(d.centres.iter().all(|c| pts.contains(c)));
     }
 }

@@ -56,6 +56,39 @@ impl Distortion {
 }
 
 /// The camera matrix of focal lengths and principal point, zero skew.
+/// Where the area centroid of a circle (centre `centre`, radius `r`, in
+/// the plane spanned by the unit vectors `u`, `v`) lands in an image,
+/// minus where its centre lands. A blob's grey centroid measures the first;
+/// the board's geometry is about the second. `project` maps camera-frame
+/// points to pixels (a point it cannot map lands far away).
+pub fn circle_centroid_bias(
+    project: &dyn Fn(&Point3<f64>) -> Point2<f64>,
+    centre: &Point3<f64>,
+    u: &nalgebra::Vector3<f64>,
+    v: &nalgebra::Vector3<f64>,
+    r: f64,
+) -> Vector2<f64> {
+    const N: usize = 48;
+    let pts: Vec<Point2<f64>> = (0..N)
+        .map(|i| {
+            let a = i as f64 / N as f64 * std::f64::consts::TAU;
+            project(&(centre + (u * a.cos() + v * a.sin()) * r))
+        })
+        .collect();
+    let (mut area, mut cx, mut cy) = (0.0, 0.0, 0.0);
+    for i in 0..N {
+        let (p, q) = (pts[i], pts[(i + 1) % N]);
+        let c = p.x * q.y - q.x * p.y;
+        area += c;
+        cx += (p.x + q.x) * c;
+        cy += (p.y + q.y) * c;
+    }
+    if area.abs() < 1e-12 {
+        return Vector2::zeros();
+    }
+    Point2::new(cx / (3.0 * area), cy / (3.0 * area)) - project(centre)
+}
+
 pub fn camera_matrix(fx: f64, fy: f64, cx: f64, cy: f64) -> Matrix3<f64> {
     Matrix3::new(fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0)
 }

@@ -368,9 +368,11 @@ fn joint_refinement(
             let board_to_rgb = intr.poses[i]?;
             let rgb = rgb_views[i].clone()?;
             let mut tof_normal = nalgebra::Vector3::z();
+            let mut tof_plane_sigma_m = 1.0;
             let tof = if pairs.contains(&i) {
                 let b = views[i].tof.as_ref().expect("paired");
                 tof_normal = b.plane.normal;
+                tof_plane_sigma_m = b.plane_rms_m / (b.plane_points.max(1) as f64).sqrt();
                 let t = &b.centres;
                 let p = &syms[perm[i]];
                 let tof = (0..rgb.len())
@@ -385,6 +387,7 @@ fn joint_refinement(
                 rgb,
                 tof,
                 tof_normal,
+                tof_plane_sigma_m,
                 board_to_rgb,
             })
         })

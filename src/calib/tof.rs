@@ -10,6 +10,7 @@
 use super::board::BoardSpec;
 use super::grid::GridDetection;
 use super::homography::homography;
+use super::model::circle_centroid_bias;
 use super::rays::TofRays;
 use crate::cloud::floor::{fit_floor, FloorParams, Plane};
 use crate::frame::TofCloud;
@@ -111,23 +112,6 @@ pub fn board_points(
         .iter()
         .map(|&(x, y)| Point2::new(x as f64, y as f64))
         .collect();
-    // The circle centres of a plane lie on one homography of the board in
-    // undistorted ray coordinates: fitting it there averages the centroid
-    // noise of small circles without bending the lens straight.
-    let detected: Vec<Point2<f64>> = det
-        .centres
-        .iter()
-        .map(|c| Point2::from(rays.ray(c).xy()))
-        .collect();
-    let ray_xy: Vec<Point2<f64>> = match homography(&lattice, &detected) {
-        Some(h) => lattice.iter().map(|l| h.apply(l)).collect(),
-        None => detected,
-    };
-    let pixels: Vec<Point2<f64>> = ray_xy
-        .iter()
-        .zip(&det.centres)
-        .map(|(n, c)| rays.pixel(&Point3::new(n.x, n.y, 1.0)).unwrap_or(*c))
-        .collect();
     let h = det.homography;
     // Board points: inside the grid's outline plus most of a spacing (a
     // narrower plate's margin lets floor points in, which RANSAC rejects),
@@ -181,7 +165,56 @@ pub fn board_points(
     };
     let fit = fit_floor(&pts, &params, None).map_err(|e| TofError::NoPlane(e.to_string()))?;
     let plane = fit.plane;
-    let centres: Result<Vec<Point3<f64>>, TofError> = ray_xy
+    let first = smoothed_rays(rays, &lattice, &det.centres);
+    let first_centres = on_plane(&plane, &first)?;
+    // A blob's grey centroid is the centroid of the circle's image, not the
+    // image of its centre; on a near, tilted board the difference is a
+    // tenth of a millimetre, the same way on every circle of the view.
+    let (u, v) = plane_axes(&plane.normal);
+    let far = |p: &Point3<f64>| rays.pixel(p).unwrap_or(Point2::new(1e6, 1e6));
+    let unbiased: Vec<Point2<f64>> = det
+        .centres
+        .iter()
+        .zip(&first_centres)
+        .map(|(c, p)| c - circle_centroid_bias(&far, p, &u, &v, circle_radius_m))
+        .collect();
+    let ray_xy = smoothed_rays(rays, &lattice, &unbiased);
+    let centres = on_plane(&plane, &ray_xy)?;
+    let pixels: Vec<Point2<f64>> = ray_xy
+        .iter()
+        .zip(&unbiased)
+        .map(|(n, c)| rays.pixel(&Point3::new(n.x, n.y, 1.0)).unwrap_or(*c))
+        .collect();
+    Ok(BoardPoints {
+        centres,
+        pixels,
+        plane,
+        plane_rms_m: fit.rms_m,
+        plane_points: fit.inliers,
+    })
+}
+
+/// The circle centres of a plane lie on one homography of the board in
+/// undistorted ray coordinates: fitting it there averages the centroid
+/// noise of small circles without bending the lens straight.
+fn smoothed_rays(
+    rays: &TofRays,
+    lattice: &[Point2<f64>],
+    centres: &[Point2<f64>],
+) -> Vec<Point2<f64>> {
+    let detected: Vec<Point2<f64>> = centres
+        .iter()
+        .map(|c| Point2::from(rays.ray(c).xy()))
+        .collect();
+    match homography(lattice, &detected) {
+        Some(h) => lattice.iter().map(|l| h.apply(l)).collect(),
+        None => detected,
+    }
+}
+
+/// Where the rays (undistorted `x/z`, `y/z`) meet the board plane.
+fn on_plane(plane: &Plane, ray_xy: &[Point2<f64>]) -> Result<Vec<Point3<f64>>, TofError> {
+    ray_xy
         .iter()
         .map(|n| {
             let r = Vector3::new(n.x, n.y, 1.0);
@@ -197,12 +230,14 @@ pub fn board_points(
             }
             Ok(Point3::from(r * t))
         })
-        .collect();
-    Ok(BoardPoints {
-        centres: centres?,
-        pixels,
-        plane,
-        plane_rms_m: fit.rms_m,
-        plane_points: fit.inliers,
-    })
+        .collect()
+}
+
+/// Two unit vectors spanning the plane with normal `n`.
+fn plane_axes(n: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let u = n
+        .cross(&Vector3::x())
+        .try_normalize(1e-6)
+        .unwrap_or_else(|| n.cross(&Vector3::y()).normalize());
+    (u, n.cross(&u).normalize())
 }

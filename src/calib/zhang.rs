@@ -11,7 +11,7 @@
 
 use super::homography::{homography, Homography};
 use super::lm::{difference_columns, levenberg_marquardt, step_for, LeastSquares};
-use super::model::{Distortion, Intrinsics};
+use super::model::{circle_centroid_bias, Distortion, Intrinsics};
 use nalgebra::{
     DMatrix, DVector, Isometry3, Matrix3, Point2, Point3, Rotation3, Translation3, UnitQuaternion,
     Vector3, Vector6,
@@ -311,37 +311,18 @@ pub fn calibrate_intrinsics(
 }
 
 /// Where the centroid of circle `centre` (radius `r`, on the board) lands,
-/// minus where its centre lands: the outline projected through the model,
-/// and the area centroid of that polygon.
+/// minus where its centre lands.
 fn centroid_bias(
     k: &Intrinsics,
     pose: &Isometry3<f64>,
     centre: &Point3<f64>,
     r: f64,
 ) -> nalgebra::Vector2<f64> {
-    const N: usize = 48;
-    let pts: Vec<Point2<f64>> = (0..N)
-        .map(|i| {
-            let a = i as f64 / N as f64 * std::f64::consts::TAU;
-            project_or_far(
-                k,
-                &(pose * Point3::new(centre.x + r * a.cos(), centre.y + r * a.sin(), 0.0)),
-            )
-        })
-        .collect();
-    let (mut area, mut cx, mut cy) = (0.0, 0.0, 0.0);
-    for i in 0..N {
-        let (p, q) = (pts[i], pts[(i + 1) % N]);
-        let c = p.x * q.y - q.x * p.y;
-        area += c;
-        cx += (p.x + q.x) * c;
-        cy += (p.y + q.y) * c;
-    }
-    if area.abs() < 1e-12 {
-        return nalgebra::Vector2::zeros();
-    }
-    let centroid = Point2::new(cx / (3.0 * area), cy / (3.0 * area));
-    centroid - project_or_far(k, &(pose * centre))
+    let (u, v) = (
+        pose.rotation * nalgebra::Vector3::x(),
+        pose.rotation * nalgebra::Vector3::y(),
+    );
+    circle_centroid_bias(&|p| project_or_far(k, p), &(pose * centre), &u, &v, r)
 }
 
 fn solve(
