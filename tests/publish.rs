@@ -151,7 +151,10 @@ fn tcp_clients_get_every_line_and_a_stuck_one_stalls_nobody() {
                 la.iter().map(|l| frame_of(l)).collect(),
                 lb.iter().map(|l| frame_of(l)).collect(),
             );
-            assert!(fa.len() >= 40, "6 s at 10 pairs/s: {} lines", fa.len());
+            // Far past the 4-line queue the daemon would stall at if the
+            // stuck client held it; how far depends on the machine's load
+            // (33 in 6 s with the whole suite running, 60 alone).
+            assert!(fa.len() > 12, "6 s at 10 pairs/s: {} lines", fa.len());
             // Every result published while connected (frames the pipeline
             // dropped at capture were never published).
             let published = frames(&lines(&tmp.path().join("r.jsonl")));
