@@ -69,6 +69,100 @@ impl LensArgs {
     }
 }
 
+/// A range of values on the command line: `LO..HI`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Span(pub f64, pub f64);
+
+impl std::str::FromStr for Span {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Span, String> {
+        let (lo, hi) = s
+            .split_once("..")
+            .ok_or_else(|| format!("'{s}' is not a range: write LO..HI, e.g. 0.2..2.5"))?;
+        let num = |t: &str| {
+            t.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("'{t}' in '{s}' is not a number"))
+        };
+        let (lo, hi) = (num(lo)?, num(hi)?);
+        if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo < hi) {
+            return Err(format!("'{s}' must be a positive range with LO < HI"));
+        }
+        Ok(Span(lo, hi))
+    }
+}
+
+impl std::fmt::Display for Span {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}..{}", self.0, self.1)
+    }
+}
+
+/// What the scene's piles and rocks are drawn from (`docs/cli.md` gives
+/// the ranges of `--wide`).
+#[derive(Args, Debug, Clone, Copy)]
+pub struct ShapeArgs {
+    /// Pile diameters, metres [default: 1.0..1.6, or 0.2..2.5 with --wide].
+    #[arg(long)]
+    pub pile_diameter_m: Option<Span>,
+    /// Pile flank slopes, degrees: conical heaps whose height follows from
+    /// their width [default: paraboloid mounds 0.18-0.35 m high, or 5..40
+    /// with --wide].
+    #[arg(long)]
+    pub pile_slope_deg: Option<Span>,
+    /// Spacing of a pile's pieces, metres [default: 0.04..0.07, or
+    /// 0.01..0.15 with --wide].
+    #[arg(long)]
+    pub piece_m: Option<Span>,
+    /// Rock diameters, metres [default: 0.3..1.2, or 0.15..1.5 with --wide].
+    #[arg(long)]
+    pub rock_diameter_m: Option<Span>,
+    /// Draw every shape from the wide ranges above instead of the narrow
+    /// ones the first recordings used.
+    #[arg(long)]
+    pub wide: bool,
+}
+
+impl ShapeArgs {
+    fn shapes(&self) -> sim::Shapes {
+        let narrow = sim::Shapes::default();
+        let pick = |given: Option<Span>, wide: (f64, f64), default: (f64, f64)| match given {
+            Some(Span(a, b)) => (a, b),
+            None if self.wide => wide,
+            None => default,
+        };
+        sim::Shapes {
+            pile_diameter_m: pick(self.pile_diameter_m, (0.2, 2.5), narrow.pile_diameter_m),
+            pile_slope_deg: match (self.pile_slope_deg, self.wide) {
+                (Some(Span(a, b)), _) => Some((a, b)),
+                (None, true) => Some((5.0, 40.0)),
+                (None, false) => None,
+            },
+            piece_m: pick(self.piece_m, (0.01, 0.15), narrow.piece_m),
+            rock_diameter_m: pick(self.rock_diameter_m, (0.15, 1.5), narrow.rock_diameter_m),
+        }
+    }
+
+    /// What the description of a recording adds for non-default shapes.
+    fn describe(&self) -> String {
+        let mut s = String::new();
+        if self.wide {
+            s += " --wide";
+        }
+        for (flag, v) in [
+            ("--pile-diameter-m", self.pile_diameter_m),
+            ("--pile-slope-deg", self.pile_slope_deg),
+            ("--piece-m", self.piece_m),
+            ("--rock-diameter-m", self.rock_diameter_m),
+        ] {
+            if let Some(v) = v {
+                s += &format!(" {flag} {v}");
+            }
+        }
+        s
+    }
+}
+
 /// The camera rig the flags ask for.
 fn rig_of(rig_seed: u64, height_m: f64, lens: LensArgs) -> Rig {
     let mut rig = Rig::from_seed(rig_seed, height_m);
@@ -175,6 +269,8 @@ pub struct SceneArgs {
     pub period_ms: u64,
     #[command(flatten)]
     pub lens: LensArgs,
+    #[command(flatten)]
+    pub shapes: ShapeArgs,
 }
 
 pub fn simulate(cmd: SimulateCommand) -> Result<()> {
@@ -231,12 +327,14 @@ fn scene(a: &SceneArgs) -> Result<()> {
             DustArg::Heavy => Dust::Heavy,
         },
         winze: a.winze,
+        shapes: a.shapes.shapes(),
     };
     let desc = format!(
-        "oresight simulate scene --frames {} --seed {} --rig-seed {} --ore {} --piles {} --height-m {} --light {:?} --dust {:?}{}{}",
+        "oresight simulate scene --frames {} --seed {} --rig-seed {} --ore {} --piles {} --height-m {} --light {:?} --dust {:?}{}{}{}",
         a.frames, a.seed, a.rig_seed, a.ore, a.piles, a.height_m, a.light, a.dust,
         if a.winze { " --winze" } else { "" },
-        a.lens.describe()
+        a.lens.describe(),
+        a.shapes.describe()
     );
     let mut w = RecordingWriter::create(
         &a.out,

@@ -14,7 +14,7 @@ pub mod world;
 
 pub use render::{render_pair, RenderedPair};
 pub use rig::Rig;
-pub use world::{SceneParams, World};
+pub use world::{SceneParams, Shapes, World};
 
 use crate::frame::TofScale;
 use crate::recording::{

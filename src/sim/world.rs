@@ -24,6 +24,7 @@ pub struct SceneParams {
     pub dust: super::render::Dust,
     /// Put the dark opening of the winze, crossed by grizzly bars, in view.
     pub winze: bool,
+    pub shapes: Shapes,
 }
 
 impl Default for SceneParams {
@@ -35,6 +36,35 @@ impl Default for SceneParams {
             harsh_light: true,
             dust: super::render::Dust::None,
             winze: false,
+            shapes: Shapes::default(),
+        }
+    }
+}
+
+/// The ranges each pile's and rock's size and shape are drawn from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Shapes {
+    /// Pile diameter on the floor, metres.
+    pub pile_diameter_m: (f64, f64),
+    /// Flank slope of a pile, degrees: a cone whose height follows from its
+    /// radius (angle of repose 25-40 degrees, a flat spread below).
+    /// `None`: a paraboloid mound 0.18-0.35 m high whatever its size.
+    pub pile_slope_deg: Option<(f64, f64)>,
+    /// Spacing of a pile's pieces, metres (a piece is 0.9-1.9 spacings
+    /// across); never over a quarter of the pile's diameter.
+    pub piece_m: (f64, f64),
+    /// Rock diameter (longest axis), metres.
+    pub rock_diameter_m: (f64, f64),
+}
+
+impl Default for Shapes {
+    /// The ranges of the recordings made before these were options.
+    fn default() -> Self {
+        Shapes {
+            pile_diameter_m: (1.0, 1.6),
+            pile_slope_deg: None,
+            piece_m: (0.04, 0.07),
+            rock_diameter_m: (0.3, 1.2),
         }
     }
 }
@@ -199,12 +229,15 @@ impl Rock {
     }
 }
 
-/// A mound of small pieces: an irregular paraboloid envelope covered by
-/// 2-10 cm stones on a jittered lattice.
+/// A mound of small pieces: an irregular paraboloid or conical envelope
+/// covered by stones on a jittered lattice.
 struct Pile {
     centre: Vector2<f64>,
     radius: f64,
     top: f64,
+    /// The envelope falls linearly from the top (a heap at its angle of
+    /// repose), else as a paraboloid.
+    cone: bool,
     spacing: f64,
     seed: u64,
 }
@@ -220,6 +253,8 @@ impl Pile {
         let r = d.norm() / (self.radius * wobble);
         if r >= 1.0 {
             0.0
+        } else if self.cone {
+            self.top * (1.0 - r)
         } else {
             self.top * (1.0 - r * r)
         }
@@ -325,19 +360,34 @@ fn place_objects(
             .any(|o| (o.centre() - c).norm() < (o.reach() + r) * slack)
             || winze.is_some_and(|w| !w.keeps_clear(c, r))
     };
+    let shapes = &params.shapes;
     for _ in 0..params.piles {
         for _attempt in 0..50 {
-            let radius = rng.gen_range(0.5..0.8);
+            let (d0, d1) = shapes.pile_diameter_m;
+            let radius = rng.gen_range(d0 / 2.0..d1 / 2.0);
+            // A pile wider than the view (a low camera) is not placed.
+            if hi.x - lo.x < 2.0 * (inner + radius) || hi.y - lo.y < 2.0 * (inner + radius) {
+                continue;
+            }
             let c = Vector2::new(
                 rng.gen_range(lo.x + inner + radius..hi.x - inner - radius),
                 rng.gen_range(lo.y + inner + radius..hi.y - inner - radius),
             );
             if !overlaps(&objects, c, radius * 1.3, 1.0) {
+                let (top, cone) = match shapes.pile_slope_deg {
+                    None => (rng.gen_range(0.18..0.35), false),
+                    Some((a0, a1)) => {
+                        let slope: f64 = rng.gen_range(a0..a1);
+                        (radius * slope.to_radians().tan(), true)
+                    }
+                };
+                let (p0, p1) = shapes.piece_m;
                 objects.push(Object::Pile(Pile {
                     centre: c,
                     radius,
-                    top: rng.gen_range(0.18..0.35),
-                    spacing: rng.gen_range(0.04..0.07),
+                    top,
+                    cone,
+                    spacing: rng.gen_range(p0..p1).min(radius / 2.0),
                     seed: rng.gen(),
                 }));
                 break;
@@ -346,7 +396,7 @@ fn place_objects(
     }
     for _ in 0..params.ore {
         for _attempt in 0..80 {
-            let d = rng.gen_range(0.3..1.2);
+            let d = rng.gen_range(shapes.rock_diameter_m.0..shapes.rock_diameter_m.1);
             // Half of the rocks lean on a neighbour, as they do in a winze.
             let c = match objects.iter().rev().find(|o| matches!(o, Object::Rock(_))) {
                 Some(prev) if rng.gen_bool(0.5) => {
