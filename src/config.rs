@@ -286,9 +286,9 @@ pub struct ClassifyConfig {
     /// Cell size, in RGB pixels, of the height map used to group points.
     pub grid_px: u32,
     /// A region flatter than this (height / longest extent) and wider than
-    /// `pile_min_size_m` is a pile of small pieces, not one rock.
-    pub pile_height_to_size: f64,
-    pub pile_min_size_m: f64,
+    /// A rock whose piece-scale relief is this many times the floor's in
+    /// the same frame is a pile of small pieces, not one rock, at any size.
+    pub pile_relief_ratio: f64,
     /// Edge support ratio above which a region counts as a pile (edge stage).
     pub edge_short_ratio_pile: f64,
     /// Grizzly bar aperture; when set, results say whether a rock passes.
@@ -303,8 +303,7 @@ impl Default for ClassifyConfig {
             height_percentile: 98.0,
             min_points: 20,
             grid_px: 4,
-            pile_height_to_size: 0.3,
-            pile_min_size_m: 0.7,
+            pile_relief_ratio: 1.4,
             edge_short_ratio_pile: 0.3,
             grizzly_aperture_m: None,
         }
@@ -651,13 +650,7 @@ impl Config {
         )?;
         c.range("classify.min_points", k.min_points, 1, 1_000_000)?;
         c.range("classify.grid_px", k.grid_px, 1, 64)?;
-        c.range(
-            "classify.pile_height_to_size",
-            k.pile_height_to_size,
-            0.0,
-            10.0,
-        )?;
-        c.range("classify.pile_min_size_m", k.pile_min_size_m, 0.0, 20.0)?;
+        c.range("classify.pile_relief_ratio", k.pile_relief_ratio, 1.0, 20.0)?;
         c.range(
             "classify.edge_short_ratio_pile",
             k.edge_short_ratio_pile,

@@ -73,6 +73,10 @@ pub struct RegionResult {
     pub crack_point_m: [f64; 3],
     /// Share of edge pixels in short chains; `null` until the edge stage runs.
     pub edge_short_ratio: Option<f64>,
+    /// Piece-scale relief of the rock's surface over the floor's in the
+    /// same frame (`classify::relief`); absent when too few ToF points.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub relief_ratio: Option<f64>,
     pub confidence: f64,
     /// Unit surface normal at the crack point (towards the cameras).
     #[serde(default, skip_serializing_if = "Option::is_none")]

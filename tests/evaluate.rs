@@ -55,6 +55,7 @@ fn predict_from_truth(
                 volume_m3: i.volume_m3,
                 crack_point_m: i.centroid_m,
                 edge_short_ratio: None,
+                relief_ratio: None,
                 confidence: 1.0,
                 crack_normal: None,
                 passes_grizzly: None,

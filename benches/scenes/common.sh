@@ -60,3 +60,16 @@ scene_recording() {
   fi
   echo "$rec"
 }
+
+# replay_and_score REC CALIBRATION OUT: replays REC with `--floor auto`
+# into OUT (results, labels, replay.log) and scores it there
+# (report.json, evaluate.txt).
+replay_and_score() {
+  local rec=$1 cal=$2 out=$3
+  rm -rf "$out"
+  mkdir -p "$out"
+  "$bin" replay "$rec" --calibration "$cal" --floor auto \
+    --results-out "$out/results.jsonl" --labels-out "$out/labels" 2>"$out/replay.log"
+  "$bin" evaluate --recording "$rec" --results "$out/results.jsonl" --labels "$out/labels" \
+    --json "$out/report.json" >"$out/evaluate.txt"
+}

@@ -34,12 +34,7 @@ for entry in "${runs[@]}"; do
   rec=$(scene_recording "$name" "$rig" "$opts")
   echo "[$k/$total] replaying and scoring $name..." >&2
   out="$work/run-$name"
-  rm -rf "$out"
-  mkdir -p "$out"
-  "$bin" replay "$rec" --calibration "$work/calibration-rig$rig.toml" --floor auto \
-    --results-out "$out/results.jsonl" --labels-out "$out/labels" 2>"$out/replay.log"
-  "$bin" evaluate --recording "$rec" --results "$out/results.jsonl" --labels "$out/labels" \
-    --json "$out/report.json" >"$out/evaluate.txt"
+  replay_and_score "$rec" "$work/calibration-rig$rig.toml" "$out"
   echo "== $name (rig $rig${opts:+, $opts})"
   sed -n '/^overall/,$p' "$out/evaluate.txt"
 done

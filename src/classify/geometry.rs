@@ -61,19 +61,36 @@ fn percentile(values: &mut [f64], pct: f64) -> f64 {
     *v
 }
 
+/// Points (RGB frame) on the floor's coordinates: where along the floor,
+/// and how high above it.
+pub fn floor_coords(points: &[Point3<f64>], floor: &Plane) -> Vec<(Vector2<f64>, f64)> {
+    floor_coords_where(points.iter().copied(), floor, |_| true)
+}
+
+/// `floor_coords` of the points for which `keep` holds.
+pub fn floor_coords_where(
+    points: impl Iterator<Item = Point3<f64>>,
+    floor: &Plane,
+    keep: impl Fn(&(Vector2<f64>, f64)) -> bool,
+) -> Vec<(Vector2<f64>, f64)> {
+    let (e1, e2) = floor_basis(&floor.normal);
+    let origin = -floor.normal * floor.d;
+    points
+        .map(|p| {
+            let v = p.coords - origin;
+            (Vector2::new(v.dot(&e1), v.dot(&e2)), floor.height(&p))
+        })
+        .filter(keep)
+        .collect()
+}
+
 impl Fragment {
     /// Measures a non-empty fragment (points in the RGB frame, metres).
     pub fn measure(points: &[Point3<f64>], floor: &Plane, height_percentile: f64) -> Fragment {
         let n = floor.normal;
         let (e1, e2) = floor_basis(&n);
         let origin = -n * floor.d;
-        let local: Vec<(Vector2<f64>, f64)> = points
-            .iter()
-            .map(|p| {
-                let v = p.coords - origin;
-                (Vector2::new(v.dot(&e1), v.dot(&e2)), floor.height(p))
-            })
-            .collect();
+        let local = floor_coords(points, floor);
         let mut hs: Vec<f64> = local.iter().map(|l| l.1).collect();
         let height = percentile(&mut hs, height_percentile).max(0.0);
 

@@ -8,13 +8,19 @@
 //! its points are higher than `height_threshold_m` above the floor; raised
 //! cells of the same segmentation region that touch (4-connected) form one
 //! candidate; a candidate with fewer than `min_points` points, or whose
-//! `height_percentile` height is under the threshold, is floor. A low, wide
-//! candidate (height / longest extent below `pile_height_to_size`, longest
-//! over `pile_min_size_m`) is a pile; anything else is ore.
+//! `height_percentile` height is under the threshold, is floor.
+//!
+//! Ore or pile, on either path: a pile is many pieces much smaller than the
+//! heap, so its surface is rough at the pieces' scale where a rock's is
+//! smooth. A rock whose piece-scale relief (`relief`) is at least
+//! `pile_relief_ratio` times the floor's in the same frame is a pile,
+//! whatever its size; the paper's edge rule decides where the relief
+//! cannot (`apply_edge_rule`).
 //! Pure: plain data in, plain data out.
 
 pub mod geometry;
 pub mod regions;
+pub mod relief;
 
 use crate::cloud::{Plane, ProjectedCloud};
 use crate::result::{RegionResult, RockClass};
@@ -29,8 +35,7 @@ pub struct ClassifyParams {
     pub height_percentile: f64,
     pub min_points: u32,
     pub grid_px: u32,
-    pub pile_height_to_size: f64,
-    pub pile_min_size_m: f64,
+    pub pile_relief_ratio: f64,
     pub edge_short_ratio_pile: f64,
     pub grizzly_aperture_m: Option<f64>,
 }
@@ -43,8 +48,7 @@ impl From<&crate::config::ClassifyConfig> for ClassifyParams {
             height_percentile: c.height_percentile,
             min_points: c.min_points,
             grid_px: c.grid_px,
-            pile_height_to_size: c.pile_height_to_size,
-            pile_min_size_m: c.pile_min_size_m,
+            pile_relief_ratio: c.pile_relief_ratio,
             edge_short_ratio_pile: c.edge_short_ratio_pile,
             grizzly_aperture_m: c.grizzly_aperture_m,
         }
@@ -135,9 +139,40 @@ pub fn classify(
     floor: &Plane,
     p: &ClassifyParams,
 ) -> Classified {
+    let floor_relief = relief::floor_relief_m(&geometry::floor_coords_where(
+        cloud.points.iter().map(|q| q.p.cast::<f64>()),
+        floor,
+        relief::in_floor_sample,
+    ));
     match &seg.edges {
-        Some(e) => regions::classify_regions(seg, e, cloud, floor, p),
-        None => classify_cells(seg, cloud, floor, p),
+        Some(e) => regions::classify_regions(seg, e, cloud, floor, floor_relief, p),
+        None => classify_cells(seg, cloud, floor, floor_relief, p),
+    }
+}
+
+/// The piece-scale relief of a rock and of the floor in its frame, metres.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Roughness {
+    pub rock_m: Option<f64>,
+    pub floor_m: Option<f64>,
+}
+
+/// The ToF camera's noise is never taken as under a millimetre: against a
+/// noiseless floor every rock would be rough.
+const FLOOR_RELIEF_MIN_M: f64 = 0.001;
+
+impl Roughness {
+    /// Of a fragment's points (RGB frame) in a frame whose floor relief is
+    /// `floor_m`.
+    pub fn of(points: &[Point3<f64>], floor: &Plane, floor_m: Option<f64>) -> Roughness {
+        Roughness {
+            rock_m: relief::relief_m(&geometry::floor_coords(points, floor), 1),
+            floor_m,
+        }
+    }
+
+    pub fn ratio(&self) -> Option<f64> {
+        Some(self.rock_m? / self.floor_m?.max(FLOOR_RELIEF_MIN_M))
     }
 }
 
@@ -145,6 +180,7 @@ fn classify_cells(
     seg: &Segmentation,
     cloud: &ProjectedCloud,
     floor: &Plane,
+    floor_relief: Option<f64>,
     p: &ClassifyParams,
 ) -> Classified {
     let (w, h) = (seg.width, seg.height);
@@ -240,7 +276,8 @@ fn classify_cells(
         for &c in &cell_list {
             cell_id[c] = id;
         }
-        regions.push(decide(id as u32, &frag, points.len(), p));
+        let rough = Roughness::of(&points, floor, floor_relief);
+        regions.push(decide(id as u32, &frag, points.len(), rough, p));
     }
     // Label image at full resolution, and the pixel statistics per region.
     let g = cells.g as usize;
@@ -287,15 +324,16 @@ fn margin_confidence(value: f64, threshold: f64) -> f64 {
     0.5 + 0.5 * ((value - threshold).abs() / scale).min(1.0)
 }
 
-pub(crate) fn decide(id: u32, f: &Fragment, n_points: usize, p: &ClassifyParams) -> RegionResult {
-    let longest = f.size_m[0].max(1e-6);
-    let flatness = f.height_m / longest;
-    let pile = flatness < p.pile_height_to_size && longest > p.pile_min_size_m;
-    let class_conf = if longest > p.pile_min_size_m {
-        margin_confidence(flatness, p.pile_height_to_size)
-    } else {
-        margin_confidence(longest, p.pile_min_size_m)
-    };
+pub(crate) fn decide(
+    id: u32,
+    f: &Fragment,
+    n_points: usize,
+    rough: Roughness,
+    p: &ClassifyParams,
+) -> RegionResult {
+    let ratio = rough.ratio();
+    let pile = ratio.is_some_and(|r| r >= p.pile_relief_ratio);
+    let class_conf = ratio.map_or(0.5, |r| margin_confidence(r, p.pile_relief_ratio));
     let height_conf = margin_confidence(f.height_m, p.height_threshold_m);
     let support = (n_points as f64 / (5.0 * p.min_points as f64)).min(1.0);
     RegionResult {
@@ -315,35 +353,38 @@ pub(crate) fn decide(id: u32, f: &Fragment, n_points: usize, p: &ClassifyParams)
         volume_m3: f.volume_m3,
         crack_point_m: f.crack_point_m,
         edge_short_ratio: None,
+        relief_ratio: ratio,
         confidence: class_conf * height_conf * (0.5 + 0.5 * support),
         crack_normal: Some(f.crack_normal),
         passes_grizzly: p.grizzly_aperture_m.map(|a| passes_grizzly(f.size_m, a)),
     }
 }
 
-/// How far past its threshold edge_short_ratio must be to overrule the
-/// flatness rule.
+/// How far past its threshold edge_short_ratio must be to decide.
 pub(crate) const EDGE_MARGIN: f64 = 0.1;
+/// Relief within this share of its threshold is unsure.
+pub(crate) const RELIEF_MARGIN: f64 = 0.15;
 
-/// The paper's edge rule joins `decide`'s flatness rule: a rock whose
-/// outline and surface are mostly short edge chains (`short_ratio`, of its
-/// own label mask) is a pile. Where the two rules disagree, the edge rule
-/// wins only when it is clear of its threshold by `EDGE_MARGIN`, and never
-/// makes a pile of a rock narrower than `pile_min_size_m` (a small rock's
-/// outline is all short chains by its size alone); either way the
-/// disagreement lowers the confidence.
+/// The paper's edge rule joins the relief rule: a rock whose outline and
+/// surface are mostly short edge chains (`short_ratio`, of its own label
+/// mask) is a pile. It decides only where the relief cannot (too few ToF
+/// points, or within `RELIEF_MARGIN` of its threshold) and only when clear
+/// of its own threshold by `EDGE_MARGIN`: a small rock's outline is all
+/// short chains by its size alone, so the edges never overrule a clear
+/// relief. Either way the disagreement lowers the confidence.
 pub(crate) fn apply_edge_rule(r: &mut RegionResult, short_ratio: Option<f64>, p: &ClassifyParams) {
     r.edge_short_ratio = short_ratio;
     let Some(s) = short_ratio else {
         return;
     };
     let by_edges = s >= p.edge_short_ratio_pile;
-    let by_shape = r.class == RockClass::Pile;
-    if by_edges == by_shape {
+    if by_edges == (r.class == RockClass::Pile) {
         return;
     }
-    let too_small_for_pile = by_edges && r.size_m[0] < p.pile_min_size_m;
-    if (s - p.edge_short_ratio_pile).abs() > EDGE_MARGIN && !too_small_for_pile {
+    let relief_unsure = r
+        .relief_ratio
+        .is_none_or(|x| (x / p.pile_relief_ratio - 1.0).abs() < RELIEF_MARGIN);
+    if (s - p.edge_short_ratio_pile).abs() > EDGE_MARGIN && relief_unsure {
         r.class = if by_edges {
             RockClass::Pile
         } else {
@@ -396,125 +437,126 @@ mod tests {
     fn the_defaults_are_the_thresholds_these_tests_compute_with() {
         let p = params();
         assert_eq!(
-            (p.height_threshold_m, p.min_points, p.pile_height_to_size),
-            (0.07, 20, 0.3)
+            (p.height_threshold_m, p.min_points, p.pile_relief_ratio),
+            (0.07, 20, 1.4)
         );
-        assert_eq!((p.pile_min_size_m, p.edge_short_ratio_pile), (0.7, 0.3));
+        assert_eq!(p.edge_short_ratio_pile, 0.3);
+    }
+
+    /// Relief `rock_mm` on a floor of 2 mm.
+    fn rough(rock_mm: f64) -> Roughness {
+        Roughness {
+            rock_m: Some(rock_mm / 1000.0),
+            floor_m: Some(0.002),
+        }
     }
 
     #[test]
-    fn decide_makes_low_wide_mounds_piles_and_the_rest_ore() {
+    fn decide_makes_rough_surfaces_piles_at_any_size_and_smooth_ones_ore() {
         let p = params();
-        // A chunky rock 0.4 m high, 0.5 m long: flatness 0.8, ore. Its
-        // longest extent is 0.2 m under the pile size (scale 0.35 m):
-        // class confidence 0.5 + 0.5 * 0.2 / 0.35; height and points clear.
-        let r = decide(7, &fragment(0.4, [0.5, 0.4, 0.4]), 100, &p);
+        // A chunky rock 0.4 m high, 0.5 m long, as smooth as the floor:
+        // ratio 1, 0.4 under the threshold 1.4 (scale 0.7); height and
+        // points clear.
+        let r = decide(7, &fragment(0.4, [0.5, 0.4, 0.4]), 100, rough(2.0), &p);
         assert_eq!((r.id, r.class, r.points), (7, RockClass::Ore, 100));
-        assert!(
-            close(r.confidence, 0.5 + 0.5 * 0.2 / 0.35),
-            "{}",
-            r.confidence
-        );
+        assert_eq!(r.relief_ratio, Some(1.0));
+        let conf = 0.5 + 0.5 * 0.4 / 0.7;
+        assert!(close(r.confidence, conf), "{}", r.confidence);
         assert_eq!(r.crack_point_m, [0.12, -0.25, 4.5]);
         assert_eq!(r.passes_grizzly, None);
-        // A mound 0.2 m high, 1.2 m long: flatness 1/6 under 0.3, a pile.
-        // Class confidence 0.5 + 0.5 * (0.3 - 1/6) / 0.15; 50 points of the
-        // 100 that give full support: times 0.75.
-        let r = decide(1, &fragment(0.2, [1.2, 1.0, 0.2]), 50, &p);
-        assert_eq!(r.class, RockClass::Pile);
-        let class_conf = 0.5 + 0.5 * ((0.3 - 0.2 / 1.2) / 0.15);
-        assert!(close(r.confidence, class_conf * 0.75), "{}", r.confidence);
-        // Just as flat but 0.5 m long: too small for a heap of pieces.
-        let r = decide(2, &fragment(0.1, [0.5, 0.4, 0.1]), 100, &p);
+        // A heap 0.25 m across and a spread 2 m across, both 1.8 times as
+        // rough as the floor: piles, whatever their size or steepness. 50
+        // points of the 100 that give full support: times 0.75.
+        for size in [[0.25, 0.22, 0.11], [2.0, 1.8, 0.15]] {
+            let r = decide(1, &fragment(size[2], size), 50, rough(3.6), &p);
+            assert_eq!(r.class, RockClass::Pile, "{size:?}");
+            let conf = 0.5 + 0.5 * 0.4 / 0.7;
+            assert!(close(r.confidence, conf * 0.75), "{}", r.confidence);
+        }
+        // A lone 0.2 m rock with a floor-like surface stays ore.
+        let r = decide(2, &fragment(0.12, [0.2, 0.18, 0.12]), 100, rough(2.2), &p);
         assert_eq!(r.class, RockClass::Ore);
-        // At the height threshold itself the height is a coin toss: 0.5.
-        let r = decide(3, &fragment(0.07, [0.3, 0.3, 0.07]), 100, &p);
-        let class_conf = 0.5 + 0.5 * (0.4 / 0.35f64).min(1.0);
-        assert!(close(r.confidence, class_conf * 0.5), "{}", r.confidence);
+        // Without a relief (too few points) the class is a coin toss.
+        let none = Roughness::default();
+        let r = decide(3, &fragment(0.3, [0.3, 0.3, 0.3]), 100, none, &p);
+        assert_eq!((r.class, r.relief_ratio), (RockClass::Ore, None));
+        assert!(close(r.confidence, 0.5), "{}", r.confidence);
+        // A noiseless floor is taken as 1 mm.
+        let clean = Roughness {
+            rock_m: Some(0.0015),
+            floor_m: Some(0.0),
+        };
+        assert_eq!(clean.ratio(), Some(1.5));
         // With a grizzly, the verdict comes with the rock.
         let p = ClassifyParams {
             grizzly_aperture_m: Some(0.35),
             ..params()
         };
-        let r = decide(4, &fragment(0.3, [0.5, 0.3, 0.3]), 100, &p);
+        let r = decide(4, &fragment(0.3, [0.5, 0.3, 0.3]), 100, rough(2.0), &p);
         assert_eq!(r.passes_grizzly, Some(true));
     }
 
     #[test]
-    fn the_edge_rule_overrules_the_shape_only_when_clear_and_never_for_a_small_rock() {
+    fn the_edge_rule_decides_only_where_the_relief_is_unsure() {
         let p = params();
-        let rock = |class, longest: f64| RegionResult {
-            class,
-            confidence: 0.8,
-            ..decide(1, &fragment(0.3, [longest, 0.5, 0.3]), 100, &p)
+        let rock = |relief: Option<f64>| {
+            let r = Roughness {
+                rock_m: relief.map(|x| x * 0.002),
+                floor_m: Some(0.002),
+            };
+            RegionResult {
+                confidence: 0.8,
+                ..decide(1, &fragment(0.3, [0.3, 0.25, 0.3]), 100, r, &p)
+            }
         };
-        for (class, longest, ratio, want, conf, why) in [
+        for (relief, ratio, want, conf, why) in [
+            (Some(2.5), Some(0.6), RockClass::Pile, 0.8, "both say pile"),
+            (Some(1.0), Some(0.1), RockClass::Ore, 0.8, "both say ore"),
             (
-                RockClass::Pile,
-                1.2,
-                Some(0.6),
-                RockClass::Pile,
-                0.8,
-                "both say pile",
-            ),
-            (
-                RockClass::Ore,
-                1.2,
-                Some(0.1),
-                RockClass::Ore,
-                0.8,
-                "both say ore",
-            ),
-            (
-                RockClass::Ore,
-                1.2,
-                Some(0.45),
-                RockClass::Pile,
-                0.56,
-                "edges clear: pile",
-            ),
-            (
-                RockClass::Ore,
-                1.2,
-                Some(0.35),
-                RockClass::Ore,
-                0.56,
-                "edges within the margin",
-            ),
-            (
-                RockClass::Ore,
-                0.5,
+                Some(1.0),
                 Some(0.9),
                 RockClass::Ore,
                 0.56,
-                "too small for a pile",
+                "a small rock's short chains",
             ),
             (
+                Some(2.5),
+                Some(0.1),
                 RockClass::Pile,
-                1.2,
+                0.56,
+                "a clear relief stands",
+            ),
+            (
+                Some(1.3),
+                Some(0.45),
+                RockClass::Pile,
+                0.56,
+                "unsure relief, edges clear",
+            ),
+            (
+                Some(1.5),
                 Some(0.15),
                 RockClass::Ore,
                 0.56,
-                "edges clear: ore",
+                "unsure relief, edges clear: ore",
             ),
             (
-                RockClass::Pile,
-                1.2,
-                Some(0.25),
+                Some(1.3),
+                Some(0.35),
+                RockClass::Ore,
+                0.56,
+                "edges within their margin",
+            ),
+            (
+                None,
+                Some(0.5),
                 RockClass::Pile,
                 0.56,
-                "ore within the margin",
+                "no relief, edges clear",
             ),
-            (
-                RockClass::Pile,
-                1.2,
-                None,
-                RockClass::Pile,
-                0.8,
-                "no edge feature",
-            ),
+            (Some(2.5), None, RockClass::Pile, 0.8, "no edge feature"),
         ] {
-            let mut r = rock(class, longest);
+            let mut r = rock(relief);
             apply_edge_rule(&mut r, ratio, &p);
             assert_eq!(r.class, want, "{why}");
             assert!(

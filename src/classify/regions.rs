@@ -29,16 +29,11 @@
 //!    encloses (floor-coloured crevices between a pile's stones) are its own,
 //!    and so is a cell without points that its unit surrounds on three sides.
 //!
-//! Ore or pile: a pile's outline and surface are full of short edge chains
-//! (`edge_short_ratio` >= `edge_short_ratio_pile`) and it is a low, wide
-//! mound (height / longest extent under `pile_height_to_size`). Both rules
-//! agreeing decide; otherwise the edge rule wins when it is clear of its
-//! threshold by `EDGE_MARGIN` (and never makes a pile of a rock narrower
-//! than `pile_min_size_m`), and the disagreement lowers the confidence.
-//! The feature is measured on each rock's own label mask.
+//! Ore or pile: by the relief rule and the edge rule (the parent module's
+//! doc); the edge feature is measured on each rock's own label mask.
 
 use super::geometry::Fragment;
-use super::{apply_edge_rule, decide, Classified, ClassifyParams};
+use super::{apply_edge_rule, decide, Classified, ClassifyParams, Roughness};
 use crate::cloud::{Plane, ProjectedCloud};
 use crate::result::RegionResult;
 use crate::segment::merge::edge_lengths_by;
@@ -208,6 +203,7 @@ pub fn classify_regions(
     edges: &EdgeEvidence,
     cloud: &ProjectedCloud,
     floor: &Plane,
+    floor_relief: Option<f64>,
     p: &ClassifyParams,
 ) -> Classified {
     let (w, h) = (seg.width as usize, seg.height as usize);
@@ -699,7 +695,8 @@ pub fn classify_regions(
                         .map(|&i| cloud.points[i as usize].p.cast::<f64>())
                         .collect();
                     let frag = Fragment::measure(&pts, floor, p.height_percentile);
-                    decide(k as u32 + 1, &frag, pts.len(), p)
+                    let rough = Roughness::of(&pts, floor, floor_relief);
+                    decide(k as u32 + 1, &frag, pts.len(), rough, p)
                 })
                 .collect::<Vec<RegionResult>>()
         },
@@ -737,7 +734,7 @@ pub fn classify_regions(
         r.bbox_px = s.1;
         r.centroid_px = [s.2 as f64 / n, s.3 as f64 / n];
     }
-    // The edge rule joins the flatness rule.
+    // The edge rule joins the relief rule.
     for (k, r) in regions.iter_mut().enumerate() {
         apply_edge_rule(r, features[k + 1].short_ratio(), p);
     }
@@ -1059,7 +1056,7 @@ mod tests {
             d: 5.0,
         };
         let p = ClassifyParams::from(&crate::config::ClassifyConfig::default());
-        classify_regions(&seg, &edges, &cloud, &floor, &p)
+        classify_regions(&seg, &edges, &cloud, &floor, Some(0.002), &p)
             .regions
             .len()
     }
@@ -1107,9 +1104,9 @@ mod tests {
             d: 5.0,
         };
         let p = ClassifyParams::from(&crate::config::ClassifyConfig::default());
-        let by_pixel = classify_regions(&seg, &edges, &cloud, &floor, &p);
+        let by_pixel = classify_regions(&seg, &edges, &cloud, &floor, Some(0.002), &p);
         seg.block = 2;
-        let by_block = classify_regions(&seg, &edges, &cloud, &floor, &p);
+        let by_block = classify_regions(&seg, &edges, &cloud, &floor, Some(0.002), &p);
         assert_eq!(by_pixel.regions.len(), 2, "{:?}", by_pixel.regions);
         assert_eq!(by_block.labels.block, 2);
         assert_eq!(by_pixel.labels.full(), by_block.labels.full());
@@ -1134,7 +1131,7 @@ mod tests {
             d: 5.0,
         };
         let p = ClassifyParams::from(&crate::config::ClassifyConfig::default());
-        let c = classify_regions(&seg, &edges, &cloud, &floor, &p);
+        let c = classify_regions(&seg, &edges, &cloud, &floor, Some(0.002), &p);
         assert_eq!(c.regions.len(), 1, "{:?}", c.regions);
         let area = c.regions[0].area_px as f32;
         assert!(
@@ -1160,7 +1157,7 @@ mod tests {
         for flank in [0.02, 0.05] {
             let mut p = ClassifyParams::from(&crate::config::ClassifyConfig::default());
             p.flank_min_height_m = flank;
-            let c = classify_regions(&seg, &edges, &cloud, &floor, &p);
+            let c = classify_regions(&seg, &edges, &cloud, &floor, Some(0.002), &p);
             assert_eq!(c.regions.len(), 1, "{:?}", c.regions);
             let r = 40.0 * (1.0 - flank / 0.18);
             let want = std::f64::consts::PI * r * r;

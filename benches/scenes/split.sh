@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# The tune/test split of issue 27: perception scored on two sets of
+# simulated scenes drawn from ranges that do not overlap. A rule or
+# parameter is chosen on `tune` and kept only if `test` improves; both are
+# reported. Tune: piles 0.2-1.2 m of 3-8 cm pieces, rocks 0.15-0.8 m, harsh
+# lamps. Test: spreads 1.2-2.5 m and heaps 0.2-0.5 m, of 1.5-3 cm or 8-15 cm
+# pieces, rocks 0.15-0.3 m or 0.8-1.5 m, even light or dust, other rigs and
+# camera heights. Every scene uses `--wide` (cones and spreads at 5-40
+# degrees) and is scored against its true calibration, `--floor auto`.
+# Not part of the tests: about 10 minutes the first time (simulating), 2
+# after. Usage: benches/scenes/split.sh [tune|test]  (default both; work dir
+# $ORESIGHT_SCENES_DIR, default /tmp/oresight-scenes)
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+# shellcheck source=benches/scenes/common.sh
+source benches/scenes/common.sh
+
+# name, then `simulate scene` options.
+tune=(
+  "tune1 --seed 101 --rig-seed 2 --height-m 5 --light harsh --pile-diameter-m 0.2..1.2 --piece-m 0.03..0.08 --rock-diameter-m 0.15..0.8"
+  "tune2 --seed 102 --rig-seed 1 --height-m 6 --light harsh --pile-diameter-m 0.2..1.2 --piece-m 0.03..0.08 --rock-diameter-m 0.15..0.8"
+  "tune3 --seed 103 --rig-seed 2 --height-m 4 --light harsh --pile-diameter-m 0.2..1.2 --piece-m 0.03..0.08 --rock-diameter-m 0.15..0.8"
+  "tune4 --seed 104 --rig-seed 1 --height-m 5 --light harsh --pile-diameter-m 0.2..1.2 --piece-m 0.03..0.08 --rock-diameter-m 0.15..0.8"
+)
+test=(
+  "test1 --seed 201 --rig-seed 4 --height-m 4 --light even --pile-diameter-m 1.2..2.5 --piece-m 0.08..0.15 --rock-diameter-m 0.8..1.5"
+  "test2 --seed 202 --rig-seed 3 --height-m 5 --light even --dust light --pile-diameter-m 0.2..0.5 --piece-m 0.015..0.03 --rock-diameter-m 0.15..0.3"
+  "test3 --seed 203 --rig-seed 4 --height-m 6 --light harsh --dust light --pile-diameter-m 1.2..2.5 --piece-m 0.015..0.03 --rock-diameter-m 0.8..1.5"
+  "test4 --seed 204 --rig-seed 3 --height-m 7 --light even --pile-diameter-m 0.2..0.5 --piece-m 0.08..0.15 --rock-diameter-m 0.15..0.3"
+)
+
+run_split() {
+  local split=$1
+  shift
+  local entry name opts rec out
+  for entry in "$@"; do
+    read -r name opts <<<"$entry"
+    rec="$work/split-$name"
+    if [ ! -d "$rec" ]; then
+      echo "simulating $name..." >&2
+      # shellcheck disable=SC2086 # the options are words
+      "$bin" simulate scene --out "$rec" --frames 2 --ore 6 --piles 2 --wide $opts >/dev/null
+    fi
+    out="$work/split-run-$name"
+    echo "replaying and scoring $name ($split)..." >&2
+    replay_and_score "$rec" "$rec/truth/calibration.toml" "$out"
+    echo "== $name ($split): $opts"
+    sed -n '/^overall/,$p' "$out/evaluate.txt"
+  done
+}
+
+want=${1:-both}
+if [ "$want" = tune ] || [ "$want" = both ]; then run_split tune "${tune[@]}"; fi
+if [ "$want" = test ] || [ "$want" = both ]; then run_split test "${test[@]}"; fi

@@ -1,0 +1,86 @@
+//! Ore or pile at any size (issue 27): scenes simulated for the purpose,
+//! replayed with their true calibration and scored by `oresight evaluate`.
+//! No size enters the rule, so a small rock must stay ore and a small heap
+//! and a wide, low spread must both be piles.
+
+mod common;
+
+use common::*;
+use std::path::{Path, PathBuf};
+
+/// One frame of `simulate scene` with `args`, in `dir`.
+fn scene(dir: &Path, name: &str, args: &[&str]) -> PathBuf {
+    let rec = dir.join(name);
+    let mut all = vec![
+        "simulate",
+        "scene",
+        "--out",
+        rec.to_str().unwrap(),
+        "--frames",
+        "1",
+    ];
+    all.extend_from_slice(args);
+    let out = oresight(&all);
+    assert!(out.ok, "{}", out.stderr);
+    rec
+}
+
+/// The overall scores of replaying `rec` with its true calibration.
+fn scored(rec: &Path) -> serde_json::Value {
+    let cal = rec.join("truth/calibration.toml");
+    let run = replay_to_temp_with(
+        rec,
+        &["--calibration", cal.to_str().unwrap(), "--floor", "auto"],
+    );
+    assert!(run.out.ok, "{}", run.out.stderr);
+    run.score(rec)["overall"].clone()
+}
+
+fn count(o: &serde_json::Value, class: &str, what: &str) -> u64 {
+    o[class][what].as_u64().unwrap()
+}
+
+/// A scene: its name, `simulate scene` arguments, and whether its one
+/// object must come out as ore (else as one pile, mostly in one region).
+const SCENES: [(&str, &str, bool); 3] = [
+    // A rock 0.2 m across, alone, 5 m below the cameras.
+    (
+        "lone rock 0.2 m",
+        "--seed 7 --ore 1 --piles 0 --rock-diameter-m 0.19..0.21",
+        true,
+    ),
+    // A heap 0.25 m across at 30-35 degrees, of 3-5 cm pieces.
+    (
+        "heap 0.25 m",
+        "--seed 8 --ore 0 --piles 1 --wide --pile-diameter-m 0.24..0.26 --pile-slope-deg 30..35 --piece-m 0.03..0.05",
+        false,
+    ),
+    // A spread 2 m across and 8-10 degrees steep, of 4-8 cm pieces.
+    (
+        "spread 2 m",
+        "--seed 9 --ore 0 --piles 1 --wide --pile-diameter-m 1.9..2.1 --pile-slope-deg 8..10 --piece-m 0.04..0.08",
+        false,
+    ),
+];
+
+#[test]
+fn a_lone_small_rock_is_ore_and_a_small_heap_and_a_wide_spread_are_piles() {
+    let tmp = tempfile::tempdir().unwrap();
+    for (k, (what, args, ore)) in SCENES.iter().enumerate() {
+        let args: Vec<&str> = args.split_whitespace().collect();
+        let o = scored(&scene(tmp.path(), &format!("scene{k}"), &args));
+        if *ore {
+            assert_eq!(count(&o, "ore", "true_positives"), 1, "{what}: {o}");
+            assert_eq!(count(&o, "pile", "predicted"), 0, "{what}: {o}");
+        } else {
+            assert_eq!(count(&o, "pile", "true_positives"), 1, "{what}: {o}");
+            assert_eq!(
+                count(&o, "ore", "predicted"),
+                0,
+                "{what}: no piece is ore: {o}"
+            );
+            let cover = o["pile_outlines"]["largest_region_cover"].as_f64().unwrap();
+            assert!(cover >= 0.8, "{what}: its largest region covers {cover}");
+        }
+    }
+}
