@@ -592,4 +592,15 @@ fn print_detection(o: &Overall) {
         opt(o.floor_mean_angle_deg, 1.0, 3),
         opt(o.floor_mean_dist_m, 1000.0, 1)
     );
+    let bins: Vec<String> = o
+        .reliability
+        .iter()
+        .map(|b| {
+            format!(
+                "{:.1}-{:.1}: {} of {}",
+                b.lo, b.hi, b.class_right, b.matched
+            )
+        })
+        .collect();
+    println!("  confidence     class right per bin {}", bins.join(", "));
 }

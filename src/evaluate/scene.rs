@@ -38,6 +38,47 @@ pub struct Match {
     pub volume_rel_err: f64,
     pub centroid_err_m: f64,
     pub centroid_floor_err_m: f64,
+    /// The region's own `confidence`.
+    pub confidence: f64,
+}
+
+/// Matched regions whose confidence falls in `[lo, hi)` (the last bin
+/// includes 1), and how many of them have the true class: what a
+/// confidence is worth.
+#[derive(Clone, Debug, Default, Serialize, PartialEq)]
+pub struct ReliabilityBin {
+    pub lo: f64,
+    pub hi: f64,
+    pub matched: usize,
+    pub class_right: usize,
+    pub mean_confidence: Option<f64>,
+    pub accuracy: Option<f64>,
+}
+
+/// The matches in five bins of confidence, 0-0.2 to 0.8-1.
+pub fn reliability(matches: &[&Match]) -> Vec<ReliabilityBin> {
+    const BINS: usize = 5;
+    (0..BINS)
+        .map(|b| {
+            let (lo, hi) = (b as f64 / BINS as f64, (b + 1) as f64 / BINS as f64);
+            let inside: Vec<&&Match> = matches
+                .iter()
+                .filter(|m| m.confidence >= lo && (m.confidence < hi || b + 1 == BINS))
+                .collect();
+            let right = inside
+                .iter()
+                .filter(|m| m.truth_class == m.region_class)
+                .count();
+            ReliabilityBin {
+                lo,
+                hi,
+                matched: inside.len(),
+                class_right: right,
+                mean_confidence: mean(inside.iter().map(|m| m.confidence)),
+                accuracy: (!inside.is_empty()).then(|| right as f64 / inside.len() as f64),
+            }
+        })
+        .collect()
 }
 
 #[derive(Clone, Debug, Default, Serialize, PartialEq)]
@@ -194,6 +235,7 @@ pub fn score_frame(f: &FrameInput) -> FrameScore {
             } else {
                 0.0
             },
+            confidence: pr.confidence,
             centroid_err_m: d.norm(),
             centroid_floor_err_m: along_floor,
         });
@@ -419,6 +461,8 @@ pub struct Overall {
     pub ore_centroid_floor_mean_err_m: Option<f64>,
     pub floor_mean_angle_deg: Option<f64>,
     pub floor_mean_dist_m: Option<f64>,
+    /// Class accuracy of the matched regions by their confidence.
+    pub reliability: Vec<ReliabilityBin>,
 }
 
 fn mean(v: impl Iterator<Item = f64>) -> Option<f64> {
@@ -460,6 +504,7 @@ impl Overall {
             .iter()
             .filter(|m| m.truth_class == RockClass::Ore)
             .collect();
+        o.reliability = reliability(&all);
         o.mean_iou_matched_ore = mean(ore.iter().map(|m| m.iou));
         o.ore_height_mae_m = mean(ore.iter().map(|m| m.height_err_m));
         o.ore_volume_mean_rel_err = mean(ore.iter().map(|m| m.volume_rel_err));
@@ -474,6 +519,40 @@ impl Overall {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn reliability_bins_count_right_classes_by_confidence() {
+        let m = |confidence: f64, right: bool| Match {
+            truth_id: 1,
+            region_id: 1,
+            iou: 0.9,
+            truth_class: RockClass::Ore,
+            region_class: if right {
+                RockClass::Ore
+            } else {
+                RockClass::Pile
+            },
+            height_err_m: 0.0,
+            volume_rel_err: 0.0,
+            centroid_err_m: 0.0,
+            centroid_floor_err_m: 0.0,
+            confidence,
+        };
+        let all = [
+            m(0.1, false),
+            m(0.3, true),
+            m(0.35, false),
+            m(0.9, true),
+            m(1.0, true),
+        ];
+        let refs: Vec<&Match> = all.iter().collect();
+        let bins = reliability(&refs);
+        let got: Vec<(usize, usize)> = bins.iter().map(|b| (b.class_right, b.matched)).collect();
+        assert_eq!(got, [(0, 1), (1, 2), (0, 0), (0, 0), (2, 2)]);
+        assert_eq!(bins[1].accuracy, Some(0.5));
+        assert_eq!(bins[2].accuracy, None);
+        assert!((bins[4].mean_confidence.unwrap() - 0.95).abs() < 1e-12);
+    }
 
     #[test]
     fn boundary_recall_tolerates_small_shifts_only() {
