@@ -117,6 +117,10 @@ pub struct ShapeArgs {
     /// Rock diameters, metres [default: 0.3..1.2, or 0.15..1.5 with --wide].
     #[arg(long)]
     pub rock_diameter_m: Option<Span>,
+    /// Rock albedo as a multiple of the floor's, 1 being the floor's own
+    /// colour [default: half 0.5..0.75, half 1.3..1.6].
+    #[arg(long)]
+    pub rock_shade: Option<Span>,
     /// Draw every shape from the wide ranges above instead of the narrow
     /// ones the first recordings used.
     #[arg(long)]
@@ -140,6 +144,7 @@ impl ShapeArgs {
             },
             piece_m: pick(self.piece_m, (0.01, 0.15), narrow.piece_m),
             rock_diameter_m: pick(self.rock_diameter_m, (0.15, 1.5), narrow.rock_diameter_m),
+            rock_shade: self.rock_shade.map(|Span(a, b)| (a, b)),
         }
     }
 
@@ -154,6 +159,7 @@ impl ShapeArgs {
             ("--pile-slope-deg", self.pile_slope_deg),
             ("--piece-m", self.piece_m),
             ("--rock-diameter-m", self.rock_diameter_m),
+            ("--rock-shade", self.rock_shade),
         ] {
             if let Some(v) = v {
                 s += &format!(" {flag} {v}");

@@ -55,6 +55,9 @@ pub struct Shapes {
     pub piece_m: (f64, f64),
     /// Rock diameter (longest axis), metres.
     pub rock_diameter_m: (f64, f64),
+    /// Rock albedo as a multiple of the floor's (1: the floor's colour).
+    /// `None`: half 0.5-0.75 (wet, sulphides), half 1.3-1.6 (clean faces).
+    pub rock_shade: Option<(f64, f64)>,
 }
 
 impl Default for Shapes {
@@ -65,6 +68,7 @@ impl Default for Shapes {
             pile_slope_deg: None,
             piece_m: (0.04, 0.07),
             rock_diameter_m: (0.3, 1.2),
+            rock_shade: None,
         }
     }
 }
@@ -170,7 +174,12 @@ struct Rock {
 }
 
 impl Rock {
-    fn random(rng: &mut ChaCha8Rng, centre: Vector2<f64>, diameter: f64) -> Rock {
+    fn random(
+        rng: &mut ChaCha8Rng,
+        centre: Vector2<f64>,
+        diameter: f64,
+        shade: Option<(f64, f64)>,
+    ) -> Rock {
         let a = diameter / 2.0;
         let b = a * rng.gen_range(0.6..1.0);
         let c = a * rng.gen_range(0.45..0.8);
@@ -195,10 +204,10 @@ impl Rock {
             .collect();
         // Freshly broken ore is darker (wet, sulphides) or paler (clean
         // faces) than the dusty, compacted floor; rarely its twin.
-        let shade = if rng.gen_bool(0.5) {
-            rng.gen_range(0.5..0.75)
-        } else {
-            rng.gen_range(1.3..1.6)
+        let shade = match shade {
+            Some((lo, hi)) => rng.gen_range(lo..hi) as f32,
+            None if rng.gen_bool(0.5) => rng.gen_range(0.5..0.75),
+            None => rng.gen_range(1.3..1.6),
         };
         Rock {
             centre,
@@ -414,7 +423,7 @@ fn place_objects(
                 && c.y - d / 2.0 > lo.y + inner
                 && c.y + d / 2.0 < hi.y - inner;
             if inside && !overlaps(&objects, c, d / 2.0, 0.85) {
-                objects.push(Object::Rock(Rock::random(rng, c, d)));
+                objects.push(Object::Rock(Rock::random(rng, c, d, shapes.rock_shade)));
                 break;
             }
         }
@@ -694,6 +703,62 @@ impl World {
                 return false;
             }
             t += dt;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Mean green albedo of the cells of instance `id` (0: the floor).
+    fn mean_albedo(w: &World, id: u16) -> f64 {
+        let (s, n) =
+            w.id.iter()
+                .zip(&w.albedo)
+                .filter(|(i, _)| **i == id)
+                .fold((0.0, 0usize), |(s, n), (_, a)| (s + a[1] as f64, n + 1));
+        s / n.max(1) as f64
+    }
+
+    #[test]
+    fn rocks_drawn_at_shade_one_have_the_floors_colour() {
+        let rig = Rig::from_seed(1, 5.0);
+        let params = SceneParams {
+            ore: 3,
+            piles: 0,
+            shapes: Shapes {
+                rock_shade: Some((0.99, 1.01)),
+                ..Shapes::default()
+            },
+            ..SceneParams::default()
+        };
+        let w = World::generate(4, &params, &rig);
+        let floor = mean_albedo(&w, 0);
+        for id in 1..=3 {
+            let ratio = mean_albedo(&w, id) / floor;
+            assert!(
+                (0.85..1.15).contains(&ratio),
+                "rock {id}: {ratio} of the floor's albedo"
+            );
+        }
+        // The default draw keeps them clearly darker or paler.
+        let w = World::generate(
+            4,
+            &SceneParams {
+                ore: 3,
+                piles: 0,
+                ..SceneParams::default()
+            },
+            &rig,
+        );
+        let floor = mean_albedo(&w, 0);
+        for id in 1..=3 {
+            let ratio = mean_albedo(&w, id) / floor;
+            assert!(
+                !(0.85..1.15).contains(&ratio),
+                "rock {id}: {ratio} of the floor's albedo"
+            );
         }
     }
 }
