@@ -285,7 +285,6 @@ pub struct ClassifyConfig {
     pub min_points: u32,
     /// Cell size, in RGB pixels, of the height map used to group points.
     pub grid_px: u32,
-    /// A region flatter than this (height / longest extent) and wider than
     /// A rock whose piece-scale relief is this many times the floor's in
     /// the same frame is a pile of small pieces, not one rock, at any size.
     pub pile_relief_ratio: f64,

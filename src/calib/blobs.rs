@@ -430,9 +430,10 @@ pub fn detect_blobs_coarse(img: &GrayImage, p: &BlobParams) -> Vec<Blob> {
 }
 
 /// Grey-weighted centroid of a dark blob: weight = how much darker than the
-/// surrounding board a pixel is, relative to the board. Binary centroids move by whole pixels as
-/// the threshold changes; this uses the anti-aliased edge, which matters for
-/// the ToF image where a circle may be three pixels wide.
+/// surrounding board a pixel is, relative to the board. Binary centroids
+/// move by whole pixels as the threshold changes; this uses the anti-aliased
+/// edge, which matters for the ToF image where a circle may be three pixels
+/// wide.
 ///
 /// The board around the blob is a plane in grey, not a constant: a tilted
 /// board's ToF return falls with range across the window, and against a

@@ -55,7 +55,6 @@ impl Distortion {
     }
 }
 
-/// The camera matrix of focal lengths and principal point, zero skew.
 /// Where the area centroid of a circle (centre `centre`, radius `r`, in
 /// the plane spanned by the unit vectors `u`, `v`) lands in an image,
 /// minus where its centre lands. A blob's grey centroid measures the first;
@@ -89,6 +88,7 @@ pub fn circle_centroid_bias(
     Point2::new(cx / (3.0 * area), cy / (3.0 * area)) - project(centre)
 }
 
+/// The camera matrix of focal lengths and principal point, zero skew.
 pub fn camera_matrix(fx: f64, fy: f64, cx: f64, cy: f64) -> Matrix3<f64> {
     Matrix3::new(fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0)
 }

@@ -412,8 +412,8 @@ mod tests {
     use super::geometry::Fragment;
     use super::*;
 
-    /// The default config's thresholds: height 0.07 m, 20 points, flatness
-    /// 0.3, pile size 0.7 m, short-edge ratio 0.3; no grizzly.
+    /// The default config's thresholds: height 0.07 m, 20 points, relief
+    /// ratio 1.4, short-edge ratio 0.3; no grizzly.
     fn params() -> ClassifyParams {
         ClassifyParams::from(&crate::config::ClassifyConfig::default())
     }
