@@ -14,7 +14,7 @@
 //! lies on one fitted plane, by how sure that plane fit is.
 
 use super::lm::{levenberg_marquardt, LeastSquares};
-use super::model::Intrinsics;
+use super::model::{plane_axes, Intrinsics};
 use super::zhang::{intrinsics_from, pose_from_params, pose_params};
 use nalgebra::{DVector, Isometry3, Point2, Point3, Vector3};
 
@@ -96,11 +96,7 @@ impl Joint<'_> {
                 rgb.push((v, [q.x - m.x, q.y - m.y]));
             }
             let n = view.tof_normal;
-            let a = n
-                .cross(&Vector3::x())
-                .try_normalize(1e-6)
-                .unwrap_or(n.cross(&Vector3::y()).normalize());
-            let b = n.cross(&a);
+            let (a, b) = plane_axes(&n);
             for (p, t) in self.object.iter().zip(&view.tof) {
                 if let Some(t) = t {
                     let e = board * p - t;

@@ -88,6 +88,16 @@ pub fn circle_centroid_bias(
     Point2::new(cx / (3.0 * area), cy / (3.0 * area)) - project(centre)
 }
 
+/// Two unit vectors spanning the plane whose unit normal is `n`, so that
+/// (u, v, n) is right-handed.
+pub fn plane_axes(n: &nalgebra::Vector3<f64>) -> (nalgebra::Vector3<f64>, nalgebra::Vector3<f64>) {
+    let u = n
+        .cross(&nalgebra::Vector3::x())
+        .try_normalize(1e-6)
+        .unwrap_or_else(|| n.cross(&nalgebra::Vector3::y()).normalize());
+    (u, n.cross(&u).normalize())
+}
+
 /// The camera matrix of focal lengths and principal point, zero skew.
 pub fn camera_matrix(fx: f64, fy: f64, cx: f64, cy: f64) -> Matrix3<f64> {
     Matrix3::new(fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0)

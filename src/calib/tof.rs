@@ -10,7 +10,7 @@
 use super::board::BoardSpec;
 use super::grid::GridDetection;
 use super::homography::homography;
-use super::model::circle_centroid_bias;
+use super::model::{circle_centroid_bias, plane_axes};
 use super::rays::TofRays;
 use crate::cloud::floor::{fit_floor, FloorParams, Plane};
 use crate::frame::TofCloud;
@@ -231,13 +231,4 @@ fn on_plane(plane: &Plane, ray_xy: &[Point2<f64>]) -> Result<Vec<Point3<f64>>, T
             Ok(Point3::from(r * t))
         })
         .collect()
-}
-
-/// Two unit vectors spanning the plane with normal `n`.
-fn plane_axes(n: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
-    let u = n
-        .cross(&Vector3::x())
-        .try_normalize(1e-6)
-        .unwrap_or_else(|| n.cross(&Vector3::y()).normalize());
-    (u, n.cross(&u).normalize())
 }

@@ -64,24 +64,17 @@ fn percentile(values: &mut [f64], pct: f64) -> f64 {
 /// Points (RGB frame) on the floor's coordinates: where along the floor,
 /// and how high above it.
 pub fn floor_coords(points: &[Point3<f64>], floor: &Plane) -> Vec<(Vector2<f64>, f64)> {
-    floor_coords_where(points.iter().copied(), floor, |_| true)
+    points.iter().map(to_floor(floor)).collect()
 }
 
-/// `floor_coords` of the points for which `keep` holds.
-pub fn floor_coords_where(
-    points: impl Iterator<Item = Point3<f64>>,
-    floor: &Plane,
-    keep: impl Fn(&(Vector2<f64>, f64)) -> bool,
-) -> Vec<(Vector2<f64>, f64)> {
+/// The map from a point (RGB frame) to the floor's coordinates.
+pub fn to_floor(floor: &Plane) -> impl Fn(&Point3<f64>) -> (Vector2<f64>, f64) + '_ {
     let (e1, e2) = floor_basis(&floor.normal);
     let origin = -floor.normal * floor.d;
-    points
-        .map(|p| {
-            let v = p.coords - origin;
-            (Vector2::new(v.dot(&e1), v.dot(&e2)), floor.height(&p))
-        })
-        .filter(keep)
-        .collect()
+    move |p| {
+        let v = p.coords - origin;
+        (Vector2::new(v.dot(&e1), v.dot(&e2)), floor.height(p))
+    }
 }
 
 impl Fragment {

@@ -139,11 +139,9 @@ pub fn classify(
     floor: &Plane,
     p: &ClassifyParams,
 ) -> Classified {
-    let floor_relief = relief::floor_relief_m(&geometry::floor_coords_where(
-        cloud.points.iter().map(|q| q.p.cast::<f64>()),
-        floor,
-        relief::in_floor_sample,
-    ));
+    let on_floor = geometry::to_floor(floor);
+    let floor_relief =
+        relief::floor_relief_m(cloud.points.iter().map(|q| on_floor(&q.p.cast::<f64>())));
     match &seg.edges {
         Some(e) => regions::classify_regions(seg, e, cloud, floor, floor_relief, p),
         None => classify_cells(seg, cloud, floor, floor_relief, p),
@@ -166,7 +164,7 @@ impl Roughness {
     /// `floor_m`.
     pub fn of(points: &[Point3<f64>], floor: &Plane, floor_m: Option<f64>) -> Roughness {
         Roughness {
-            rock_m: relief::relief_m(&geometry::floor_coords(points, floor), 1),
+            rock_m: relief::relief_m(&geometry::floor_coords(points, floor)),
             floor_m,
         }
     }

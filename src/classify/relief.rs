@@ -31,11 +31,10 @@ pub const FLOOR_BAND_M: f64 = 0.02;
 pub type FloorPoint = (Vector2<f64>, f64);
 
 /// The median absolute departure (metres) of points from the quadric
-/// through their neighbours among `points` (every `step`-th point, at most
-/// `MAX_MEASURED` of them, evenly spread); `None` when too few points have
-/// enough neighbours.
-pub fn relief_m(points: &[FloorPoint], step: usize) -> Option<f64> {
-    let step = step.max(1).max(points.len().div_ceil(MAX_MEASURED));
+/// through their neighbours among `points` (at most `MAX_MEASURED` of
+/// them, evenly spread); `None` when too few points have enough neighbours.
+pub fn relief_m(points: &[FloorPoint]) -> Option<f64> {
+    let step = points.len().div_ceil(MAX_MEASURED).max(1);
     let key = |p: &Vector2<f64>| {
         (
             (p.x / RELIEF_RADIUS_M).floor() as i64,
@@ -89,7 +88,7 @@ pub fn relief_m(points: &[FloorPoint], step: usize) -> Option<f64> {
 /// Whether a point is in the floor sample: within `FLOOR_BAND_M` of the
 /// floor plane, in squares of 0.4 m every 1.2 m along the floor (a ninth
 /// of it, spread over the whole view).
-pub fn in_floor_sample((ab, h): &FloorPoint) -> bool {
+fn in_floor_sample((ab, h): &FloorPoint) -> bool {
     const PITCH_M: f64 = 1.2;
     const SQUARE_M: f64 = 0.4;
     h.abs() < FLOOR_BAND_M
@@ -99,13 +98,9 @@ pub fn in_floor_sample((ab, h): &FloorPoint) -> bool {
 
 /// The floor's own relief in one frame: `relief_m` over the floor sample
 /// (`in_floor_sample`) of `points`.
-pub fn floor_relief_m(points: &[FloorPoint]) -> Option<f64> {
-    let floor: Vec<FloorPoint> = points
-        .iter()
-        .filter(|p| in_floor_sample(p))
-        .copied()
-        .collect();
-    relief_m(&floor, 1)
+pub fn floor_relief_m(points: impl IntoIterator<Item = FloorPoint>) -> Option<f64> {
+    let floor: Vec<FloorPoint> = points.into_iter().filter(in_floor_sample).collect();
+    relief_m(&floor)
 }
 
 #[cfg(test)]
@@ -145,10 +140,10 @@ mod tests {
             let (u, v) = ((x / 0.05).fract() - 0.5, (y / 0.05).fract() - 0.5);
             0.1 + 0.025 * (1.0 - 4.0 * (u * u + v * v)).max(0.0) + noise(x, y, 0.003)
         });
-        let f = floor_relief_m(&floor).unwrap();
-        let r = relief_m(&face, 1).unwrap();
-        let b = relief_m(&boulder, 1).unwrap();
-        let h = relief_m(&heap, 1).unwrap();
+        let f = floor_relief_m(floor).unwrap();
+        let r = relief_m(&face).unwrap();
+        let b = relief_m(&boulder).unwrap();
+        let h = relief_m(&heap).unwrap();
         assert!(r < 1.3 * f, "face {r} against floor {f}");
         assert!(b < 1.5 * f, "boulder {b} against floor {f}");
         assert!(h > 2.0 * f, "heap {h} against floor {f}");
@@ -156,11 +151,11 @@ mod tests {
 
     #[test]
     fn too_few_points_give_no_figure() {
-        assert_eq!(relief_m(&surface(0.03, |_, _| 0.0), 1), None);
+        assert_eq!(relief_m(&surface(0.03, |_, _| 0.0)), None);
         // A spread of points too sparse for any quadric.
         let sparse: Vec<FloorPoint> = (0..40)
             .map(|i| (Vector2::new(i as f64 * 0.2, 0.0), 0.0))
             .collect();
-        assert_eq!(relief_m(&sparse, 1), None);
+        assert_eq!(relief_m(&sparse), None);
     }
 }
