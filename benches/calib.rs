@@ -11,10 +11,12 @@ use oresight::calib::rays::fit_rays;
 use oresight::calib::rig::{detect_board, detect_view, solve_rig, ViewDetection};
 use oresight::calib::tof::{intensity_image, BoardPoints};
 use oresight::calib::zhang::K3;
-use oresight::cloud::floor::Plane;
+use oresight::plane::Plane;
 use oresight::sim::{self, board::Board, board::BoardKind, Rig};
 
 fn bench(c: &mut Criterion) {
+    // The daemon's allocator settings (src/memory.rs), so the figures are its.
+    oresight::memory::keep_freed_memory();
     let rig = Rig::from_seed(1, 5.0);
     let sboard = Board::standard(BoardKind::Circles);
     let poses = sim::board::poses(&sboard, &rig, 15, sim::board::DISTANCE_M, 1);

@@ -4,7 +4,6 @@
 //! threaded pipeline over the three committed pairs.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
-use oresight::classify::ClassifyParams;
 use oresight::config::Config;
 use oresight::pipeline::{self, Analyser, FloorSource, PipelineOptions};
 use oresight::source::{ReplaySource, Source};
@@ -25,7 +24,7 @@ fn analyser(cfg: &Config) -> Analyser {
     Analyser::new(
         cal,
         FloorSource::from_config(&cfg.floor),
-        ClassifyParams::from(&cfg.classify),
+        cfg.classify.clone(),
     )
 }
 
@@ -83,7 +82,7 @@ fn bench(c: &mut Criterion) {
     let floor = analyser(&cfg)
         .floor_plane(&pair, &tof, &view.floor_sample)
         .unwrap();
-    let params = ClassifyParams::from(&cfg.classify);
+    let params = cfg.classify.clone();
     g.bench_function("analysis step: rocks from regions", |b| {
         b.iter(|| oresight::classify::classify(&seg, &view.projected, &floor.plane, &params))
     });

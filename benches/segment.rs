@@ -8,6 +8,8 @@ use oresight::segment::{mean_shift, MeanShiftParams, Mode};
 use oresight::sim::{self, Rig, SceneParams};
 
 fn bench(c: &mut Criterion) {
+    // The daemon's allocator settings (src/memory.rs), so the figures are its.
+    oresight::memory::keep_freed_memory();
     let rig = Rig::from_seed(1, 5.0);
     let frame = sim::simulate_scene_frame(&rig, &SceneParams::default(), 3, 0)
         .pair

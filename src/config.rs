@@ -12,6 +12,7 @@ mod publish;
 pub use cameras::{CameraConfig, CameraRole, CameraSettings, LinkConfig, TimestampMode};
 pub use publish::{HttpConfig, MqttConfig, MqttTls, PublishConfig, TcpConfig};
 
+use crate::classify::ClassifyParams;
 use crate::segment::edges::{Curve, EdgeParams};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -52,7 +53,7 @@ pub struct Config {
     #[serde(default)]
     pub floor: FloorConfig,
     #[serde(default)]
-    pub classify: ClassifyConfig,
+    pub classify: ClassifyParams,
     #[serde(default)]
     pub publish: PublishConfig,
 }
@@ -254,6 +255,30 @@ pub struct FloorConfig {
     pub ransac_iterations: u32,
 }
 
+impl FloorConfig {
+    /// The `[floor]` section of a fixed plane, as `oresight fit-floor`
+    /// writes it for a config.
+    pub fn fixed_section(normal: [f64; 3], d_m: f64) -> Result<String, toml::ser::Error> {
+        #[derive(Serialize)]
+        struct Fixed {
+            mode: FloorMode,
+            normal: [f64; 3],
+            d_m: f64,
+        }
+        #[derive(Serialize)]
+        struct Section {
+            floor: Fixed,
+        }
+        toml::to_string(&Section {
+            floor: Fixed {
+                mode: FloorMode::Fixed,
+                normal,
+                d_m,
+            },
+        })
+    }
+}
+
 impl Default for FloorConfig {
     fn default() -> Self {
         FloorConfig {
@@ -264,47 +289,6 @@ impl Default for FloorConfig {
             marks_m: Vec::new(),
             ransac_threshold_m: 0.02,
             ransac_iterations: 200,
-        }
-    }
-}
-
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct ClassifyConfig {
-    /// Regions whose height is below this are floor, not rock.
-    pub height_threshold_m: f64,
-    /// A rock's outline grows over the height map, from its top down its
-    /// flanks, while the ground stays higher than this above the floor
-    /// plane. Raise it where the floor is rough (spillage, undulation):
-    /// floor higher than this next to a rock is taken as part of it.
-    pub flank_min_height_m: f64,
-    /// A region's height is this percentile of its points' heights (flying
-    /// pixels must not make rocks).
-    pub height_percentile: f64,
-    /// A region needs at least this many ToF points to be measured.
-    pub min_points: u32,
-    /// Cell size, in RGB pixels, of the height map used to group points.
-    pub grid_px: u32,
-    /// A rock whose piece-scale relief is this many times the floor's in
-    /// the same frame is a pile of small pieces, not one rock, at any size.
-    pub pile_relief_ratio: f64,
-    /// Edge support ratio above which a region counts as a pile (edge stage).
-    pub edge_short_ratio_pile: f64,
-    /// Grizzly bar aperture; when set, results say whether a rock passes.
-    pub grizzly_aperture_m: Option<f64>,
-}
-
-impl Default for ClassifyConfig {
-    fn default() -> Self {
-        ClassifyConfig {
-            height_threshold_m: 0.07,
-            flank_min_height_m: 0.02,
-            height_percentile: 98.0,
-            min_points: 20,
-            grid_px: 4,
-            pile_relief_ratio: 1.4,
-            edge_short_ratio_pile: 0.3,
-            grizzly_aperture_m: None,
         }
     }
 }
@@ -542,6 +526,14 @@ impl Config {
             256,
         )?;
         self.segment.validate(path)?;
+        self.validate_edges(&c)?;
+        self.validate_floor(&c)?;
+        self.validate_classify(&c)?;
+        self.validate_publish(&c)
+    }
+
+    /// `[edges]`: the detector's window and curves, and merging.
+    fn validate_edges(&self, c: &Checker) -> Result<(), ConfigError> {
         c.range("edges.gradient_window", self.edges.gradient_window, 1, 5)?;
         c.range("edges.t_c", self.edges.t_c, 0.0, 1.0)?;
         for (keys, curve) in [
@@ -573,6 +565,11 @@ impl Config {
             0,
             5,
         )?;
+        Ok(())
+    }
+
+    /// `[floor]`: each mode has what it needs.
+    fn validate_floor(&self, c: &Checker) -> Result<(), ConfigError> {
         let f = &self.floor;
         c.range("floor.ransac_threshold_m", f.ransac_threshold_m, 0.001, 0.5)?;
         c.range("floor.ransac_iterations", f.ransac_iterations, 10, 100_000)?;
@@ -621,6 +618,11 @@ impl Config {
                 "every coordinate must be a finite number",
             ));
         }
+        Ok(())
+    }
+
+    /// `[classify]`: the thresholds, and the flanks under the height threshold.
+    fn validate_classify(&self, c: &Checker) -> Result<(), ConfigError> {
         let k = &self.classify;
         c.range(
             "classify.height_threshold_m",
@@ -659,7 +661,7 @@ impl Config {
         if let Some(a) = k.grizzly_aperture_m {
             c.range("classify.grizzly_aperture_m", a, 0.01, 5.0)?;
         }
-        self.validate_publish(&c)
+        Ok(())
     }
 
     fn validate_publish(&self, c: &Checker) -> Result<(), ConfigError> {

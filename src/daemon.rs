@@ -5,7 +5,6 @@
 //! gets finished `Config`s.
 
 use crate::calib::Calibration;
-use crate::classify::ClassifyParams;
 use crate::config::{Config, SourceKind};
 use crate::pipeline::{
     self, Analyser, AnalysisTuning, FloorSource, OnPublished, Stages, Summary, Tuning,
@@ -62,7 +61,7 @@ pub fn analysis_tuning(cfg: &Config) -> Result<AnalysisTuning> {
     Ok(AnalysisTuning {
         calibration: crate::calib::load_calibration(&cfg.calibration)?,
         floor: FloorSource::from_config(&cfg.floor),
-        params: ClassifyParams::from(&cfg.classify),
+        params: cfg.classify.clone(),
     })
 }
 
@@ -237,7 +236,10 @@ fn apply(old: &Config, new: Config, stages: &Stages, ctx: &SinkContext) -> Optio
     let (sinks, errors) =
         build::reconfigure(&stages.publishers, &old.publish, &applied.publish, ctx);
     for e in &errors {
-        tracing::error!("reload: {e}; that publisher stays off until the next reload");
+        tracing::error!(
+            "reload: {}; that publisher stays off until the next reload",
+            crate::errors::chain(e)
+        );
     }
     let mut all: Vec<&str> = live;
     all.extend(sinks);

@@ -11,32 +11,14 @@ use image::RgbImage;
 use nalgebra::Point3;
 use std::time::Instant;
 
+pub use crate::meta::TofScale;
+
 /// One RGB image as delivered by the Triton (after demosaicing if needed).
 #[derive(Clone, Debug)]
 pub struct RgbFrame {
     pub frame_id: u64,
     pub ts_ns: u64,
     pub image: RgbImage,
-}
-
-/// How the Helios2 maps raw counts to millimetres, per coordinate A, B, C.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct TofScale {
-    pub scale_mm: [f32; 3],
-    pub offset_mm: [f32; 3],
-    /// A C count equal to this marks a pixel without depth.
-    pub invalid_raw: u16,
-}
-
-impl Default for TofScale {
-    /// The Helios2's factory values, as the recording format documents them.
-    fn default() -> Self {
-        TofScale {
-            scale_mm: [0.25, 0.25, 0.25],
-            offset_mm: [-8192.0, -8192.0, 0.0],
-            invalid_raw: 65535,
-        }
-    }
 }
 
 impl TofScale {
@@ -127,7 +109,7 @@ pub struct FramePair {
     pub arrived: Instant,
     /// The cameras' metadata and settings when the pair was taken (shared:
     /// one allocation per camera (re)connection or recording).
-    pub meta: std::sync::Arc<crate::recording::RecordingMeta>,
+    pub meta: std::sync::Arc<crate::meta::RecordingMeta>,
 }
 
 #[cfg(test)]

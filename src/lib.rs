@@ -7,6 +7,7 @@
 //! `result` the published contract, `sim` the synthetic winze, `draw` the
 //! marks on pictures, `memory` the allocator.
 
+pub mod bayer;
 pub mod build_info;
 pub mod calib;
 pub mod classify;
@@ -19,10 +20,13 @@ pub mod evaluate;
 pub mod fake_camera;
 pub mod frame;
 pub mod memory;
+pub mod meta;
 pub mod pipeline;
+pub mod plane;
 pub mod processed;
 pub mod publish;
 pub mod queue;
+pub mod raster;
 pub mod record;
 pub mod recording;
 pub mod result;

@@ -83,7 +83,7 @@ pub fn capture_stage(
             }
             Some(Err(e)) => {
                 counters.skipped.fetch_add(1, Ordering::Relaxed);
-                tracing::warn!("skipped {e}");
+                tracing::warn!("skipped {}", crate::errors::chain(&e));
             }
             Some(Ok(pair)) => {
                 telemetry.captured_now();
@@ -98,6 +98,22 @@ pub fn capture_stage(
             }
         }
     }
+}
+
+/// Why a frame has no floor plane.
+#[derive(Debug, thiserror::Error)]
+pub enum FloorPlaneError {
+    #[error(transparent)]
+    Fit(#[from] cloud::FloorError),
+    #[error(
+        "floor.marks_px: {with_depth} of {marks_px} marks have depth; floor.marks_m: {marks_m}"
+    )]
+    Marks {
+        with_depth: usize,
+        marks_px: usize,
+        marks_m: usize,
+        source: cloud::FloorError,
+    },
 }
 
 /// How the floor plane is obtained for each frame.
@@ -224,7 +240,7 @@ impl Analyser {
         pair: &FramePair,
         cloud: &crate::frame::TofCloud,
         in_rgb: &[Point3<f64>],
-    ) -> Result<cloud::FloorFit, String> {
+    ) -> Result<cloud::FloorFit, FloorPlaneError> {
         match &self.floor {
             FloorSource::Fixed(p) => {
                 let rms = if in_rgb.is_empty() {
@@ -254,12 +270,11 @@ impl Analyser {
                     .collect();
                 let with_depth = pts.len();
                 pts.extend(m.iter().map(|v| Point3::from(*v)));
-                cloud::floor::fit_lsq(&pts).map_err(|e| {
-                    format!(
-                        "{e} (floor.marks_px: {with_depth} of {} marks have depth; floor.marks_m: {})",
-                        px.len(),
-                        m.len()
-                    )
+                crate::plane::fit_lsq(&pts).map_err(|source| FloorPlaneError::Marks {
+                    with_depth,
+                    marks_px: px.len(),
+                    marks_m: m.len(),
+                    source,
                 })
             }
             FloorSource::Auto(params) => {
@@ -276,7 +291,7 @@ impl Analyser {
                         Err(e)
                     }
                 });
-                let fit = fit.map_err(|e| e.to_string())?;
+                let fit = fit?;
                 self.prior = Some(fit.plane);
                 Ok(fit)
             }
@@ -313,7 +328,7 @@ impl Analyser {
             match self.floor_plane(pair, &tof, &floor_sample) {
                 Ok(f) => Some(f),
                 Err(e) => {
-                    warnings.push(e);
+                    warnings.push(crate::errors::chain(&e));
                     None
                 }
             }
@@ -559,6 +574,102 @@ pub struct Stages {
     pub publishers: Arc<Mutex<Option<Publishers>>>,
 }
 
+/// Segments each pair on the rayon pool; a pair whose segmentation fails
+/// or panics is counted and skipped.
+fn segmentation_stage(
+    rx: Receiver<FramePair>,
+    tx: Sender<(FramePair, Segmentation)>,
+    pool: &rayon::ThreadPool,
+    tuning: &ArcSwap<Tuning>,
+    t: &Telemetry,
+) {
+    for pair in rx {
+        let segmenter = tuning.load().segmenter;
+        t.progress.begin(Stage::Segmentation);
+        let began = Instant::now();
+        let outcome = std::panic::catch_unwind(AssertUnwindSafe(|| {
+            pool.install(|| segmenter.run(&pair.rgb.image))
+        }));
+        t.progress.end(Stage::Segmentation);
+        match outcome {
+            Ok(Ok(seg)) => {
+                t.latency.segmentation.record(began.elapsed());
+                if tx.send((pair, seg)).is_err() {
+                    break;
+                }
+            }
+            Ok(Err(e)) => {
+                t.counters.failed.fetch_add(1, Ordering::Relaxed);
+                tracing::error!("frame {}: cannot segment: {e}; frame skipped", pair.index);
+            }
+            Err(_) => {
+                t.counters.failed.fetch_add(1, Ordering::Relaxed);
+                tracing::error!("frame {}: segmentation failed; frame skipped", pair.index);
+            }
+        }
+    }
+}
+
+/// Projects, fits the floor and classifies each segmented pair, taking a
+/// new tuning between pairs; a pair whose analysis panics is counted and
+/// skipped.
+fn analysis_stage(
+    rx: Receiver<(FramePair, Segmentation)>,
+    tx: Sender<Processed>,
+    mut analyser: impl Analysis,
+    tuning: &ArcSwap<Tuning>,
+    t: &Telemetry,
+) {
+    let mut generation = tuning.load().generation;
+    for (pair, seg) in rx {
+        let now = tuning.load();
+        if now.generation != generation {
+            analyser.retune(&now.analysis);
+            generation = now.generation;
+        }
+        t.progress.begin(Stage::Analysis);
+        let began = Instant::now();
+        let outcome = std::panic::catch_unwind(AssertUnwindSafe(|| analyser.process(&pair, &seg)));
+        t.progress.end(Stage::Analysis);
+        match outcome {
+            Ok(mut out) => {
+                t.latency.analysis.record(began.elapsed());
+                out.pair = Some(Arc::new(pair));
+                if tx.send(out).is_err() {
+                    break;
+                }
+            }
+            Err(_) => {
+                t.counters.failed.fetch_add(1, Ordering::Relaxed);
+                tracing::error!("frame {}: analysis failed; frame skipped", pair.index);
+            }
+        }
+    }
+}
+
+/// Stamps each result's latency, then hands it to every sink's queue.
+fn publish_stage(rx: Receiver<Processed>, stages: &Stages, on_published: &mut OnPublished) {
+    let telemetry = &stages.telemetry;
+    for mut out in rx {
+        telemetry.progress.begin(Stage::Publisher);
+        let latency = out.arrived.elapsed();
+        out.result.latency_ms = (latency.as_secs_f64() * 10_000.0).round() / 10.0;
+        telemetry.latency.total.record(latency);
+        let out = Arc::new(out);
+        telemetry.published_now(out.clone());
+        if let Some(p) = stages
+            .publishers
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .as_ref()
+        {
+            p.publish(&out);
+        }
+        telemetry.progress.end(Stage::Publisher);
+        on_published(&out);
+    }
+}
+
 /// Runs the stages until the source ends or `stop`; then finishes every sink.
 pub fn run_stages(
     source: Box<dyn Source>,
@@ -588,95 +699,20 @@ pub fn run_stages(
             .expect("spawn the capture thread");
 
         let (t, tuning) = (telemetry.clone(), stages.tuning.clone());
+        let pool = &pool;
         stage("segmentation")
             .spawn_scoped(s, move || {
-                for pair in cap_rx {
-                    let segmenter = tuning.load().segmenter;
-                    t.progress.begin(Stage::Segmentation);
-                    let began = Instant::now();
-                    let outcome = std::panic::catch_unwind(AssertUnwindSafe(|| {
-                        pool.install(|| segmenter.run(&pair.rgb.image))
-                    }));
-                    t.progress.end(Stage::Segmentation);
-                    match outcome {
-                        Ok(Ok(seg)) => {
-                            t.latency.segmentation.record(began.elapsed());
-                            if seg_tx.send((pair, seg)).is_err() {
-                                break;
-                            }
-                        }
-                        Ok(Err(e)) => {
-                            t.counters.failed.fetch_add(1, Ordering::Relaxed);
-                            tracing::error!(
-                                "frame {}: cannot segment: {e}; frame skipped",
-                                pair.index
-                            );
-                        }
-                        Err(_) => {
-                            t.counters.failed.fetch_add(1, Ordering::Relaxed);
-                            tracing::error!(
-                                "frame {}: segmentation failed; frame skipped",
-                                pair.index
-                            );
-                        }
-                    }
-                }
+                segmentation_stage(cap_rx, seg_tx, pool, &tuning, &t)
             })
             .expect("spawn a pipeline thread");
-
         let (t, tuning) = (telemetry.clone(), stages.tuning.clone());
-        let mut analyser = analyser;
         stage("analysis")
             .spawn_scoped(s, move || {
-                let mut generation = tuning.load().generation;
-                for (pair, seg) in seg_rx {
-                    let now = tuning.load();
-                    if now.generation != generation {
-                        analyser.retune(&now.analysis);
-                        generation = now.generation;
-                    }
-                    t.progress.begin(Stage::Analysis);
-                    let began = Instant::now();
-                    let outcome = std::panic::catch_unwind(AssertUnwindSafe(|| {
-                        analyser.process(&pair, &seg)
-                    }));
-                    t.progress.end(Stage::Analysis);
-                    match outcome {
-                        Ok(mut out) => {
-                            t.latency.analysis.record(began.elapsed());
-                            out.pair = Some(Arc::new(pair));
-                            if out_tx.send(out).is_err() {
-                                break;
-                            }
-                        }
-                        Err(_) => {
-                            t.counters.failed.fetch_add(1, Ordering::Relaxed);
-                            tracing::error!("frame {}: analysis failed; frame skipped", pair.index);
-                        }
-                    }
-                }
+                analysis_stage(seg_rx, out_tx, analyser, &tuning, &t)
             })
             .expect("spawn a pipeline thread");
-
-        // The publisher runs on this thread: stamp, then every sink's queue.
-        for mut out in out_rx {
-            telemetry.progress.begin(Stage::Publisher);
-            let latency = out.arrived.elapsed();
-            out.result.latency_ms = (latency.as_secs_f64() * 10_000.0).round() / 10.0;
-            telemetry.latency.total.record(latency);
-            let out = Arc::new(out);
-            telemetry.published_now(out.clone());
-            if let Some(p) = stages
-                .publishers
-                .lock()
-                .unwrap_or_else(|e| e.into_inner())
-                .as_ref()
-            {
-                p.publish(&out);
-            }
-            telemetry.progress.end(Stage::Publisher);
-            on_published(&out);
-        }
+        // The publisher runs on this thread.
+        publish_stage(out_rx, stages, &mut on_published);
     });
     let publishers = stages
         .publishers

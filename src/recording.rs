@@ -5,7 +5,8 @@
 //! (`record`, the simulator) cannot drift apart. Readers accept unknown fields;
 //! see `docs/formats.md` for the contract in full.
 
-use crate::frame::{Abcy, TofScale};
+use crate::frame::Abcy;
+pub use crate::meta::{BoardMeta, CameraSettings, RecordingMeta, RgbMeta, RgbPixelFormat, TofMeta};
 use image::{ImageBuffer, Luma, Rgba};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -35,122 +36,6 @@ impl RecordingError {
             msg: msg.into(),
         }
     }
-}
-
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-pub struct RecordingMeta {
-    pub format: String,
-    #[serde(default)]
-    pub description: String,
-    pub rgb: RgbMeta,
-    pub tof: TofMeta,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub board: Option<BoardMeta>,
-}
-
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-pub struct RgbMeta {
-    #[serde(default)]
-    pub model: String,
-    #[serde(default)]
-    pub serial: String,
-    pub width: u32,
-    pub height: u32,
-    pub pixel_format: RgbPixelFormat,
-    #[serde(flatten)]
-    pub settings: CameraSettings,
-}
-
-/// oresight's extension: what a camera was set to when it was recorded
-/// (`record` writes them; replay does not need them to decode a frame).
-#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
-pub struct CameraSettings {
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub offset_x: Option<u32>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub offset_y: Option<u32>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub exposure_us: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub gain_db: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub frame_rate_hz: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub packet_size: Option<u32>,
-    /// How frames were paired: "camera" (the cameras' clocks, PTP) or "host" (arrival).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub timestamps: Option<String>,
-}
-
-#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
-pub enum RgbPixelFormat {
-    RGB8,
-    BayerRG8,
-}
-
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-pub struct TofMeta {
-    #[serde(default)]
-    pub model: String,
-    #[serde(default)]
-    pub serial: String,
-    pub width: u32,
-    pub height: u32,
-    pub pixel_format: String,
-    #[serde(deserialize_with = "crate::serde_exact::array")]
-    pub scale_mm: [f32; 3],
-    #[serde(deserialize_with = "crate::serde_exact::array")]
-    pub offset_mm: [f32; 3],
-    pub invalid_raw: u16,
-    /// oresight's extension: the Helios2's factory intrinsics
-    /// (`CalibFocalLengthX/Y`, `CalibOpticalCenterX/Y`), when recorded.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub calib_focal_length_px: Option<[f64; 2]>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub calib_optical_center_px: Option<[f64; 2]>,
-    /// oresight's extension: the Helios2's lens distortion
-    /// (`CalibLensDistortionValue` 0..4: k1, k2, p1, p2, k3), when recorded.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub calib_lens_distortion: Option<[f64; 5]>,
-    /// oresight's extension: `Scan3dOperatingMode` when recorded.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub operating_mode: Option<String>,
-    #[serde(flatten)]
-    pub settings: CameraSettings,
-}
-
-impl TofMeta {
-    /// The camera's factory lens, when the recording has its focal length
-    /// and centre (distortion zero where not recorded).
-    pub fn factory_lens(&self) -> Option<crate::calib::Intrinsics> {
-        let (f, c) = self
-            .calib_focal_length_px
-            .zip(self.calib_optical_center_px)?;
-        Some(crate::calib::Intrinsics {
-            k: crate::calib::model::camera_matrix(f[0], f[1], c[0], c[1]),
-            dist: crate::calib::Distortion::from_array(
-                self.calib_lens_distortion.unwrap_or_default(),
-            ),
-        })
-    }
-
-    pub fn scale(&self) -> TofScale {
-        TofScale {
-            scale_mm: self.scale_mm,
-            offset_mm: self.offset_mm,
-            invalid_raw: self.invalid_raw,
-        }
-    }
-}
-
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-pub struct BoardMeta {
-    pub kind: String,
-    pub cols: u32,
-    pub rows: u32,
-    pub spacing_mm: f64,
-    pub diameter_mm: f64,
-    pub dark_on_light: bool,
 }
 
 /// One line of `frames.csv`.
@@ -214,6 +99,10 @@ pub struct Layout {
 impl Layout {
     pub fn new(root: impl Into<PathBuf>) -> Self {
         Layout { root: root.into() }
+    }
+    /// The directories a recording's frames and truth go in.
+    pub fn dirs(&self) -> [PathBuf; 3] {
+        ["rgb", "tof", "truth"].map(|d| self.root.join(d))
     }
     pub fn meta(&self) -> PathBuf {
         self.root.join("recording.toml")
@@ -424,7 +313,7 @@ pub fn read_rgb_png(path: &Path, meta: &RgbMeta) -> Result<image::RgbImage, Reco
         }
         (RgbPixelFormat::BayerRG8, image::DynamicImage::ImageLuma8(raw)) => {
             check_size(path, "Bayer mosaic", raw.dimensions(), want)?;
-            Ok(crate::source::bayer::demosaic_rg8(&raw))
+            Ok(crate::bayer::demosaic_rg8(&raw))
         }
         (fmt, other) => Err(RecordingError::invalid(
             path,

@@ -4,6 +4,7 @@
 //! optional fields, which the contract allows.
 
 use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
 
 pub const SCHEMA: &str = "ore-result/1";
 
@@ -26,6 +27,74 @@ pub struct FrameResult {
     /// points, calibration maps nothing into the image, ...).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub warnings: Vec<String>,
+}
+
+impl FrameResult {
+    /// The result of a frame in which nothing was found (no floor either).
+    pub fn empty(frame: u64, rgb_ts_ns: u64, tof_ts_ns: u64) -> FrameResult {
+        FrameResult {
+            schema: SCHEMA.into(),
+            build: String::new(),
+            frame,
+            rgb_ts_ns,
+            tof_ts_ns,
+            latency_ms: 0.0,
+            floor: None,
+            regions: Vec::new(),
+            warnings: Vec::new(),
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ResultsError {
+    #[error("cannot read results {path}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: line {line} is not an {SCHEMA} object")]
+    Parse {
+        path: PathBuf,
+        line: usize,
+        source: serde_json::Error,
+    },
+    #[error("{path}: line {line}: schema {schema:?}; this oresight scores {SCHEMA:?}")]
+    Schema {
+        path: PathBuf,
+        line: usize,
+        schema: String,
+    },
+}
+
+/// The results of a run as written to a results file (JSON Lines, one
+/// object per frame; blank lines skipped), each checked for its schema.
+pub fn read_jsonl(path: &Path) -> Result<Vec<FrameResult>, ResultsError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ResultsError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut out = Vec::new();
+    for (n, line) in text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+    {
+        let r: FrameResult = serde_json::from_str(line).map_err(|source| ResultsError::Parse {
+            path: path.to_path_buf(),
+            line: n + 1,
+            source,
+        })?;
+        if r.schema != SCHEMA {
+            return Err(ResultsError::Schema {
+                path: path.to_path_buf(),
+                line: n + 1,
+                schema: r.schema,
+            });
+        }
+        out.push(r);
+    }
+    Ok(out)
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]

@@ -77,6 +77,25 @@ impl UnionFind {
         self.parent[child as usize] = into;
     }
 
+    /// Each id's set number, 1, 2, ... in the order of the sets' smallest
+    /// ids (raster order where ids are), and how many sets there are. Needs
+    /// every root to be its set's smallest id (no `attach`).
+    pub fn number_sets(&mut self) -> (Vec<u32>, u32) {
+        let mut number = vec![0u32; self.len()];
+        let mut next = 0;
+        for i in 0..self.len() {
+            let r = self.find(i as u32) as usize;
+            debug_assert!(r <= i, "a root is its set's smallest id");
+            number[i] = if r == i {
+                next += 1;
+                next
+            } else {
+                number[r]
+            };
+        }
+        (number, next)
+    }
+
     /// Each id's parent as it stands (roots are their own).
     pub fn parents(&self) -> &[u32] {
         &self.parent
@@ -104,6 +123,10 @@ mod tests {
             .iter()
             .enumerate()
             .all(|(i, &p)| p as usize <= i));
+        let mut two = UnionFind::new(5);
+        two.union(4, 1);
+        two.union(3, 4);
+        assert_eq!(two.number_sets(), (vec![1, 2, 3, 2, 2], 3));
         assert_eq!(uf.push(), 6);
         assert_eq!(uf.find(6), 6);
         assert_eq!(uf.len(), 7);

@@ -244,10 +244,7 @@ impl Sink for FailingSink {
         "failing".into()
     }
     fn publish(&mut self, _: &std::sync::Arc<Processed>) -> Result<(), PublishError> {
-        Err(PublishError {
-            sink: self.name(),
-            msg: "client went away".into(),
-        })
+        Err(PublishError::new(self.name(), "client went away"))
     }
 }
 
@@ -262,7 +259,7 @@ fn analyser_with(r: Rotation3<f64>) -> Analyser {
     Analyser::new(
         cal,
         FloorSource::from_config(&Default::default()),
-        ClassifyParams::from(&oresight::config::ClassifyConfig::default()),
+        ClassifyParams::default(),
     )
 }
 
@@ -406,10 +403,7 @@ impl Sink for FailsToFinish {
         Ok(())
     }
     fn finish(&mut self) -> Result<(), PublishError> {
-        Err(PublishError {
-            sink: self.name(),
-            msg: "no space left on device".into(),
-        })
+        Err(PublishError::new(self.name(), "no space left on device"))
     }
 }
 

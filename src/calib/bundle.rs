@@ -14,8 +14,9 @@
 //! lies on one fitted plane, by how sure that plane fit is.
 
 use super::lm::{levenberg_marquardt, LeastSquares};
-use super::model::{plane_axes, Intrinsics};
+use super::model::Intrinsics;
 use super::zhang::{intrinsics_from, pose_from_params, pose_params};
+use crate::plane::axes as plane_axes;
 use nalgebra::{DVector, Isometry3, Point2, Point3, Vector3};
 
 /// One board view as both cameras saw it.

@@ -16,7 +16,7 @@ use super::homography::{homography, Homography};
 use nalgebra::{Matrix2, Point2, Vector2};
 use std::collections::{HashMap, VecDeque};
 
-#[derive(Debug, thiserror::Error, PartialEq)]
+#[derive(Clone, Debug, thiserror::Error, PartialEq)]
 pub enum GridError {
     #[error("board not found: {0}")]
     NotFound(String),

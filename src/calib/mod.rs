@@ -20,6 +20,7 @@ pub mod pnp;
 pub mod rays;
 pub mod report;
 pub mod rig;
+pub mod summary;
 pub mod tof;
 pub mod zhang;
 

@@ -88,16 +88,6 @@ pub fn circle_centroid_bias(
     Point2::new(cx / (3.0 * area), cy / (3.0 * area)) - project(centre)
 }
 
-/// Two unit vectors spanning the plane whose unit normal is `n`, so that
-/// (u, v, n) is right-handed.
-pub fn plane_axes(n: &nalgebra::Vector3<f64>) -> (nalgebra::Vector3<f64>, nalgebra::Vector3<f64>) {
-    let u = n
-        .cross(&nalgebra::Vector3::x())
-        .try_normalize(1e-6)
-        .unwrap_or_else(|| n.cross(&nalgebra::Vector3::y()).normalize());
-    (u, n.cross(&u).normalize())
-}
-
 /// The camera matrix of focal lengths and principal point, zero skew.
 pub fn camera_matrix(fx: f64, fy: f64, cx: f64, cy: f64) -> Matrix3<f64> {
     Matrix3::new(fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0)
@@ -111,6 +101,17 @@ pub struct Intrinsics {
 }
 
 impl Intrinsics {
+    /// The Helios2's factory lens as a recording or the camera reports it,
+    /// when it has the focal length and centre (distortion zero where not
+    /// recorded).
+    pub fn factory(tof: &crate::meta::TofMeta) -> Option<Intrinsics> {
+        let (f, c) = tof.calib_focal_length_px.zip(tof.calib_optical_center_px)?;
+        Some(Intrinsics {
+            k: camera_matrix(f[0], f[1], c[0], c[1]),
+            dist: Distortion::from_array(tof.calib_lens_distortion.unwrap_or_default()),
+        })
+    }
+
     /// Pixel of a point in the camera frame, or `None` behind the camera.
     pub fn project(&self, p: &Point3<f64>) -> Option<Point2<f64>> {
         if p.z <= 1e-9 {

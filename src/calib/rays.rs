@@ -122,7 +122,7 @@ impl TofRays {
     }
 }
 
-#[derive(Debug, thiserror::Error, PartialEq)]
+#[derive(Clone, Debug, thiserror::Error, PartialEq)]
 pub enum RaysError {
     #[error("the ToF frame has only {0} valid points; its rays cannot be fitted")]
     TooFewPoints(usize),

@@ -88,12 +88,25 @@ fn half_scale(d: GridDetection) -> GridDetection {
 /// What one view gave.
 #[derive(Clone, Debug)]
 pub struct ViewDetection {
-    pub rgb: Result<GridDetection, String>,
-    pub tof: Result<BoardPoints, String>,
+    pub rgb: Result<GridDetection, ViewError>,
+    pub tof: Result<BoardPoints, ViewError>,
     /// The ToF detection in the intensity image, for the report.
     pub tof_grid: Option<GridDetection>,
     /// The ToF rays this view's cloud gave.
     pub rays: Option<TofRays>,
+}
+
+/// Why one camera of a view gave no board, with the cause kept.
+#[derive(Clone, Debug, thiserror::Error, PartialEq)]
+pub enum ViewError {
+    #[error("RGB")]
+    Rgb(#[source] GridError),
+    #[error("ToF")]
+    TofGrid(#[source] GridError),
+    #[error("ToF")]
+    TofRays(#[source] super::rays::RaysError),
+    #[error("ToF")]
+    TofPoints(#[source] super::tof::TofError),
 }
 
 /// Detects the board in one view (RGB as grey, ToF cloud). The ToF rays
@@ -105,12 +118,12 @@ pub fn detect_view(
     board: &BoardSpec,
     circle_radius_m: f64,
 ) -> ViewDetection {
-    let rgb_det = detect_board(rgb, board).map_err(|e| format!("RGB: {e}"));
-    let rays = fit_rays(tof).map_err(|e| format!("ToF: {e}"));
-    let grid = detect_board(&intensity_image(tof), board).map_err(|e| format!("ToF: {e}"));
+    let rgb_det = detect_board(rgb, board).map_err(ViewError::Rgb);
+    let rays = fit_rays(tof).map_err(ViewError::TofRays);
+    let grid = detect_board(&intensity_image(tof), board).map_err(ViewError::TofGrid);
     let tof_pts = match (&rays, &grid) {
         (Ok(r), Ok(g)) => {
-            board_points(tof, r, g, board, circle_radius_m).map_err(|e| format!("ToF: {e}"))
+            board_points(tof, r, g, board, circle_radius_m).map_err(ViewError::TofPoints)
         }
         (Err(e), _) | (_, Err(e)) => Err(e.clone()),
     };
@@ -159,11 +172,11 @@ fn tof_lens(views: &[ViewDetection], factory: Option<Intrinsics>) -> Option<TofL
 
 #[derive(Debug, thiserror::Error)]
 pub enum RigError {
-    #[error("RGB intrinsics: {0}")]
+    #[error("RGB intrinsics")]
     Intrinsics(#[from] IntrinsicsError),
     #[error("ToF-to-RGB pose: {views} views have the board in both cameras, at least {needed} are needed")]
     TooFewPairs { views: usize, needed: usize },
-    #[error("ToF-to-RGB pose: {0}")]
+    #[error("ToF-to-RGB pose")]
     Pnp(#[from] PnpError),
 }
 
@@ -217,46 +230,21 @@ pub fn solve_rig(
     }
     let syms = symmetries(board);
     let mut perm: Vec<usize> = vec![0; views.len()];
-    let stack = |perm: &[usize]| {
-        let (mut w, mut m) = (Vec::new(), Vec::new());
-        for &i in &pairs {
-            let tof = &views[i].tof.as_ref().expect("paired").centres;
-            let rgb = rgb_views[i].as_ref().expect("paired");
-            let p = &syms[perm[i]];
-            for (c, obs) in rgb.iter().enumerate() {
-                w.push(tof[p[c]]);
-                m.push(*obs);
-            }
-        }
-        (w, m)
+    let paired = Paired {
+        views,
+        rgb: &rgb_views,
+        pairs: &pairs,
+        syms: &syms,
     };
     let params = PnpParams::default();
-    let (w, m) = stack(&perm);
+    let (w, m) = paired.stack(&perm);
     let mut sol = solve_pnp(&k, &w, &m, &params)?;
     let mut warnings = intr.warnings.clone();
     // A symmetric board may have been ordered one way in the RGB image and
     // the other in the ToF image; the first pose tells which.
-    if syms.len() > 1 {
-        let mut changed = false;
-        for &i in &pairs {
-            let best = (0..syms.len())
-                .min_by(|&a, &b| {
-                    view_error(&k, &sol, views, &rgb_views, i, &syms[a])
-                        .total_cmp(&view_error(&k, &sol, views, &rgb_views, i, &syms[b]))
-                })
-                .expect("identity");
-            if best != perm[i] {
-                perm[i] = best;
-                changed = true;
-                warnings.push(format!(
-                    "view {i}: the symmetric board was ordered differently in the two cameras; reordered"
-                ));
-            }
-        }
-        if changed {
-            let (w, m) = stack(&perm);
-            sol = solve_pnp(&k, &w, &m, &params)?;
-        }
+    if paired.reorder(&k, &sol, &mut perm, &mut warnings) {
+        let (w, m) = paired.stack(&perm);
+        sol = solve_pnp(&k, &w, &m, &params)?;
     }
     // Both cameras at once (see `bundle`): the ToF boards pin the RGB
     // principal point that Zhang's planes leave loose.
@@ -267,7 +255,7 @@ pub fn solve_rig(
     sol.pose = bundle.tof_to_rgb;
     sol.sigma_rotation_deg = bundle.sigma_rotation_deg;
     sol.sigma_translation_mm = bundle.sigma_translation_mm;
-    let (w, m) = stack(&perm);
+    let (w, m) = paired.stack(&perm);
     let kept: Vec<f64> = w
         .iter()
         .zip(&m)
@@ -276,22 +264,33 @@ pub fn solve_rig(
         .filter_map(|((p, obs), _)| k.project(&(sol.pose * p)).map(|q| (q - obs).norm_squared()))
         .collect();
     sol.rms_px = (kept.iter().sum::<f64>() / kept.len().max(1) as f64).sqrt();
-    let mut view_pose_rms = vec![None; views.len()];
-    let mut tof_reprojected = vec![None; views.len()];
-    for &i in &pairs {
-        let e = view_error(&k, &sol, views, &rgb_views, i, &syms[perm[i]]);
-        view_pose_rms[i] = Some(e);
-        let tof = &views[i].tof.as_ref().expect("paired").centres;
-        tof_reprojected[i] = Some(
-            syms[perm[i]]
-                .iter()
-                .map(|&j| {
-                    k.project(&(sol.pose * tof[j]))
-                        .unwrap_or(Point2::new(f64::NAN, f64::NAN))
-                })
-                .collect(),
-        );
-    }
+    let (view_pose_rms, tof_reprojected) = paired.per_view(&k, &sol, &perm);
+    warnings.extend(rig_warnings(&sol, &params, &bundle, tof_lens.as_ref()));
+    let rot = sol.pose.rotation.to_rotation_matrix();
+    let mut calibration =
+        Calibration::new(k.k, k.dist.to_array(), rot, sol.pose.translation.vector);
+    calibration.image_size = Some(image_size);
+    Ok(RigCalibration {
+        calibration,
+        pairs_used: pairs.len(),
+        intrinsics: intr,
+        pnp: sol,
+        view_pose_rms_px: view_pose_rms,
+        tof_reprojected,
+        tof_lens,
+        bundle,
+        warnings,
+    })
+}
+
+/// What the fit says a person should check or do.
+fn rig_warnings(
+    sol: &PnpSolution,
+    params: &PnpParams,
+    bundle: &Bundle,
+    tof_lens: Option<&TofLens>,
+) -> Vec<String> {
+    let mut warnings = Vec::new();
     let outliers = sol.inliers.iter().filter(|i| !**i).count();
     if outliers > 0 {
         warnings.push(format!(
@@ -312,7 +311,7 @@ pub fn solve_rig(
             bundle.sigma_dist[4]
         ));
     }
-    if let Some(l) = &tof_lens {
+    if let Some(l) = tof_lens {
         if l.worst_rms_px > RAYS_WARN_PX {
             warnings.push(format!(
                 "the ToF cloud does not follow a lens model (fit residual up to {:.2} px RMS): its rays come from the correction grid; check that the camera's point filters and resampling are off",
@@ -325,21 +324,94 @@ pub fn solve_rig(
             ));
         }
     }
-    let rot = sol.pose.rotation.to_rotation_matrix();
-    let mut calibration =
-        Calibration::new(k.k, k.dist.to_array(), rot, sol.pose.translation.vector);
-    calibration.image_size = Some(image_size);
-    Ok(RigCalibration {
-        calibration,
-        pairs_used: pairs.len(),
-        intrinsics: intr,
-        pnp: sol,
-        view_pose_rms_px: view_pose_rms,
-        tof_reprojected,
-        tof_lens,
-        bundle,
-        warnings,
-    })
+    warnings
+}
+
+/// One view's circle centres in an image.
+type Centres = Vec<Point2<f64>>;
+
+/// The views with the board in both cameras, and how their ToF centres
+/// are put in the RGB detection's order.
+struct Paired<'a> {
+    views: &'a [ViewDetection],
+    /// The RGB centres with their centroid bias removed, per view.
+    rgb: &'a [Option<Vec<Point2<f64>>>],
+    pairs: &'a [usize],
+    /// The board's symmetries: orderings of its circles.
+    syms: &'a [Vec<usize>],
+}
+
+impl Paired<'_> {
+    /// Every pair's ToF centres and RGB circles, stacked, view `i`'s ToF
+    /// centres in the ordering `perm[i]`.
+    fn stack(&self, perm: &[usize]) -> (Vec<Point3<f64>>, Vec<Point2<f64>>) {
+        let (mut w, mut m) = (Vec::new(), Vec::new());
+        for &i in self.pairs {
+            let tof = &self.views[i].tof.as_ref().expect("paired").centres;
+            let rgb = self.rgb[i].as_ref().expect("paired");
+            let p = &self.syms[perm[i]];
+            for (c, obs) in rgb.iter().enumerate() {
+                w.push(tof[p[c]]);
+                m.push(*obs);
+            }
+        }
+        (w, m)
+    }
+
+    /// Gives each view the ordering its pose fits best; whether any changed.
+    fn reorder(
+        &self,
+        k: &Intrinsics,
+        sol: &PnpSolution,
+        perm: &mut [usize],
+        warnings: &mut Vec<String>,
+    ) -> bool {
+        if self.syms.len() < 2 {
+            return false;
+        }
+        let mut changed = false;
+        for &i in self.pairs {
+            let error = |a: usize| view_error(k, sol, self.views, self.rgb, i, &self.syms[a]);
+            let best = (0..self.syms.len())
+                .min_by(|&a, &b| error(a).total_cmp(&error(b)))
+                .expect("identity");
+            if best != perm[i] {
+                perm[i] = best;
+                changed = true;
+                warnings.push(format!(
+                    "view {i}: the symmetric board was ordered differently in the two cameras; reordered"
+                ));
+            }
+        }
+        changed
+    }
+
+    /// Per view: the ToF centres' RMS error in the RGB image, and the ToF
+    /// centres projected there.
+    fn per_view(
+        &self,
+        k: &Intrinsics,
+        sol: &PnpSolution,
+        perm: &[usize],
+    ) -> (Vec<Option<f64>>, Vec<Option<Centres>>) {
+        let n = self.views.len();
+        let (mut rms, mut projected) = (vec![None; n], vec![None; n]);
+        for &i in self.pairs {
+            let order = &self.syms[perm[i]];
+            rms[i] = Some(view_error(k, sol, self.views, self.rgb, i, order));
+            let tof = &self.views[i].tof.as_ref().expect("paired").centres;
+            projected[i] = Some(
+                order
+                    .iter()
+                    .map(|&j| {
+                        k.project(&(sol.pose * tof[j]))
+                            .unwrap_or(Point2::new(f64::NAN, f64::NAN))
+                    })
+                    .collect(),
+            );
+        }
+        (rms, projected)
+    }
 }
 
 /// The views as `bundle` takes them: every view the intrinsics used, with

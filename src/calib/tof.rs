@@ -10,19 +10,22 @@
 use super::board::BoardSpec;
 use super::grid::GridDetection;
 use super::homography::homography;
-use super::model::{circle_centroid_bias, plane_axes};
+use super::model::circle_centroid_bias;
 use super::rays::TofRays;
-use crate::cloud::floor::{fit_floor, FloorParams, Plane};
 use crate::frame::TofCloud;
+use crate::plane::axes as plane_axes;
+use crate::plane::{fit_floor, FloorParams, Plane};
 use image::GrayImage;
 use nalgebra::{Point2, Point3, Vector3};
 
-#[derive(Debug, thiserror::Error, PartialEq)]
+#[derive(Clone, Debug, thiserror::Error, PartialEq)]
 pub enum TofError {
     #[error("only {0} valid ToF points on the board around the circles; at least 30 are needed for its plane")]
     BoardTooSparse(usize),
     #[error("the board plane does not fit the ToF points ({0})")]
     NoPlane(String),
+    #[error("the board plane does not fit the ToF points")]
+    Plane(#[source] crate::plane::FloorError),
 }
 
 /// The Y channel as 8 bits, scaled so the brightest 0.5% saturate: the
@@ -42,25 +45,11 @@ pub fn intensity_image(cloud: &TofCloud) -> GrayImage {
             if cloud.points[i].is_some() {
                 continue;
             }
-            let mut near: Vec<u16> = Vec::with_capacity(8);
-            for (dx, dy) in [
-                (-1, -1),
-                (0, -1),
-                (1, -1),
-                (-1, 0),
-                (1, 0),
-                (-1, 1),
-                (0, 1),
-                (1, 1),
-            ] {
-                let (nx, ny) = (x + dx, y + dy);
-                if nx >= 0 && ny >= 0 && nx < w && ny < h {
-                    let j = (ny * w + nx) as usize;
-                    if cloud.points[j].is_some() {
-                        near.push(cloud.intensity[j]);
-                    }
-                }
-            }
+            let near8 = crate::raster::neighbours8(i, w as usize, h as usize);
+            let mut near: Vec<u16> = near8
+                .filter(|&j| cloud.points[j].is_some())
+                .map(|j| cloud.intensity[j])
+                .collect();
             if near.len() >= 6 {
                 near.sort_unstable();
                 filled[i] = near[near.len() / 2];
@@ -163,7 +152,7 @@ pub fn board_points(
         max_shift_from_prior_m: 0.0,
         seed: 7,
     };
-    let fit = fit_floor(&pts, &params, None).map_err(|e| TofError::NoPlane(e.to_string()))?;
+    let fit = fit_floor(&pts, &params, None).map_err(TofError::Plane)?;
     let plane = fit.plane;
     let first = smoothed_rays(rays, &lattice, &det.centres);
     let first_centres = on_plane(&plane, &first)?;

@@ -10,7 +10,7 @@
 //! length down (too few tilted views), and `warnings` says so.
 
 use super::homography::{homography, Homography};
-use super::lm::{difference_columns, levenberg_marquardt, step_for, LeastSquares};
+use super::lm::{difference_columns, levenberg_marquardt, step_for, LeastSquares, Solution};
 use super::model::{circle_centroid_bias, Distortion, Intrinsics};
 use nalgebra::{
     DMatrix, DVector, Isometry3, Matrix3, Point2, Point3, Rotation3, Translation3, UnitQuaternion,
@@ -346,66 +346,9 @@ fn solve(
     if good.len() < 3 {
         return Err(IntrinsicsError::TooFewViews(good.len()));
     }
-    let f0 = w.max(h) as f64;
-    let k0 = Matrix3::new(
-        f0,
-        0.0,
-        w as f64 / 2.0,
-        0.0,
-        f0,
-        h as f64 / 2.0,
-        0.0,
-        0.0,
-        1.0,
-    );
-    let k0i = k0.try_inverse().expect("k0 invertible");
-    let pre: Vec<Matrix3<f64>> = hs.iter().map(|h| k0i * h.matrix()).collect();
-    let plausible = |k: &Matrix3<f64>| {
-        let kk = k0 * k;
-        kk[(0, 0)] > 0.05 * f0
-            && kk[(0, 0)] < 50.0 * f0
-            && (kk[(0, 0)] / kk[(1, 1)] - 1.0).abs() < 0.3
-            && kk[(0, 2)] > 0.0
-            && kk[(0, 2)] < w as f64
-            && kk[(1, 2)] > 0.0
-            && kk[(1, 2)] < h as f64
-    };
-    let k = match closed_form(&pre).filter(plausible) {
-        Some(k) => k0 * k,
-        None => {
-            let k = known_centre(&pre)
-                .map(|k| k0 * k)
-                .ok_or(IntrinsicsError::Degenerate)?;
-            Matrix3::new(
-                k[(0, 0)],
-                0.0,
-                w as f64 / 2.0,
-                0.0,
-                k[(1, 1)],
-                h as f64 / 2.0,
-                0.0,
-                0.0,
-                1.0,
-            )
-        }
-    };
+    let k = initial_camera_matrix(&hs, (w, h))?;
     let object3: Vec<Point3<f64>> = object.iter().map(|p| Point3::new(p.x, p.y, 0.0)).collect();
-    let mut x0 = vec![
-        k[(0, 0)],
-        k[(1, 1)],
-        k[(0, 2)],
-        k[(1, 2)],
-        0.0,
-        0.0,
-        0.0,
-        0.0,
-        0.0,
-    ];
-    x0.truncate(ni);
-    for hm in &hs {
-        let pose = pose_from_homography(&k, hm).ok_or(IntrinsicsError::Degenerate)?;
-        x0.extend(pose_params(&pose).iter());
-    }
+    let x0 = initial_params(&k, &hs, ni)?;
     let observed: Vec<Vec<Point2<f64>>> = good
         .iter()
         .map(|&i| views[i].clone().expect("used"))
@@ -417,22 +360,7 @@ fn solve(
     };
     let mut sol = levenberg_marquardt(&problem, DVector::from_vec(x0), 100);
     if let Some(r) = circle_radius_m {
-        for _ in 0..2 {
-            let x = sol.x.as_slice();
-            let k = intrinsics_from(&x[..ni]);
-            problem.views = observed
-                .iter()
-                .enumerate()
-                .map(|(slot, obs)| {
-                    let pose = pose_from_params(&x[ni + 6 * slot..ni + 6 + 6 * slot]);
-                    obs.iter()
-                        .zip(&object3)
-                        .map(|(m, o)| m - centroid_bias(&k, &pose, o, r))
-                        .collect()
-                })
-                .collect();
-            sol = levenberg_marquardt(&problem, sol.x.clone(), 100);
-        }
+        sol = refine_without_centroid_bias(&mut problem, &observed, sol, r);
     }
     let x = sol.x.as_slice();
     if !x[..4].iter().all(|v| v.is_finite() && *v > 0.0) {
@@ -473,8 +401,131 @@ fn solve(
             if ni == 9 { sig[8] } else { 0.0 },
         ],
     };
+    let warnings = determination_warnings(&sigma, x[0], rms);
+    Ok(IntrinsicsEstimate {
+        intrinsics: intr,
+        poses,
+        rms_px: rms,
+        view_rms_px: view_rms,
+        reprojected,
+        corrected,
+        sigma,
+        points_used: points,
+        warnings,
+    })
+}
+
+/// A first camera matrix from the homographies: Zhang's closed form on
+/// homographies conditioned by a guess (focal length the image's larger
+/// side, centre the image's), or, where that is implausible, the focal
+/// lengths with the centre known.
+fn initial_camera_matrix(
+    hs: &[Homography],
+    (w, h): (u32, u32),
+) -> Result<Matrix3<f64>, IntrinsicsError> {
+    let f0 = w.max(h) as f64;
+    let k0 = Matrix3::new(
+        f0,
+        0.0,
+        w as f64 / 2.0,
+        0.0,
+        f0,
+        h as f64 / 2.0,
+        0.0,
+        0.0,
+        1.0,
+    );
+    let k0i = k0.try_inverse().expect("k0 invertible");
+    let pre: Vec<Matrix3<f64>> = hs.iter().map(|h| k0i * h.matrix()).collect();
+    let plausible = |k: &Matrix3<f64>| {
+        let kk = k0 * k;
+        kk[(0, 0)] > 0.05 * f0
+            && kk[(0, 0)] < 50.0 * f0
+            && (kk[(0, 0)] / kk[(1, 1)] - 1.0).abs() < 0.3
+            && kk[(0, 2)] > 0.0
+            && kk[(0, 2)] < w as f64
+            && kk[(1, 2)] > 0.0
+            && kk[(1, 2)] < h as f64
+    };
+    match closed_form(&pre).filter(plausible) {
+        Some(k) => Ok(k0 * k),
+        None => {
+            let k = known_centre(&pre)
+                .map(|k| k0 * k)
+                .ok_or(IntrinsicsError::Degenerate)?;
+            Ok(Matrix3::new(
+                k[(0, 0)],
+                0.0,
+                w as f64 / 2.0,
+                0.0,
+                k[(1, 1)],
+                h as f64 / 2.0,
+                0.0,
+                0.0,
+                1.0,
+            ))
+        }
+    }
+}
+
+/// The refinement's start: intrinsics (no distortion) and each view's
+/// pose from its homography.
+fn initial_params(
+    k: &Matrix3<f64>,
+    hs: &[Homography],
+    ni: usize,
+) -> Result<Vec<f64>, IntrinsicsError> {
+    let mut x0 = vec![
+        k[(0, 0)],
+        k[(1, 1)],
+        k[(0, 2)],
+        k[(1, 2)],
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    ];
+    x0.truncate(ni);
+    for hm in hs {
+        let pose = pose_from_homography(k, hm).ok_or(IntrinsicsError::Degenerate)?;
+        x0.extend(pose_params(&pose).iter());
+    }
+    Ok(x0)
+}
+
+/// Two more rounds with the detections moved by the perspective bias of a
+/// circle's centroid (radius `r`) at the current estimate.
+fn refine_without_centroid_bias(
+    problem: &mut Problem,
+    observed: &[Vec<Point2<f64>>],
+    mut sol: Solution,
+    r: f64,
+) -> Solution {
+    let ni = problem.ni;
+    for _ in 0..2 {
+        let x = sol.x.as_slice();
+        let k = intrinsics_from(&x[..ni]);
+        problem.views = observed
+            .iter()
+            .enumerate()
+            .map(|(slot, obs)| {
+                let pose = pose_from_params(&x[ni + 6 * slot..ni + 6 + 6 * slot]);
+                obs.iter()
+                    .zip(problem.object)
+                    .map(|(m, o)| m - centroid_bias(&k, &pose, o, r))
+                    .collect()
+            })
+            .collect();
+        sol = levenberg_marquardt(&*problem, sol.x.clone(), 100);
+    }
+    sol
+}
+
+/// What the sigmas say a person should do about the views.
+fn determination_warnings(sigma: &IntrinsicSigmas, fx: f64, rms: f64) -> Vec<String> {
     let mut warnings = Vec::new();
-    let rel_f = sigma.fx.max(sigma.fy) / x[0];
+    let rel_f = sigma.fx.max(sigma.fy) / fx;
     // NaN (an unconstrained focal length) warns too.
     if rel_f.is_nan() || rel_f >= 0.01 {
         warnings.push(format!(
@@ -489,17 +540,7 @@ fn solve(
             sigma.cx, sigma.cy
         ));
     }
-    Ok(IntrinsicsEstimate {
-        intrinsics: intr,
-        poses,
-        rms_px: rms,
-        view_rms_px: view_rms,
-        reprojected,
-        corrected,
-        sigma,
-        points_used: points,
-        warnings,
-    })
+    warnings
 }
 
 #[cfg(test)]

@@ -41,17 +41,6 @@ fn floor_i64(x: f64) -> i64 {
     t - ((t as f64) > x) as i64
 }
 
-/// An orthonormal basis (e1, e2) of the floor plane.
-fn floor_basis(n: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
-    let helper = if n.x.abs() < 0.9 {
-        Vector3::x()
-    } else {
-        Vector3::y()
-    };
-    let e1 = n.cross(&helper).normalize();
-    (e1, n.cross(&e1))
-}
-
 fn percentile(values: &mut [f64], pct: f64) -> f64 {
     if values.is_empty() {
         return 0.0;
@@ -69,168 +58,29 @@ pub fn floor_coords(points: &[Point3<f64>], floor: &Plane) -> Vec<(Vector2<f64>,
 
 /// The map from a point (RGB frame) to the floor's coordinates.
 pub fn to_floor(floor: &Plane) -> impl Fn(&Point3<f64>) -> (Vector2<f64>, f64) + '_ {
-    let (e1, e2) = floor_basis(&floor.normal);
-    let origin = -floor.normal * floor.d;
+    let f = FloorFrame::of(floor);
     move |p| {
-        let v = p.coords - origin;
-        (Vector2::new(v.dot(&e1), v.dot(&e2)), floor.height(p))
+        let v = p.coords - f.origin;
+        (Vector2::new(v.dot(&f.e1), v.dot(&f.e2)), floor.height(p))
     }
 }
 
 impl Fragment {
     /// Measures a non-empty fragment (points in the RGB frame, metres).
     pub fn measure(points: &[Point3<f64>], floor: &Plane, height_percentile: f64) -> Fragment {
-        let n = floor.normal;
-        let (e1, e2) = floor_basis(&n);
-        let origin = -n * floor.d;
+        let frame = FloorFrame::of(floor);
         let local = floor_coords(points, floor);
         let mut hs: Vec<f64> = local.iter().map(|l| l.1).collect();
         let height = percentile(&mut hs, height_percentile).max(0.0);
-
-        // Dust far above the fragment's top adds no column.
-        let kept = |h: f64| h <= height + OUTLIER_M;
-        let key = |ab: Vector2<f64>| (floor_i64(ab.x / COLUMN_M), floor_i64(ab.y / COLUMN_M));
-        // The hidden side: behind each point, away from the cameras, lies
-        // its shadow, where the rock's flank is somewhere between a vertical
-        // drop (nothing filled) and the grazing ray (all of it). Half the
-        // shadow is filled, under the ray; where something was seen, it is
-        // above the ray, so only hidden columns change.
-        let shadows: Vec<Option<(Vector2<f64>, f64, f64)>> = points
-            .iter()
-            .zip(&local)
-            .map(|(p, (_, h))| {
-                let d = p.coords.normalize();
-                let fall = -d.dot(&n);
-                let dab = Vector2::new(d.dot(&e1), d.dot(&e2));
-                if fall <= 1e-6 || *h <= 0.0 || !kept(*h) || dab.norm() < 1e-9 {
-                    return None;
-                }
-                // Floor distance the ray covers per metre it falls.
-                let run = dab.norm() / fall;
-                Some((dab / dab.norm(), run, h.min(height) * run * SHADOW_FILL))
-            })
-            .collect();
-        // Columns on a dense grid over the fragment and its shadow, walked in
-        // index order so that the float sums come out the same on every run.
-        let reach = shadows.iter().flatten().map(|s| s.2).fold(0.0, f64::max);
-        let margin = (reach / COLUMN_M).ceil() as i64 + 1;
-        let (mut lo, mut hi) = ((i64::MAX, i64::MAX), (i64::MIN, i64::MIN));
-        for (ab, h) in &local {
-            if kept(*h) {
-                let k = key(*ab);
-                lo = (lo.0.min(k.0), lo.1.min(k.1));
-                hi = (hi.0.max(k.0), hi.1.max(k.1));
-            }
-        }
-        let (mut vol, mut moment) = (0.0, Vector3::zeros());
-        let centre = |(i, j): (i64, i64)| {
-            Vector2::new((i as f64 + 0.5) * COLUMN_M, (j as f64 + 0.5) * COLUMN_M)
-        };
-        // The extent is the footprint that was seen, without the shadow.
-        let mut centres: Vec<Vector2<f64>> = Vec::new();
-        if lo.0 <= hi.0 {
-            let (i0, j0) = (lo.0 - margin, lo.1 - margin);
-            let (ni, nj) = (
-                (hi.0 - lo.0 + 1 + 2 * margin) as usize,
-                (hi.1 - lo.1 + 1 + 2 * margin) as usize,
-            );
-            let at = |k: (i64, i64)| (k.0 - i0) as usize * nj + (k.1 - j0) as usize;
-            let mut column = vec![f64::NAN; ni * nj];
-            let raise = |c: &mut f64, v: f64| *c = if c.is_nan() { v } else { c.max(v) };
-            for (ab, h) in &local {
-                if kept(*h) {
-                    raise(&mut column[at(key(*ab))], h.clamp(0.0, height));
-                }
-            }
-            for (k, c) in column.iter().enumerate() {
-                if !c.is_nan() {
-                    centres.push(centre((i0 + (k / nj) as i64, j0 + (k % nj) as i64)));
-                }
-            }
-            for ((ab, h), s) in local.iter().zip(&shadows) {
-                let Some((dir, run, reach)) = *s else {
-                    continue;
-                };
-                let h = h.min(height);
-                let steps = (reach / (COLUMN_M * 0.5)).ceil() as usize;
-                for k in 1..=steps {
-                    let d = reach * k as f64 / steps as f64;
-                    raise(&mut column[at(key(ab + dir * d))], h - d / run);
-                }
-            }
-            let area = COLUMN_M * COLUMN_M;
-            for (k, &h) in column.iter().enumerate() {
-                if h.is_nan() {
-                    continue;
-                }
-                let ab = centre((i0 + (k / nj) as i64, j0 + (k % nj) as i64));
-                let v = h * area;
-                vol += v;
-                moment += (origin + e1 * ab.x + e2 * ab.y + n * (h / 2.0)) * v;
-            }
-        }
+        let shadows = shadows(points, &local, &frame, height);
+        let (vol, moment, centres) = solid(&local, &shadows, &frame, height);
         let centroid = if vol > 0.0 {
             moment / vol
         } else {
             points.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / points.len() as f64
         };
-
-        // Principal axes of the footprint on the floor.
-        let mean =
-            centres.iter().fold(Vector2::zeros(), |a, c| a + c) / centres.len().max(1) as f64;
-        let cov = centres.iter().fold(Matrix2::zeros(), |a, c| {
-            let d = c - mean;
-            a + d * d.transpose()
-        });
-        let eig = SymmetricEigen::new(cov);
-        let major: Vector2<f64> = if eig.eigenvalues[0] >= eig.eigenvalues[1] {
-            eig.eigenvectors.column(0).into_owned()
-        } else {
-            eig.eigenvectors.column(1).into_owned()
-        };
-        let minor = Vector2::new(-major.y, major.x);
-        let extent = |axis: &Vector2<f64>| {
-            let (lo, hi) =
-                centres
-                    .iter()
-                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), c| {
-                        let t = c.dot(axis);
-                        (lo.min(t), hi.max(t))
-                    });
-            (hi - lo + COLUMN_M).max(COLUMN_M)
-        };
-        let (l1, l2) = (extent(&major), extent(&minor));
-
-        // Crack point above the centroid.
-        let cv = centroid - origin;
-        let c_ab = Vector2::new(cv.dot(&e1), cv.dot(&e2));
-        let near = |r: f64| -> Vec<usize> {
-            (0..local.len())
-                .filter(|&i| (local[i].0 - c_ab).norm() <= r)
-                .collect()
-        };
-        let mut around = near(CRACK_RADIUS_M);
-        if around.is_empty() {
-            // No point straight above (a hole in the ToF data): use the nearest.
-            let best = (0..local.len())
-                .min_by(|&a, &b| {
-                    (local[a].0 - c_ab)
-                        .norm()
-                        .total_cmp(&(local[b].0 - c_ab).norm())
-                })
-                .unwrap_or(0);
-            around = vec![best];
-        }
-        let mut top: Vec<f64> = around.iter().map(|&i| local[i].1).collect();
-        let h_top = percentile(&mut top, 50.0);
-        let crack = origin + e1 * c_ab.x + e2 * c_ab.y + n * h_top;
-        let neighbourhood: Vec<Vector3<f64>> = near(NORMAL_RADIUS_M)
-            .iter()
-            .map(|&i| points[i].coords)
-            .collect();
-        let normal = local_normal(&neighbourhood)
-            .map(|m| if m.dot(&n) < 0.0 { -m } else { m })
-            .unwrap_or(n);
+        let (l1, l2) = footprint(&centres);
+        let (crack, normal) = crack_point(points, &local, &frame, &centroid);
         Fragment {
             height_m: height,
             centroid_m: centroid.into(),
@@ -242,8 +92,214 @@ impl Fragment {
     }
 }
 
+/// The floor's own coordinates: an origin on it (below the camera), two
+/// axes along it and its normal.
+struct FloorFrame {
+    origin: Vector3<f64>,
+    e1: Vector3<f64>,
+    e2: Vector3<f64>,
+    n: Vector3<f64>,
+}
+
+impl FloorFrame {
+    fn of(floor: &Plane) -> FloorFrame {
+        let (e1, e2) = crate::plane::axes(&floor.normal);
+        FloorFrame {
+            origin: -floor.normal * floor.d,
+            e1,
+            e2,
+            n: floor.normal,
+        }
+    }
+
+    /// The point (RGB frame) at `ab` along the floor, `h` above it.
+    fn point(&self, ab: Vector2<f64>, h: f64) -> Vector3<f64> {
+        self.origin + self.e1 * ab.x + self.e2 * ab.y + self.n * h
+    }
+}
+
+/// Points far above the fragment's top (dust) add no column.
+fn kept(h: f64, height: f64) -> bool {
+    h <= height + OUTLIER_M
+}
+
+/// The column a floor position falls in.
+fn column_key(ab: Vector2<f64>) -> (i64, i64) {
+    (floor_i64(ab.x / COLUMN_M), floor_i64(ab.y / COLUMN_M))
+}
+
+/// The centre of a column, on the floor.
+fn column_centre((i, j): (i64, i64)) -> Vector2<f64> {
+    Vector2::new((i as f64 + 0.5) * COLUMN_M, (j as f64 + 0.5) * COLUMN_M)
+}
+
+/// The hidden side: behind each point, away from the cameras, lies its
+/// shadow, where the rock's flank is somewhere between a vertical drop
+/// (nothing filled) and the grazing ray (all of it). Per point: the
+/// shadow's direction along the floor, the floor distance the ray covers
+/// per metre it falls, and how far the filled half reaches.
+fn shadows(
+    points: &[Point3<f64>],
+    local: &[(Vector2<f64>, f64)],
+    frame: &FloorFrame,
+    height: f64,
+) -> Vec<Option<(Vector2<f64>, f64, f64)>> {
+    points
+        .iter()
+        .zip(local)
+        .map(|(p, (_, h))| {
+            let d = p.coords.normalize();
+            let fall = -d.dot(&frame.n);
+            let dab = Vector2::new(d.dot(&frame.e1), d.dot(&frame.e2));
+            if fall <= 1e-6 || *h <= 0.0 || !kept(*h, height) || dab.norm() < 1e-9 {
+                return None;
+            }
+            let run = dab.norm() / fall;
+            Some((dab / dab.norm(), run, h.min(height) * run * SHADOW_FILL))
+        })
+        .collect()
+}
+
+/// The solid: columns on a dense grid over the fragment and its shadow,
+/// each from the floor up to its highest point; half of each shadow is
+/// filled under the ray (where something was seen it is above the ray, so
+/// only hidden columns change). Its volume, first moment and the centres
+/// of the columns that were seen (the footprint, without the shadow).
+/// Walked in index order so that the float sums come out the same on
+/// every run.
+fn solid(
+    local: &[(Vector2<f64>, f64)],
+    shadows: &[Option<(Vector2<f64>, f64, f64)>],
+    frame: &FloorFrame,
+    height: f64,
+) -> (f64, Vector3<f64>, Vec<Vector2<f64>>) {
+    let reach = shadows.iter().flatten().map(|s| s.2).fold(0.0, f64::max);
+    let margin = (reach / COLUMN_M).ceil() as i64 + 1;
+    let (mut lo, mut hi) = ((i64::MAX, i64::MAX), (i64::MIN, i64::MIN));
+    for (ab, h) in local {
+        if kept(*h, height) {
+            let k = column_key(*ab);
+            lo = (lo.0.min(k.0), lo.1.min(k.1));
+            hi = (hi.0.max(k.0), hi.1.max(k.1));
+        }
+    }
+    let (mut vol, mut moment) = (0.0, Vector3::zeros());
+    let mut centres: Vec<Vector2<f64>> = Vec::new();
+    if lo.0 > hi.0 {
+        return (vol, moment, centres);
+    }
+    let (i0, j0) = (lo.0 - margin, lo.1 - margin);
+    let (ni, nj) = (
+        (hi.0 - lo.0 + 1 + 2 * margin) as usize,
+        (hi.1 - lo.1 + 1 + 2 * margin) as usize,
+    );
+    let at = |k: (i64, i64)| (k.0 - i0) as usize * nj + (k.1 - j0) as usize;
+    let key_of = |k: usize| (i0 + (k / nj) as i64, j0 + (k % nj) as i64);
+    let mut column = vec![f64::NAN; ni * nj];
+    let raise = |c: &mut f64, v: f64| *c = if c.is_nan() { v } else { c.max(v) };
+    for (ab, h) in local {
+        if kept(*h, height) {
+            raise(&mut column[at(column_key(*ab))], h.clamp(0.0, height));
+        }
+    }
+    for (k, c) in column.iter().enumerate() {
+        if !c.is_nan() {
+            centres.push(column_centre(key_of(k)));
+        }
+    }
+    for ((ab, h), s) in local.iter().zip(shadows) {
+        let Some((dir, run, reach)) = *s else {
+            continue;
+        };
+        let h = h.min(height);
+        let steps = (reach / (COLUMN_M * 0.5)).ceil() as usize;
+        for k in 1..=steps {
+            let d = reach * k as f64 / steps as f64;
+            raise(&mut column[at(column_key(ab + dir * d))], h - d / run);
+        }
+    }
+    let area = COLUMN_M * COLUMN_M;
+    for (k, &h) in column.iter().enumerate() {
+        if h.is_nan() {
+            continue;
+        }
+        let v = h * area;
+        vol += v;
+        moment += frame.point(column_centre(key_of(k)), h / 2.0) * v;
+    }
+    (vol, moment, centres)
+}
+
+/// Length and width of a footprint: its extent along its principal axes
+/// on the floor, at least one column each.
+fn footprint(centres: &[Vector2<f64>]) -> (f64, f64) {
+    let mean = centres.iter().fold(Vector2::zeros(), |a, c| a + c) / centres.len().max(1) as f64;
+    let cov = centres.iter().fold(Matrix2::zeros(), |a, c| {
+        let d = c - mean;
+        a + d * d.transpose()
+    });
+    let eig = SymmetricEigen::new(cov);
+    let major: Vector2<f64> = if eig.eigenvalues[0] >= eig.eigenvalues[1] {
+        eig.eigenvectors.column(0).into_owned()
+    } else {
+        eig.eigenvectors.column(1).into_owned()
+    };
+    let minor = Vector2::new(-major.y, major.x);
+    let extent = |axis: &Vector2<f64>| {
+        let (lo, hi) = centres
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), c| {
+                let t = c.dot(axis);
+                (lo.min(t), hi.max(t))
+            });
+        (hi - lo + COLUMN_M).max(COLUMN_M)
+    };
+    (extent(&major), extent(&minor))
+}
+
+/// The crack point straight above the centroid, at the median height of
+/// the points within `CRACK_RADIUS_M` of that vertical (the nearest point
+/// where none is, a hole in the ToF data), and the surface's normal there.
+fn crack_point(
+    points: &[Point3<f64>],
+    local: &[(Vector2<f64>, f64)],
+    frame: &FloorFrame,
+    centroid: &Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let cv = centroid - frame.origin;
+    let c_ab = Vector2::new(cv.dot(&frame.e1), cv.dot(&frame.e2));
+    let near = |r: f64| -> Vec<usize> {
+        (0..local.len())
+            .filter(|&i| (local[i].0 - c_ab).norm() <= r)
+            .collect()
+    };
+    let mut around = near(CRACK_RADIUS_M);
+    if around.is_empty() {
+        let best = (0..local.len())
+            .min_by(|&a, &b| {
+                (local[a].0 - c_ab)
+                    .norm()
+                    .total_cmp(&(local[b].0 - c_ab).norm())
+            })
+            .unwrap_or(0);
+        around = vec![best];
+    }
+    let mut top: Vec<f64> = around.iter().map(|&i| local[i].1).collect();
+    let h_top = percentile(&mut top, 50.0);
+    let crack = frame.point(c_ab, h_top);
+    let neighbourhood: Vec<Vector3<f64>> = near(NORMAL_RADIUS_M)
+        .iter()
+        .map(|&i| points[i].coords)
+        .collect();
+    let n = frame.n;
+    let normal = local_normal(&neighbourhood)
+        .map(|m| if m.dot(&n) < 0.0 { -m } else { m })
+        .unwrap_or(n);
+    (crack, normal)
+}
+
 fn local_normal(pts: &[Vector3<f64>]) -> Option<Vector3<f64>> {
-    crate::cloud::floor::smallest_axis(pts.iter().copied()).map(|(n, _)| n)
+    crate::plane::smallest_axis(pts.iter().copied()).map(|(n, _)| n)
 }
 
 #[cfg(test)]

@@ -28,29 +28,45 @@ use crate::segment::Segmentation;
 use geometry::Fragment;
 use nalgebra::Point3;
 
-#[derive(Clone, Debug)]
+/// The thresholds of this stage: `oresight.toml`'s `[classify]` table, one
+/// field each (`config` reads it, this stage only uses it).
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
 pub struct ClassifyParams {
+    /// Regions whose height is below this are floor, not rock.
     pub height_threshold_m: f64,
+    /// A rock's outline grows over the height map, from its top down its
+    /// flanks, while the ground stays higher than this above the floor
+    /// plane. Raise it where the floor is rough (spillage, undulation):
+    /// floor higher than this next to a rock is taken as part of it.
     pub flank_min_height_m: f64,
+    /// A region's height is this percentile of its points' heights (flying
+    /// pixels must not make rocks).
     pub height_percentile: f64,
+    /// A region needs at least this many ToF points to be measured.
     pub min_points: u32,
+    /// Cell size, in RGB pixels, of the height map used to group points.
     pub grid_px: u32,
+    /// A rock whose piece-scale relief is this many times the floor's in
+    /// the same frame is a pile of small pieces, not one rock, at any size.
     pub pile_relief_ratio: f64,
+    /// Edge support ratio above which a region counts as a pile (edge stage).
     pub edge_short_ratio_pile: f64,
+    /// Grizzly bar aperture; when set, results say whether a rock passes.
     pub grizzly_aperture_m: Option<f64>,
 }
 
-impl From<&crate::config::ClassifyConfig> for ClassifyParams {
-    fn from(c: &crate::config::ClassifyConfig) -> Self {
+impl Default for ClassifyParams {
+    fn default() -> Self {
         ClassifyParams {
-            height_threshold_m: c.height_threshold_m,
-            flank_min_height_m: c.flank_min_height_m,
-            height_percentile: c.height_percentile,
-            min_points: c.min_points,
-            grid_px: c.grid_px,
-            pile_relief_ratio: c.pile_relief_ratio,
-            edge_short_ratio_pile: c.edge_short_ratio_pile,
-            grizzly_aperture_m: c.grizzly_aperture_m,
+            height_threshold_m: 0.07,
+            flank_min_height_m: 0.02,
+            height_percentile: 98.0,
+            min_points: 20,
+            grid_px: 4,
+            pile_relief_ratio: 1.4,
+            edge_short_ratio_pile: 0.3,
+            grizzly_aperture_m: None,
         }
     }
 }
@@ -188,45 +204,89 @@ fn classify_cells(
         .iter()
         .map(|q| floor.height(&q.p.cast::<f64>()))
         .collect();
+    let raised = raised_cells(&cells, &heights, p.height_threshold_m);
+    let groups = raised_groups(seg, &cells, &raised);
+    let mut cell_id = vec![0u16; cells.gw * cells.gh];
+    let mut regions = Vec::new();
+    for (_, (cell_list, pts)) in groups {
+        if pts.len() < p.min_points as usize || regions.len() >= u16::MAX as usize {
+            continue;
+        }
+        let points: Vec<Point3<f64>> = pts
+            .iter()
+            .map(|&i| cloud.points[i as usize].p.cast::<f64>())
+            .collect();
+        let frag = Fragment::measure(&points, floor, p.height_percentile);
+        if frag.height_m < p.height_threshold_m {
+            continue;
+        }
+        let id = (regions.len() + 1) as u16;
+        for &c in &cell_list {
+            cell_id[c] = id;
+        }
+        let rough = Roughness::of(&points, floor, floor_relief);
+        regions.push(decide(id as u32, &frag, points.len(), rough, p));
+    }
+    let (labels, stats) = paint_cells(&cells, &cell_id, regions.len(), w, h);
+    for (r, s) in regions.iter_mut().zip(stats) {
+        r.area_px = s.0;
+        r.bbox_px = s.1;
+        r.centroid_px = [s.2 / s.0 as f64, s.3 / s.0 as f64];
+    }
+    Classified {
+        regions,
+        labels: RockLabels {
+            width: w,
+            height: h,
+            block: 1,
+            ids: labels,
+        },
+    }
+}
+
+/// Whether most of each cell's points stand above `threshold_m`; an empty
+/// cell (ToF samples are sparser than RGB pixels) follows the majority of
+/// its 8 neighbours, and stays unknown without any.
+fn raised_cells(cells: &Cells, heights: &[f64], threshold_m: f64) -> Vec<Option<bool>> {
     let n_cells = cells.gw * cells.gh;
-    // A cell is raised when most of its points stand above the threshold;
-    // an empty cell (ToF samples are sparser than RGB pixels) follows the
-    // majority of its 8 neighbours.
-    let mut raised: Vec<Option<bool>> = cells
+    let raised: Vec<Option<bool>> = cells
         .members
         .iter()
         .map(|m| {
             (!m.is_empty()).then(|| {
                 let up = m
                     .iter()
-                    .filter(|&&i| heights[i as usize] > p.height_threshold_m)
+                    .filter(|&&i| heights[i as usize] > threshold_m)
                     .count();
                 up * 2 > m.len()
             })
         })
         .collect();
-    let filled: Vec<Option<bool>> = (0..n_cells)
+    (0..n_cells)
         .map(|c| {
             raised[c].or_else(|| {
-                let (cx, cy) = ((c % cells.gw) as i64, (c / cells.gw) as i64);
                 let (mut up, mut known) = (0, 0);
-                for dy in -1..=1 {
-                    for dx in -1..=1 {
-                        let (x, y) = (cx + dx, cy + dy);
-                        if x < 0 || y < 0 || x >= cells.gw as i64 || y >= cells.gh as i64 {
-                            continue;
-                        }
-                        if let Some(r) = raised[(y as usize) * cells.gw + x as usize] {
-                            known += 1;
-                            up += r as u32;
-                        }
+                for j in crate::raster::neighbours8(c, cells.gw, cells.gh) {
+                    if let Some(r) = raised[j] {
+                        known += 1;
+                        up += r as u32;
                     }
                 }
                 (known > 0).then_some(up * 2 > known)
             })
         })
-        .collect();
-    raised = filled;
+        .collect()
+}
+
+/// The candidates: raised cells of one segmentation region that touch
+/// (4-connected), each with its cells and points, by root cell.
+fn raised_groups(
+    seg: &Segmentation,
+    cells: &Cells,
+    raised: &[Option<bool>],
+) -> std::collections::BTreeMap<u32, (Vec<usize>, Vec<u32>)> {
+    let (w, h) = (seg.width, seg.height);
+    let n_cells = cells.gw * cells.gh;
     let seg_of_cell = |c: usize| {
         let x = ((c % cells.gw) as u32 * cells.g + cells.g / 2).min(w - 1);
         let y = ((c / cells.gw) as u32 * cells.g + cells.g / 2).min(h - 1);
@@ -256,31 +316,24 @@ fn classify_cells(
         g.0.push(c);
         g.1.extend_from_slice(&cells.members[c]);
     }
-    let mut cell_id = vec![0u16; n_cells];
-    let mut regions = Vec::new();
-    for (_, (cell_list, pts)) in groups {
-        if pts.len() < p.min_points as usize || regions.len() >= u16::MAX as usize {
-            continue;
-        }
-        let points: Vec<Point3<f64>> = pts
-            .iter()
-            .map(|&i| cloud.points[i as usize].p.cast::<f64>())
-            .collect();
-        let frag = Fragment::measure(&points, floor, p.height_percentile);
-        if frag.height_m < p.height_threshold_m {
-            continue;
-        }
-        let id = (regions.len() + 1) as u16;
-        for &c in &cell_list {
-            cell_id[c] = id;
-        }
-        let rough = Roughness::of(&points, floor, floor_relief);
-        regions.push(decide(id as u32, &frag, points.len(), rough, p));
-    }
-    // Label image at full resolution, and the pixel statistics per region.
+    groups
+}
+
+/// A rock's pixels: their count, bounding box, and sums of x and of y.
+type PixelSums = (u64, [u32; 4], f64, f64);
+
+/// The label image at full resolution from each cell's rock, and each
+/// rock's pixel statistics.
+fn paint_cells(
+    cells: &Cells,
+    cell_id: &[u16],
+    rocks: usize,
+    w: u32,
+    h: u32,
+) -> (Vec<u16>, Vec<PixelSums>) {
     let g = cells.g as usize;
     let mut labels = vec![0u16; (w * h) as usize];
-    let mut stats = vec![(0u64, [u32::MAX, u32::MAX, 0u32, 0u32], 0.0f64, 0.0f64); regions.len()];
+    let mut stats = vec![(0u64, [u32::MAX, u32::MAX, 0u32, 0u32], 0.0f64, 0.0f64); rocks];
     for y in 0..h as usize {
         let row = (y / g) * cells.gw;
         for x in 0..w as usize {
@@ -300,20 +353,7 @@ fn classify_cells(
             }
         }
     }
-    for (r, s) in regions.iter_mut().zip(stats) {
-        r.area_px = s.0;
-        r.bbox_px = s.1;
-        r.centroid_px = [s.2 / s.0 as f64, s.3 / s.0 as f64];
-    }
-    Classified {
-        regions,
-        labels: RockLabels {
-            width: w,
-            height: h,
-            block: 1,
-            ids: labels,
-        },
-    }
+    (labels, stats)
 }
 
 /// Margin of a value past a threshold mapped to [0.5, 1].
@@ -413,7 +453,7 @@ mod tests {
     /// The default config's thresholds: height 0.07 m, 20 points, relief
     /// ratio 1.4, short-edge ratio 0.3; no grizzly.
     fn params() -> ClassifyParams {
-        ClassifyParams::from(&crate::config::ClassifyConfig::default())
+        ClassifyParams::default()
     }
 
     fn fragment(height: f64, size: [f64; 3]) -> Fragment {

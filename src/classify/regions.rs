@@ -35,6 +35,7 @@
 use super::geometry::Fragment;
 use super::{apply_edge_rule, decide, Classified, ClassifyParams, Roughness};
 use crate::cloud::{Plane, ProjectedCloud};
+use crate::raster::{nearest8, neighbours4};
 use crate::result::RegionResult;
 use crate::segment::merge::edge_lengths_by;
 use crate::segment::{EdgeEvidence, Segmentation};
@@ -136,6 +137,9 @@ fn enclosed(labels: &[u16], w: usize, id: u16, bbox: [u32; 4]) -> Vec<usize> {
 /// A rock's pixel statistics: area, bounding box, sums of x and of y.
 type Stat = (u64, [u32; 4], u64, u64);
 
+/// The statistics of no pixels (the box inverted, for `add_stat`).
+const NO_PIXELS: Stat = (0, [u32::MAX, u32::MAX, 0, 0], 0, 0);
+
 /// The statistics of full-resolution pixels under the run `[a, e)` of row
 /// `y` of an image of `b` x `b` blocks.
 fn run_stat(a: usize, e: usize, y: usize, b: usize) -> Stat {
@@ -161,43 +165,13 @@ fn add_stat(t: &mut Stat, s: &Stat) {
     t.3 += s.3;
 }
 
-/// The 4 neighbours of cell `c` inside a `cw` x `ch` grid.
-fn neighbours4(c: usize, cw: usize, ch: usize) -> impl Iterator<Item = usize> {
-    let (x, y) = (c % cw, c / cw);
-    [
-        (x > 0).then(|| c - 1),
-        (x + 1 < cw).then(|| c + 1),
-        (y > 0).then(|| c - cw),
-        (y + 1 < ch).then(|| c + cw),
-    ]
-    .into_iter()
-    .flatten()
-}
-
-/// The 8 neighbours of cell `c` inside a `cw` x `ch` grid.
-fn neighbours8(c: usize, cw: usize, ch: usize) -> impl Iterator<Item = usize> {
-    let (x, y) = ((c % cw) as isize, (c / cw) as isize);
-    [
-        (-1, 0),
-        (1, 0),
-        (0, -1),
-        (0, 1),
-        (-1, -1),
-        (1, -1),
-        (-1, 1),
-        (1, 1),
-    ]
-    .into_iter()
-    .map(move |(dx, dy)| (x + dx, y + dy))
-    .filter(move |&(xx, yy)| xx >= 0 && yy >= 0 && (xx as usize) < cw && (yy as usize) < ch)
-    .map(move |(xx, yy)| yy as usize * cw + xx as usize)
-}
-
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(|a, b| a.total_cmp(b));
     v[v.len() / 2]
 }
 
+/// Rocks from the segmentation's regions and the cloud: the six steps of
+/// the module doc, each a function below, in order.
 pub fn classify_regions(
     seg: &Segmentation,
     edges: &EdgeEvidence,
@@ -206,225 +180,389 @@ pub fn classify_regions(
     floor_relief: Option<f64>,
     p: &ClassifyParams,
 ) -> Classified {
-    let (w, h) = (seg.width as usize, seg.height as usize);
-    let n = seg.regions as usize;
-    // Fast mode's labels are 2x2 blocks: every pass over pixels below reads
-    // one pixel a block (a quarter of the 3 Mpx), and the rock label image
-    // stays in blocks. Cells must hold whole blocks.
-    let b = if seg.block == 2
-        && w.is_multiple_of(2)
-        && h.is_multiple_of(2)
-        && CELL_PX.is_multiple_of(2)
-    {
-        2
-    } else {
-        1
-    };
-    let (lw, lh) = (w / b, h / b);
-    // Blocks by shifts: a division per pixel read was a tenth of the time.
-    let sh = b.trailing_zeros();
-    // The segmentation label of block (x, y) is its top-left pixel's.
-    let label_of_block = |x: usize, y: usize| seg.labels[((y << sh) * w) + (x << sh)] as usize;
-    let label_of_px = |x: usize, y: usize| label_of_block(x.min(w - 1) >> sh, y.min(h - 1) >> sh);
-    // Cells of CELL_PX pixels: their points, median height, and the unit
-    // they belong to. A unit is a whole raised region, or, inside a
-    // region that is mostly floor (mean-shift joined a faint rock to the
-    // floor), a 4-connected patch of raised cells.
-    let g = CELL_PX as usize;
-    let (cw, ch) = (w.div_ceil(g), h.div_ceil(g));
-    // Per point, in one parallel pass over chunks of the cloud: its height,
-    // its region (a read of the label image) and its cell, written in place
-    // (rayon's nested unzip took as long as the work).
+    let grid = Grid::new(seg);
+    let pts = index_points(&grid, cloud, floor);
+    // The regions' votes and the cells' height map need only the points:
+    // the two go side by side (each has serial steps of its own).
+    let (regions, cells) = rayon::join(
+        || vote_regions(&pts, seg.regions as usize, p),
+        || height_map(&grid, &pts, p.height_threshold_m),
+    );
+    let open: Vec<bool> = cells.label.iter().map(|&l| !regions.whole[l]).collect();
+    let mut units = find_units(&grid, &cells, &regions.whole);
+    grow_flanks(
+        &grid,
+        &cells,
+        &open,
+        &mut units.of_cell,
+        p.flank_min_height_m,
+    );
+    fill_dropouts(&grid, &cells, &open, &mut units.of_cell);
+    // Cells whose pixels in floor-ish regions a unit claims.
+    let claimed: Vec<bool> = (0..grid.cells())
+        .map(|c| units.of_cell[c] != 0 && open[c])
+        .collect();
+    let surfaces = join_continuous(&grid, &cells, &units);
+    let unit_pts = unit_points(&regions, &cells, &units, &claimed, &pts);
+    let rocks = split_at_tops(&grid, &cells, &units, surfaces, &unit_pts, &pts, p);
+    let (mut labels, mut stats) = paint_labels(&grid, &regions.whole, &units, &claimed, &rocks);
+    let mut rock_pts = rocks.pts;
+    join_hugging(&grid, &mut labels, &mut stats, &mut rock_pts);
+    // The fragments are measured while the label image is finished (its
+    // holes filled) and its edge feature counted: neither needs the other.
+    let (mut results, features) = rayon::join(
+        || measure_rocks(&rock_pts, cloud, floor, floor_relief, p),
+        || {
+            fill_holes(&grid, &mut labels, &mut stats);
+            // The edge feature of each rock over its own outline and surface
+            // (the floor is region 1 here).
+            let (lw, sh) = (grid.lw, grid.sh);
+            edge_lengths_by(
+                |x, y| labels[(y >> sh) * lw + (x >> sh)] as u32 + 1,
+                grid.w,
+                grid.h,
+                rock_pts.len() as u32 + 1,
+                &edges.map,
+                edges.length,
+            )
+        },
+    );
+    for (r, s) in results.iter_mut().zip(&stats) {
+        let n = s.0.max(1) as f64;
+        r.area_px = s.0;
+        r.bbox_px = s.1;
+        r.centroid_px = [s.2 as f64 / n, s.3 as f64 / n];
+    }
+    // The edge rule joins the relief rule.
+    for (k, r) in results.iter_mut().enumerate() {
+        apply_edge_rule(r, features[k + 1].short_ratio(), p);
+    }
+    Classified {
+        regions: results,
+        labels: super::RockLabels {
+            width: grid.w as u32,
+            height: grid.h as u32,
+            block: grid.b as u32,
+            ids: labels,
+        },
+    }
+}
+
+/// Where the decisions are made: the segmentation's labels read one pixel
+/// a block, and cells of `CELL_PX` pixels over the image.
+struct Grid<'a> {
+    labels: &'a [u32],
+    /// The image, in pixels.
+    w: usize,
+    h: usize,
+    /// Side of a label block (2 where fast mode's labels are 2x2 blocks:
+    /// every pass over pixels reads one pixel a block, and the rock label
+    /// image stays in blocks), its log2, and the image in blocks.
+    b: usize,
+    sh: u32,
+    lw: usize,
+    lh: usize,
+    /// Cell side in pixels, and the image in cells.
+    g: usize,
+    cw: usize,
+    ch: usize,
+}
+
+impl<'a> Grid<'a> {
+    fn new(seg: &'a Segmentation) -> Grid<'a> {
+        let (w, h) = (seg.width as usize, seg.height as usize);
+        // Cells must hold whole blocks.
+        let b = if seg.block == 2
+            && w.is_multiple_of(2)
+            && h.is_multiple_of(2)
+            && CELL_PX.is_multiple_of(2)
+        {
+            2
+        } else {
+            1
+        };
+        let g = CELL_PX as usize;
+        Grid {
+            labels: &seg.labels,
+            w,
+            h,
+            b,
+            // Blocks by shifts: a division per pixel read was a tenth of the time.
+            sh: b.trailing_zeros(),
+            lw: w / b,
+            lh: h / b,
+            g,
+            cw: w.div_ceil(g),
+            ch: h.div_ceil(g),
+        }
+    }
+
+    fn cells(&self) -> usize {
+        self.cw * self.ch
+    }
+
+    /// The segmentation label of block (x, y): its top-left pixel's.
+    fn label_of_block(&self, x: usize, y: usize) -> usize {
+        self.labels[((y << self.sh) * self.w) + (x << self.sh)] as usize
+    }
+
+    fn label_of_px(&self, x: usize, y: usize) -> usize {
+        self.label_of_block(x.min(self.w - 1) >> self.sh, y.min(self.h - 1) >> self.sh)
+    }
+}
+
+/// Per cloud point: its height above the floor, its region and its cell.
+struct PointIndex {
+    heights: Vec<f64>,
+    region_of: Vec<u32>,
+    cell: Vec<u32>,
+}
+
+/// One parallel pass over chunks of the cloud, written in place (rayon's
+/// nested unzip took as long as the work).
+fn index_points(grid: &Grid, cloud: &ProjectedCloud, floor: &Plane) -> PointIndex {
     const POINTS_PER_TASK: usize = 8192;
     let np = cloud.points.len();
-    let (mut heights, mut region_of, mut point_cell) =
-        (vec![0.0f64; np], vec![0u32; np], vec![0u32; np]);
+    let (mut heights, mut region_of, mut cell) = (vec![0.0f64; np], vec![0u32; np], vec![0u32; np]);
+    let (g, cw) = (grid.g, grid.cw);
     cloud
         .points
         .par_chunks(POINTS_PER_TASK)
         .zip(heights.par_chunks_mut(POINTS_PER_TASK))
         .zip(region_of.par_chunks_mut(POINTS_PER_TASK))
-        .zip(point_cell.par_chunks_mut(POINTS_PER_TASK))
+        .zip(cell.par_chunks_mut(POINTS_PER_TASK))
         .for_each(|(((qs, hs), rs), cs)| {
             for (((q, h), r), c) in qs.iter().zip(hs).zip(rs).zip(cs) {
                 let [x, y] = q.pixel.map(|v| v as usize);
                 *h = floor.height(&q.p.cast::<f64>());
-                *r = label_of_px(x, y) as u32;
+                *r = grid.label_of_px(x, y) as u32;
                 *c = ((y / g) * cw + x / g) as u32;
             }
         });
-    // The `height_percentile` top of a set of points (non-empty).
-    let top = |idx: &[u32]| {
-        let mut hs: Vec<f64> = idx.iter().map(|&i| heights[i as usize]).collect();
-        let k = ((hs.len() - 1) as f64 * p.height_percentile / 100.0).round() as usize;
-        *hs.select_nth_unstable_by(k, f64::total_cmp).1
-    };
-    // The regions' votes and the cells' height map need only the points:
-    // the two go side by side (each has serial steps of its own).
-    let ((members, whole), (cell_pts, cell_label, cell_height, cell_up)) = rayon::join(
-        || {
-            // Per region: its points, and those standing off the floor.
-            let counts: Vec<[u32; 2]> = region_of
-                .par_iter()
-                .zip(&heights)
-                .fold(
-                    || vec![[0u32; 2]; n + 1],
-                    |mut c, (&l, &v)| {
-                        c[l as usize][0] += 1;
-                        c[l as usize][1] += (v > FRAGMENT_MIN_HEIGHT_M) as u32;
-                        c
-                    },
-                )
-                .reduce(
-                    || vec![[0u32; 2]; n + 1],
-                    |mut a, b| {
-                        for (x, y) in a.iter_mut().zip(b) {
-                            x[0] += y[0];
-                            x[1] += y[1];
-                        }
-                        a
-                    },
-                );
-            // Regions that stand off the floor: most of their points are above the
-            // fragment level. Only their points are gathered (the floor's region
-            // holds most of the cloud).
-            let standing: Vec<bool> = counts
-                .iter()
-                .map(|&[all, off]| all as usize >= MIN_REGION_POINTS && 2 * off > all)
-                .collect();
-            let members = Buckets::some(n + 1, region_of.len(), |i| {
-                let l = region_of[i];
-                standing[l as usize].then_some(l)
-            });
-            // A region is a unit of its own when it stands off the floor and its
-            // top clears the height threshold: a low rock's flanks are below the
-            // threshold, so a majority vote at the threshold would call it floor.
-            let whole: Vec<bool> = (0..=n)
-                .into_par_iter()
-                .map(|l| standing[l] && top(members.get(l)) > p.height_threshold_m)
-                .collect();
-            (members, whole)
-        },
-        || {
-            let cell_pts = Buckets::new(cw * ch, &point_cell);
-            let cell_label: Vec<usize> = (0..cw * ch)
-                .into_par_iter()
-                .map(|c| label_of_px((c % cw) * g + g / 2, (c / cw) * g + g / 2))
-                .collect();
-            // Each cell's median height, and whether most of its points are up:
-            // a few points a cell, copied to the stack.
-            let (mut cell_height, mut cell_up) = (Vec::new(), Vec::new());
-            (0..cw * ch)
-                .into_par_iter()
-                .map(|c| {
-                    let m = cell_pts.get(c);
-                    if m.is_empty() {
-                        return (None, false);
-                    }
-                    let mut buf = [0.0f64; 16];
-                    let mut heap = Vec::new();
-                    let hs: &mut [f64] = if m.len() <= buf.len() {
-                        &mut buf[..m.len()]
-                    } else {
-                        heap.resize(m.len(), 0.0);
-                        &mut heap
-                    };
-                    for (v, &i) in hs.iter_mut().zip(m) {
-                        *v = heights[i as usize];
-                    }
-                    let ups = hs.iter().filter(|&&v| v > p.height_threshold_m).count();
-                    (Some(median(hs)), 2 * ups > m.len())
-                })
-                .unzip_into_vecs(&mut cell_height, &mut cell_up);
-            (cell_pts, cell_label, cell_height, cell_up)
-        },
-    );
-    // Unit ids: 1..=n are regions; n+1.. are raised-cell patches.
-    let mut unit_of_cell = vec![0usize; cw * ch];
-    let mut next_unit = n + 1;
-    for c in 0..cw * ch {
-        let l = cell_label[c];
+    PointIndex {
+        heights,
+        region_of,
+        cell,
+    }
+}
+
+/// The `percentile` top of some points' heights (at least one point).
+fn top(heights: &[f64], idx: &[u32], percentile: f64) -> f64 {
+    let mut hs: Vec<f64> = idx.iter().map(|&i| heights[i as usize]).collect();
+    let k = ((hs.len() - 1) as f64 * percentile / 100.0).round() as usize;
+    *hs.select_nth_unstable_by(k, f64::total_cmp).1
+}
+
+/// Step 1, per region: the points of those standing off the floor, and
+/// whether each is a unit of its own (`whole`), by region id `0..=n`.
+struct RegionVotes {
+    members: Buckets,
+    whole: Vec<bool>,
+}
+
+fn vote_regions(pts: &PointIndex, n: usize, p: &ClassifyParams) -> RegionVotes {
+    // Per region: its points, and those standing off the floor.
+    let counts: Vec<[u32; 2]> = pts
+        .region_of
+        .par_iter()
+        .zip(&pts.heights)
+        .fold(
+            || vec![[0u32; 2]; n + 1],
+            |mut c, (&l, &v)| {
+                c[l as usize][0] += 1;
+                c[l as usize][1] += (v > FRAGMENT_MIN_HEIGHT_M) as u32;
+                c
+            },
+        )
+        .reduce(
+            || vec![[0u32; 2]; n + 1],
+            |mut a, b| {
+                for (x, y) in a.iter_mut().zip(b) {
+                    x[0] += y[0];
+                    x[1] += y[1];
+                }
+                a
+            },
+        );
+    // Regions that stand off the floor: most of their points are above the
+    // fragment level. Only their points are gathered (the floor's region
+    // holds most of the cloud).
+    let standing: Vec<bool> = counts
+        .iter()
+        .map(|&[all, off]| all as usize >= MIN_REGION_POINTS && 2 * off > all)
+        .collect();
+    let members = Buckets::some(n + 1, pts.region_of.len(), |i| {
+        let l = pts.region_of[i];
+        standing[l as usize].then_some(l)
+    });
+    // A region is a unit of its own when it stands off the floor and its
+    // top clears the height threshold: a low rock's flanks are below the
+    // threshold, so a majority vote at the threshold would call it floor.
+    let whole: Vec<bool> = (0..=n)
+        .into_par_iter()
+        .map(|l| {
+            standing[l]
+                && top(&pts.heights, members.get(l), p.height_percentile) > p.height_threshold_m
+        })
+        .collect();
+    RegionVotes { members, whole }
+}
+
+/// The height map: per cell, its points, the region at its centre, the
+/// median height of its points and whether most of them are above the
+/// height threshold.
+struct Cells {
+    pts: Buckets,
+    label: Vec<usize>,
+    height: Vec<Option<f64>>,
+    up: Vec<bool>,
+}
+
+fn height_map(grid: &Grid, pts: &PointIndex, threshold_m: f64) -> Cells {
+    let (g, cw) = (grid.g, grid.cw);
+    let cell_pts = Buckets::new(grid.cells(), &pts.cell);
+    let label: Vec<usize> = (0..grid.cells())
+        .into_par_iter()
+        .map(|c| grid.label_of_px((c % cw) * g + g / 2, (c / cw) * g + g / 2))
+        .collect();
+    // A few points a cell, copied to the stack.
+    let (mut height, mut up) = (Vec::new(), Vec::new());
+    (0..grid.cells())
+        .into_par_iter()
+        .map(|c| {
+            let m = cell_pts.get(c);
+            if m.is_empty() {
+                return (None, false);
+            }
+            let mut buf = [0.0f64; 16];
+            let mut heap = Vec::new();
+            let hs: &mut [f64] = if m.len() <= buf.len() {
+                &mut buf[..m.len()]
+            } else {
+                heap.resize(m.len(), 0.0);
+                &mut heap
+            };
+            for (v, &i) in hs.iter_mut().zip(m) {
+                *v = pts.heights[i as usize];
+            }
+            let ups = hs.iter().filter(|&&v| v > threshold_m).count();
+            (Some(median(hs)), 2 * ups > m.len())
+        })
+        .unzip_into_vecs(&mut height, &mut up);
+    Cells {
+        pts: cell_pts,
+        label,
+        height,
+        up,
+    }
+}
+
+/// The unit of each cell (0: none). Ids 1..=n are the whole regions,
+/// n+1..`count` the raised-cell patches.
+struct Units {
+    of_cell: Vec<usize>,
+    count: usize,
+}
+
+/// Step 1, per cell: a whole region's cells are its unit; elsewhere a
+/// 4-connected patch of raised cells of one region is a unit.
+fn find_units(grid: &Grid, cells: &Cells, whole: &[bool]) -> Units {
+    let (cw, ch) = (grid.cw, grid.ch);
+    let mut of_cell = vec![0usize; grid.cells()];
+    let mut next = whole.len();
+    for c in 0..grid.cells() {
+        let l = cells.label[c];
         if whole[l] {
-            unit_of_cell[c] = l;
-        } else if cell_up[c] && unit_of_cell[c] == 0 {
+            of_cell[c] = l;
+        } else if cells.up[c] && of_cell[c] == 0 {
             let mut stack = vec![c];
-            unit_of_cell[c] = next_unit;
+            of_cell[c] = next;
             while let Some(k) = stack.pop() {
                 for j in neighbours4(k, cw, ch) {
-                    if unit_of_cell[j] == 0 && cell_up[j] && cell_label[j] == l {
-                        unit_of_cell[j] = next_unit;
+                    if of_cell[j] == 0 && cells.up[j] && cells.label[j] == l {
+                        of_cell[j] = next;
                         stack.push(j);
                     }
                 }
             }
-            next_unit += 1;
+            next += 1;
         }
     }
-    // Every unit then grows, highest cell first, into the cells of regions
-    // that are mostly floor while they stand above the fragment level: a
-    // rock's flanks are below the height threshold, and where mean-shift
-    // gave them to the floor only the height says they are rock. Growing
-    // from the top down (a priority flood) stops two touching rocks at the
-    // saddle between them, where the continuity rule then judges them.
-    let open = |c: usize| !whole[cell_label[c]];
-    let grows_into = |j: usize, unit_of_cell: &[usize]| {
-        unit_of_cell[j] == 0 && open(j) && cell_height[j].is_some_and(|v| v > p.flank_min_height_m)
+    Units {
+        of_cell,
+        count: next,
+    }
+}
+
+/// Step 2: every unit grows, highest cell first, into the cells of regions
+/// that are mostly floor (`open`) while they stand above `flank_min_m`: a
+/// rock's flanks are below the height threshold, and where mean-shift gave
+/// them to the floor only the height says they are rock. Growing from the
+/// top down (a priority flood) stops two touching rocks at the saddle
+/// between them, where the continuity rule then judges them.
+fn grow_flanks(grid: &Grid, cells: &Cells, open: &[bool], of_cell: &mut [usize], flank_min_m: f64) {
+    let (cw, ch) = (grid.cw, grid.ch);
+    let grows_into = |j: usize, of_cell: &[usize]| {
+        of_cell[j] == 0 && open[j] && cells.height[j].is_some_and(|v| v > flank_min_m)
     };
     // Heap entries are (height in micrometres, cell) packed in one u64, which
     // orders as the pair does. Only cells with somewhere to grow start in
     // it: a cell can only lose such neighbours, so the others would pop and
     // do nothing (most are inside whole regions).
     let entry = |c: usize| {
-        let um = cell_height[c].map_or(0.0, |h| (h.max(0.0) * 1e6).min(u32::MAX as f64));
+        let um = cells.height[c].map_or(0.0, |h| (h.max(0.0) * 1e6).min(u32::MAX as f64));
         ((um as u64) << 32) | c as u64
     };
-    let mut heap: BinaryHeap<u64> = (0..cw * ch)
-        .filter(|&c| {
-            unit_of_cell[c] != 0 && neighbours4(c, cw, ch).any(|j| grows_into(j, &unit_of_cell))
-        })
+    let mut heap: BinaryHeap<u64> = (0..grid.cells())
+        .filter(|&c| of_cell[c] != 0 && neighbours4(c, cw, ch).any(|j| grows_into(j, of_cell)))
         .map(entry)
         .collect();
     while let Some(e) = heap.pop() {
         let k = (e & u32::MAX as u64) as usize;
         for j in neighbours4(k, cw, ch) {
-            if grows_into(j, &unit_of_cell) {
-                unit_of_cell[j] = unit_of_cell[k];
+            if grows_into(j, of_cell) {
+                of_cell[j] = of_cell[k];
                 heap.push(entry(j));
             }
         }
     }
-    // A cell no point fell in (a dropout, a deep crevice) surrounded by one
-    // unit on three sides is that unit's, not a hole in it.
-    let fill: Vec<(usize, usize)> = (0..cw * ch)
-        .filter(|&c| unit_of_cell[c] == 0 && cell_height[c].is_none() && open(c))
+}
+
+/// Step 6, on cells: a cell no point fell in (a dropout, a deep crevice)
+/// surrounded by one unit on three sides is that unit's, not a hole in it.
+fn fill_dropouts(grid: &Grid, cells: &Cells, open: &[bool], of_cell: &mut [usize]) {
+    let (cw, ch) = (grid.cw, grid.ch);
+    let fill: Vec<(usize, usize)> = (0..grid.cells())
+        .filter(|&c| of_cell[c] == 0 && cells.height[c].is_none() && open[c])
         .filter_map(|c| {
-            let around: Vec<usize> = neighbours4(c, cw, ch).map(|j| unit_of_cell[j]).collect();
+            let around: Vec<usize> = neighbours4(c, cw, ch).map(|j| of_cell[j]).collect();
             let u = *around.iter().max()?;
             (u != 0 && around.iter().filter(|&&v| v == u).count() >= 3).then_some((c, u))
         })
         .collect();
     for (c, u) in fill {
-        unit_of_cell[c] = u;
+        of_cell[c] = u;
     }
-    // Cells whose pixels in floor-ish regions a unit claims.
-    let claimed: Vec<bool> = (0..cw * ch)
-        .map(|c| unit_of_cell[c] != 0 && open(c))
-        .collect();
-    // Units meeting without a height step and without a crease (median
-    // over their touching cells) are one surface.
+}
+
+/// Step 3: units meeting without a height step and without a crease
+/// (medians over their touching cells) are one surface.
+fn join_continuous(grid: &Grid, cells: &Cells, units: &Units) -> UnionFind {
+    let (cw, ch) = (grid.cw, grid.ch);
+    let of_cell = &units.of_cell;
     let mut meets: BTreeMap<(usize, usize), (Vec<f64>, Vec<f64>)> = BTreeMap::new();
-    for c in 0..cw * ch {
+    for c in 0..grid.cells() {
         let (x, y) = (c % cw, c / cw);
         for (j, d) in [
             ((x + 1 < cw).then(|| c + 1), 1),
             ((y + 1 < ch).then(|| c + cw), cw),
         ] {
             let Some(j) = j else { continue };
-            let (a, b) = (unit_of_cell[c], unit_of_cell[j]);
+            let (a, b) = (of_cell[c], of_cell[j]);
             if a == 0 || b == 0 || a == b {
                 continue;
             }
-            let (Some(ha), Some(hb)) = (cell_height[c], cell_height[j]) else {
+            let (Some(ha), Some(hb)) = (cells.height[c], cells.height[j]) else {
                 continue;
             };
             let e = meets.entry((a.min(b), a.max(b))).or_default();
@@ -432,8 +570,8 @@ pub fn classify_regions(
             // How much each side rises going away from the boundary.
             let away = CREASE_CELLS * d;
             let inside = |k: Option<usize>, u: usize| {
-                k.filter(|&k| k < cw * ch && unit_of_cell[k] == u)
-                    .and_then(|k| cell_height[k])
+                k.filter(|&k| k < cw * ch && of_cell[k] == u)
+                    .and_then(|k| cells.height[k])
             };
             let (far_a, far_b) = (inside(c.checked_sub(away), a), inside(Some(j + away), b));
             if let (Some(fa), Some(fb)) = (far_a, far_b) {
@@ -441,31 +579,72 @@ pub fn classify_regions(
             }
         }
     }
-    let mut units = UnionFind::new(next_unit);
+    let mut surfaces = UnionFind::new(units.count);
     for ((a, b), (mut step, mut rise)) in meets {
         let crease = !rise.is_empty() && median(&mut rise) > MIN_CREASE_M;
         if median(&mut step) < MAX_STEP_M && !crease {
-            units.union(a as u32, b as u32);
+            surfaces.union(a as u32, b as u32);
         }
     }
-    // Each unit's points: a region's own, or its cells' points inside it.
-    let mut unit_pts: Vec<Vec<u32>> = vec![Vec::new(); next_unit];
-    for l in 1..=n {
+    surfaces
+}
+
+/// Each unit's points: a whole region's own, or its claimed cells' points
+/// outside whole regions.
+fn unit_points(
+    regions: &RegionVotes,
+    cells: &Cells,
+    units: &Units,
+    claimed: &[bool],
+    pts: &PointIndex,
+) -> Vec<Vec<u32>> {
+    let whole = &regions.whole;
+    let mut unit_pts: Vec<Vec<u32>> = vec![Vec::new(); units.count];
+    for l in 1..whole.len() {
         if whole[l] {
-            unit_pts[l] = members.get(l).to_vec();
+            unit_pts[l] = regions.members.get(l).to_vec();
         }
     }
-    for c in 0..cw * ch {
-        if claimed[c] {
-            unit_pts[unit_of_cell[c]].extend(
-                cell_pts
-                    .get(c)
-                    .iter()
-                    .filter(|&&i| !whole[region_of[i as usize] as usize]),
-            );
-        }
+    for (c, _) in claimed.iter().enumerate().filter(|(_, &on)| on) {
+        unit_pts[units.of_cell[c]].extend(
+            cells
+                .pts
+                .get(c)
+                .iter()
+                .filter(|&&i| !whole[pts.region_of[i as usize] as usize]),
+        );
     }
-    // Rocks: groups of units, measured.
+    unit_pts
+}
+
+/// The rocks of step 4, before the hugging pieces join them.
+struct Rocks {
+    /// Each rock's fragment, as point indices; rock id k + 1.
+    pts: Vec<Vec<u32>>,
+    /// Per unit: the rock its pixels outside any basin cell go to.
+    of_unit: Vec<u16>,
+    /// Per cell: the rock its pixels outside whole regions (and, in a split
+    /// group, all its pixels) belong to.
+    of_cell: Vec<u16>,
+    /// Per unit: its group was split at a saddle.
+    split: Vec<bool>,
+    /// Per unit: its group (`usize::MAX`: none).
+    group: Vec<usize>,
+}
+
+/// Step 4: each group of one-surface units split where its height map
+/// holds two tops apart (`split_at_saddles`); a basin with too few points,
+/// or too low, is no rock.
+fn split_at_tops(
+    grid: &Grid,
+    cells: &Cells,
+    units: &Units,
+    mut surfaces: UnionFind,
+    unit_pts: &[Vec<u32>],
+    pts: &PointIndex,
+    p: &ClassifyParams,
+) -> Rocks {
+    let (cw, ch) = (grid.cw, grid.ch);
     let mut groups: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
     for (u, _) in unit_pts
         .iter()
@@ -474,30 +653,28 @@ pub fn classify_regions(
         .filter(|(_, p)| !p.is_empty())
     {
         groups
-            .entry(units.find(u as u32) as usize)
+            .entry(surfaces.find(u as u32) as usize)
             .or_default()
             .push(u);
     }
-    let mut rock_of_unit = vec![0u16; next_unit];
-    // Each rock's fragment, as point indices (a hugging piece joins it
-    // below); rocks are measured once, at the end, in parallel.
-    let mut rock_pts: Vec<Vec<u32>> = Vec::new();
-    // Per cell, the rock its pixels outside whole regions (and, in a split
-    // group, all its pixels) belong to.
-    let mut cell_rock = vec![0u16; cw * ch];
-    let mut split_unit = vec![false; next_unit];
-    let mut in_group = vec![usize::MAX; next_unit];
+    let mut rocks = Rocks {
+        pts: Vec::new(),
+        of_unit: vec![0u16; units.count],
+        of_cell: vec![0u16; grid.cells()],
+        split: vec![false; units.count],
+        group: vec![usize::MAX; units.count],
+    };
     let groups: Vec<Vec<usize>> = groups.into_values().collect();
     for (gi, us) in groups.iter().enumerate() {
         for &u in us {
-            in_group[u] = gi;
+            rocks.group[u] = gi;
         }
     }
     // Cells by group (the last bucket: cells of no group).
-    let cell_group: Vec<u32> = (0..cw * ch)
-        .map(|c| match unit_of_cell[c] {
+    let cell_group: Vec<u32> = (0..grid.cells())
+        .map(|c| match units.of_cell[c] {
             0 => groups.len() as u32,
-            u => in_group[u].min(groups.len()) as u32,
+            u => rocks.group[u].min(groups.len()) as u32,
         })
         .collect();
     let group_cells = Buckets::new(groups.len() + 1, &cell_group);
@@ -506,31 +683,31 @@ pub fn classify_regions(
     let group_basins: Vec<(Vec<usize>, Vec<u32>)> = (0..groups.len())
         .into_par_iter()
         .map(|gi| {
-            let cells: Vec<usize> = group_cells.get(gi).iter().map(|&c| c as usize).collect();
-            let basin = split_at_saddles(&cells, &cell_height, cw, ch);
-            (cells, basin)
+            let cells_of: Vec<usize> = group_cells.get(gi).iter().map(|&c| c as usize).collect();
+            let basin = split_at_saddles(&cells_of, &cells.height, cw, ch);
+            (cells_of, basin)
         })
         .collect();
     // The basin of each cell of the group at hand; `u32::MAX` elsewhere.
-    let mut basin_at = vec![u32::MAX; cw * ch];
-    for (us, (cells, basin)) in groups.into_iter().zip(group_basins) {
+    let mut basin_at = vec![u32::MAX; grid.cells()];
+    for (us, (cells_of, basin)) in groups.into_iter().zip(group_basins) {
         let basins = basin
             .iter()
             .copied()
             .filter(|&b| b != u32::MAX)
             .max()
             .map_or(1, |m| m as usize + 1);
-        for (&c, &b) in cells.iter().zip(&basin) {
+        for (&c, &b) in cells_of.iter().zip(&basin) {
             basin_at[c] = b;
         }
         // A point whose cell is another unit's (a cell goes by its centre)
         // takes a neighbouring cell's basin, or the first.
         let basin_of_point = |i: u32, at: &[u32]| {
-            let c = point_cell[i as usize] as usize;
+            let c = pts.cell[i as usize] as usize;
             if at[c] != u32::MAX {
                 return at[c];
             }
-            neighbours8(c, cw, ch)
+            nearest8(c, cw, ch)
                 .find(|&j| at[j] != u32::MAX)
                 .map_or(0, |j| at[j])
         };
@@ -539,7 +716,7 @@ pub fn classify_regions(
             for &i in &unit_pts[u] {
                 // The fragment is what stands on the floor: a region's outline
                 // may take in a rim of floor, whose points would widen the extent.
-                if heights[i as usize] > FRAGMENT_MIN_HEIGHT_M {
+                if pts.heights[i as usize] > FRAGMENT_MIN_HEIGHT_M {
                     let b = if basins > 1 {
                         basin_of_point(i, &basin_at)
                     } else {
@@ -552,44 +729,54 @@ pub fn classify_regions(
         let mut id_of_basin = vec![0u16; basins];
         for (b, idx) in idx_by_basin.into_iter().enumerate() {
             if idx.len() < p.min_points as usize
-                || rock_pts.len() >= u16::MAX as usize
-                || top(&idx) < p.height_threshold_m
+                || rocks.pts.len() >= u16::MAX as usize
+                || top(&pts.heights, &idx, p.height_percentile) < p.height_threshold_m
             {
                 continue;
             }
-            id_of_basin[b] = (rock_pts.len() + 1) as u16;
-            rock_pts.push(idx);
+            id_of_basin[b] = (rocks.pts.len() + 1) as u16;
+            rocks.pts.push(idx);
         }
         // Pixels of the group's regions outside every basin cell go to the
         // first basin that stands as a rock.
         let first = id_of_basin.iter().copied().find(|&id| id > 0).unwrap_or(0);
         for &u in &us {
-            rock_of_unit[u] = first;
-            split_unit[u] = basins > 1;
+            rocks.of_unit[u] = first;
+            rocks.split[u] = basins > 1;
         }
-        for &c in &cells {
+        for &c in &cells_of {
             let b = std::mem::replace(&mut basin_at[c], u32::MAX);
             if b == u32::MAX {
                 continue;
             }
-            cell_rock[c] = if id_of_basin[b as usize] > 0 {
+            rocks.of_cell[c] = if id_of_basin[b as usize] > 0 {
                 id_of_basin[b as usize]
             } else {
                 first
             };
         }
     }
+    rocks
+}
 
-    // The label image and pixel statistics, strips of rows in parallel;
-    // integer sums, so the result does not depend on scheduling.
-    let empty: Stat = (0, [u32::MAX, u32::MAX, 0, 0], 0, 0);
+/// The rock label image (in blocks) and each rock's pixel statistics,
+/// strips of rows in parallel; integer sums, so the result does not depend
+/// on scheduling.
+fn paint_labels(
+    grid: &Grid,
+    whole: &[bool],
+    units: &Units,
+    claimed: &[bool],
+    rocks: &Rocks,
+) -> (Vec<u16>, Vec<Stat>) {
     const STRIP: usize = 64;
+    let (lw, lh, b, g, cw) = (grid.lw, grid.lh, grid.b, grid.g, grid.cw);
     let mut labels = vec![0u16; lw * lh];
     let strips: Vec<Vec<Stat>> = labels
         .par_chunks_mut(STRIP * lw)
         .enumerate()
         .map(|(k, out)| {
-            let mut stats = vec![empty; rock_pts.len()];
+            let mut stats = vec![NO_PIXELS; rocks.pts.len()];
             // Runs of one label, row by row: this loop sees every pixel (or
             // block), most of them floor. A whole region's run is one rock; a
             // run in a region holding raised patches is split at cell borders.
@@ -599,9 +786,9 @@ pub fn classify_regions(
                 let cy = (y * b / g) * cw;
                 let mut x = 0;
                 while x < lw {
-                    let l = label_of_block(x, y);
+                    let l = grid.label_of_block(x, y);
                     let mut e = x + 1;
-                    while e < lw && label_of_block(e, y) == l {
+                    while e < lw && grid.label_of_block(e, y) == l {
                         e += 1;
                     }
                     let mut put = |a: usize, e: usize, id: u16| {
@@ -611,8 +798,8 @@ pub fn classify_regions(
                         row[a..e].fill(id);
                         add_stat(&mut stats[id as usize - 1], &run_stat(a, e, y, b));
                     };
-                    if whole[l] && !split_unit[l] {
-                        put(x, e, rock_of_unit[l]);
+                    if whole[l] && !rocks.split[l] {
+                        put(x, e, rocks.of_unit[l]);
                     } else {
                         // Cell by cell along the run.
                         let (mut a, mut c) = (x, cy + x / gb);
@@ -622,14 +809,13 @@ pub fn classify_regions(
                                 // A split region: each cell of its group's
                                 // rocks; others (a cell goes by its centre)
                                 // its first rock.
-                                let r = cell_rock[c];
-                                let own = r > 0
-                                    && unit_of_cell[c] != 0
-                                    && in_group[unit_of_cell[c]] == in_group[l];
-                                put(a, end, if own { r } else { rock_of_unit[l] });
+                                let r = rocks.of_cell[c];
+                                let u = units.of_cell[c];
+                                let own = r > 0 && u != 0 && rocks.group[u] == rocks.group[l];
+                                put(a, end, if own { r } else { rocks.of_unit[l] });
                             } else if claimed[c] {
                                 // A claimed cell covers its pixels outside whole regions.
-                                put(a, end, cell_rock[c]);
+                                put(a, end, rocks.of_cell[c]);
                             }
                             (a, c) = (end, c + 1);
                         }
@@ -640,113 +826,110 @@ pub fn classify_regions(
             stats
         })
         .collect();
-    let mut stats = vec![empty; rock_pts.len()];
+    let mut stats = vec![NO_PIXELS; rocks.pts.len()];
     for strip in strips {
         for (t, s) in stats.iter_mut().zip(strip) {
             add_stat(t, &s);
         }
     }
-    // A piece that hugs a larger rock (a shaded rim, a lit knob, a sliver
-    // of its flank the segmentation cut off) is part of it.
-    let in_blocks = |bx: [u32; 4]| bx.map(|v| v / b as u32);
+    (labels, stats)
+}
+
+/// A rock's bounding box in label blocks.
+fn in_blocks(grid: &Grid, bbox: [u32; 4]) -> [u32; 4] {
+    bbox.map(|v| v / grid.b as u32)
+}
+
+/// Step 5: a piece that hugs a larger rock (a shaded rim, a lit knob, a
+/// sliver of its flank the segmentation cut off) is part of it; the rocks
+/// left are numbered again in order.
+fn join_hugging(
+    grid: &Grid,
+    labels: &mut [u16],
+    stats: &mut Vec<Stat>,
+    rock_pts: &mut Vec<Vec<u32>>,
+) {
     let into = hugging(
-        &labels,
-        lw,
-        lh,
+        labels,
+        grid.lw,
+        grid.lh,
         &stats.iter().map(|s| s.0).collect::<Vec<_>>(),
-        &stats.iter().map(|s| in_blocks(s.1)).collect::<Vec<_>>(),
+        &stats
+            .iter()
+            .map(|s| in_blocks(grid, s.1))
+            .collect::<Vec<_>>(),
     );
-    if into.iter().enumerate().any(|(k, &t)| t != k) {
-        let mut merged: Vec<Option<(Vec<u32>, Stat)>> =
-            rock_pts.into_iter().zip(stats).map(Some).collect();
-        for k in 0..merged.len() {
-            let t = into[k];
-            if t != k {
-                let (q, s) = merged[k].take().expect("a rock joins once");
-                let target = merged[t].as_mut().expect("hugging targets stay");
-                target.0.extend(q);
-                add_stat(&mut target.1, &s);
-            }
-        }
-        let mut new_id = vec![0u16; merged.len() + 1];
-        (rock_pts, stats) = (Vec::new(), Vec::new());
-        for (k, m) in merged.into_iter().enumerate() {
-            if let Some((q, s)) = m {
-                new_id[k + 1] = (rock_pts.len() + 1) as u16;
-                rock_pts.push(q);
-                stats.push(s);
-            }
-        }
-        for k in 0..into.len() {
-            new_id[k + 1] = new_id[into[k] + 1];
-        }
-        labels.par_iter_mut().for_each(|l| *l = new_id[*l as usize]);
+    if into.iter().enumerate().all(|(k, &t)| t == k) {
+        return;
     }
-    // The fragments are measured while the label image is finished (its
-    // holes filled) and its edge feature counted: neither needs the other.
-    let (mut regions, features) = rayon::join(
-        || {
-            rock_pts
-                .par_iter()
-                .enumerate()
-                .map(|(k, idx)| {
-                    let pts: Vec<Point3<f64>> = idx
-                        .iter()
-                        .map(|&i| cloud.points[i as usize].p.cast::<f64>())
-                        .collect();
-                    let frag = Fragment::measure(&pts, floor, p.height_percentile);
-                    let rough = Roughness::of(&pts, floor, floor_relief);
-                    decide(k as u32 + 1, &frag, pts.len(), rough, p)
-                })
-                .collect::<Vec<RegionResult>>()
-        },
-        || {
-            // Floor-coloured crevices between a pile's stones belong to the
-            // floor's region, and would be holes in the pile: seen from above
-            // a rock encloses no floor, so what it encloses is its own.
-            let holes: Vec<Vec<usize>> = stats
-                .par_iter()
-                .enumerate()
-                .map(|(k, s)| enclosed(&labels, lw, (k + 1) as u16, in_blocks(s.1)))
+    let mut merged: Vec<Option<(Vec<u32>, Stat)>> = std::mem::take(rock_pts)
+        .into_iter()
+        .zip(std::mem::take(stats))
+        .map(Some)
+        .collect();
+    for k in 0..merged.len() {
+        let t = into[k];
+        if t != k {
+            let (q, s) = merged[k].take().expect("a rock joins once");
+            let target = merged[t].as_mut().expect("hugging targets stay");
+            target.0.extend(q);
+            add_stat(&mut target.1, &s);
+        }
+    }
+    let mut new_id = vec![0u16; merged.len() + 1];
+    for (k, m) in merged.into_iter().enumerate() {
+        if let Some((q, s)) = m {
+            new_id[k + 1] = (rock_pts.len() + 1) as u16;
+            rock_pts.push(q);
+            stats.push(s);
+        }
+    }
+    for k in 0..into.len() {
+        new_id[k + 1] = new_id[into[k] + 1];
+    }
+    labels.par_iter_mut().for_each(|l| *l = new_id[*l as usize]);
+}
+
+/// Step 6, on pixels: floor-coloured crevices between a pile's stones
+/// belong to the floor's region, and would be holes in the pile: seen from
+/// above a rock encloses no floor, so what it encloses is its own.
+fn fill_holes(grid: &Grid, labels: &mut [u16], stats: &mut [Stat]) {
+    let lw = grid.lw;
+    let holes: Vec<Vec<usize>> = stats
+        .par_iter()
+        .enumerate()
+        .map(|(k, s)| enclosed(labels, lw, (k + 1) as u16, in_blocks(grid, s.1)))
+        .collect();
+    for (k, hole) in holes.into_iter().enumerate() {
+        for i in hole {
+            labels[i] = (k + 1) as u16;
+            let (x, y) = (i % lw, i / lw);
+            add_stat(&mut stats[k], &run_stat(x, x + 1, y, grid.b));
+        }
+    }
+}
+
+/// Each rock's measurements and class by relief, in parallel.
+fn measure_rocks(
+    rock_pts: &[Vec<u32>],
+    cloud: &ProjectedCloud,
+    floor: &Plane,
+    floor_relief: Option<f64>,
+    p: &ClassifyParams,
+) -> Vec<RegionResult> {
+    rock_pts
+        .par_iter()
+        .enumerate()
+        .map(|(k, idx)| {
+            let pts: Vec<Point3<f64>> = idx
+                .iter()
+                .map(|&i| cloud.points[i as usize].p.cast::<f64>())
                 .collect();
-            for (k, hole) in holes.into_iter().enumerate() {
-                for i in hole {
-                    labels[i] = (k + 1) as u16;
-                    let (x, y) = (i % lw, i / lw);
-                    add_stat(&mut stats[k], &run_stat(x, x + 1, y, b));
-                }
-            }
-            // The edge feature of each rock over its own outline and surface
-            // (the floor is region 1 here).
-            edge_lengths_by(
-                |x, y| labels[(y >> sh) * lw + (x >> sh)] as u32 + 1,
-                w,
-                h,
-                rock_pts.len() as u32 + 1,
-                &edges.map,
-                edges.length,
-            )
-        },
-    );
-    for (r, s) in regions.iter_mut().zip(&stats) {
-        let n = s.0.max(1) as f64;
-        r.area_px = s.0;
-        r.bbox_px = s.1;
-        r.centroid_px = [s.2 as f64 / n, s.3 as f64 / n];
-    }
-    // The edge rule joins the relief rule.
-    for (k, r) in regions.iter_mut().enumerate() {
-        apply_edge_rule(r, features[k + 1].short_ratio(), p);
-    }
-    Classified {
-        regions,
-        labels: super::RockLabels {
-            width: w as u32,
-            height: h as u32,
-            block: b as u32,
-            ids: labels,
-        },
-    }
+            let frag = Fragment::measure(&pts, floor, p.height_percentile);
+            let rough = Roughness::of(&pts, floor, floor_relief);
+            decide(k as u32 + 1, &frag, pts.len(), rough, p)
+        })
+        .collect()
 }
 
 /// Two tops of one group of cells are two rocks when the saddle between
@@ -809,7 +992,7 @@ fn split_at_saddles(cells: &[usize], height: &[Option<f64>], cw: usize, ch: usiz
         // The distinct tops around the cell (at most its 8 neighbours'),
         // on the stack rather than in a vector allocated per cell.
         let (mut around, mut count) = ([0usize; 8], 0);
-        for j in neighbours8(cells[k], cw, ch) {
+        for j in nearest8(cells[k], cw, ch) {
             if let Some(j) = in_group(j) {
                 if done[j] {
                     let r = basin.find(j as u32) as usize;
@@ -1055,7 +1238,7 @@ mod tests {
             normal: Vector3::new(0.0, 0.0, -1.0),
             d: 5.0,
         };
-        let p = ClassifyParams::from(&crate::config::ClassifyConfig::default());
+        let p = ClassifyParams::default();
         classify_regions(&seg, &edges, &cloud, &floor, Some(0.002), &p)
             .regions
             .len()
@@ -1103,7 +1286,7 @@ mod tests {
             normal: Vector3::new(0.0, 0.0, -1.0),
             d: 5.0,
         };
-        let p = ClassifyParams::from(&crate::config::ClassifyConfig::default());
+        let p = ClassifyParams::default();
         let by_pixel = classify_regions(&seg, &edges, &cloud, &floor, Some(0.002), &p);
         seg.block = 2;
         let by_block = classify_regions(&seg, &edges, &cloud, &floor, Some(0.002), &p);
@@ -1130,7 +1313,7 @@ mod tests {
             normal: Vector3::new(0.0, 0.0, -1.0),
             d: 5.0,
         };
-        let p = ClassifyParams::from(&crate::config::ClassifyConfig::default());
+        let p = ClassifyParams::default();
         let c = classify_regions(&seg, &edges, &cloud, &floor, Some(0.002), &p);
         assert_eq!(c.regions.len(), 1, "{:?}", c.regions);
         let area = c.regions[0].area_px as f32;
@@ -1155,8 +1338,10 @@ mod tests {
             d: 5.0,
         };
         for flank in [0.02, 0.05] {
-            let mut p = ClassifyParams::from(&crate::config::ClassifyConfig::default());
-            p.flank_min_height_m = flank;
+            let p = ClassifyParams {
+                flank_min_height_m: flank,
+                ..Default::default()
+            };
             let c = classify_regions(&seg, &edges, &cloud, &floor, Some(0.002), &p);
             assert_eq!(c.regions.len(), 1, "{:?}", c.regions);
             let r = 40.0 * (1.0 - flank / 0.18);

@@ -5,17 +5,16 @@
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use image::GrayImage;
-use indicatif::{ProgressBar, ProgressStyle};
 use oresight::calib::board::BoardSpec;
 use oresight::calib::report::{
     cloud_overlay, residual_gain, residual_plot, view_picture, FROM_TOF, REPROJECTED,
 };
 use oresight::calib::rig::{detect_board, detect_view, solve_rig, RigCalibration, ViewDetection};
+use oresight::calib::summary::{IntrinsicsFile, IntrinsicsSummary, RigSummary};
 use oresight::calib::zhang::{calibrate_intrinsics, IntrinsicsEstimate, K3};
-use oresight::calib::{write_calibration, CalibrationFile, Provenance, Sigmas};
+use oresight::calib::{write_calibration, CalibrationFile, Provenance};
 use oresight::source::replay::ReplaySource;
 use rayon::prelude::*;
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -86,21 +85,6 @@ pub fn calibrate(a: &CalibrateArgs) -> Result<()> {
     }
 }
 
-fn progress(len: usize, what: &str) -> ProgressBar {
-    let bar = if std::io::stderr().is_terminal() {
-        ProgressBar::new(len as u64)
-    } else {
-        ProgressBar::hidden()
-    };
-    bar.set_style(
-        ProgressStyle::with_template(&format!(
-            "detecting {{bar:40}} {{pos}}/{{len}} {what} [{{elapsed_precise}}]"
-        ))
-        .expect("template"),
-    );
-    bar
-}
-
 fn image_files(dir: &Path) -> Result<Vec<PathBuf>> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
         .with_context(|| format!("--rgb-only {}: cannot read the folder", dir.display()))?
@@ -123,7 +107,7 @@ fn image_files(dir: &Path) -> Result<Vec<PathBuf>> {
 
 fn rgb_only(a: &CalibrateArgs, dir: &Path, board: BoardSpec) -> Result<()> {
     let files = image_files(dir)?;
-    let bar = progress(files.len(), "images");
+    let bar = super::progress::bar(Some(files.len() as u64), "detecting", "images");
     let start = Instant::now();
     let loaded: Vec<(PathBuf, Result<GrayImage, String>)> = files
         .par_iter()
@@ -175,17 +159,11 @@ fn rgb_only(a: &CalibrateArgs, dir: &Path, board: BoardSpec) -> Result<()> {
         + &format!("time: detection {detect_s:.2} s, total {total_s:.2} s\n");
     print!("{text}");
     if let Some(out) = &a.out {
-        let k = est.intrinsics.k;
-        let d = est.intrinsics.dist.to_array();
-        let s = &est.sigma;
+        let file = IntrinsicsFile::of(&est, size, found, &board, utc_now());
         let body = format!(
             "# RGB intrinsics only (oresight calibrate --rgb-only): no rig transform.\n\
-             # `oresight calibrate RECORDING` writes the full calibration file.\n\
-             K = [[{}, 0.0, {}], [0.0, {}, {}], [0.0, 0.0, 1.0]]\ndist = {:?}\nimage_size = [{}, {}]\n\
-             rms_px = {}\nviews_used = {found}\npoints_used = {}\nboard = \"{board}\"\ncreated = \"{}\"\n\n\
-             [sigma]\nfx = {}\nfy = {}\ncx = {}\ncy = {}\ndist = {:?}\n",
-            k[(0, 0)], k[(0, 2)], k[(1, 1)], k[(1, 2)], d, size.0, size.1, est.rms_px, est.points_used,
-            utc_now(), s.fx, s.fy, s.cx, s.cy, s.dist
+             # `oresight calibrate RECORDING` writes the full calibration file.\n{}",
+            toml::to_string(&file)?
         );
         std::fs::write(out, body)
             .with_context(|| format!("--out {}: cannot write", out.display()))?;
@@ -213,18 +191,7 @@ fn rgb_only(a: &CalibrateArgs, dir: &Path, board: BoardSpec) -> Result<()> {
         eprintln!("report in {}", dir.display());
     }
     if let Some(j) = &a.json {
-        let v = serde_json::json!({
-            "build": oresight::build_info::BUILD,
-            "image_size": [size.0, size.1],
-            "views_found": found, "views": files.len(),
-            "K": est.intrinsics.k.row_iter().map(|r| r.iter().copied().collect::<Vec<f64>>()).collect::<Vec<_>>(),
-            "dist": est.intrinsics.dist.to_array(),
-            "rms_px": est.rms_px,
-            "view_rms_px": est.view_rms_px,
-            "sigma": {"fx": est.sigma.fx, "fy": est.sigma.fy, "cx": est.sigma.cx, "cy": est.sigma.cy, "dist": est.sigma.dist},
-            "warnings": est.warnings,
-            "detection_s": detect_s, "total_s": total_s,
-        });
+        let v = IntrinsicsSummary::of(&est, size, (found, files.len()), (detect_s, total_s));
         std::fs::write(j, serde_json::to_string_pretty(&v)?)
             .with_context(|| format!("--json {}", j.display()))?;
     }
@@ -290,9 +257,9 @@ fn recording(a: &CalibrateArgs, rec: &Path, board: Option<BoardSpec>) -> Result<
         ),
     };
     let size = (meta.rgb.width, meta.rgb.height);
-    let factory = meta.tof.factory_lens();
+    let factory = oresight::calib::Intrinsics::factory(&meta.tof);
     let entries = src.entries().to_vec();
-    let bar = progress(entries.len(), "views");
+    let bar = super::progress::bar(Some(entries.len() as u64), "detecting", "views");
     let start = Instant::now();
     let mut detect_s = 0.0;
     let views: Vec<(u64, Result<ViewDetection, String>)> = entries
@@ -327,10 +294,10 @@ fn recording(a: &CalibrateArgs, rec: &Path, board: Option<BoardSpec>) -> Result<
             Err(e) => eprintln!("view {i}: skipped: {e}"),
             Ok(d) => {
                 if let Err(e) = &d.rgb {
-                    eprintln!("view {i}: {e}");
+                    eprintln!("view {i}: {}", oresight::errors::chain(e));
                 }
                 if let Err(e) = &d.tof {
-                    eprintln!("view {i}: {e}");
+                    eprintln!("view {i}: {}", oresight::errors::chain(e));
                 }
                 usable.push(d.clone());
                 index.push(*i);
@@ -357,27 +324,7 @@ fn recording(a: &CalibrateArgs, rec: &Path, board: Option<BoardSpec>) -> Result<
     );
     print!("{text}");
     let mut file = CalibrationFile::from_calibration(&rig.calibration);
-    file.provenance = Some(Provenance {
-        rms_px: rig.intrinsics.rms_px,
-        rig_rms_px: rig.pnp.rms_px,
-        views_used: rig.intrinsics.poses.iter().filter(|p| p.is_some()).count(),
-        points_used: rig.intrinsics.points_used,
-        rig_points_used: rig.pnp.inliers.iter().filter(|i| **i).count(),
-        created: utc_now(),
-        build: oresight::build_info::BUILD.into(),
-        rgb_serial: meta.rgb.serial.clone(),
-        tof_serial: meta.tof.serial.clone(),
-        board: board.to_string(),
-        sigma: Sigmas {
-            fx: rig.bundle.sigma_k[0],
-            fy: rig.bundle.sigma_k[1],
-            cx: rig.bundle.sigma_k[2],
-            cy: rig.bundle.sigma_k[3],
-            dist: rig.bundle.sigma_dist,
-            rotation_deg: rig.pnp.sigma_rotation_deg,
-            translation_mm: rig.pnp.sigma_translation_mm,
-        },
-    });
+    file.provenance = Some(Provenance::of(&rig, &meta, &board, utc_now()));
     let out = a.out.as_ref().expect("clap requires --out");
     write_calibration(out, &file)?;
     eprintln!("wrote {}", out.display());
@@ -392,31 +339,9 @@ fn recording(a: &CalibrateArgs, rec: &Path, board: Option<BoardSpec>) -> Result<
         eprintln!("report in {}", dir.display());
     }
     if let Some(j) = &a.json {
-        let v = serde_json::json!({
-            "build": oresight::build_info::BUILD,
-            "rms_px": rig.intrinsics.rms_px,
-            "rig_rms_px": rig.pnp.rms_px,
-            "views": usable.len(),
-            "views_rgb": found,
-            "views_tof": usable.iter().filter(|v| v.tof.is_ok()).count(),
-            "pairs_used": rig.pairs_used,
-            "sigma": {"fx": rig.bundle.sigma_k[0], "fy": rig.bundle.sigma_k[1],
-                      "cx": rig.bundle.sigma_k[2], "cy": rig.bundle.sigma_k[3],
-                      "rotation_deg": rig.pnp.sigma_rotation_deg, "translation_mm": rig.pnp.sigma_translation_mm},
-            "tof_lens": rig.tof_lens.as_ref().map(|l| serde_json::json!({
-                "fx": l.rays.lens.k[(0, 0)], "fy": l.rays.lens.k[(1, 1)],
-                "cx": l.rays.lens.k[(0, 2)], "cy": l.rays.lens.k[(1, 2)],
-                "dist": l.rays.lens.dist.to_array(),
-                "fit_rms_px": l.rays.rms_px, "worst_view_rms_px": l.worst_rms_px,
-                "correction_px": l.rays.correction_px(),
-                "factory_rms_px": l.factory_px.map(|f| f.0),
-                "factory_max_px": l.factory_px.map(|f| f.1),
-            })),
-            "warnings": rig.warnings,
-            "detection_s_per_view": detect_s / usable.len().max(1) as f64,
-            "total_s": total_s,
-        });
-        std::fs::write(j, serde_json::to_string_pretty(&v)?)
+        let per_view = detect_s / usable.len().max(1) as f64;
+        let summary = RigSummary::of(&rig, &usable, per_view, total_s);
+        std::fs::write(j, serde_json::to_string_pretty(&summary)?)
             .with_context(|| format!("--json {}", j.display()))?;
     }
     Ok(())
@@ -552,26 +477,7 @@ fn write_report(
     Ok(())
 }
 
-/// Now in UTC as RFC 3339 (civil date from days since 1970, Hinnant's
-/// algorithm), so the file says when it was made without a date crate.
+/// Now in UTC as RFC 3339, to the second.
 fn utc_now() -> String {
-    let secs = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs()) as i64;
-    let (days, rem) = (secs.div_euclid(86400), secs.rem_euclid(86400));
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    format!(
-        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
-        rem / 3600,
-        rem / 60 % 60,
-        rem % 60
-    )
+    humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string()
 }

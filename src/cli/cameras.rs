@@ -113,7 +113,7 @@ pub fn record(a: &RecordArgs) -> Result<()> {
         cfg.source.kind = SourceKind::Cameras;
         cfg.validate(std::path::Path::new("(record)")).context("`record` needs source.rgb.camera and source.tof.camera, or --rgb-camera and --tof-camera")?;
     }
-    let stop = Stop::from_flag(super::replay::stop_on_signal());
+    let stop = Stop::from_flag(super::signals::stop_flag(None));
     let mut source = CameraSource::start(&cfg.source);
     let bar = super::progress::bar(a.frames, "recording", "pairs");
     let mut started: Option<Instant> = None;
@@ -130,7 +130,7 @@ pub fn record(a: &RecordArgs) -> Result<()> {
                 bar.set_message(format!("waiting: {e}"));
                 tracing::warn!("{e}");
             }
-            Some(Err(e)) => tracing::warn!("skipped {e}"),
+            Some(Err(e)) => tracing::warn!("skipped {}", oresight::errors::chain(&e)),
             Some(Ok(pair)) => {
                 started.get_or_insert_with(Instant::now);
                 recorder.write(&pair)?;

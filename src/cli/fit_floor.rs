@@ -7,9 +7,9 @@ use super::{load_config, CommonArgs};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use nalgebra::Point3;
-use oresight::cloud::floor::{fit_floor_frames, fit_lsq, FloorFit};
-use oresight::config::FloorMode;
+use oresight::config::{FloorConfig, FloorMode};
 use oresight::pipeline::FloorSource;
+use oresight::plane::{fit_floor_frames, pool_fits, FloorFit};
 use oresight::source::replay::ReplaySource;
 use std::path::{Path, PathBuf};
 
@@ -50,7 +50,11 @@ pub fn fit_floor(a: &FitFloorArgs) -> Result<()> {
             FloorMode::Auto => clouds.push(in_rgb),
             FloorMode::Points => match analyser.floor_plane(&pair, &cloud, &in_rgb) {
                 Ok(f) => per_mark_fits.push(f),
-                Err(err) => eprintln!("frame {}: skipped: {err}", e.index),
+                Err(err) => eprintln!(
+                    "frame {}: skipped: {}",
+                    e.index,
+                    oresight::errors::chain(&err)
+                ),
             },
             FloorMode::Fixed => bail!(
                 "fit-floor fits the plane: use --floor auto (an empty winze) or --floor points (the config's marks), not the fixed plane of the config"
@@ -66,34 +70,8 @@ pub fn fit_floor(a: &FitFloorArgs) -> Result<()> {
                     a.recording.display()
                 );
             }
-            // The marks' planes of every frame, pooled: three points per
-            // plane (its foot and two steps along it) per frame.
-            let pts: Vec<Point3<f64>> = per_mark_fits
-                .iter()
-                .flat_map(|f| {
-                    let n = f.plane.normal;
-                    let e1 = n.cross(&nalgebra::Vector3::x()).normalize();
-                    let e2 = n.cross(&e1);
-                    let foot = Point3::from(-n * f.plane.d);
-                    [foot, foot + e1, foot + e2]
-                })
-                .collect();
-            let pooled = fit_lsq(&pts)?;
-            let spread = per_mark_fits
-                .iter()
-                .map(|f| f.plane.angle_to(&pooled.plane))
-                .fold(0.0, f64::max);
-            let rms = (per_mark_fits.iter().map(|f| f.rms_m.powi(2)).sum::<f64>()
-                / per_mark_fits.len() as f64)
-                .sqrt();
-            (
-                FloorFit {
-                    rms_m: rms,
-                    ..pooled
-                },
-                spread,
-                per_mark_fits.len(),
-            )
+            let (fit, spread) = pool_fits(&per_mark_fits)?;
+            (fit, spread, per_mark_fits.len())
         }
         _ => {
             let params = match FloorSource::from_config(&cfg.floor) {
@@ -109,16 +87,12 @@ pub fn fit_floor(a: &FitFloorArgs) -> Result<()> {
     let text = format!(
         "# oresight fit-floor {} ({:?} mode): {frames} frames, RMS residual {:.1} mm,\n\
          # largest angle between one frame's plane and this one {:.3} deg.\n\
-         # Paste into oresight.toml in place of its [floor] section.\n\
-         [floor]\nmode = \"fixed\"\nnormal = [{:?}, {:?}, {:?}]\nd_m = {:?}\n",
+         # Paste into oresight.toml in place of its [floor] section.\n{}",
         a.recording.display(),
         cfg.floor.mode,
         fit.rms_m * 1000.0,
         spread.to_degrees(),
-        n.x,
-        n.y,
-        n.z,
-        fit.plane.d
+        FloorConfig::fixed_section([n.x, n.y, n.z], fit.plane.d)?,
     );
     write(&a.out, &text)?;
     println!(

@@ -1,5 +1,5 @@
 //! The one progress bar of the long commands (replay, record, simulate,
-//! fit-floor): on a terminal only, so logs and pipes stay clean.
+//! fit-floor, calibrate): on a terminal only, so logs and pipes stay clean.
 
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;

@@ -11,8 +11,6 @@ use oresight::pipeline::{self, Analyser, PipelineOptions};
 use oresight::publish::{JsonLines, LabelDir, OverlayDir, Sink};
 use oresight::source::{ReplaySource, Source};
 use std::path::PathBuf;
-use std::sync::atomic::AtomicBool;
-use std::sync::Arc;
 
 #[derive(Args, Debug)]
 pub struct ReplayArgs {
@@ -39,10 +37,6 @@ pub struct ReplayArgs {
 
 pub(super) fn analyser(cfg: &Config) -> Result<Analyser> {
     Ok(daemon::analyser(&daemon::analysis_tuning(cfg)?))
-}
-
-pub(super) fn stop_on_signal() -> Arc<AtomicBool> {
-    super::signals::stop_flag(None)
 }
 
 /// A recording that carries its rig's calibration (`truth/calibration.toml`)
@@ -99,7 +93,7 @@ fn execute(
         analyser,
         sinks,
         &opts,
-        stop_on_signal(),
+        super::signals::stop_flag(None),
         Box::new(move |p| {
             progress.inc(1);
             progress.set_message(format!("{} regions", p.result.regions.len()));

@@ -1,11 +1,10 @@
 //! The ToF cloud in the RGB camera's view: projection into the RGB image with
-//! occlusion handling (`project`), the winze floor plane (`floor`) and the
-//! removal of isolated returns such as dust (`speckle`).
+//! occlusion handling (`project`) and the removal of isolated returns such
+//! as dust (`speckle`). The floor plane it is measured against is `plane`'s.
 //! Pure geometry: no I/O, no configuration parsing.
 
-pub mod floor;
 pub mod project;
 pub mod speckle;
 
-pub use floor::{fit_floor, FloorError, FloorFit, FloorParams, Plane};
+pub use crate::plane::{fit_floor, FloorError, FloorFit, FloorParams, Plane};
 pub use project::{view_from_rgb, ProjectedCloud, ProjectedPoint, RgbView};

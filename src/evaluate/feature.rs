@@ -53,6 +53,37 @@ pub fn best_threshold(ore: &[f64], pile: &[f64]) -> Option<(f64, f64)> {
         .max_by(|a, b| a.1.total_cmp(&b.1))
 }
 
+/// `edge_short_ratio` of every true instance of at least `min_px` pixels,
+/// measured on its own true mask.
+pub fn edge_short_ratios(
+    truth_img: &image::ImageBuffer<image::Luma<u16>, Vec<u16>>,
+    truth: &[super::scene::TruthObject],
+    edges: &crate::segment::edges::EdgeMap,
+    length: u32,
+    min_px: u64,
+) -> Vec<(crate::result::RockClass, f64)> {
+    // Truth instances as regions: id + 1 (the floor is region 1).
+    let regions: Vec<u32> = truth_img.as_raw().iter().map(|&t| t as u32 + 1).collect();
+    let n = regions.iter().copied().max().unwrap_or(1);
+    let f =
+        crate::segment::merge::edge_lengths(&regions, truth_img.width() as usize, n, edges, length);
+    truth
+        .iter()
+        .filter(|t| {
+            let area = truth_img
+                .as_raw()
+                .iter()
+                .filter(|&&v| v as u32 == t.id)
+                .count();
+            area as u64 >= min_px
+        })
+        .filter_map(|t| {
+            let r = f.get(t.id as usize).and_then(|e| e.short_ratio())?;
+            Some((t.class, r))
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

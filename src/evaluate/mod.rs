@@ -1,12 +1,14 @@
 //! Scoring against ground truth: how well a replay run's label images and
 //! results match a recording's truth (`scene`), and how close an estimated
 //! calibration is to the true rig (`calibration`), and how much of the true
-//! outlines the image shows at all (`visibility`). Pure: label buffers and
-//! result structs in, numbers out.
+//! outlines the image shows at all (`visibility`). These are pure: label
+//! buffers and result structs in, numbers out. `run` reads a run's files
+//! and scores them frame by frame, for `oresight evaluate`.
 
 pub mod calibration;
 pub mod feature;
 pub mod partition;
+pub mod run;
 pub mod scene;
 pub mod visibility;
 

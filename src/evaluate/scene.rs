@@ -189,6 +189,51 @@ pub fn score_frame(f: &FrameInput) -> FrameScore {
         .iter()
         .filter(|t| c.truth.contains_key(&t.id))
         .collect();
+    let (matches, ignored_preds) = match_regions(f, &c, &truth, &ignored);
+    let count = |class: RockClass| ClassCounts {
+        truth: truth
+            .iter()
+            .filter(|t| t.class == class && !ignored(t.id))
+            .count() as u32,
+        predicted: f
+            .result
+            .regions
+            .iter()
+            .filter(|r| r.class == class && !ignored_preds.contains(&r.id))
+            .count() as u32,
+        true_positives: matches
+            .iter()
+            .filter(|m| m.truth_class == class && m.region_class == class)
+            .count() as u32,
+    };
+    let (floor_angle_deg, floor_dist_m) = floor_errors(f);
+    let [all, ore_outlines, pile_outlines] = outline_scores(f, &c, &truth, &ignored);
+    FrameScore {
+        frame: f.result.frame,
+        ari: adjusted_rand_index(&c),
+        vi_bits: variation_of_information(&c),
+        regions_per_rock: all.regions_per_rock,
+        largest_region_cover: all.largest_region_cover,
+        boundary_recall: all.boundary_recall,
+        ore_outlines,
+        pile_outlines,
+        ore: count(RockClass::Ore),
+        pile: count(RockClass::Pile),
+        matches,
+        floor_angle_deg,
+        floor_dist_m,
+    }
+}
+
+/// Each true object matched to the region it overlaps most (IoU at least
+/// `MATCH_IOU`, best pairs first), with the errors of the match; and the
+/// regions matched to objects too small to score, which count nowhere.
+fn match_regions(
+    f: &FrameInput,
+    c: &Contingency,
+    truth: &[&TruthObject],
+    ignored: &dyn Fn(u32) -> bool,
+) -> (Vec<Match>, std::collections::HashSet<u32>) {
     let mut candidates: Vec<(f64, u32, u32)> = Vec::new();
     for (&(t, p), _) in c.joint.iter().filter(|((t, p), _)| *t > 0 && *p > 0) {
         let iou = c.iou(t, p);
@@ -240,23 +285,12 @@ pub fn score_frame(f: &FrameInput) -> FrameScore {
             centroid_floor_err_m: along_floor,
         });
     }
-    let count = |class: RockClass| ClassCounts {
-        truth: truth
-            .iter()
-            .filter(|t| t.class == class && !ignored(t.id))
-            .count() as u32,
-        predicted: f
-            .result
-            .regions
-            .iter()
-            .filter(|r| r.class == class && !ignored_preds.contains(&r.id))
-            .count() as u32,
-        true_positives: matches
-            .iter()
-            .filter(|m| m.truth_class == class && m.region_class == class)
-            .count() as u32,
-    };
-    let (floor_angle_deg, floor_dist_m) = match (&f.truth_floor, &f.result.floor) {
+    (matches, ignored_preds)
+}
+
+/// The fitted floor's angle and distance from the true one, where both are.
+fn floor_errors(f: &FrameInput) -> (Option<f64>, Option<f64>) {
+    match (&f.truth_floor, &f.result.floor) {
         (Some((n, d)), Some(fl)) => {
             let ne = Vector3::from(fl.normal);
             (
@@ -265,7 +299,16 @@ pub fn score_frame(f: &FrameInput) -> FrameScore {
             )
         }
         _ => (None, None),
-    };
+    }
+}
+
+/// Outline scores over all scored objects, the ore and the piles.
+fn outline_scores(
+    f: &FrameInput,
+    c: &Contingency,
+    truth: &[&TruthObject],
+    ignored: &dyn Fn(u32) -> bool,
+) -> [OutlineScores; 3] {
     let rocks: Vec<u32> = truth
         .iter()
         .map(|t| t.id)
@@ -311,22 +354,11 @@ pub fn score_frame(f: &FrameInput) -> FrameScore {
             .collect();
         outlines(&|id| ids.contains(&id))
     };
-    let all = outlines(&|id| id > 0);
-    FrameScore {
-        frame: f.result.frame,
-        ari: adjusted_rand_index(&c),
-        vi_bits: variation_of_information(&c),
-        regions_per_rock: all.regions_per_rock,
-        largest_region_cover: all.largest_region_cover,
-        boundary_recall: all.boundary_recall,
-        ore_outlines: of_class(RockClass::Ore),
-        pile_outlines: of_class(RockClass::Pile),
-        ore: count(RockClass::Ore),
-        pile: count(RockClass::Pile),
-        matches,
-        floor_angle_deg,
-        floor_dist_m,
-    }
+    [
+        outlines(&|id| id > 0),
+        of_class(RockClass::Ore),
+        of_class(RockClass::Pile),
+    ]
 }
 
 /// Pixels whose right or lower neighbour carries another label.

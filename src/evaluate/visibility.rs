@@ -13,6 +13,8 @@
 //! Pure: truth labels and L\*u\*v\* pixels in, a mask out; shares come from
 //! [`super::scene::outline_share`].
 
+use super::scene::TruthObject;
+use crate::result::RockClass;
 use crate::segment::luv::Luv;
 use image::{imageops, Rgb, RgbImage};
 
@@ -127,6 +129,90 @@ fn mean_of(it: impl Iterator<Item = Luv>) -> Luv {
         n += 1.0;
     }
     s.map(|v| v / n)
+}
+
+/// Shares of true outline, over all objects, ore and piles.
+#[derive(Debug, serde::Serialize, Default, Clone, Copy)]
+pub struct Shares {
+    pub all: Option<f64>,
+    pub ore: Option<f64>,
+    pub piles: Option<f64>,
+}
+
+/// What the frames show of the true outlines (`oresight evaluate
+/// --outline-visibility`): per-frame shares averaged over the frames.
+#[derive(Debug, serde::Serialize)]
+pub struct Visibility {
+    pub hr: f64,
+    pub tolerance_px: usize,
+    pub colour_step: Shares,
+    pub edge: Shares,
+}
+
+impl Visibility {
+    pub fn over(frames: &[(Shares, Shares)], hr: f64, tolerance_px: usize) -> Visibility {
+        let mean = |f: &dyn Fn(&(Shares, Shares)) -> Option<f64>| {
+            let v: Vec<f64> = frames.iter().filter_map(f).collect();
+            (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+        };
+        Visibility {
+            hr,
+            tolerance_px,
+            colour_step: Shares {
+                all: mean(&|f| f.0.all),
+                ore: mean(&|f| f.0.ore),
+                piles: mean(&|f| f.0.piles),
+            },
+            edge: Shares {
+                all: mean(&|f| f.1.all),
+                ore: mean(&|f| f.1.ore),
+                piles: mean(&|f| f.1.piles),
+            },
+        }
+    }
+}
+
+/// One frame's shares of true outline with a colour step of at least `hr`
+/// and with an edge pixel within `tolerance` px, and with the predicted
+/// labels the picture of what they found.
+pub fn outline_visibility(
+    rgb: &image::RgbImage,
+    truth_labels: &[u16],
+    truth: &[TruthObject],
+    edges: &crate::segment::edges::EdgeMap,
+    hr: f64,
+    tolerance: usize,
+    pred: Option<&[u16]>,
+) -> ((Shares, Shares), Option<image::RgbImage>) {
+    use super::scene::{near_boundaries, outline_pixels, share_of, BOUNDARY_TOLERANCE_PX};
+    let w = rgb.width() as usize;
+    let luv = crate::segment::luv::image_to_luv(rgb);
+    let step = colour_step_mask(w, truth_labels, &luv, hr);
+    let near = crate::segment::merge::near_edges(edges, tolerance, w, truth_labels.len() / w);
+    let of_class = |c: RockClass| -> Vec<u16> {
+        truth
+            .iter()
+            .filter(|t| t.class == c)
+            .map(|t| t.id as u16)
+            .collect()
+    };
+    let (ore, piles) = (of_class(RockClass::Ore), of_class(RockClass::Pile));
+    // Each class's outline once, for both masks.
+    let outline = [
+        outline_pixels(w, truth_labels, |id| id > 0),
+        outline_pixels(w, truth_labels, |id| ore.contains(&id)),
+        outline_pixels(w, truth_labels, |id| piles.contains(&id)),
+    ];
+    let shares = |mask: &[bool]| Shares {
+        all: share_of(&outline[0], mask),
+        ore: share_of(&outline[1], mask),
+        piles: share_of(&outline[2], mask),
+    };
+    let pic = pred.map(|p| {
+        let found = near_boundaries(w, p, BOUNDARY_TOLERANCE_PX);
+        picture(rgb, truth_labels, &found, &step)
+    });
+    ((shares(&step), shares(&near)), pic)
 }
 
 #[cfg(test)]

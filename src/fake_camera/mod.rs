@@ -11,8 +11,8 @@
 //! gives both cameras the same recording index at the same tick: a
 //! daemon that pairs them by time pairs the recording's own pairs.
 
+use crate::bayer;
 use crate::recording::{self, Layout, RecordingMeta, RgbPixelFormat};
-use crate::source::bayer;
 use std::ffi::c_void;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};

@@ -147,7 +147,7 @@ fn drive(sink: &mut dyn Sink, rx: Receiver<Arc<Processed>>, stats: &SinkStats) {
             } else {
                 String::new()
             };
-            tracing::error!("{e}{more}");
+            tracing::error!("{}{more}", crate::errors::chain(&e));
             last_log = Some(Instant::now());
             unlogged = 0;
         } else {
@@ -161,15 +161,15 @@ fn drive(sink: &mut dyn Sink, rx: Receiver<Arc<Processed>>, stats: &SinkStats) {
                 stats.latency.record(p.arrived.elapsed());
             }
             Ok(Err(e)) => fail(e),
-            Err(_) => fail(super::PublishError {
-                sink: sink.name(),
-                msg: format!("panicked on frame {}", p.result.frame),
-            }),
+            Err(_) => fail(super::PublishError::new(
+                sink.name(),
+                format!("panicked on frame {}", p.result.frame),
+            )),
         }
     }
     if let Err(e) = sink.finish() {
         stats.errors.fetch_add(1, Ordering::Relaxed);
-        tracing::error!("{e}");
+        tracing::error!("{}", crate::errors::chain(&e));
     }
 }
 

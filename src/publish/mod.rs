@@ -22,11 +22,43 @@ pub use fanout::{Overflow, Publishers};
 pub use overlay::OverlayDir;
 pub use record::RecordSink;
 
+/// Any error a sink passes on as the cause of its own.
+pub type Cause = Box<dyn std::error::Error + Send + Sync>;
+
+/// A sink failed: which sink, what it was doing, and the error that made
+/// it fail where there is one (kept as the `source`, printed once by
+/// `errors::chain` or the CLI's `{:#}`).
 #[derive(Debug, thiserror::Error)]
-#[error("publisher {sink}: {msg}")]
+#[error("publisher {sink}: {what}")]
 pub struct PublishError {
     pub sink: String,
-    pub msg: String,
+    pub what: String,
+    #[source]
+    pub cause: Option<Cause>,
+}
+
+impl PublishError {
+    /// A failure with nothing beneath it.
+    pub fn new(sink: impl Into<String>, what: impl Into<String>) -> Self {
+        PublishError {
+            sink: sink.into(),
+            what: what.into(),
+            cause: None,
+        }
+    }
+
+    /// A failure `cause` made.
+    pub fn caused(
+        sink: impl Into<String>,
+        what: impl Into<String>,
+        cause: impl Into<Cause>,
+    ) -> Self {
+        PublishError {
+            sink: sink.into(),
+            what: what.into(),
+            cause: Some(cause.into()),
+        }
+    }
 }
 
 pub trait Sink: Send {
@@ -41,13 +73,6 @@ pub trait Sink: Send {
     fn publish(&mut self, frame: &std::sync::Arc<Processed>) -> Result<(), PublishError>;
     fn finish(&mut self) -> Result<(), PublishError> {
         Ok(())
-    }
-}
-
-fn err(sink: &dyn Sink, e: impl std::fmt::Display) -> PublishError {
-    PublishError {
-        sink: sink.name(),
-        msg: e.to_string(),
     }
 }
 
@@ -68,14 +93,11 @@ pub struct JsonLines {
 impl JsonLines {
     pub fn create(path: &Path) -> Result<Self, PublishError> {
         let name = format!("results file {}", path.display());
-        let file = std::fs::File::create(path).map_err(|e| PublishError {
-            sink: name.clone(),
-            msg: format!("cannot create: {e}"),
-        })?;
-        let out = file.try_clone().map_err(|e| PublishError {
-            sink: name.clone(),
-            msg: e.to_string(),
-        })?;
+        let file = std::fs::File::create(path)
+            .map_err(|e| PublishError::caused(&name, "cannot create", e))?;
+        let out = file
+            .try_clone()
+            .map_err(|e| PublishError::caused(&name, "cannot open twice", e))?;
         Ok(JsonLines {
             name,
             out: Box::new(out),
@@ -130,12 +152,15 @@ impl Sink for JsonLines {
             }
             Err(e) => {
                 self.take_back_part_line();
-                Err(err(self, format!("frame {}: {e}", frame.result.frame)))
+                let what = format!("frame {}", frame.result.frame);
+                Err(PublishError::caused(self.name(), what, e))
             }
         }
     }
     fn finish(&mut self) -> Result<(), PublishError> {
-        self.out.flush().map_err(|e| err(self, e))
+        self.out
+            .flush()
+            .map_err(|e| PublishError::caused(self.name(), "cannot flush", e))
     }
 }
 
@@ -145,22 +170,31 @@ impl Sink for JsonLines {
 pub fn save_whole(
     path: &Path,
     save: impl FnOnce(&Path) -> image::ImageResult<()>,
-) -> Result<(), String> {
+) -> Result<(), SaveError> {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
     let part = path.with_file_name(format!(".part-{name}"));
-    match save(&part)
-        .map_err(|e| e.to_string())
-        .and_then(|_| std::fs::rename(&part, path).map_err(|e| e.to_string()))
-    {
-        Ok(()) => Ok(()),
-        Err(e) => {
-            let _ = std::fs::remove_file(&part);
-            Err(format!("{}: {e}", path.display()))
+    let done = save(&part)
+        .map_err(Cause::from)
+        .and_then(|_| std::fs::rename(&part, path).map_err(Cause::from));
+    done.map_err(|source| {
+        let _ = std::fs::remove_file(&part);
+        SaveError {
+            path: path.to_path_buf(),
+            source,
         }
-    }
+    })
+}
+
+/// An image that could not be written whole.
+#[derive(Debug, thiserror::Error)]
+#[error("{path}")]
+pub struct SaveError {
+    pub path: PathBuf,
+    #[source]
+    pub source: Cause,
 }
 
 /// `DIR/NNNNNN.png`: the 16-bit label image of every frame.
@@ -170,9 +204,12 @@ pub struct LabelDir {
 
 impl LabelDir {
     pub fn create(dir: &Path) -> Result<Self, PublishError> {
-        std::fs::create_dir_all(dir).map_err(|e| PublishError {
-            sink: format!("label directory {}", dir.display()),
-            msg: format!("cannot create: {e}"),
+        std::fs::create_dir_all(dir).map_err(|e| {
+            PublishError::caused(
+                format!("label directory {}", dir.display()),
+                "cannot create",
+                e,
+            )
         })?;
         Ok(LabelDir {
             dir: dir.to_path_buf(),
@@ -189,11 +226,13 @@ impl Sink for LabelDir {
     }
     fn publish(&mut self, frame: &std::sync::Arc<Processed>) -> Result<(), PublishError> {
         let img: ImageBuffer<Luma<u16>, Vec<u16>> =
-            ImageBuffer::from_raw(frame.width, frame.height, frame.labels.full())
-                .ok_or_else(|| err(self, "label buffer does not match the image size"))?;
+            ImageBuffer::from_raw(frame.width, frame.height, frame.labels.full()).ok_or_else(
+                || PublishError::new(self.name(), "label buffer does not match the image size"),
+            )?;
         let path = self
             .dir
             .join(crate::recording::frame_file(frame.result.frame, "png"));
-        save_whole(&path, |p| img.save(p)).map_err(|e| err(self, e))
+        save_whole(&path, |p| img.save(p))
+            .map_err(|e| PublishError::caused(self.name(), "cannot write", e))
     }
 }

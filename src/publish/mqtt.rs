@@ -9,7 +9,7 @@
 //! connection died count as `lost_unacked`. Nothing here ever blocks the
 //! pipeline: publishing is a `try_publish` into a bounded queue.
 
-use super::{Processed, PublishError, Sink};
+use super::{Cause, Processed, PublishError, Sink};
 use crate::config::MqttConfig;
 use crate::telemetry::SinkStats;
 use rumqttc::{AsyncClient, Event, EventLoop, LastWill, MqttOptions, Outgoing, Packet, QoS};
@@ -61,10 +61,8 @@ impl MqttSink {
     /// down at start is retried like one that went away).
     pub fn start(cfg: &MqttConfig, rt: &tokio::runtime::Handle) -> Result<Self, PublishError> {
         let broker = format!("mqtt://{}:{}", cfg.broker, cfg.port);
-        let fail = |msg: String| PublishError {
-            sink: format!("MQTT publisher {broker}"),
-            msg,
-        };
+        let fail =
+            |e: Cause| PublishError::caused(format!("MQTT publisher {broker}"), "cannot start", e);
         let mut opts = MqttOptions::new(cfg.client_id(), cfg.broker.clone(), cfg.port);
         opts.set_keep_alive(Duration::from_secs(cfg.keep_alive_s.max(5)));
         opts.set_clean_session(true);
@@ -122,7 +120,7 @@ impl MqttSink {
 }
 
 /// The password: `password`, or the first line of `password_file`.
-fn password(cfg: &MqttConfig) -> Result<String, String> {
+fn password(cfg: &MqttConfig) -> Result<String, Cause> {
     if let Some(p) = &cfg.password {
         return Ok(p.clone());
     }
@@ -130,32 +128,32 @@ fn password(cfg: &MqttConfig) -> Result<String, String> {
         return Ok(String::new());
     };
     let text = crate::textfile::read_bounded(file, 4096)
-        .map_err(|e| format!("publish.mqtt.password_file {}: {e}", file.display()))?;
+        .map_err(|e| KeyFile::new("password_file", file, e))?;
     Ok(text.lines().next().unwrap_or("").to_string())
 }
 
 /// rustls with ring, trusting the configured CA (and presenting a client
 /// certificate when one is configured).
-fn tls_config(tls: &crate::config::MqttTls) -> Result<rustls::ClientConfig, String> {
+fn tls_config(tls: &crate::config::MqttTls) -> Result<rustls::ClientConfig, Cause> {
     use rustls_pki_types::pem::PemObject;
     use rustls_pki_types::{CertificateDer, PrivateKeyDer};
-    let named = |key: &str, p: &std::path::Path, e: &dyn std::fmt::Display| {
-        format!("publish.mqtt.tls.{key} {}: {e}", p.display())
+    let named = |key: &'static str, p: &std::path::Path, e: Cause| -> Cause {
+        Box::new(KeyFile::new(key, p, e))
     };
     let mut roots = rustls::RootCertStore::empty();
     let certs = CertificateDer::pem_file_iter(&tls.ca_file)
-        .map_err(|e| named("ca_file", &tls.ca_file, &e))?;
+        .map_err(|e| named("tls.ca_file", &tls.ca_file, e.into()))?;
     for c in certs {
-        let c = c.map_err(|e| named("ca_file", &tls.ca_file, &e))?;
+        let c = c.map_err(|e| named("tls.ca_file", &tls.ca_file, e.into()))?;
         roots
             .add(c)
-            .map_err(|e| named("ca_file", &tls.ca_file, &e))?;
+            .map_err(|e| named("tls.ca_file", &tls.ca_file, e.into()))?;
     }
     if roots.is_empty() {
         return Err(named(
-            "ca_file",
+            "tls.ca_file",
             &tls.ca_file,
-            &"no certificate in the file",
+            "no certificate in the file".into(),
         ));
     }
     // ring (no cmake, no C++ toolchain to build) lacks post-quantum key
@@ -165,20 +163,41 @@ fn tls_config(tls: &crate::config::MqttTls) -> Result<rustls::ClientConfig, Stri
     let provider = Arc::new(rustls::crypto::ring::default_provider());
     let builder = rustls::ClientConfig::builder_with_provider(provider)
         .with_safe_default_protocol_versions()
-        .map_err(|e| e.to_string())?
+        .map_err(Cause::from)?
         .with_root_certificates(roots);
     match (&tls.client_cert, &tls.client_key) {
         (Some(cert), Some(key)) => {
             let chain = CertificateDer::pem_file_iter(cert)
                 .and_then(|i| i.collect::<Result<Vec<_>, _>>())
-                .map_err(|e| named("client_cert", cert, &e))?;
-            let k = PrivateKeyDer::from_pem_file(key).map_err(|e| named("client_key", key, &e))?;
+                .map_err(|e| named("tls.client_cert", cert, e.into()))?;
+            let k = PrivateKeyDer::from_pem_file(key)
+                .map_err(|e| named("tls.client_key", key, e.into()))?;
             builder
                 .with_client_auth_cert(chain, k)
-                .map_err(|e| named("client_cert", cert, &e))
+                .map_err(|e| named("tls.client_cert", cert, e.into()))
         }
         (None, None) => Ok(builder.with_no_client_auth()),
         _ => Err("publish.mqtt.tls: client_cert and client_key go together".into()),
+    }
+}
+
+/// A file `[publish.mqtt]` names that could not be used.
+#[derive(Debug, thiserror::Error)]
+#[error("publish.mqtt.{key} {path}")]
+struct KeyFile {
+    key: &'static str,
+    path: std::path::PathBuf,
+    #[source]
+    source: Cause,
+}
+
+impl KeyFile {
+    fn new(key: &'static str, path: &std::path::Path, source: impl Into<Cause>) -> Self {
+        KeyFile {
+            key,
+            path: path.to_path_buf(),
+            source: source.into(),
+        }
     }
 }
 

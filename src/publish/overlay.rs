@@ -102,9 +102,12 @@ pub struct OverlayDir {
 
 impl OverlayDir {
     pub fn create(dir: &Path, intrinsics: Intrinsics) -> Result<Self, PublishError> {
-        std::fs::create_dir_all(dir).map_err(|e| PublishError {
-            sink: format!("overlay directory {}", dir.display()),
-            msg: format!("cannot create: {e}"),
+        std::fs::create_dir_all(dir).map_err(|e| {
+            PublishError::caused(
+                format!("overlay directory {}", dir.display()),
+                "cannot create",
+                e,
+            )
         })?;
         Ok(OverlayDir {
             dir: dir.to_path_buf(),
@@ -129,9 +132,7 @@ impl Sink for OverlayDir {
         let path = self
             .dir
             .join(crate::recording::frame_file(frame.result.frame, "jpg"));
-        super::save_whole(&path, |p| img.save(p)).map_err(|msg| PublishError {
-            sink: self.name(),
-            msg,
-        })
+        super::save_whole(&path, |p| img.save(p))
+            .map_err(|e| PublishError::caused(self.name(), "cannot write", e))
     }
 }

@@ -13,9 +13,8 @@ pub struct RecordSink {
 
 impl RecordSink {
     pub fn create(dir: &Path) -> Result<Self, PublishError> {
-        let sink = |e: WriteError| PublishError {
-            sink: format!("recording {}", dir.display()),
-            msg: e.msg,
+        let sink = |e: WriteError| {
+            PublishError::caused(format!("recording {}", dir.display()), "cannot start", e)
         };
         Ok(RecordSink {
             dir: dir.to_path_buf(),
@@ -24,10 +23,7 @@ impl RecordSink {
     }
 
     fn err(&self, e: WriteError) -> PublishError {
-        PublishError {
-            sink: self.name(),
-            msg: e.to_string(),
-        }
+        PublishError::caused(self.name(), "cannot record", e)
     }
 }
 

@@ -79,15 +79,16 @@ pub(super) fn listen(
     what: &str,
     rt: &tokio::runtime::Handle,
 ) -> Result<(tokio::net::TcpListener, SocketAddr), PublishError> {
-    let fail = |msg: String| PublishError {
-        sink: what.to_string(),
-        msg,
-    };
-    let std = std::net::TcpListener::bind(addr).map_err(|e| fail(format!("cannot listen: {e}")))?;
-    std.set_nonblocking(true).map_err(|e| fail(e.to_string()))?;
-    let bound = std.local_addr().map_err(|e| fail(e.to_string()))?;
+    let fail = |doing: &str, e: std::io::Error| PublishError::caused(what, doing, e);
+    let std = std::net::TcpListener::bind(addr).map_err(|e| fail("cannot listen", e))?;
+    std.set_nonblocking(true)
+        .map_err(|e| fail("cannot make the socket non-blocking", e))?;
+    let bound = std
+        .local_addr()
+        .map_err(|e| fail("cannot read the socket's address", e))?;
     let _rt = rt.enter();
-    let listener = tokio::net::TcpListener::from_std(std).map_err(|e| fail(e.to_string()))?;
+    let listener = tokio::net::TcpListener::from_std(std)
+        .map_err(|e| fail("cannot hand the socket over", e))?;
     Ok((listener, bound))
 }
 

@@ -15,16 +15,21 @@ fn write_meta(layout: &Layout, meta: &RecordingMeta) -> Result<(), WriteError> {
 }
 
 #[derive(Debug, thiserror::Error)]
-#[error("{path}: cannot write: {msg}")]
-pub struct WriteError {
-    pub path: PathBuf,
-    pub msg: String,
+pub enum WriteError {
+    #[error("{path}: cannot write")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+    #[error("{0}: already holds a recording; name a new directory")]
+    Occupied(PathBuf),
 }
 
-fn werr(path: &Path, e: impl std::fmt::Display) -> WriteError {
-    WriteError {
+fn werr(path: &Path, e: impl Into<Box<dyn std::error::Error + Send + Sync>>) -> WriteError {
+    WriteError::Io {
         path: path.to_path_buf(),
-        msg: e.to_string(),
+        source: e.into(),
     }
 }
 
@@ -41,8 +46,7 @@ impl RecordingWriter {
     /// Creates the directory tree and writes `recording.toml`.
     pub fn create(root: &Path, meta: RecordingMeta) -> Result<Self, WriteError> {
         let layout = Layout::new(root);
-        for sub in ["rgb", "tof", "truth"] {
-            let d = root.join(sub);
+        for d in layout.dirs() {
             std::fs::create_dir_all(&d).map_err(|e| werr(&d, e))?;
         }
         write_meta(&layout, &meta)?;
@@ -88,7 +92,7 @@ impl RecordingWriter {
         match self.meta.rgb.pixel_format {
             RgbPixelFormat::RGB8 => rgb.save(&rgb_path),
             RgbPixelFormat::BayerRG8 => {
-                let raw: GrayImage = crate::source::bayer::mosaic_rg8(rgb);
+                let raw: GrayImage = crate::bayer::mosaic_rg8(rgb);
                 raw.save(&rgb_path)
             }
         }
@@ -167,7 +171,7 @@ impl PairRecorder {
     /// one would mix two runs.
     pub fn new(dir: &Path) -> Result<Self, WriteError> {
         if Layout::new(dir).meta().exists() {
-            return Err(werr(dir, "already holds a recording; name a new directory"));
+            return Err(WriteError::Occupied(dir.to_path_buf()));
         }
         Ok(PairRecorder {
             dir: dir.to_path_buf(),

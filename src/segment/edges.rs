@@ -13,6 +13,7 @@
 //!
 //! Pure: a grey image in, an edge map out.
 
+use crate::raster::neighbours8;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -127,7 +128,7 @@ pub fn grey(img: &image::RgbImage) -> Vec<f32> {
 /// Luminance of every 2x2 block: the image edges are detected on, with its
 /// width and height.
 pub fn half_grey(img: &image::RgbImage) -> (Vec<f32>, usize, usize) {
-    super::half::map_blocks(img, |c| 0.299 * c[0] + 0.587 * c[1] + 0.114 * c[2])
+    super::blocks::map_blocks(img, |c| 0.299 * c[0] + 0.587 * c[1] + 0.114 * c[2])
 }
 
 /// Smoothing (binomial) and derivative masks of radius r, normalised so that
@@ -425,7 +426,50 @@ pub fn detect(g: &[f32], w: usize, h: usize, p: &EdgeParams) -> EdgeMap {
         .collect();
     let eta = ranks(&mag);
     let templates = StepTemplates::new(r);
-    // Ridges: local maxima of the magnitude along the gradient.
+    let ridge = ridges(&mag, &gx, &gy, w, h);
+    let (class, confidence) = candidates(
+        Gradients {
+            g,
+            w,
+            h,
+            r,
+            gx: &gx,
+            gy: &gy,
+            mag: &mag,
+        },
+        &ridge,
+        &eta,
+        &templates,
+        p,
+    );
+    let keep = hysteresis(&class, w, h);
+    let chain = chains(&keep, w, h, p.min_length);
+    let (chain, chain_length) = split_at_junctions(&chain, w, h);
+    EdgeMap {
+        width: w,
+        height: h,
+        scale: 1,
+        confidence,
+        chain,
+        chain_length,
+    }
+}
+
+/// The grey image and its gradient, as the detector's steps read them.
+#[derive(Clone, Copy)]
+struct Gradients<'a> {
+    g: &'a [f32],
+    w: usize,
+    h: usize,
+    /// Radius of the differentiation window.
+    r: usize,
+    gx: &'a [f32],
+    gy: &'a [f32],
+    mag: &'a [f32],
+}
+
+/// Ridges: local maxima of the magnitude along the gradient.
+fn ridges(mag: &[f32], gx: &[f32], gy: &[f32], w: usize, h: usize) -> Vec<bool> {
     let mut ridge = vec![false; w * h];
     ridge.par_chunks_mut(w).enumerate().for_each(|(y, out)| {
         if y == 0 || y + 1 >= h {
@@ -465,7 +509,28 @@ pub fn detect(g: &[f32], w: usize, h: usize, p: &EdgeParams) -> EdgeMap {
             *is_ridge = m > ahead && m >= behind;
         }
     });
-    // 0 = not an edge candidate, 1 = weak (low curve), 2 = strong.
+    ridge
+}
+
+/// Each ridge pixel's class (0 = not an edge candidate, 1 = weak: above
+/// the low curve, 2 = strong) and confidence, from its rank and its step
+/// confidence.
+fn candidates(
+    grad: Gradients,
+    ridge: &[bool],
+    eta: &(impl Fn(f32) -> f32 + Sync),
+    templates: &StepTemplates,
+    p: &EdgeParams,
+) -> (Vec<u8>, Vec<f32>) {
+    let Gradients {
+        g,
+        w,
+        h,
+        r,
+        gx,
+        gy,
+        mag,
+    } = grad;
     let mut class = vec![0u8; w * h];
     let mut confidence = vec![0.0f32; w * h];
     class
@@ -500,7 +565,7 @@ pub fn detect(g: &[f32], w: usize, h: usize, p: &EdgeParams) -> EdgeMap {
                 if !p.nms.passes(e, 1.0) {
                     continue;
                 }
-                let rho = step_confidence(g, (w, h), (x, y), r, u, &templates);
+                let rho = step_confidence(g, (w, h), (x, y), r, u, templates);
                 conf[x] = rho;
                 if !p.nms.passes(e, rho) {
                     continue;
@@ -514,7 +579,12 @@ pub fn detect(g: &[f32], w: usize, h: usize, p: &EdgeParams) -> EdgeMap {
                 };
             }
         });
-    // Hysteresis: grow from strong pixels through 8-connected weak ones.
+    (class, confidence)
+}
+
+/// Hysteresis: the candidates reached from strong pixels through
+/// 8-connected weak ones.
+fn hysteresis(class: &[u8], w: usize, h: usize) -> Vec<bool> {
     // The serial passes below visit only the pixels that matter (a few
     // percent of the image), listed in parallel and in index order, rather
     // than scanning every pixel for them.
@@ -536,7 +606,13 @@ pub fn detect(g: &[f32], w: usize, h: usize, p: &EdgeParams) -> EdgeMap {
             }
         }
     }
-    // Chains: 8-connected edge pixels; short ones are dropped.
+    keep
+}
+
+/// Chains: 8-connected edge pixels numbered 1.. in raster order of their
+/// first pixel; chains shorter than `min_length` are dropped (0).
+fn chains(keep: &[bool], w: usize, h: usize, min_length: usize) -> Vec<u32> {
+    let mut stack = Vec::new();
     let mut chain = vec![0u32; w * h];
     let mut chain_length = Vec::new();
     let mut members = Vec::new();
@@ -557,7 +633,7 @@ pub fn detect(g: &[f32], w: usize, h: usize, p: &EdgeParams) -> EdgeMap {
                 }
             }
         }
-        if members.len() < p.min_length {
+        if members.len() < min_length {
             for &i in &members {
                 chain[i] = u32::MAX;
             }
@@ -570,15 +646,7 @@ pub fn detect(g: &[f32], w: usize, h: usize, p: &EdgeParams) -> EdgeMap {
             *c = 0;
         }
     });
-    let (chain, chain_length) = split_at_junctions(&chain, w, h);
-    EdgeMap {
-        width: w,
-        height: h,
-        scale: 1,
-        confidence,
-        chain,
-        chain_length,
-    }
+    chain
 }
 
 /// Chains as the paper's edge lists: connected edge pixels are cut at
@@ -679,16 +747,6 @@ fn indices_where(n: usize, pred: impl Fn(usize) -> bool + Sync) -> Vec<usize> {
         })
         .collect();
     blocks.concat()
-}
-
-fn neighbours8(i: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
-    let (x, y) = ((i % w) as i64, (i / w) as i64);
-    (-1i64..=1)
-        .flat_map(move |dy| (-1i64..=1).map(move |dx| (x + dx, y + dy)))
-        .filter(move |&(xx, yy)| {
-            (xx, yy) != (x, y) && xx >= 0 && yy >= 0 && xx < w as i64 && yy < h as i64
-        })
-        .map(move |(xx, yy)| yy as usize * w + xx as usize)
 }
 
 /// The edge map as a grey image for people, at full resolution (`w` x `h`):

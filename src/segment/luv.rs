@@ -104,7 +104,7 @@ pub fn image_to_luv(img: &RgbImage) -> Vec<Luv> {
 /// The image at half resolution in L*u*v*: each 2x2 block's mean RGB,
 /// converted.
 pub fn half_image_to_luv(img: &RgbImage) -> (Vec<Luv>, usize, usize) {
-    super::half::map_blocks(img, rgbf_to_luv)
+    super::blocks::map_blocks(img, rgbf_to_luv)
 }
 
 pub fn luv_to_image(width: u32, height: u32, luv: &[Luv]) -> RgbImage {

@@ -224,16 +224,7 @@ pub fn merge_weak_boundaries(
             }
         }
     }
-    let roots: Vec<usize> = (0..n).map(|i| sets.find(i as u32) as usize).collect();
-    let mut new_id = vec![0u32; n];
-    let mut next = 0u32;
-    for i in 0..n {
-        if roots[i] == i {
-            next += 1;
-            new_id[i] = next;
-        }
-    }
-    let id_of: Vec<u32> = roots.iter().map(|&r| new_id[r]).collect();
+    let (id_of, next) = sets.number_sets();
     labels
         .par_iter_mut()
         .for_each(|l| *l = id_of[*l as usize - 1]);

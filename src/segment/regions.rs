@@ -194,28 +194,18 @@ pub fn fuse(modes: &[Luv], w: usize, h: usize) -> (Vec<u32>, u32) {
         }
     }
     // Pass 3: roots numbered in label order, which is the raster order of
-    // the regions' first pixels (parent[l] <= l, so one pass suffices).
-    let parent = sets.parents();
-    let mut number = vec![0u32; parent.len()];
-    let mut next = 0u32;
-    for l in 1..parent.len() {
-        let p = parent[l] as usize;
-        number[l] = if p == l {
-            next += 1;
-            next
-        } else {
-            number[p]
-        };
-    }
+    // the regions' first pixels. Label 0 is no region: it is set 1 of its
+    // own, so every region's number is one less than its set's.
+    let (number, sets_n) = sets.number_sets();
     labels
         .par_chunks_mut(strip * w)
         .zip(&offsets)
         .for_each(|(out, &o)| {
             for l in out {
-                *l = number[(*l + o) as usize];
+                *l = number[(*l + o) as usize] - 1;
             }
         });
-    (labels, next)
+    (labels, sets_n - 1)
 }
 
 /// The 8-neighbours in the row above pixel `i` (column `x` of a row `w`
@@ -584,18 +574,7 @@ impl MergeGraph {
     /// order is numbering the merged regions by their first pixel; the
     /// pixels then only look their new label up, in parallel.
     pub fn finish(mut self, labels: &mut [u32]) -> (u32, RegionMap) {
-        let n = self.area.len();
-        let mut id_of = vec![0u32; n];
-        let mut next = 0;
-        for i in 0..n {
-            let r = self.uf.find(i as u32) as usize;
-            id_of[i] = if r == i {
-                next += 1;
-                next
-            } else {
-                id_of[r]
-            };
-        }
+        let (id_of, next) = self.uf.number_sets();
         labels
             .par_iter_mut()
             .for_each(|l| *l = id_of[*l as usize - 1]);
@@ -723,22 +702,7 @@ mod tests {
             labels[start] = next;
             let mut stack = vec![start];
             while let Some(i) = stack.pop() {
-                let (x, y) = ((i % w) as i64, (i / w) as i64);
-                for (dx, dy) in [
-                    (-1, -1),
-                    (0, -1),
-                    (1, -1),
-                    (-1, 0),
-                    (1, 0),
-                    (-1, 1),
-                    (0, 1),
-                    (1, 1),
-                ] {
-                    let (nx, ny) = (x + dx, y + dy);
-                    if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
-                        continue;
-                    }
-                    let j = ny as usize * w + nx as usize;
+                for j in crate::raster::neighbours8(i, w, h) {
                     if labels[j] == 0
                         && (0..3).all(|k| (modes[j][k] - modes[i][k]).abs() < FUSE_TOLERANCE)
                     {

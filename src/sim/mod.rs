@@ -7,6 +7,7 @@
 //! ray-marches it into an RGB image, a ToF frame and a truth label image.
 
 pub mod board;
+pub mod dust;
 pub mod noise;
 pub mod render;
 pub mod rig;

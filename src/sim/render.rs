@@ -3,6 +3,7 @@
 //! noise; a Coord3D_ABCY16 ToF frame with range noise, flying pixels at depth
 //! edges and dropouts on weak returns; and the truth label image.
 
+pub use super::dust::Dust;
 use super::rig::{Rig, RGB_SIZE, TOF_SIZE};
 use super::world::World;
 use crate::frame::{Abcy, TofScale};
@@ -104,50 +105,6 @@ impl Look {
     /// How a calibration board is recorded: even light, no dust, sharp.
     pub fn calibration() -> Look {
         Look::plain(false, Dust::None)
-    }
-}
-
-/// Airborne dust after blasting or tipping.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum Dust {
-    #[default]
-    None,
-    Light,
-    Heavy,
-}
-
-impl Dust {
-    /// Share of veiling light added to every RGB pixel.
-    fn haze(self) -> f64 {
-        match self {
-            Dust::None => 0.0,
-            Dust::Light => 0.06,
-            Dust::Heavy => 0.18,
-        }
-    }
-    /// Share of RGB pixels showing a lit dust particle.
-    fn rgb_specks(self) -> f64 {
-        match self {
-            Dust::None => 0.0,
-            Dust::Light => 2e-4,
-            Dust::Heavy => 2e-3,
-        }
-    }
-    /// Share of ToF pixels returning from dust near the camera.
-    fn tof_specks(self) -> f64 {
-        match self {
-            Dust::None => 0.0,
-            Dust::Light => 0.002,
-            Dust::Heavy => 0.01,
-        }
-    }
-    /// Extra share of ToF pixels without a usable return.
-    fn tof_dropouts(self) -> f64 {
-        match self {
-            Dust::None => 0.0,
-            Dust::Light => 0.005,
-            Dust::Heavy => 0.03,
-        }
     }
 }
 

@@ -21,7 +21,7 @@ pub struct SceneParams {
     pub piles: usize,
     pub height_m: f64,
     pub harsh_light: bool,
-    pub dust: super::render::Dust,
+    pub dust: super::dust::Dust,
     /// Put the dark opening of the winze, crossed by grizzly bars, in view.
     pub winze: bool,
     pub shapes: Shapes,
@@ -34,7 +34,7 @@ impl Default for SceneParams {
             piles: 1,
             height_m: 5.0,
             harsh_light: true,
-            dust: super::render::Dust::None,
+            dust: super::dust::Dust::None,
             winze: false,
             shapes: Shapes::default(),
         }
@@ -455,6 +455,119 @@ fn box_blur(src: &[f32], nx: usize, ny: usize, r: usize) -> Vec<f32> {
     out
 }
 
+/// What the world is made of, for the value of one heightfield cell.
+struct Surfaces<'a> {
+    winze: Option<&'a Winze>,
+    objects: &'a [Object],
+    floor_seed: u64,
+    floor_tint: [f32; 3],
+}
+
+impl Surfaces<'_> {
+    /// The highest surface at floor position `p`: its height, its object's
+    /// id (0 for the floor and the winze) and its albedo.
+    fn at(&self, p: Vector2<f64>) -> (f64, u16, [f32; 3]) {
+        let (px, py) = (p.x as f32, p.y as f32);
+        // Floor: rock-coloured texture at several scales, stains, cracks.
+        let tex = 1.0 + 0.35 * noise::fbm(self.floor_seed, px, py, 0.6, 6);
+        let stain = 1.0 - 0.35 * (noise::fbm(self.floor_seed ^ 9, px, py, 1.5, 3) - 0.2).max(0.0);
+        let crack_field = noise::fbm(self.floor_seed ^ 77, px, py, 0.9, 4).abs();
+        let crack = if crack_field < 0.006 { 0.55 } else { 1.0 };
+        let f = tex * stain * crack;
+        let mut best = (
+            0.0f64,
+            0u16,
+            [
+                self.floor_tint[0] * f,
+                self.floor_tint[1] * f,
+                self.floor_tint[2] * f,
+            ],
+        );
+        if let Some((h, a)) = self.winze.and_then(|w| w.at(p)) {
+            best = (h as f64, 0, [a, a, a * 1.05]);
+        }
+        for (k, obj) in self.objects.iter().enumerate() {
+            if (p - obj.centre()).norm() > obj.reach() {
+                continue;
+            }
+            let (h, tint, tex_seed) = match obj {
+                Object::Rock(r) => (r.height_at(p), r.tint, r.seed),
+                Object::Pile(pl) => {
+                    let (h, stone) = pl.height_at(p);
+                    let s = if stone == Pile::FINES {
+                        0.7
+                    } else {
+                        0.8 + 0.4 * noise::hash2(pl.seed, stone as i64, 3)
+                    };
+                    (h, [s, s * 0.98, s * 0.95], pl.seed)
+                }
+            };
+            if h > best.0 {
+                let t = 1.0 + 0.3 * noise::fbm(tex_seed, px, py, 0.15, 5);
+                best = (
+                    h,
+                    (k + 1) as u16,
+                    [
+                        self.floor_tint[0] * tint[0] * t,
+                        self.floor_tint[1] * tint[1] * t,
+                        self.floor_tint[2] * tint[2] * t,
+                    ],
+                );
+            }
+        }
+        best
+    }
+}
+
+/// The true instances: each object's highest cell, the volume of its cells
+/// and the centroid of that solid (objects that show no cell are none).
+fn instances(
+    objects: &[Object],
+    height: &[f32],
+    id: &[u16],
+    nx: usize,
+    lo: Point2<f64>,
+) -> Vec<Instance> {
+    let ny = height.len() / nx;
+    let cell_area = CELL_M * CELL_M;
+    let mut acc = vec![(0.0f64, 0.0f64, Vector3::zeros()); objects.len()];
+    for j in 0..ny {
+        for i in 0..nx {
+            let k = id[j * nx + i] as usize;
+            if k == 0 {
+                continue;
+            }
+            let h = height[j * nx + i] as f64;
+            let v = h * cell_area;
+            let a = &mut acc[k - 1];
+            a.0 = a.0.max(h);
+            a.1 += v;
+            a.2 += Vector3::new(
+                lo.x + (i as f64 + 0.5) * CELL_M,
+                lo.y + (j as f64 + 0.5) * CELL_M,
+                h / 2.0,
+            ) * v;
+        }
+    }
+    objects
+        .iter()
+        .zip(&acc)
+        .enumerate()
+        .filter(|(_, (_, a))| a.1 > 0.0)
+        .map(|(k, (obj, a))| Instance {
+            id: (k + 1) as u16,
+            class: if matches!(obj, Object::Rock(_)) {
+                Class::Ore
+            } else {
+                Class::Pile
+            },
+            height_m: a.0,
+            volume_m3: a.1,
+            centroid_world: Point3::from(a.2 / a.1),
+        })
+        .collect()
+}
+
 impl World {
     pub fn generate(seed: u64, params: &SceneParams, rig: &Rig) -> World {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -471,6 +584,12 @@ impl World {
             rng.gen_range(0.32..0.38f32),
         ];
 
+        let scene = Surfaces {
+            winze: winze.as_ref(),
+            objects: &objects,
+            floor_seed,
+            floor_tint,
+        };
         let n = nx * ny;
         let mut height = vec![0.0f32; n];
         let mut id = vec![0u16; n];
@@ -486,51 +605,7 @@ impl World {
                         lo.x + (i as f64 + 0.5) * CELL_M,
                         lo.y + (j as f64 + 0.5) * CELL_M,
                     );
-                    let (px, py) = (p.x as f32, p.y as f32);
-                    // Floor: rock-coloured texture at several scales, stains, cracks.
-                    let tex = 1.0 + 0.35 * noise::fbm(floor_seed, px, py, 0.6, 6);
-                    let stain =
-                        1.0 - 0.35 * (noise::fbm(floor_seed ^ 9, px, py, 1.5, 3) - 0.2).max(0.0);
-                    let crack_field = noise::fbm(floor_seed ^ 77, px, py, 0.9, 4).abs();
-                    let crack = if crack_field < 0.006 { 0.55 } else { 1.0 };
-                    let f = tex * stain * crack;
-                    let mut best = (
-                        0.0f64,
-                        0u16,
-                        [floor_tint[0] * f, floor_tint[1] * f, floor_tint[2] * f],
-                    );
-                    if let Some((h, a)) = winze.as_ref().and_then(|w| w.at(p)) {
-                        best = (h as f64, 0, [a, a, a * 1.05]);
-                    }
-                    for (k, obj) in objects.iter().enumerate() {
-                        if (p - obj.centre()).norm() > obj.reach() {
-                            continue;
-                        }
-                        let (h, tint, tex_seed) = match obj {
-                            Object::Rock(r) => (r.height_at(p), r.tint, r.seed),
-                            Object::Pile(pl) => {
-                                let (h, stone) = pl.height_at(p);
-                                let s = if stone == Pile::FINES {
-                                    0.7
-                                } else {
-                                    0.8 + 0.4 * noise::hash2(pl.seed, stone as i64, 3)
-                                };
-                                (h, [s, s * 0.98, s * 0.95], pl.seed)
-                            }
-                        };
-                        if h > best.0 {
-                            let t = 1.0 + 0.3 * noise::fbm(tex_seed, px, py, 0.15, 5);
-                            best = (
-                                h,
-                                (k + 1) as u16,
-                                [
-                                    floor_tint[0] * tint[0] * t,
-                                    floor_tint[1] * tint[1] * t,
-                                    floor_tint[2] * tint[2] * t,
-                                ],
-                            );
-                        }
-                    }
+                    let best = scene.at(p);
                     hrow[i] = best.0 as f32;
                     irow[i] = best.1;
                     arow[i] = best.2.map(|c| c.clamp(0.02, 0.95));
@@ -546,43 +621,7 @@ impl World {
         let max_height = height.iter().copied().fold(0.0f32, f32::max);
         let min_height = height.iter().copied().fold(0.0f32, f32::min);
 
-        let cell_area = CELL_M * CELL_M;
-        let mut acc = vec![(0.0f64, 0.0f64, Vector3::zeros()); objects.len()];
-        for j in 0..ny {
-            for i in 0..nx {
-                let k = id[j * nx + i] as usize;
-                if k == 0 {
-                    continue;
-                }
-                let h = height[j * nx + i] as f64;
-                let v = h * cell_area;
-                let a = &mut acc[k - 1];
-                a.0 = a.0.max(h);
-                a.1 += v;
-                a.2 += Vector3::new(
-                    lo.x + (i as f64 + 0.5) * CELL_M,
-                    lo.y + (j as f64 + 0.5) * CELL_M,
-                    h / 2.0,
-                ) * v;
-            }
-        }
-        let instances = objects
-            .iter()
-            .zip(&acc)
-            .enumerate()
-            .filter(|(_, (_, a))| a.1 > 0.0)
-            .map(|(k, (obj, a))| Instance {
-                id: (k + 1) as u16,
-                class: if matches!(obj, Object::Rock(_)) {
-                    Class::Ore
-                } else {
-                    Class::Pile
-                },
-                height_m: a.0,
-                volume_m3: a.1,
-                centroid_world: Point3::from(a.2 / a.1),
-            })
-            .collect();
+        let instances = instances(&objects, &height, &id, nx, lo);
         World {
             origin: lo,
             nx,

@@ -2,7 +2,6 @@
 //! Vision cameras (camera). A source hands out pairs one by one; the
 //! capture stage in `pipeline` decides what happens when downstream is busy.
 
-pub mod bayer;
 pub mod camera;
 pub mod pace;
 pub mod replay;
@@ -19,12 +18,27 @@ use std::time::{Duration, Instant};
 #[derive(Debug, thiserror::Error)]
 pub enum SourceError {
     /// One frame was bad; the source goes on with the next.
-    #[error("frame {index}: {msg}")]
-    Frame { index: u64, msg: String },
+    #[error("frame {index}")]
+    Frame {
+        index: u64,
+        #[source]
+        source: FrameError,
+    },
     /// A camera is gone (or was never found): a change of state, reported
     /// once; the source keeps retrying and delivers nothing meanwhile.
     #[error("{camera} lost: {msg}")]
     CameraLost { camera: String, msg: String },
+}
+
+/// What was wrong with one frame.
+#[derive(Debug, thiserror::Error)]
+pub enum FrameError {
+    /// A recording's file (missing, corrupt, wrong size).
+    #[error(transparent)]
+    Recording(#[from] crate::recording::RecordingError),
+    /// A camera's bytes do not make the frame it said it sends.
+    #[error("{0}")]
+    Undecodable(String),
 }
 
 /// A request to stop, shared between threads; waits on it end within

@@ -151,7 +151,7 @@ impl super::Source for ReplaySource {
         self.good_in_pass += u64::from(pair.is_ok());
         Some(pair.map_err(|e| super::SourceError::Frame {
             index: entry.index,
-            msg: crate::errors::chain(&e),
+            source: e.into(),
         }))
     }
 

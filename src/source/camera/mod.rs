@@ -389,7 +389,10 @@ impl CameraSource {
         if *meta != self.meta {
             self.meta = (*meta).clone();
         }
-        let bad = |msg: String| SourceError::Frame { index, msg };
+        let bad = |msg: String| SourceError::Frame {
+            index,
+            source: super::FrameError::Undecodable(msg),
+        };
         // The RGB bytes become the image buffer: no copy of 3-9 MB a pair.
         let rgb_bytes = std::mem::take(&mut m.rgb.item.data);
         let rgb_len = rgb_bytes.len();
@@ -462,7 +465,7 @@ pub fn decode_rgb(
     match format {
         RgbPixelFormat::RGB8 => image::RgbImage::from_raw(w, h, data),
         RgbPixelFormat::BayerRG8 => {
-            image::GrayImage::from_raw(w, h, data).map(|m| super::bayer::demosaic_rg8(&m))
+            image::GrayImage::from_raw(w, h, data).map(|m| crate::bayer::demosaic_rg8(&m))
         }
     }
 }

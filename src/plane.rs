@@ -1,7 +1,9 @@
-//! The winze floor plane: RANSAC over the cloud, refined by least squares on
-//! the inliers. With the previous frame's plane as a prior, candidates that
-//! tilt far from it are rejected, so rocks covering most of the floor cannot
-//! tip the plane onto their tops.
+//! Planes fitted to points, the one plane fit of the crate: the winze floor
+//! (RANSAC over the cloud, refined by least squares on the inliers) and, by
+//! the same fit, a calibration board seen by the ToF camera. With the
+//! previous frame's plane as a prior, candidates that tilt far from it are
+//! rejected, so rocks covering most of the floor cannot tip the plane onto
+//! their tops. A leaf: points in, a plane out.
 
 use nalgebra::{Matrix3, Point3, SymmetricEigen, Vector3};
 use rand::{Rng, SeedableRng};
@@ -47,6 +49,18 @@ impl Plane {
     }
 }
 
+/// Two unit vectors (e1, e2) spanning the plane whose unit normal is `n`,
+/// with (e1, e2, n) right-handed: the one basis of a plane in the crate.
+pub fn axes(n: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let helper = if n.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let e1 = n.cross(&helper).normalize();
+    (e1, n.cross(&e1))
+}
+
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FloorFit {
     pub plane: Plane,
@@ -65,7 +79,7 @@ pub struct FloorParams {
     pub seed: u64,
 }
 
-#[derive(Debug, thiserror::Error, PartialEq)]
+#[derive(Clone, Debug, thiserror::Error, PartialEq)]
 pub enum FloorError {
     #[error("floor plane: only {0} valid points, at least 3 are needed")]
     TooFewPoints(usize),
@@ -189,6 +203,35 @@ pub fn fit_floor(
         fit = fit_lsq(&tight)?;
     }
     Ok(fit)
+}
+
+/// One plane from planes fitted to the same floor frame by frame (the
+/// marks' planes): three points per plane (its foot and a step along each
+/// axis), fitted by least squares. Its RMS is the frames' RMS over all;
+/// also returns the largest angle (radians) between a frame's plane and
+/// the pooled one.
+pub fn pool_fits(fits: &[FloorFit]) -> Result<(FloorFit, f64), FloorError> {
+    let pts: Vec<Point3<f64>> = fits
+        .iter()
+        .flat_map(|f| {
+            let (e1, e2) = axes(&f.plane.normal);
+            let foot = Point3::from(-f.plane.normal * f.plane.d);
+            [foot, foot + e1, foot + e2]
+        })
+        .collect();
+    let pooled = fit_lsq(&pts)?;
+    let spread = fits
+        .iter()
+        .map(|f| f.plane.angle_to(&pooled.plane))
+        .fold(0.0, f64::max);
+    let rms = (fits.iter().map(|f| f.rms_m.powi(2)).sum::<f64>() / fits.len() as f64).sqrt();
+    Ok((
+        FloorFit {
+            rms_m: rms,
+            ..pooled
+        },
+        spread,
+    ))
 }
 
 /// One plane from many frames of the same floor (an empty winze): each
