@@ -78,12 +78,12 @@ pub fn check_geometry(
 ) -> Result<()> {
     let m = source.meta();
     if let Some((w, h)) = cal.image_size {
-        if (w, h) != (m.rgb.width, m.rgb.height) {
+        if (w, h) != (m.rgb.camera.width, m.rgb.camera.height) {
             bail!(
                 "calibration {} is for a {w}x{h} RGB image, but {what} has {}x{} (rgb.width/rgb.height); pass the matching --calibration",
                 cfg.calibration.display(),
-                m.rgb.width,
-                m.rgb.height
+                m.rgb.camera.width,
+                m.rgb.camera.height
             );
         }
     }

@@ -36,14 +36,22 @@ pub struct RecordingMeta {
     pub board: Option<BoardMeta>,
 }
 
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-pub struct RgbMeta {
+/// Which camera it is and the size of its image: what the two cameras'
+/// tables share.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct CameraId {
     #[serde(default)]
     pub model: String,
     #[serde(default)]
     pub serial: String,
     pub width: u32,
     pub height: u32,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct RgbMeta {
+    #[serde(flatten)]
+    pub camera: CameraId,
     pub pixel_format: RgbPixelFormat,
     #[serde(flatten)]
     pub settings: CameraSettings,
@@ -73,12 +81,8 @@ pub enum RgbPixelFormat {
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct TofMeta {
-    #[serde(default)]
-    pub model: String,
-    #[serde(default)]
-    pub serial: String,
-    pub width: u32,
-    pub height: u32,
+    #[serde(flatten)]
+    pub camera: CameraId,
     pub pixel_format: String,
     #[serde(deserialize_with = "crate::serde_exact::array")]
     pub scale_mm: [f32; 3],

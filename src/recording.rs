@@ -6,7 +6,9 @@
 //! see `docs/formats.md` for the contract in full.
 
 use crate::frame::Abcy;
-pub use crate::meta::{BoardMeta, CameraSettings, RecordingMeta, RgbMeta, RgbPixelFormat, TofMeta};
+pub use crate::meta::{
+    BoardMeta, CameraId, CameraSettings, RecordingMeta, RgbMeta, RgbPixelFormat, TofMeta,
+};
 use image::{ImageBuffer, Luma, Rgba};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -162,8 +164,8 @@ pub fn read_meta(layout: &Layout) -> Result<RecordingMeta, RecordingError> {
         ));
     }
     for (name, w, h) in [
-        ("rgb", meta.rgb.width, meta.rgb.height),
-        ("tof", meta.tof.width, meta.tof.height),
+        ("rgb", meta.rgb.camera.width, meta.rgb.camera.height),
+        ("tof", meta.tof.camera.width, meta.tof.camera.height),
     ] {
         if w == 0 || h == 0 {
             return Err(RecordingError::invalid(
@@ -305,7 +307,7 @@ fn check_size(
 /// Reads an RGB frame PNG in the given pixel format, demosaicing BayerRG8.
 pub fn read_rgb_png(path: &Path, meta: &RgbMeta) -> Result<image::RgbImage, RecordingError> {
     let img = open_png(path)?;
-    let want = (meta.width, meta.height);
+    let want = (meta.camera.width, meta.camera.height);
     match (meta.pixel_format, img) {
         (RgbPixelFormat::RGB8, image::DynamicImage::ImageRgb8(rgb)) => {
             check_size(path, "RGB image", rgb.dimensions(), want)?;
@@ -338,7 +340,7 @@ pub fn read_bayer_png(path: &Path, meta: &RgbMeta) -> Result<image::GrayImage, R
                 path,
                 "Bayer mosaic",
                 raw.dimensions(),
-                (meta.width, meta.height),
+                (meta.camera.width, meta.camera.height),
             )?;
             Ok(raw)
         }
@@ -360,7 +362,7 @@ pub fn read_tof_png(path: &Path, meta: &TofMeta) -> Result<Vec<Abcy>, RecordingE
                 path,
                 "ToF frame",
                 img.dimensions(),
-                (meta.width, meta.height),
+                (meta.camera.width, meta.camera.height),
             )?;
             Ok(img.pixels().map(|p| p.0).collect())
         }

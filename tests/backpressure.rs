@@ -27,7 +27,12 @@ fn burst_meta() -> &'static RecordingMeta {
     static META: std::sync::OnceLock<RecordingMeta> = std::sync::OnceLock::new();
     META.get_or_init(|| {
         let mut m = oresight::sim::recording_meta("burst", RgbPixelFormat::RGB8, 1);
-        (m.rgb.width, m.rgb.height, m.tof.width, m.tof.height) = (16, 12, 4, 3);
+        (
+            m.rgb.camera.width,
+            m.rgb.camera.height,
+            m.tof.camera.width,
+            m.tof.camera.height,
+        ) = (16, 12, 4, 3);
         m
     })
 }

@@ -103,7 +103,7 @@ proptest! {
             prop_assert!(oresight::errors::chain(&e).contains("000000.png"), "{e}");
         }
         let meta = oresight::recording::TofMeta {
-            model: String::new(), serial: String::new(), width: 64, height: 48,
+            camera: oresight::recording::CameraId { width: 64, height: 48, ..Default::default() },
             pixel_format: "Coord3D_ABCY16".into(), scale_mm: [0.25; 3], offset_mm: [0.0; 3], invalid_raw: 65535,
             calib_focal_length_px: None, calib_optical_center_px: None, calib_lens_distortion: None,
             operating_mode: None, settings: Default::default(),
@@ -113,7 +113,7 @@ proptest! {
         }
         for pixel_format in [oresight::recording::RgbPixelFormat::RGB8, oresight::recording::RgbPixelFormat::BayerRG8] {
             let rgb = oresight::recording::RgbMeta {
-                model: String::new(), serial: String::new(), width: 64, height: 48, pixel_format, settings: Default::default(),
+                camera: oresight::recording::CameraId { width: 64, height: 48, ..Default::default() }, pixel_format, settings: Default::default(),
             };
             if let Err(e) = oresight::recording::read_rgb_png(&path, &rgb) {
                 prop_assert!(oresight::errors::chain(&e).contains("000000.png"), "{e}");

@@ -27,8 +27,8 @@ impl Provenance {
             rig_points_used: rig.pnp.inliers.iter().filter(|i| **i).count(),
             created,
             build: crate::build_info::BUILD.into(),
-            rgb_serial: meta.rgb.serial.clone(),
-            tof_serial: meta.tof.serial.clone(),
+            rgb_serial: meta.rgb.camera.serial.clone(),
+            tof_serial: meta.tof.camera.serial.clone(),
             board: board.to_string(),
             sigma: Sigmas {
                 fx: rig.bundle.sigma_k[0],

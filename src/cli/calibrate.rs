@@ -256,7 +256,7 @@ fn recording(a: &CalibrateArgs, rec: &Path, board: Option<BoardSpec>) -> Result<
             src.layout().meta().display()
         ),
     };
-    let size = (meta.rgb.width, meta.rgb.height);
+    let size = (meta.rgb.camera.width, meta.rgb.camera.height);
     let factory = oresight::calib::Intrinsics::factory(&meta.tof);
     let entries = src.entries().to_vec();
     let bar = super::progress::bar(Some(entries.len() as u64), "detecting", "views");

@@ -44,8 +44,8 @@ pub fn serve(a: &FakeCameraArgs) -> Result<()> {
     let meta = oresight::recording::read_meta(&oresight::recording::Layout::new(&a.recording))
         .with_context(|| format!("cannot serve {}", a.recording.display()))?;
     let serial = a.serial.clone().unwrap_or_else(|| match kind {
-        FakeKind::Triton => meta.rgb.serial.clone(),
-        FakeKind::Helios2 => meta.tof.serial.clone(),
+        FakeKind::Triton => meta.rgb.camera.serial.clone(),
+        FakeKind::Helios2 => meta.tof.camera.serial.clone(),
     });
     let opts = FakeCameraOptions {
         kind,

@@ -51,7 +51,7 @@ fn warn_if_other_rig(analyser: &Analyser, source: &ReplaySource, cfg: &Config) {
     let score = oresight::evaluate::score_calibration(
         &own,
         &analyser.calibration,
-        (m.rgb.width, m.rgb.height),
+        (m.rgb.camera.width, m.rgb.camera.height),
     );
     let worst = score
         .misalignment_rms_px

@@ -268,8 +268,8 @@ impl FakeCamera {
             });
         }
         let (w, h) = match opts.kind {
-            FakeKind::Triton => (meta.rgb.width, meta.rgb.height),
-            FakeKind::Helios2 => (meta.tof.width, meta.tof.height),
+            FakeKind::Triton => (meta.rgb.camera.width, meta.rgb.camera.height),
+            FakeKind::Helios2 => (meta.tof.camera.width, meta.tof.camera.height),
         };
         write_string(cam, reg::VENDOR, "Lucid Vision Labs");
         write_string(cam, reg::MODEL, opts.kind.model());

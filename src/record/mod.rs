@@ -98,7 +98,7 @@ impl RecordingWriter {
         }
         .map_err(|e| werr(&rgb_path, e))?;
         let tof_path = self.layout.tof(entry.index);
-        recording::tof_to_image(self.meta.tof.width, self.meta.tof.height, tof)
+        recording::tof_to_image(self.meta.tof.camera.width, self.meta.tof.camera.height, tof)
             .save(&tof_path)
             .map_err(|e| werr(&tof_path, e))?;
         let csv = self.layout.frames_csv();

@@ -19,8 +19,8 @@ pub use world::{SceneParams, Shapes, World};
 
 use crate::frame::TofScale;
 use crate::recording::{
-    CameraSettings, RecordingMeta, RgbMeta, RgbPixelFormat, TofMeta, TruthFloor, TruthFrame,
-    TruthInstance,
+    CameraId, CameraSettings, RecordingMeta, RgbMeta, RgbPixelFormat, TofMeta, TruthFloor,
+    TruthFrame, TruthInstance,
 };
 
 /// One simulated frame pair with its truth (instances and floor plane).
@@ -40,18 +40,22 @@ pub fn recording_meta(
         format: crate::recording::FORMAT.into(),
         description: description.into(),
         rgb: RgbMeta {
-            model: "TRI032S-CC".into(),
-            serial: format!("SIM-RGB-{rig_seed}"),
-            width: rig::RGB_SIZE.0,
-            height: rig::RGB_SIZE.1,
+            camera: CameraId {
+                model: "TRI032S-CC".into(),
+                serial: format!("SIM-RGB-{rig_seed}"),
+                width: rig::RGB_SIZE.0,
+                height: rig::RGB_SIZE.1,
+            },
             pixel_format,
             settings: CameraSettings::default(),
         },
         tof: TofMeta {
-            model: "HTP003S-001".into(),
-            serial: format!("SIM-TOF-{rig_seed}"),
-            width: rig::TOF_SIZE.0,
-            height: rig::TOF_SIZE.1,
+            camera: CameraId {
+                model: "HTP003S-001".into(),
+                serial: format!("SIM-TOF-{rig_seed}"),
+                width: rig::TOF_SIZE.0,
+                height: rig::TOF_SIZE.1,
+            },
             pixel_format: "Coord3D_ABCY16".into(),
             scale_mm: s.scale_mm,
             offset_mm: s.offset_mm,

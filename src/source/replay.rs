@@ -90,8 +90,8 @@ impl ReplaySource {
             tof: TofFrame {
                 frame_id: entry.index,
                 ts_ns: entry.tof_ts_ns,
-                width: self.meta.tof.width,
-                height: self.meta.tof.height,
+                width: self.meta.tof.camera.width,
+                height: self.meta.tof.camera.height,
                 raw,
                 scale: self.meta.tof.scale(),
             },

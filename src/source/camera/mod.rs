@@ -18,7 +18,7 @@ use self::pairing::{Matched, Pairer, Stamped};
 use super::{SourceError, Stop};
 use crate::config::{CameraRole, CameraSettings, LinkConfig, SourceConfig, TimestampMode};
 use crate::frame::{Abcy, FramePair, RgbFrame, TofFrame, TofScale};
-use crate::recording::{self, RecordingMeta, RgbMeta, RgbPixelFormat, TofMeta};
+use crate::recording::{self, CameraId, RecordingMeta, RgbMeta, RgbPixelFormat, TofMeta};
 use crossbeam_channel::{bounded, Receiver, RecvTimeoutError};
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -154,13 +154,13 @@ impl PairingSide {
     fn on_up(&mut self, role: CameraRole, info: DeviceInfo) {
         match role {
             CameraRole::Rgb => {
-                self.meta.rgb.model = info.model.clone();
-                self.meta.rgb.serial = info.serial.clone();
+                self.meta.rgb.camera.model = info.model.clone();
+                self.meta.rgb.camera.serial = info.serial.clone();
             }
             CameraRole::Tof => {
                 let m = &mut self.meta.tof;
-                m.model = info.model.clone();
-                m.serial = info.serial.clone();
+                m.camera.model = info.model.clone();
+                m.camera.serial = info.serial.clone();
                 if let Some(t) = &info.tof {
                     m.scale_mm = t.scale_mm;
                     m.offset_mm = t.offset_mm;
@@ -261,10 +261,11 @@ fn configured_meta(rgb: &CameraSettings, tof: &CameraSettings) -> RecordingMeta 
         format: recording::FORMAT.into(),
         description: "live cameras".into(),
         rgb: RgbMeta {
-            model: String::new(),
-            serial: String::new(),
-            width: rgb.width,
-            height: rgb.height,
+            camera: CameraId {
+                width: rgb.width,
+                height: rgb.height,
+                ..CameraId::default()
+            },
             pixel_format: if rgb.pixel_format == "RGB8" {
                 RgbPixelFormat::RGB8
             } else {
@@ -281,10 +282,11 @@ fn configured_meta(rgb: &CameraSettings, tof: &CameraSettings) -> RecordingMeta 
             },
         },
         tof: TofMeta {
-            model: String::new(),
-            serial: String::new(),
-            width: tof.width,
-            height: tof.height,
+            camera: CameraId {
+                width: tof.width,
+                height: tof.height,
+                ..CameraId::default()
+            },
             pixel_format: tof.pixel_format.clone(),
             scale_mm: scale.scale_mm,
             offset_mm: scale.offset_mm,
@@ -397,12 +399,13 @@ impl CameraSource {
         let rgb_bytes = std::mem::take(&mut m.rgb.item.data);
         let rgb_len = rgb_bytes.len();
         let (r, t) = (&m.rgb.item, &m.tof.item);
-        let (w, h) = (meta.rgb.width, meta.rgb.height);
-        if (r.width, r.height) != (w, h) || (t.width, t.height) != (meta.tof.width, meta.tof.height)
+        let (w, h) = (meta.rgb.camera.width, meta.rgb.camera.height);
+        if (r.width, r.height) != (w, h)
+            || (t.width, t.height) != (meta.tof.camera.width, meta.tof.camera.height)
         {
             return Err(bad(format!(
                 "frames of {}x{} and {}x{}, configured {w}x{h} and {}x{}",
-                r.width, r.height, t.width, t.height, meta.tof.width, meta.tof.height
+                r.width, r.height, t.width, t.height, meta.tof.camera.width, meta.tof.camera.height
             )));
         }
         let image = decode_rgb(meta.rgb.pixel_format, w, h, rgb_bytes)
