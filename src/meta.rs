@@ -48,6 +48,21 @@ pub struct CameraId {
     pub height: u32,
 }
 
+impl CameraId {
+    pub fn new(
+        model: impl Into<String>,
+        serial: impl Into<String>,
+        (width, height): (u32, u32),
+    ) -> Self {
+        CameraId {
+            model: model.into(),
+            serial: serial.into(),
+            width,
+            height,
+        }
+    }
+}
+
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct RgbMeta {
     #[serde(flatten)]

@@ -40,22 +40,12 @@ pub fn recording_meta(
         format: crate::recording::FORMAT.into(),
         description: description.into(),
         rgb: RgbMeta {
-            camera: CameraId {
-                model: "TRI032S-CC".into(),
-                serial: format!("SIM-RGB-{rig_seed}"),
-                width: rig::RGB_SIZE.0,
-                height: rig::RGB_SIZE.1,
-            },
+            camera: CameraId::new("TRI032S-CC", format!("SIM-RGB-{rig_seed}"), rig::RGB_SIZE),
             pixel_format,
             settings: CameraSettings::default(),
         },
         tof: TofMeta {
-            camera: CameraId {
-                model: "HTP003S-001".into(),
-                serial: format!("SIM-TOF-{rig_seed}"),
-                width: rig::TOF_SIZE.0,
-                height: rig::TOF_SIZE.1,
-            },
+            camera: CameraId::new("HTP003S-001", format!("SIM-TOF-{rig_seed}"), rig::TOF_SIZE),
             pixel_format: "Coord3D_ABCY16".into(),
             scale_mm: s.scale_mm,
             offset_mm: s.offset_mm,
