@@ -6,7 +6,8 @@
 //! two inside a private network namespace.
 //!
 //! Frame choice: the fake camera emits frames on multiples of its frame
-//! period in wall-clock time, so two fake cameras at one rate emit together.
+//! period in wall-clock time (its first frame of an acquisition is held
+//! until one, `on_tick`), so two fake cameras at one rate emit together.
 //! Each buffer is filled with recording frame `(nearest tick) mod n`, which
 //! gives both cameras the same recording index at the same tick: a
 //! daemon that pairs them by time pairs the recording's own pairs.
@@ -183,15 +184,13 @@ unsafe extern "C" fn fill_from_recording(
         return;
     }
     let out = std::slice::from_raw_parts_mut(dst, payload);
-    let ts_us = aravis_sys::arv_buffer_get_timestamp(buffer) / 1000;
     let mut period_us = 0u32;
     aravis_sys::arv_fake_camera_read_register(fill.camera, reg::FRAME_PERIOD_US, &mut period_us);
+    let p = u64::from(period_us.max(1));
+    let ts_us = on_tick(buffer, p);
     let frames = fill.formats.iter().find(|(code, _)| *code == pixel_format);
     match frames {
         Some((_, frames)) if !frames.is_empty() => {
-            // The nearest tick: the first frame after a change of frame
-            // rate still comes on the old rate's tick, up to a period early.
-            let p = u64::from(period_us.max(1));
             let k = ((ts_us + p / 2) / p) as usize % frames.len();
             let src = &frames[k];
             if src.len() == out.len() {
@@ -208,6 +207,30 @@ unsafe extern "C" fn fill_from_recording(
         }
     }
     fill.filled.fetch_add(1, Ordering::Relaxed);
+}
+
+/// The buffer's time in microseconds, on a tick of the period `p_us`.
+///
+/// Aravis' fake camera sends the frames of an acquisition on the ticks of
+/// its period, except the first: that one goes when its idle wait ends, at
+/// any phase, so the two fakes' first frames could straddle the middle
+/// between two ticks and serve different recording frames to one pair. A
+/// frame more than a quarter period off its tick waits here for the next
+/// one and is stamped then: every frame a daemon can pair, by the cameras'
+/// clocks or by arrival, is the same recording frame from both fakes.
+unsafe fn on_tick(buffer: *mut aravis_sys::ArvBuffer, p_us: u64) -> u64 {
+    let ts_us = aravis_sys::arv_buffer_get_timestamp(buffer) / 1000;
+    let phase = ts_us % p_us;
+    if phase.min(p_us - phase) <= p_us / 4 {
+        return ts_us;
+    }
+    std::thread::sleep(std::time::Duration::from_micros(p_us - phase));
+    let now_ns = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64);
+    aravis_sys::arv_buffer_set_timestamp(buffer, now_ns);
+    aravis_sys::arv_buffer_set_system_timestamp(buffer, now_ns);
+    now_ns / 1000
 }
 
 fn write_bytes(cam: *mut aravis_sys::ArvFakeCamera, address: u32, bytes: &[u8]) {
