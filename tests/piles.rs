@@ -1,7 +1,8 @@
 //! Ore or pile at any size (issue 27): scenes simulated for the purpose,
 //! replayed with their true calibration and scored by `oresight evaluate`.
 //! No size enters the rule, so a small rock must stay ore and a small heap
-//! and a wide, low spread must both be piles.
+//! and a wide, low spread must both be piles; and two rocks that touch
+//! stay two.
 
 mod common;
 
@@ -83,4 +84,17 @@ fn a_lone_small_rock_is_ore_and_a_small_heap_and_a_wide_spread_are_piles() {
             assert!(cover >= 0.8, "{what}: its largest region covers {cover}");
         }
     }
+}
+
+/// Two rocks of the floor's own colour lying against each other: colour
+/// hardly parts them, so the height map's two tops must (issue 27, point 3).
+#[test]
+fn two_touching_rocks_of_the_floors_colour_are_two_rocks() {
+    let tmp = tempfile::tempdir().unwrap();
+    let args = "--seed 12 --ore 2 --piles 0 --rock-shade 0.97..1.03 --rock-diameter-m 0.3..0.6";
+    let args: Vec<&str> = args.split_whitespace().collect();
+    let o = scored(&scene(tmp.path(), "touching", &args));
+    assert_eq!(count(&o, "ore", "truth"), 2, "{o}");
+    assert_eq!(count(&o, "ore", "true_positives"), 2, "{o}");
+    assert_eq!(count(&o, "ore", "predicted"), 2, "{o}");
 }

@@ -22,7 +22,8 @@
 //!    apart: a watershed from the top down, where two tops stay two rocks
 //!    only when the saddle between them is deeper than `SADDLE_DEPTH_M` and
 //!    `SADDLE_SHARE` of the lower top (rocks that touch, or one colour region
-//!    over several rocks of one colour).
+//!    over several rocks of one colour); also when it is `TOUCHING_DEPTH_M`
+//!    and `TOUCHING_SHARE` deep and each part's relief is clearly a rock's.
 //! 5. Hugging pieces. A rock at most `HUG_AREA` the size of a neighbour that
 //!    shares `HUG_SHARE` of its outline with it (a rim, a sliver) joins it.
 //! 6. Holes. Seen from above a rock encloses no floor: unlabelled pixels it
@@ -204,7 +205,13 @@ pub fn classify_regions(
         .collect();
     let surfaces = join_continuous(&grid, &cells, &units);
     let unit_pts = unit_points(&regions, &cells, &units, &claimed, &pts);
-    let rocks = split_at_tops(&grid, &cells, &units, surfaces, &unit_pts, &pts, p);
+    let ground = Ground {
+        cloud,
+        pts: &pts,
+        floor,
+        floor_relief,
+    };
+    let rocks = split_at_tops(&grid, &cells, &units, surfaces, &unit_pts, &ground, p);
     let (mut labels, mut stats) = paint_labels(&grid, &regions.whole, &units, &claimed, &rocks);
     let mut rock_pts = rocks.pts;
     join_hugging(&grid, &mut labels, &mut stats, &mut rock_pts);
@@ -617,6 +624,99 @@ fn unit_points(
     unit_pts
 }
 
+/// The cloud (with each point's height, region and cell) and the floor it
+/// stands on, with the floor's own relief.
+struct Ground<'a> {
+    cloud: &'a ProjectedCloud,
+    pts: &'a PointIndex,
+    floor: &'a Plane,
+    floor_relief: Option<f64>,
+}
+
+/// How many basins `split_at_saddles` found.
+fn basin_count(basin: &[u32]) -> u32 {
+    basin
+        .iter()
+        .copied()
+        .filter(|&b| b != u32::MAX)
+        .max()
+        .map_or(0, |m| m + 1)
+}
+
+/// Each group's cells and their basins (pure, so the groups go in
+/// parallel), in group order; `group_of_unit` says which group a unit is
+/// in. A group splits at shallower saddles where `rock_like` says every
+/// part is a rock, not a heap.
+fn basins_of(
+    grid: &Grid,
+    cells: &Cells,
+    units: &Units,
+    groups: &[Vec<usize>],
+    group_of_unit: &[usize],
+    rock_like: impl Fn(&[usize], &[u32]) -> bool + Sync,
+) -> Vec<(Vec<usize>, Vec<u32>)> {
+    let size = (grid.cw, grid.ch);
+    // Cells by group (the last bucket: cells of no group).
+    let cell_group: Vec<u32> = (0..grid.cells())
+        .map(|c| match units.of_cell[c] {
+            0 => groups.len() as u32,
+            u => group_of_unit[u].min(groups.len()) as u32,
+        })
+        .collect();
+    let group_cells = Buckets::new(groups.len() + 1, &cell_group);
+    (0..groups.len())
+        .into_par_iter()
+        .map(|gi| {
+            let cells_of: Vec<usize> = group_cells.get(gi).iter().map(|&c| c as usize).collect();
+            let basin = split_at_saddles(&cells_of, &cells.height, size, Saddles::Any);
+            // The relief is measured only where it would part more tops: it
+            // costs quadric fits, and most groups are one rock or one heap.
+            let finer = split_at_saddles(&cells_of, &cells.height, size, Saddles::Smooth);
+            if basin_count(&finer) > basin_count(&basin) && rock_like(&cells_of, &finer) {
+                (cells_of, finer)
+            } else {
+                (cells_of, basin)
+            }
+        })
+        .collect()
+}
+
+/// Whether every basin of a group is clearly a rock by its relief: under
+/// `pile_ratio` times the floor's by more than the relief's margin
+/// (`RELIEF_MARGIN`). Two rocks that touch are each smooth while their
+/// seam makes the pair look rougher; the parts of a heap of large pieces
+/// are not all clearly smooth. A basin's points are those of its cells
+/// that stand off the floor; unknown relief is not clearly smooth.
+fn each_rock_like(
+    cells_of: &[usize],
+    basin: &[u32],
+    cells: &Cells,
+    ground: &Ground,
+    pile_ratio: f64,
+) -> bool {
+    let pts = ground.pts;
+    let mut parts: Vec<Vec<Point3<f64>>> = vec![Vec::new(); basin_count(basin) as usize];
+    for (&c, &b) in cells_of.iter().zip(basin) {
+        if b == u32::MAX {
+            continue;
+        }
+        parts[b as usize].extend(
+            cells
+                .pts
+                .get(c)
+                .iter()
+                .filter(|&&i| pts.heights[i as usize] > FRAGMENT_MIN_HEIGHT_M)
+                .map(|&i| ground.cloud.points[i as usize].p.cast::<f64>()),
+        );
+    }
+    let clearly = pile_ratio * (1.0 - super::RELIEF_MARGIN);
+    parts.iter().all(|part| {
+        Roughness::of(part, ground.floor, ground.floor_relief)
+            .ratio()
+            .is_some_and(|r| r < clearly)
+    })
+}
+
 /// The rocks of step 4, before the hugging pieces join them.
 struct Rocks {
     /// Each rock's fragment, as point indices; rock id k + 1.
@@ -641,10 +741,11 @@ fn split_at_tops(
     units: &Units,
     mut surfaces: UnionFind,
     unit_pts: &[Vec<u32>],
-    pts: &PointIndex,
+    ground: &Ground,
     p: &ClassifyParams,
 ) -> Rocks {
     let (cw, ch) = (grid.cw, grid.ch);
+    let pts = ground.pts;
     let mut groups: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
     for (u, _) in unit_pts
         .iter()
@@ -670,33 +771,14 @@ fn split_at_tops(
             rocks.group[u] = gi;
         }
     }
-    // Cells by group (the last bucket: cells of no group).
-    let cell_group: Vec<u32> = (0..grid.cells())
-        .map(|c| match units.of_cell[c] {
-            0 => groups.len() as u32,
-            u => rocks.group[u].min(groups.len()) as u32,
-        })
-        .collect();
-    let group_cells = Buckets::new(groups.len() + 1, &cell_group);
-    // Each group's basins (pure, so the groups go in parallel), then rock
-    // ids in group order.
-    let group_basins: Vec<(Vec<usize>, Vec<u32>)> = (0..groups.len())
-        .into_par_iter()
-        .map(|gi| {
-            let cells_of: Vec<usize> = group_cells.get(gi).iter().map(|&c| c as usize).collect();
-            let basin = split_at_saddles(&cells_of, &cells.height, cw, ch);
-            (cells_of, basin)
-        })
-        .collect();
+    let rock_like = |cells_of: &[usize], basin: &[u32]| {
+        each_rock_like(cells_of, basin, cells, ground, p.pile_relief_ratio)
+    };
+    let group_basins = basins_of(grid, cells, units, &groups, &rocks.group, rock_like);
     // The basin of each cell of the group at hand; `u32::MAX` elsewhere.
     let mut basin_at = vec![u32::MAX; grid.cells()];
     for (us, (cells_of, basin)) in groups.into_iter().zip(group_basins) {
-        let basins = basin
-            .iter()
-            .copied()
-            .filter(|&b| b != u32::MAX)
-            .max()
-            .map_or(1, |m| m as usize + 1);
+        let basins = (basin_count(&basin) as usize).max(1);
         for (&c, &b) in cells_of.iter().zip(&basin) {
             basin_at[c] = b;
         }
@@ -943,6 +1025,32 @@ fn measure_rocks(
 /// decided there.
 pub const SADDLE_DEPTH_M: f64 = 0.045;
 pub const SADDLE_SHARE: f64 = 0.2;
+/// Where each part is clearly a rock by its relief (no heap of pieces), two
+/// tops are two rocks already when the saddle lies this far
+/// below the lower top and this share of its height: two convex rocks meet
+/// low on the smaller one's flank, while a facet or a knob of one rock dips
+/// by much less than a third of its height. A pile's stones keep the rule
+/// above (they dip a third of a stone's height between stones).
+pub const TOUCHING_DEPTH_M: f64 = 0.02;
+pub const TOUCHING_SHARE: f64 = 0.35;
+
+/// How deep a saddle keeps two tops apart.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Saddles {
+    /// Any group: `SADDLE_DEPTH_M` and `SADDLE_SHARE`.
+    Any,
+    /// Parts that are rocks: that, or `TOUCHING_DEPTH_M` and `TOUCHING_SHARE`.
+    Smooth,
+}
+
+impl Saddles {
+    /// Whether a dip of `dip` below a top `top` high parts two tops.
+    fn apart(self, dip: f64, top: f64) -> bool {
+        let any = dip >= SADDLE_DEPTH_M.max(SADDLE_SHARE * top);
+        any || (self == Saddles::Smooth && dip >= TOUCHING_DEPTH_M.max(TOUCHING_SHARE * top))
+    }
+}
+
 /// A top holding fewer cells than this above its saddle (a knob, a flying
 /// pixel) is part of its neighbour, however deep the saddle.
 const SADDLE_MIN_CELLS: u32 = SADDLE_MIN_PX / (CELL_PX * CELL_PX);
@@ -952,7 +1060,12 @@ const SADDLE_MIN_PX: u32 = 768;
 /// separate by the saddle rule: the basin (0..k) of each of `cells`, in
 /// order; `u32::MAX` for cells without a height. Plain data in, plain data
 /// out.
-fn split_at_saddles(cells: &[usize], height: &[Option<f64>], cw: usize, ch: usize) -> Vec<u32> {
+fn split_at_saddles(
+    cells: &[usize],
+    height: &[Option<f64>],
+    (cw, ch): (usize, usize),
+    rule: Saddles,
+) -> Vec<u32> {
     if cells.is_empty() {
         return Vec::new();
     }
@@ -1016,7 +1129,7 @@ fn split_at_saddles(cells: &[usize], height: &[Option<f64>], cw: usize, ch: usiz
         let main = roots[0];
         for &r in &roots[1..] {
             let dip = top[r] - h;
-            let apart = dip >= SADDLE_DEPTH_M.max(SADDLE_SHARE * top[r])
+            let apart = rule.apart(dip, top[r])
                 && size[r] >= SADDLE_MIN_CELLS
                 && size[main] >= SADDLE_MIN_CELLS;
             if !apart {
@@ -1361,13 +1474,46 @@ mod split_tests {
 
     /// Basins of a cw x ch height map given per cell (None = no points).
     fn basins(cw: usize, ch: usize, h: impl Fn(usize, usize) -> Option<f64>) -> Vec<u32> {
+        basins_by(Saddles::Any, cw, ch, h)
+    }
+
+    fn basins_by(
+        rule: Saddles,
+        cw: usize,
+        ch: usize,
+        h: impl Fn(usize, usize) -> Option<f64>,
+    ) -> Vec<u32> {
         let height: Vec<Option<f64>> = (0..cw * ch).map(|c| h(c % cw, c / cw)).collect();
         let cells: Vec<usize> = (0..cw * ch).filter(|&c| height[c].is_some()).collect();
         let mut grid = vec![u32::MAX; cw * ch];
-        for (&c, b) in cells.iter().zip(split_at_saddles(&cells, &height, cw, ch)) {
+        for (&c, b) in cells
+            .iter()
+            .zip(split_at_saddles(&cells, &height, (cw, ch), rule))
+        {
             grid[c] = b;
         }
         grid
+    }
+
+    #[test]
+    fn on_a_smooth_surface_a_shallower_saddle_parts_two_rocks() {
+        // An 11 cm rock against a 30 cm one, their flanks meeting 7 cm up
+        // (the cells'): a saddle 4 cm (37% of the lower top) deep, under
+        // SADDLE_DEPTH_M but over TOUCHING_SHARE.
+        let h = |x: usize, y: usize| {
+            let h = dome(x, y, 10.0, 10.0, 10.0, 0.30).max(dome(x, y, 26.2, 10.0, 8.0, 0.11));
+            (h > 0.03).then_some(h)
+        };
+        assert_eq!(count(&basins_by(Saddles::Any, 40, 20, h)), 1);
+        assert_eq!(count(&basins_by(Saddles::Smooth, 40, 20, h)), 2);
+        // The ridge of one rock (two facet tops, a 4 cm dip) stays one.
+        let ridge = basins_by(Saddles::Smooth, 40, 20, |x, y| {
+            let d = dome(x, y, 20.0, 10.0, 16.0, 0.30);
+            let dip = 0.04 * (1.0 - ((x as f64 - 20.0).abs() / 3.0).min(1.0));
+            let h = d - dip - if x > 20 { 0.03 } else { 0.0 };
+            (h > 0.03).then_some(h)
+        });
+        assert_eq!(count(&ridge), 1);
     }
 
     fn count(b: &[u32]) -> usize {
