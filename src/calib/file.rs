@@ -86,14 +86,19 @@ fn mat3(m: &[[f64; 3]; 3]) -> Matrix3<f64> {
     Matrix3::from_fn(|r, c| m[r][c])
 }
 
+/// A matrix as its rows, as the calibration's files write it.
+pub(crate) fn rows(m: &Matrix3<f64>) -> [[f64; 3]; 3] {
+    std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)]))
+}
+
 impl CalibrationFile {
     pub fn from_calibration(c: &Calibration) -> Self {
         let r = c.tof_to_rgb.rotation.to_rotation_matrix();
         let t = c.tof_to_rgb.translation.vector * 1000.0;
         CalibrationFile {
-            k: std::array::from_fn(|i| std::array::from_fn(|j| c.rgb.k[(i, j)])),
+            k: rows(&c.rgb.k),
             dist: c.rgb.dist.to_array(),
-            r: std::array::from_fn(|i| std::array::from_fn(|j| r[(i, j)])),
+            r: rows(r.matrix()),
             t_mm: [t.x, t.y, t.z],
             image_size: c.image_size.map(|(w, h)| [w, h]),
             provenance: None,

@@ -4,7 +4,7 @@
 //! calibrate --json` writes for scripts.
 
 use super::board::BoardSpec;
-use super::file::{Provenance, Sigmas};
+use super::file::{rows, Provenance, Sigmas};
 use super::rig::{RigCalibration, ViewDetection};
 use super::zhang::{IntrinsicSigmas, IntrinsicsEstimate};
 use crate::meta::RecordingMeta;
@@ -150,10 +150,6 @@ impl From<&IntrinsicSigmas> for IntrinsicSigmaSummary {
             dist: s.dist,
         }
     }
-}
-
-fn rows(k: &nalgebra::Matrix3<f64>) -> [[f64; 3]; 3] {
-    std::array::from_fn(|r| std::array::from_fn(|c| k[(r, c)]))
 }
 
 /// `oresight calibrate --rgb-only --out`: the RGB camera's intrinsics

@@ -668,12 +668,16 @@ fn basins_of(
         .into_par_iter()
         .map(|gi| {
             let cells_of: Vec<usize> = group_cells.get(gi).iter().map(|&c| c as usize).collect();
-            let basin = split_at_saddles(&cells_of, &cells.height, size, Saddles::Any);
-            // The relief is measured only where it would part more tops: it
-            // costs quadric fits, and most groups are one rock or one heap.
-            let finer = split_at_saddles(&cells_of, &cells.height, size, Saddles::Smooth);
-            if basin_count(&finer) > basin_count(&basin) && rock_like(&cells_of, &finer) {
-                (cells_of, finer)
+            let (basin, finer) = split_at_saddles(&cells_of, &cells.height, size, Saddles::Any);
+            if !finer {
+                return (cells_of, basin);
+            }
+            // Only where a shallower saddle was crossed: the second
+            // watershed, and the relief's quadric fits, cost time, and most
+            // groups are one rock or one heap.
+            let (smooth, _) = split_at_saddles(&cells_of, &cells.height, size, Saddles::Smooth);
+            if basin_count(&smooth) > basin_count(&basin) && rock_like(&cells_of, &smooth) {
+                (cells_of, smooth)
             } else {
                 (cells_of, basin)
             }
@@ -1058,16 +1062,17 @@ const SADDLE_MIN_PX: u32 = 768;
 
 /// Watershed of a group of cells by height, tops merged unless they are
 /// separate by the saddle rule: the basin (0..k) of each of `cells`, in
-/// order; `u32::MAX` for cells without a height. Plain data in, plain data
-/// out.
+/// order; `u32::MAX` for cells without a height. Also whether a merge made
+/// was one `Saddles::Smooth` would have refused: without one, that rule's
+/// watershed is this one. Plain data in, plain data out.
 fn split_at_saddles(
     cells: &[usize],
     height: &[Option<f64>],
     (cw, ch): (usize, usize),
     rule: Saddles,
-) -> Vec<u32> {
+) -> (Vec<u32>, bool) {
     if cells.is_empty() {
-        return Vec::new();
+        return (Vec::new(), false);
     }
     // Each cell's place in `cells`, on the grid of the group's bounding box
     // (a hash map here cost a tenth of the classification).
@@ -1101,6 +1106,7 @@ fn split_at_saddles(
     let mut top = vec![0.0f64; cells.len()];
     let mut size = vec![0u32; cells.len()];
     let mut done = vec![false; cells.len()];
+    let mut finer = false;
     for &(h, k) in &order {
         // The distinct tops around the cell (at most its 8 neighbours'),
         // on the stack rather than in a vector allocated per cell.
@@ -1129,9 +1135,9 @@ fn split_at_saddles(
         let main = roots[0];
         for &r in &roots[1..] {
             let dip = top[r] - h;
-            let apart = rule.apart(dip, top[r])
-                && size[r] >= SADDLE_MIN_CELLS
-                && size[main] >= SADDLE_MIN_CELLS;
+            let big = size[r] >= SADDLE_MIN_CELLS && size[main] >= SADDLE_MIN_CELLS;
+            let apart = big && rule.apart(dip, top[r]);
+            finer |= big && !apart && Saddles::Smooth.apart(dip, top[r]);
             if !apart {
                 basin.attach(r as u32, main as u32);
                 size[main] += size[r];
@@ -1143,7 +1149,7 @@ fn split_at_saddles(
     // Basins numbered by their first cell in `cells` order.
     let mut number = vec![u32::MAX; cells.len()];
     let mut basins = 0;
-    (0..cells.len())
+    let numbered = (0..cells.len())
         .map(|k| {
             if !done[k] {
                 return u32::MAX;
@@ -1155,7 +1161,8 @@ fn split_at_saddles(
             }
             number[r]
         })
-        .collect()
+        .collect();
+    (numbered, finer)
 }
 
 /// A rock at most `HUG_AREA` the size of a neighbour, whose label-image
@@ -1488,7 +1495,7 @@ mod split_tests {
         let mut grid = vec![u32::MAX; cw * ch];
         for (&c, b) in cells
             .iter()
-            .zip(split_at_saddles(&cells, &height, (cw, ch), rule))
+            .zip(split_at_saddles(&cells, &height, (cw, ch), rule).0)
         {
             grid[c] = b;
         }
