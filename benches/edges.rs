@@ -32,6 +32,7 @@ fn bench(c: &mut Criterion) {
             hr,
             min_region: d.min_region,
             mode: Mode::Fast,
+            hr_per_noise: 0.0,
         };
         let seg = mean_shift(&img, &ms).unwrap();
         g.bench_function(

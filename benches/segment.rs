@@ -28,6 +28,7 @@ fn bench(c: &mut Criterion) {
                 hr: 6.5,
                 min_region: 50,
                 mode,
+                hr_per_noise: 0.0,
             };
             g.bench_function(format!("{mode:?} {w}x{h}"), |b| {
                 b.iter(|| mean_shift(&img, &p).unwrap())
@@ -42,6 +43,7 @@ fn bench(c: &mut Criterion) {
         hr: d.hr,
         min_region: d.min_region,
         mode: Mode::Fast,
+        hr_per_noise: 0.0,
     };
     g.bench_function(format!("Fast 2048x1536 at the default hr {}", d.hr), |b| {
         b.iter(|| mean_shift(&frame, &p).unwrap())

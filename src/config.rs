@@ -145,6 +145,9 @@ pub struct SegmentConfig {
     /// scenes, where ore looks like the ground, most of them (see
     /// ARCHITECTURE.md, "What bounds boundary recall").
     pub hr: f64,
+    /// The range bandwidth is at least this many times the frame's own L*
+    /// noise, measured on it (a dim lamp's shot noise, grit); 0 = hr alone.
+    pub hr_per_noise: f64,
     /// Regions smaller than this (pixels) merge into their closest neighbour.
     pub min_region: u32,
     pub mode: SegmentMode,
@@ -157,6 +160,7 @@ impl SegmentConfig {
         let c = Checker { path };
         c.range("segment.hs", self.hs, 0.5, 64.0)?;
         c.range("segment.hr", self.hr, 0.5, 100.0)?;
+        c.range("segment.hr_per_noise", self.hr_per_noise, 0.0, 20.0)?;
         c.range("segment.min_region", self.min_region, 1, 1_000_000)
     }
 }
@@ -167,6 +171,7 @@ impl Default for SegmentConfig {
             method: SegmentMethod::MeanShift,
             hs: 7.0,
             hr: 1.25,
+            hr_per_noise: 0.0,
             min_region: 50,
             mode: SegmentMode::Fast,
         }

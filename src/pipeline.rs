@@ -507,6 +507,7 @@ impl Segmenter {
                 hr: c.segment.hr,
                 min_region: c.segment.min_region,
                 mode: c.segment.mode.into(),
+                hr_per_noise: c.segment.hr_per_noise,
             },
             merge: c.edges.merge_params(),
         }

@@ -144,6 +144,7 @@ fn fast_mode_is_no_worse_than_exact_mode_on_a_sim_frame() {
                 hr: 6.5,
                 min_region: 50,
                 mode,
+                hr_per_noise: 0.0,
             },
         )
         .unwrap()
@@ -196,6 +197,7 @@ fn at_the_default_bandwidths_fast_mode_finds_the_rock_outlines() {
             hr: d.hr,
             min_region: d.min_region,
             mode,
+            hr_per_noise: 0.0,
         };
         let seg = mean_shift(&frame, &p).unwrap();
         let alone = score(&seg.segmentation.labels);
@@ -326,6 +328,7 @@ fn merging_keeps_a_partition_of_connected_regions() {
         hr: 6.5,
         min_region: 50,
         mode: Mode::Fast,
+        hr_per_noise: 0.0,
     };
     let m = segment_merged(&frame, &p, &MergeParams::default()).unwrap();
     let seg = &m.segmented.segmentation;

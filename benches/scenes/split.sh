@@ -5,8 +5,12 @@
 # reported. Tune: piles 0.2-1.2 m of 3-8 cm pieces, rocks 0.15-0.8 m, harsh
 # lamps. Test: spreads 1.2-2.5 m and heaps 0.2-0.5 m, of 1.5-3 cm or 8-15 cm
 # pieces, rocks 0.15-0.3 m or 0.8-1.5 m, even light or dust, other rigs and
-# camera heights. Every scene uses `--wide` (cones and spreads at 5-40
-# degrees) and is scored against its true calibration, `--floor auto`.
+# camera heights. The fifth and sixth of each split vary the imaging, from
+# ranges the other split does not use: tune a moderately dim lamp, light
+# grain, focus blur 0.6-1 px and JPEG 85; test a very dim lamp, coarse
+# grain, blur 1.4-1.8 px, JPEG 50, Bayer. Every scene uses `--wide`
+# (cones and spreads at 5-40 degrees) and is scored against its true
+# calibration, `--floor auto`.
 # Not part of the tests: about 10 minutes the first time (simulating), 2
 # after. Usage: benches/scenes/split.sh [tune|test]  (default both; work dir
 # $ORESIGHT_SCENES_DIR, default /tmp/oresight-scenes)
@@ -21,12 +25,16 @@ tune=(
   "tune2 --seed 102 --rig-seed 1 --height-m 6 --light harsh --pile-diameter-m 0.2..1.2 --piece-m 0.03..0.08 --rock-diameter-m 0.15..0.8"
   "tune3 --seed 103 --rig-seed 2 --height-m 4 --light harsh --pile-diameter-m 0.2..1.2 --piece-m 0.03..0.08 --rock-diameter-m 0.15..0.8"
   "tune4 --seed 104 --rig-seed 1 --height-m 5 --light harsh --pile-diameter-m 0.2..1.2 --piece-m 0.03..0.08 --rock-diameter-m 0.15..0.8"
+  "tune5 --seed 105 --rig-seed 2 --height-m 5 --light harsh --pile-diameter-m 0.2..1.2 --piece-m 0.03..0.08 --rock-diameter-m 0.15..0.8 --lamp-level 0.3 --floor-grain 0.15 --focus-blur-px 1.0"
+  "tune6 --seed 106 --rig-seed 1 --height-m 5.5 --light harsh --pile-diameter-m 0.2..1.2 --piece-m 0.03..0.08 --rock-diameter-m 0.15..0.8 --lamp-level 1 --focus-blur-px 0.6 --jpeg-quality 85"
 )
 test=(
   "test1 --seed 201 --rig-seed 4 --height-m 4 --light even --pile-diameter-m 1.2..2.5 --piece-m 0.08..0.15 --rock-diameter-m 0.8..1.5"
   "test2 --seed 202 --rig-seed 3 --height-m 5 --light even --dust light --pile-diameter-m 0.2..0.5 --piece-m 0.015..0.03 --rock-diameter-m 0.15..0.3"
   "test3 --seed 203 --rig-seed 4 --height-m 6 --light harsh --dust light --pile-diameter-m 1.2..2.5 --piece-m 0.015..0.03 --rock-diameter-m 0.8..1.5"
   "test4 --seed 204 --rig-seed 3 --height-m 7 --light even --pile-diameter-m 0.2..0.5 --piece-m 0.08..0.15 --rock-diameter-m 0.15..0.3"
+  "test5 --seed 205 --rig-seed 4 --height-m 4.5 --light even --pile-diameter-m 1.2..2.5 --piece-m 0.015..0.03 --rock-diameter-m 0.15..0.3 --lamp-level 0.05 --floor-grain 0.4 --focus-blur-px 1.8 --jpeg-quality 50"
+  "test6 --seed 206 --rig-seed 3 --height-m 6 --light harsh --pile-diameter-m 0.2..0.5 --piece-m 0.08..0.15 --rock-diameter-m 0.8..1.5 --lamp-level 0.15 --focus-blur-px 1.4 --pixel-format BayerRG8"
 )
 
 run_split() {

@@ -685,12 +685,14 @@ fn basins_of(
         .collect()
 }
 
-/// Whether every basin of a group is clearly a rock by its relief: under
-/// `pile_ratio` times the floor's by more than the relief's margin
-/// (`RELIEF_MARGIN`). Two rocks that touch are each smooth while their
-/// seam makes the pair look rougher; the parts of a heap of large pieces
-/// are not all clearly smooth. A basin's points are those of its cells
-/// that stand off the floor; unknown relief is not clearly smooth.
+/// Whether every basin of a group is a rock by its relief: under
+/// `pile_ratio` times the floor's, as `decide` would class it. Two rocks
+/// that touch are each smooth while their seam makes the pair look
+/// rougher; the parts of a heap are not all smooth. A basin's points are
+/// those of its cells that stand off the floor; unknown relief is not
+/// smooth. (A margin under `pile_ratio` held only while the relief was
+/// sampled by list position: measured over all its points, the larger of
+/// two touching floor-coloured rocks reads 1.20, the margin's limit 1.19.)
 fn each_rock_like(
     cells_of: &[usize],
     basin: &[u32],
@@ -713,11 +715,10 @@ fn each_rock_like(
                 .map(|&i| ground.cloud.points[i as usize].p.cast::<f64>()),
         );
     }
-    let clearly = pile_ratio * (1.0 - super::RELIEF_MARGIN);
     parts.iter().all(|part| {
         Roughness::of(part, ground.floor, ground.floor_relief)
             .ratio()
-            .is_some_and(|r| r < clearly)
+            .is_some_and(|r| r < pile_ratio)
     })
 }
 
@@ -1329,6 +1330,7 @@ mod tests {
                 confidence: vec![0.0; n],
                 chain: vec![0; n],
                 chain_length: Vec::new(),
+                blur_px: 0.0,
             },
             length: 50,
         };

@@ -23,7 +23,34 @@ const MIN_NEIGHBOURS: usize = 12;
 /// Fewest points with a quadric for a relief figure at all.
 const MIN_MEASURED: usize = 12;
 /// Most points measured on one surface: the median settles long before.
-pub const MAX_MEASURED: usize = 200;
+pub const MAX_MEASURED: usize = 600;
+
+/// The points of `points` measured when there are more than
+/// `MAX_MEASURED`: those whose floor position hashes lowest. The sample is
+/// a property of each point, not of its place in the list, so a region
+/// that gains or loses a few rim points keeps the rest of its sample (a
+/// stride through the list shifted every point, and moved one rock's
+/// relief ratio by 6-20% when two of its 3,500 points went to a neighbour).
+fn measured(points: &[FloorPoint]) -> Vec<usize> {
+    if points.len() <= MAX_MEASURED {
+        return (0..points.len()).collect();
+    }
+    let key = |(ab, _): &FloorPoint| {
+        let mut h = ab.x.to_bits() ^ ab.y.to_bits().rotate_left(32);
+        h ^= h >> 33;
+        h = h.wrapping_mul(0xFF51_AFD7_ED55_8CCD);
+        h ^= h >> 33;
+        h = h.wrapping_mul(0xC4CE_B9FE_1A85_EC53);
+        h ^ (h >> 33)
+    };
+    let mut keyed: Vec<(u64, usize)> = points
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (key(p), i))
+        .collect();
+    keyed.select_nth_unstable(MAX_MEASURED - 1);
+    keyed[..MAX_MEASURED].iter().map(|&(_, i)| i).collect()
+}
 /// Floor points this close to the floor plane are the floor.
 pub const FLOOR_BAND_M: f64 = 0.02;
 
@@ -32,9 +59,9 @@ pub type FloorPoint = (Vector2<f64>, f64);
 
 /// The median absolute departure (metres) of points from the quadric
 /// through their neighbours among `points` (at most `MAX_MEASURED` of
-/// them, evenly spread); `None` when too few points have enough neighbours.
+/// them, chosen by `measured`); `None` when too few points have enough
+/// neighbours.
 pub fn relief_m(points: &[FloorPoint]) -> Option<f64> {
-    let step = points.len().div_ceil(MAX_MEASURED).max(1);
     let key = |p: &Vector2<f64>| {
         (
             (p.x / RELIEF_RADIUS_M).floor() as i64,
@@ -46,9 +73,9 @@ pub fn relief_m(points: &[FloorPoint]) -> Option<f64> {
         cells.entry(key(ab)).or_default().push(i as u32);
     }
     let r2 = RELIEF_RADIUS_M * RELIEF_RADIUS_M;
-    let mut departures: Vec<f64> = points
-        .iter()
-        .step_by(step)
+    let mut departures: Vec<f64> = measured(points)
+        .into_iter()
+        .map(|i| &points[i])
         .filter_map(|(ab, h)| {
             let (cx, cy) = key(ab);
             // Least squares of h over 1, u, v, u^2, uv, v^2 about the point

@@ -235,6 +235,12 @@ fn print_overall(report: &SceneReport, labels_only: bool, length: u32) {
             opt(v.edge.piles, 1.0, 3),
         );
         println!("                 (about the most boundary recall mean-shift at this hr, and merging, can reach)");
+        println!(
+            "  edges          {:.0} edge pixels per frame, {} of them off every true boundary (farther than {} px)",
+            v.edge_pixels,
+            opt(v.edge_off_outline, 1.0, 3),
+            v.tolerance_px
+        );
     }
     if labels_only {
         println!("  (labels only: detection, class and measurement figures need --results)");

@@ -43,6 +43,10 @@ pub struct SegmentArgs {
     /// Range bandwidth, L*u*v* [default: segment.hr, 1.25].
     #[arg(long, allow_negative_numbers = true)]
     pub hr: Option<f64>,
+    /// The range bandwidth is at least this many times the image's L*
+    /// noise [default: segment.hr_per_noise; 0 = hr alone].
+    #[arg(long, allow_negative_numbers = true)]
+    pub hr_per_noise: Option<f64>,
     /// Smallest region, pixels [default: segment.min_region, 50].
     #[arg(long)]
     pub min_region: Option<u32>,
@@ -139,6 +143,24 @@ fn run_stage(
     })
 }
 
+/// ", hr H for L* noise N" when the noise set the range bandwidth, and
+/// ", N edge pixels, edge spread S px" when edges were detected.
+fn edge_summary(s: &Segmented) -> String {
+    let noise = if s.noise > 0.0 {
+        format!(", hr {:.2} for L* noise {:.2}", s.hr, s.noise)
+    } else {
+        String::new()
+    };
+    noise
+        + &edges_of(s).map_or(String::new(), |e| {
+            format!(
+                ", {} edge pixels, edge spread {:.2} px",
+                e.edge_pixels(),
+                e.blur_px
+            )
+        })
+}
+
 fn edges_of(s: &Segmented) -> Option<&EdgeMap> {
     s.segmentation.edges.as_ref().map(|e| &e.map)
 }
@@ -172,10 +194,11 @@ fn segment_recording(a: &SegmentArgs, params: &MeanShiftParams, merge: &MergePar
         let (segmented, before) = run_stage(&pair.rgb.image, a, params, merge)?;
         let seg = &segmented.segmentation;
         eprintln!(
-            "frame {}: {} regions ({} before merging) in {:.3} s",
+            "frame {}: {} regions ({} before merging{}) in {:.3} s",
             e.index,
             seg.regions,
             before,
+            edge_summary(&segmented),
             t.elapsed().as_secs_f64()
         );
         save_labels(
@@ -236,16 +259,18 @@ pub fn segment(a: &SegmentArgs) -> Result<()> {
         hr: a.hr.unwrap_or(defaults.hr),
         min_region: a.min_region.unwrap_or(defaults.min_region),
         mode,
+        hr_per_noise: a.hr_per_noise.unwrap_or(defaults.hr_per_noise),
     };
     // The flags keep to the config's ranges.
     oresight::config::SegmentConfig {
         hs: params.hs,
         hr: params.hr,
+        hr_per_noise: params.hr_per_noise,
         min_region: params.min_region,
         ..defaults.clone()
     }
     .validate(Path::new("(command line)"))
-    .context("--hs, --hr and --min-region keep to the config's ranges")?;
+    .context("--hs, --hr, --hr-per-noise and --min-region keep to the config's ranges")?;
     if a.image.is_dir() {
         return segment_recording(a, &params, &merge);
     }
@@ -266,12 +291,13 @@ pub fn segment(a: &SegmentArgs) -> Result<()> {
     let (out, before) = out.expect("repeat >= 1");
     let seg = &out.segmentation;
     eprintln!(
-        "{}: {}x{}, {} regions ({} before merging; {}, hs {}, hr {}, min region {}{}) in {:.3} s",
+        "{}: {}x{}, {} regions ({} before merging{}; {}, hs {}, hr {}, min region {}{}) in {:.3} s",
         a.image.display(),
         seg.width,
         seg.height,
         seg.regions,
         before,
+        edge_summary(&out),
         seg.method,
         params.hs,
         params.hr,

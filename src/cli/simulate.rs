@@ -6,7 +6,7 @@ use indicatif::ProgressBar;
 use oresight::record::RecordingWriter;
 use oresight::recording::{BoardMeta, FrameEntry, RgbPixelFormat, TruthBoardPose, TruthFrame};
 use oresight::sim::board::{Board, BoardKind};
-use oresight::sim::render::{Dust, Look};
+use oresight::sim::render::{Dust, Imaging, Look, SensorNoise};
 use oresight::sim::{self, Rig, SceneParams};
 use std::path::PathBuf;
 
@@ -169,6 +169,82 @@ impl ShapeArgs {
     }
 }
 
+/// What the RGB camera and the recording do to the scene's light
+/// (`docs/cli.md`): lamp level and sensor noise, floor grain, focus, JPEG.
+#[derive(Args, Debug, Clone, Copy)]
+pub struct ImageArgs {
+    /// Lamp light as a share of what fills the sensor's wells; the camera's
+    /// gain makes up the rest, so below 1 the image keeps its brightness
+    /// and gains shot noise (IMX265 photon model: 10,500 e- full well, 2.2
+    /// e- read noise). Without it: the first recordings' low noise.
+    #[arg(long)]
+    pub lamp_level: Option<f64>,
+    /// Contrast of the floor's 4-12 mm grain (grit, fines), a share of its
+    /// albedo: 0.3 is a gravelly floor [default: 0, no grain].
+    #[arg(long, default_value_t = 0.0)]
+    pub floor_grain: f64,
+    /// Soft focus: Gaussian blur sigma, RGB pixels [default: 0, sharp].
+    #[arg(long, default_value_t = 0.0)]
+    pub focus_blur_px: f64,
+    /// Store the RGB frames as a JPEG of this quality (1-100) decodes.
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=100))]
+    pub jpeg_quality: Option<u8>,
+}
+
+impl ImageArgs {
+    fn check(&self) -> Result<()> {
+        if let Some(l) = self.lamp_level {
+            if !(l > 0.0 && l <= 4.0) {
+                bail!(
+                    "--lamp-level {l}: give a share of the full-well light above 0 and at most 4"
+                );
+            }
+        }
+        if !(0.0..=0.8).contains(&self.floor_grain) {
+            bail!(
+                "--floor-grain {}: give a contrast from 0 to 0.8",
+                self.floor_grain
+            );
+        }
+        if !(0.0..=10.0).contains(&self.focus_blur_px) {
+            bail!(
+                "--focus-blur-px {}: give a sigma from 0 to 10 pixels",
+                self.focus_blur_px
+            );
+        }
+        Ok(())
+    }
+
+    fn imaging(&self) -> Imaging {
+        Imaging {
+            focus_blur_px: self.focus_blur_px,
+            noise: match self.lamp_level {
+                Some(lamp_level) => SensorNoise::Photons { lamp_level },
+                None => SensorNoise::Legacy,
+            },
+            jpeg_quality: self.jpeg_quality,
+        }
+    }
+
+    /// What the description of a recording adds for non-default imaging.
+    fn describe(&self) -> String {
+        let mut s = String::new();
+        if let Some(l) = self.lamp_level {
+            s += &format!(" --lamp-level {l}");
+        }
+        if self.floor_grain != 0.0 {
+            s += &format!(" --floor-grain {}", self.floor_grain);
+        }
+        if self.focus_blur_px != 0.0 {
+            s += &format!(" --focus-blur-px {}", self.focus_blur_px);
+        }
+        if let Some(q) = self.jpeg_quality {
+            s += &format!(" --jpeg-quality {q}");
+        }
+        s
+    }
+}
+
 /// The camera rig the flags ask for.
 fn rig_of(rig_seed: u64, height_m: f64, lens: LensArgs) -> Rig {
     let mut rig = Rig::from_seed(rig_seed, height_m);
@@ -277,6 +353,8 @@ pub struct SceneArgs {
     pub lens: LensArgs,
     #[command(flatten)]
     pub shapes: ShapeArgs,
+    #[command(flatten)]
+    pub image: ImageArgs,
 }
 
 pub fn simulate(cmd: SimulateCommand) -> Result<()> {
@@ -318,6 +396,7 @@ fn entry(i: u64, period_ms: u64) -> FrameEntry {
 
 fn scene(a: &SceneArgs) -> Result<()> {
     check_height(a.height_m)?;
+    a.image.check()?;
     if a.frames == 0 {
         bail!("--frames must be at least 1");
     }
@@ -334,13 +413,16 @@ fn scene(a: &SceneArgs) -> Result<()> {
         },
         winze: a.winze,
         shapes: a.shapes.shapes(),
+        floor_grain: a.image.floor_grain,
+        imaging: a.image.imaging(),
     };
     let desc = format!(
-        "oresight simulate scene --frames {} --seed {} --rig-seed {} --ore {} --piles {} --height-m {} --light {:?} --dust {:?}{}{}{}",
+        "oresight simulate scene --frames {} --seed {} --rig-seed {} --ore {} --piles {} --height-m {} --light {:?} --dust {:?}{}{}{}{}",
         a.frames, a.seed, a.rig_seed, a.ore, a.piles, a.height_m, a.light, a.dust,
         if a.winze { " --winze" } else { "" },
         a.lens.describe(),
-        a.shapes.describe()
+        a.shapes.describe(),
+        a.image.describe()
     );
     let mut w = RecordingWriter::create(
         &a.out,
@@ -411,7 +493,10 @@ fn calibration(a: &CalibrationArgs) -> Result<()> {
             2.5..5.0,
             Look {
                 gain: 0.25,
-                focus_blur_px: 1.2,
+                imaging: Imaging {
+                    focus_blur_px: 1.2,
+                    ..Imaging::default()
+                },
                 ..Look::calibration()
             },
         )

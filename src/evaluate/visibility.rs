@@ -139,6 +139,21 @@ pub struct Shares {
     pub piles: Option<f64>,
 }
 
+/// One frame's visibility figures (`outline_visibility`).
+#[derive(Debug, Default, Clone, Copy)]
+pub struct FrameVisibility {
+    /// Outline with a colour step of at least hr across it.
+    pub colour_step: Shares,
+    /// Outline with an edge pixel within the tolerance.
+    pub edge: Shares,
+    /// Edge pixels of the frame, at full resolution (an edge-map pixel of a
+    /// scale-2 map counts as one).
+    pub edge_pixels: usize,
+    /// Of those, the share farther than the tolerance from every true
+    /// boundary (floor texture, noise, interior facets, pile pieces).
+    pub edge_off_outline: Option<f64>,
+}
+
 /// What the frames show of the true outlines (`oresight evaluate
 /// --outline-visibility`): per-frame shares averaged over the frames.
 #[derive(Debug, serde::Serialize)]
@@ -147,11 +162,15 @@ pub struct Visibility {
     pub tolerance_px: usize,
     pub colour_step: Shares,
     pub edge: Shares,
+    /// Mean edge pixels per frame.
+    pub edge_pixels: f64,
+    /// Mean share of edge pixels off every true boundary.
+    pub edge_off_outline: Option<f64>,
 }
 
 impl Visibility {
-    pub fn over(frames: &[(Shares, Shares)], hr: f64, tolerance_px: usize) -> Visibility {
-        let mean = |f: &dyn Fn(&(Shares, Shares)) -> Option<f64>| {
+    pub fn over(frames: &[FrameVisibility], hr: f64, tolerance_px: usize) -> Visibility {
+        let mean = |f: &dyn Fn(&FrameVisibility) -> Option<f64>| {
             let v: Vec<f64> = frames.iter().filter_map(f).collect();
             (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
         };
@@ -159,22 +178,25 @@ impl Visibility {
             hr,
             tolerance_px,
             colour_step: Shares {
-                all: mean(&|f| f.0.all),
-                ore: mean(&|f| f.0.ore),
-                piles: mean(&|f| f.0.piles),
+                all: mean(&|f| f.colour_step.all),
+                ore: mean(&|f| f.colour_step.ore),
+                piles: mean(&|f| f.colour_step.piles),
             },
             edge: Shares {
-                all: mean(&|f| f.1.all),
-                ore: mean(&|f| f.1.ore),
-                piles: mean(&|f| f.1.piles),
+                all: mean(&|f| f.edge.all),
+                ore: mean(&|f| f.edge.ore),
+                piles: mean(&|f| f.edge.piles),
             },
+            edge_pixels: mean(&|f| Some(f.edge_pixels as f64)).unwrap_or(0.0),
+            edge_off_outline: mean(&|f| f.edge_off_outline),
         }
     }
 }
 
 /// One frame's shares of true outline with a colour step of at least `hr`
-/// and with an edge pixel within `tolerance` px, and with the predicted
-/// labels the picture of what they found.
+/// and with an edge pixel within `tolerance` px, its edge pixels and how
+/// many lie off the true boundaries, and with the predicted labels the
+/// picture of what they found.
 pub fn outline_visibility(
     rgb: &image::RgbImage,
     truth_labels: &[u16],
@@ -183,7 +205,7 @@ pub fn outline_visibility(
     hr: f64,
     tolerance: usize,
     pred: Option<&[u16]>,
-) -> ((Shares, Shares), Option<image::RgbImage>) {
+) -> (FrameVisibility, Option<image::RgbImage>) {
     use super::scene::{near_boundaries, outline_pixels, share_of, BOUNDARY_TOLERANCE_PX};
     let w = rgb.width() as usize;
     let luv = crate::segment::luv::image_to_luv(rgb);
@@ -208,11 +230,43 @@ pub fn outline_visibility(
         ore: share_of(&outline[1], mask),
         piles: share_of(&outline[2], mask),
     };
+    let (edge_pixels, edge_off_outline) = edges_off_boundaries(edges, w, truth_labels, tolerance);
     let pic = pred.map(|p| {
         let found = near_boundaries(w, p, BOUNDARY_TOLERANCE_PX);
         picture(rgb, truth_labels, &found, &step)
     });
-    ((shares(&step), shares(&near)), pic)
+    let frame = FrameVisibility {
+        colour_step: shares(&step),
+        edge: shares(&near),
+        edge_pixels,
+        edge_off_outline,
+    };
+    (frame, pic)
+}
+
+/// The edge map's pixels and the share of them farther than `tolerance`
+/// full-resolution pixels from every boundary of `truth` (a pixel of a
+/// scale-s map stands at its block's first full-resolution pixel, so the
+/// tolerance grows by s - 1 to cover the block).
+fn edges_off_boundaries(
+    edges: &crate::segment::edges::EdgeMap,
+    width: usize,
+    truth: &[u16],
+    tolerance: usize,
+) -> (usize, Option<f64>) {
+    let s = edges.scale;
+    let near = super::scene::near_boundaries(width, truth, tolerance + s - 1);
+    let height = truth.len() / width;
+    let (mut all, mut off) = (0usize, 0usize);
+    for (i, _) in edges.chain.iter().enumerate().filter(|(_, &c)| c != 0) {
+        let (x, y) = ((i % edges.width) * s, (i / edges.width) * s);
+        if x >= width || y >= height {
+            continue;
+        }
+        all += 1;
+        off += usize::from(!near[y * width + x]);
+    }
+    (all, (all > 0).then(|| off as f64 / all as f64))
 }
 
 #[cfg(test)]

@@ -105,6 +105,11 @@ pub struct EdgeMap {
     pub chain: Vec<u32>,
     /// Length in pixels of chain id `k + 1`.
     pub chain_length: Vec<u32>,
+    /// The optics' edge spread measured on the image's strongest edges:
+    /// sigma, in this map's pixels, of the Gaussian that blurs an ideal
+    /// step, integrated over pixels, into them (0: sharp). The confidence
+    /// is read relative to such a step.
+    pub blur_px: f32,
 }
 
 impl EdgeMap {
@@ -245,8 +250,12 @@ fn ranks(mag: &[f32]) -> impl Fn(f32) -> f32 + '_ {
 
 /// Ideal step templates for rho, precomputed for `BINS` gradient directions
 /// and the three step positions: each centred and of unit length, so rho is
-/// a dot product with the window's data divided by the data's spread.
+/// a dot product with the window's data divided by the data's spread. The
+/// step is blurred by the optics' spread `blur` (a Gaussian's sigma, px):
+/// through a soft lens an ideal edge is an erf ramp, and a sharp template
+/// would score every real edge low.
 struct StepTemplates {
+    r: usize,
     n: usize,
     data: Vec<f32>,
 }
@@ -255,7 +264,7 @@ impl StepTemplates {
     const BINS: usize = 256;
     const SHIFTS: [f32; 3] = [-0.5, 0.0, 0.5];
 
-    fn new(r: usize) -> StepTemplates {
+    fn new(r: usize, blur: f32) -> StepTemplates {
         let side = 2 * r + 1;
         let n = side * side;
         let mut data = Vec::with_capacity(Self::BINS * 3 * n);
@@ -267,7 +276,9 @@ impl StepTemplates {
                     .map(|k| {
                         let (dx, dy) = ((k % side) as f32 - r as f32, (k / side) as f32 - r as f32);
                         let p = dx * ux + dy * uy - shift;
-                        if p > 1e-4 {
+                        if blur > 0.0 {
+                            erf(p / (blur * std::f32::consts::SQRT_2))
+                        } else if p > 1e-4 {
                             1.0
                         } else if p < -1e-4 {
                             -1.0
@@ -288,7 +299,57 @@ impl StepTemplates {
                 );
             }
         }
-        StepTemplates { n, data }
+        StepTemplates { r, n, data }
+    }
+
+    /// The median rho these templates give ideal data: a straight edge of
+    /// cross-section `profile` (a function of the signed distance, px),
+    /// each pixel the mean over its area (4x4 samples), at 32 directions
+    /// and 8 positions within a pixel.
+    fn ideal_rho(&self, profile: impl Fn(f32) -> f32) -> f32 {
+        let (r, n) = (self.r as f32, self.n);
+        let side = 2 * self.r + 1;
+        let mut rho = Vec::with_capacity(32 * 8);
+        for b in (0..Self::BINS).step_by(Self::BINS / 32) {
+            let theta = (b as f32 + 0.5) * std::f32::consts::TAU / Self::BINS as f32;
+            let (ux, uy) = (theta.cos(), theta.sin());
+            for o in 0..8 {
+                let at = -0.5 + (o as f32 + 0.5) / 8.0;
+                let data: Vec<f32> = (0..n)
+                    .map(|k| {
+                        let (dx, dy) = ((k % side) as f32 - r, (k / side) as f32 - r);
+                        (0..16)
+                            .map(|q| {
+                                let sx = dx - 0.375 + 0.25 * (q % 4) as f32;
+                                let sy = dy - 0.375 + 0.25 * (q / 4) as f32;
+                                profile(sx * ux + sy * uy - at)
+                            })
+                            .sum::<f32>()
+                            / 16.0
+                    })
+                    .collect();
+                let mean = data.iter().sum::<f32>() / n as f32;
+                let norm = data
+                    .iter()
+                    .map(|v| (v - mean) * (v - mean))
+                    .sum::<f32>()
+                    .sqrt();
+                let base = b * 3 * n;
+                let best = (0..3)
+                    .map(|s| {
+                        let t = &self.data[base + s * n..base + (s + 1) * n];
+                        t.iter()
+                            .zip(&data)
+                            .map(|(a, v)| a * (v - mean))
+                            .sum::<f32>()
+                            .abs()
+                    })
+                    .fold(0.0f32, f32::max);
+                rho.push(if norm > 0.0 { best / norm } else { 0.0 });
+            }
+        }
+        let mid = rho.len() / 2;
+        *rho.select_nth_unstable_by(mid, f32::total_cmp).1
     }
 
     fn bin(u: (f32, f32)) -> usize {
@@ -302,6 +363,17 @@ impl StepTemplates {
         };
         ((a / std::f32::consts::TAU * Self::BINS as f32) as usize).min(Self::BINS - 1)
     }
+}
+
+/// The error function within 1.5e-7 (Abramowitz and Stegun 7.1.26).
+fn erf(x: f32) -> f32 {
+    let t = 1.0 / (1.0 + 0.327_591_1 * x.abs() as f64);
+    let poly = t
+        * (0.254_829_592
+            + t * (-0.284_496_736
+                + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
+    let y = 1.0 - poly * (-(x as f64) * x as f64).exp();
+    (y.copysign(x as f64)) as f32
 }
 
 /// atan2 within 0.0015 rad (a sixteenth of a template bin), without libm:
@@ -425,23 +497,20 @@ pub fn detect(g: &[f32], w: usize, h: usize, p: &EdgeParams) -> EdgeMap {
         .map(|(a, b)| (a * a + b * b).sqrt())
         .collect();
     let eta = ranks(&mag);
-    let templates = StepTemplates::new(r);
     let ridge = ridges(&mag, &gx, &gy, w, h);
-    let (class, confidence) = candidates(
-        Gradients {
-            g,
-            w,
-            h,
-            r,
-            gx: &gx,
-            gy: &gy,
-            mag: &mag,
-        },
-        &ridge,
-        &eta,
-        &templates,
-        p,
-    );
+    let grad = Gradients {
+        g,
+        w,
+        h,
+        r,
+        gx: &gx,
+        gy: &gy,
+        mag: &mag,
+    };
+    let templates = StepTemplates::new(r, 0.0);
+    let blur_px = edge_spread(grad, &ridge, &eta);
+    let scale = ConfidenceScale::new(&templates, blur_px);
+    let (class, confidence) = candidates(grad, &ridge, &eta, &templates, scale, p);
     let keep = hysteresis(&class, w, h);
     let chain = chains(&keep, w, h, p.min_length);
     let (chain, chain_length) = split_at_junctions(&chain, w, h);
@@ -452,6 +521,151 @@ pub fn detect(g: &[f32], w: usize, h: usize, p: &EdgeParams) -> EdgeMap {
         confidence,
         chain,
         chain_length,
+        blur_px,
+    }
+}
+
+/// The optics' edge spread, measured on the image's own strongest edges
+/// (ridge pixels in the top 3% of magnitude, at most 2048 of them, evenly
+/// spread through the image). The masks of radius 1 and 2 average the
+/// slope over different widths, so the ratio of their magnitudes tells a
+/// sharp step from a soft one whatever its height: the median squared
+/// ratio of the sample, read through `spread_of_ratio`, in pixels of `g`.
+fn edge_spread(grad: Gradients, ridge: &[bool], eta: &(impl Fn(f32) -> f32 + Sync)) -> f32 {
+    const SAMPLE: usize = 2048;
+    let strong: Vec<usize> = (0..ridge.len())
+        .into_par_iter()
+        .filter(|&i| ridge[i] && eta(grad.mag[i]) >= 0.97)
+        .collect();
+    let stride = strong.len().div_ceil(SAMPLE).max(1);
+    let mut ratios: Vec<f32> = strong
+        .par_iter()
+        .step_by(stride)
+        .map(|&i| {
+            let (x, y) = (i % grad.w, i / grad.w);
+            let m1 = magnitude_at(grad.g, grad.w, grad.h, (x, y), 1);
+            let m2 = magnitude_at(grad.g, grad.w, grad.h, (x, y), 2);
+            (m1 / m2.max(1e-6)).powi(2)
+        })
+        .collect();
+    if ratios.is_empty() {
+        return 0.0;
+    }
+    let mid = ratios.len() / 2;
+    spread_of_ratio(*ratios.select_nth_unstable_by(mid, f32::total_cmp).1)
+}
+
+/// The blur sigma (px) of an ideal step whose squared magnitude ratio,
+/// radius-1 masks over radius-2 masks, is `r2`: read off the masks' own
+/// response to steps blurred by 0 to 3 px and integrated over pixels
+/// (averaged over where the step falls within its pixel), by linear
+/// interpolation. A sharp step gives 0; a ratio beyond the table's ends
+/// gives its end.
+fn spread_of_ratio(r2: f32) -> f32 {
+    let table: Vec<(f32, f32)> = (0..=60)
+        .map(|k| {
+            let sigma = k as f32 * 0.05;
+            (sigma, step_ratio(sigma))
+        })
+        .collect();
+    // The ratio falls as the blur grows.
+    if r2 >= table[0].1 {
+        return 0.0;
+    }
+    for pair in table.windows(2) {
+        let ((s0, q0), (s1, q1)) = (pair[0], pair[1]);
+        if r2 >= q1 {
+            return s0 + (s1 - s0) * (q0 - r2) / (q0 - q1);
+        }
+    }
+    table[table.len() - 1].0
+}
+
+/// The squared ratio of the radius-1 to the radius-2 derivative of a unit
+/// step blurred by `sigma`, each pixel the mean over its width, at the
+/// pixel nearest the step; the mean over eight step positions in a pixel.
+fn step_ratio(sigma: f32) -> f32 {
+    let value = |x: f32, at: f32| -> f32 {
+        (0..16)
+            .map(|k| {
+                let d = x - 0.5 + (k as f32 + 0.5) / 16.0 - at;
+                if sigma > 0.0 {
+                    erf(d / (sigma * std::f32::consts::SQRT_2))
+                } else {
+                    d.signum()
+                }
+            })
+            .sum::<f32>()
+            / 16.0
+    };
+    let slope = |r: usize, at: f32| -> f32 {
+        let (_, d) = masks(r);
+        (0..=2 * r)
+            .map(|k| d[k] * value(k as f32 - r as f32, at))
+            .sum()
+    };
+    (0..8)
+        .map(|k| {
+            let at = -0.5 + (k as f32 + 0.5) / 8.0;
+            (slope(1, at) / slope(2, at)).powi(2)
+        })
+        .sum::<f32>()
+        / 8.0
+}
+
+/// The gradient magnitude at one pixel with the masks of radius `r`
+/// (borders repeat the edge pixel, as `gradient` does).
+fn magnitude_at(g: &[f32], w: usize, h: usize, (x, y): (usize, usize), r: usize) -> f32 {
+    let (s, d) = masks(r);
+    let at = |dx: usize, dy: usize| {
+        let xx = (x + dx).saturating_sub(r).min(w - 1);
+        let yy = (y + dy).saturating_sub(r).min(h - 1);
+        g[yy * w + xx]
+    };
+    let (mut gx, mut gy) = (0.0f32, 0.0f32);
+    for j in 0..=2 * r {
+        for i in 0..=2 * r {
+            let v = at(i, j);
+            gx += d[i] * s[j] * v;
+            gy += s[i] * d[j] * v;
+        }
+    }
+    (gx * gx + gy * gy).sqrt()
+}
+
+/// How the step confidence is read through optics of spread `blur`: the
+/// affine map that keeps a linear ramp's rho (shading, not an edge) where
+/// it is and takes an ideal step blurred by `blur` to the rho of a sharp
+/// one (both integrated over pixels, as a sensor sees them). Through a
+/// sharp lens it is the identity, EDISON's confidence; through a soft one
+/// a real edge scores as it would through a sharp one, so the decision
+/// curves keep their meaning, while ramps score no higher than before.
+#[derive(Clone, Copy, Debug)]
+struct ConfidenceScale {
+    ramp: f32,
+    sharp: f32,
+    soft: f32,
+}
+
+impl ConfidenceScale {
+    fn new(templates: &StepTemplates, blur: f32) -> ConfidenceScale {
+        let ramp = templates.ideal_rho(|p| p);
+        let sharp = templates.ideal_rho(f32::signum);
+        let soft = if blur > 0.0 {
+            let k = 1.0 / (blur * std::f32::consts::SQRT_2);
+            templates.ideal_rho(|p| erf(p * k))
+        } else {
+            sharp
+        };
+        ConfidenceScale { ramp, sharp, soft }
+    }
+
+    fn read(&self, rho: f32) -> f32 {
+        if self.soft >= self.sharp || self.soft <= self.ramp {
+            return rho;
+        }
+        (self.ramp + (rho - self.ramp) * (self.sharp - self.ramp) / (self.soft - self.ramp))
+            .clamp(0.0, 1.0)
     }
 }
 
@@ -520,6 +734,7 @@ fn candidates(
     ridge: &[bool],
     eta: &(impl Fn(f32) -> f32 + Sync),
     templates: &StepTemplates,
+    scale: ConfidenceScale,
     p: &EdgeParams,
 ) -> (Vec<u8>, Vec<f32>) {
     let Gradients {
@@ -565,7 +780,7 @@ fn candidates(
                 if !p.nms.passes(e, 1.0) {
                     continue;
                 }
-                let rho = step_confidence(g, (w, h), (x, y), r, u, templates);
+                let rho = scale.read(step_confidence(g, (w, h), (x, y), r, u, templates));
                 conf[x] = rho;
                 if !p.nms.passes(e, rho) {
                     continue;
@@ -845,6 +1060,90 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// A step of 100 grey levels at `angle` through the centre, blurred by
+    /// a Gaussian of `blur` px and integrated over each pixel (4x4 samples),
+    /// as a lens and a sensor make it.
+    fn soft_step(w: usize, h: usize, angle: f32, blur: f32) -> Vec<f32> {
+        let (c, s) = (angle.cos(), angle.sin());
+        let (cx, cy) = (w as f32 / 2.0 + 0.25, h as f32 / 2.0 + 0.25);
+        (0..w * h)
+            .map(|i| {
+                let mut v = 0.0;
+                for k in 0..16 {
+                    let x = (i % w) as f32 - 0.375 + 0.25 * (k % 4) as f32 - cx;
+                    let y = (i / w) as f32 - 0.375 + 0.25 * (k / 4) as f32 - cy;
+                    let d = x * c + y * s;
+                    let e = if blur > 0.0 {
+                        erf(d / (blur * std::f32::consts::SQRT_2))
+                    } else {
+                        d.signum()
+                    };
+                    v += 100.0 + 50.0 * e;
+                }
+                v / 16.0
+            })
+            .collect()
+    }
+
+    #[test]
+    fn edge_spread_reads_the_blur_of_the_strongest_edges() {
+        let (w, h) = (96, 96);
+        for blur in [0.0f32, 0.7, 1.0, 1.5] {
+            for deg in [10.0f32, 40.0] {
+                let g = soft_step(w, h, deg.to_radians(), blur);
+                let e = detect(&g, w, h, &EdgeParams::default());
+                assert!(
+                    (e.blur_px - blur).abs() < 0.15,
+                    "blur {blur} at {deg} deg read as {}",
+                    e.blur_px
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn through_a_soft_lens_a_step_is_still_an_edge() {
+        // sigma 1.5 px: a sharp template scores the step about 0.9, under
+        // EDISON's high curve (0.96); read through the measured spread it
+        // is a whole edge again.
+        let (w, h) = (96, 96);
+        let g = soft_step(w, h, 25f32.to_radians(), 1.5);
+        let e = detect(&g, w, h, &EdgeParams::default());
+        let rows_with_edge = (10..86)
+            .filter(|&y| (10..86).any(|x| e.is_edge(y * w + x)))
+            .count();
+        assert!(
+            rows_with_edge >= 72,
+            "{rows_with_edge} of 76 rows cross an edge"
+        );
+        let soft = ConfidenceScale::new(&StepTemplates::new(2, 0.0), 1.5);
+        assert!(
+            soft.soft < 0.93,
+            "a sharp template scores the soft step {}",
+            soft.soft
+        );
+    }
+
+    #[test]
+    fn the_confidence_reading_keeps_ramps_and_is_edison_through_a_sharp_lens() {
+        let sharp = StepTemplates::new(2, 0.0);
+        let id = ConfidenceScale::new(&sharp, 0.0);
+        for rho in [0.2f32, 0.87, 0.95] {
+            assert_eq!(id.read(rho), rho);
+        }
+        let soft = ConfidenceScale::new(&sharp, 1.0);
+        // The ramp's own rho is where it was, the soft step's is the sharp
+        // step's, and the order of everything between is kept.
+        assert!((soft.read(soft.ramp) - soft.ramp).abs() < 1e-6);
+        assert!((soft.read(soft.soft) - soft.sharp).abs() < 1e-6);
+        assert!(soft.read(0.9) < soft.read(0.91));
+        assert!((0.84..0.89).contains(&soft.ramp), "ramp {}", soft.ramp);
+        assert!(
+            soft.sharp > 0.95 && soft.soft < soft.sharp - 0.03,
+            "{soft:?}"
+        );
     }
 
     #[test]

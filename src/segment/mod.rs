@@ -14,6 +14,7 @@ pub mod half;
 pub mod luv;
 pub mod meanshift;
 pub mod merge;
+pub mod noise;
 pub mod regions;
 
 use image::RgbImage;
@@ -83,11 +84,34 @@ pub enum Mode {
 pub struct MeanShiftParams {
     /// Spatial bandwidth, pixels of the full-resolution image.
     pub hs: f64,
-    /// Range bandwidth, L*u*v* units.
+    /// Range bandwidth, L*u*v* units: the least it is.
     pub hr: f64,
     /// Smallest region, full-resolution pixels.
     pub min_region: u32,
     pub mode: Mode,
+    /// The range bandwidth is at least this many times the image's own
+    /// L* noise (`noise::half_luminance_noise`, doubled at full resolution
+    /// for exact mode): two pixels of one surface then fall in each other's
+    /// range window however dim the lamp, instead of each climbing to a
+    /// mode of its own. 0: `hr` alone.
+    pub hr_per_noise: f64,
+}
+
+impl MeanShiftParams {
+    /// The range bandwidth used on `image`, and the L* noise it was read
+    /// off at the resolution the modes climb (0 when not measured).
+    pub fn range_bandwidth(&self, image: &RgbImage) -> (f64, f64) {
+        if self.hr_per_noise <= 0.0 {
+            return (self.hr, 0.0);
+        }
+        let half = noise::half_luminance_noise(image) as f64;
+        let sigma = match self.mode {
+            Mode::Fast => half,
+            // The 2x2 mean halves white noise.
+            Mode::Exact => 2.0 * half,
+        };
+        (self.hr.max(self.hr_per_noise * sigma), sigma)
+    }
 }
 
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -110,6 +134,10 @@ pub struct Segmented {
     pub segmentation: Segmentation,
     pub map: RegionMap,
     pub filtered: Filtered,
+    /// The range bandwidth the modes climbed with (`range_bandwidth`).
+    pub hr: f64,
+    /// The image's L* noise it followed (0 when not measured).
+    pub noise: f64,
 }
 
 /// The filtered image: each pixel's mode colour, kept at the resolution the
@@ -148,6 +176,13 @@ pub fn mean_shift(image: &RgbImage, p: &MeanShiftParams) -> Result<Segmented, Se
     if w == 0 || h == 0 {
         return Err(SegmentError::EmptyImage(w, h));
     }
+    if !(p.hr_per_noise.is_finite() && p.hr_per_noise >= 0.0) {
+        return Err(SegmentError::BadParameter {
+            name: "hr_per_noise",
+            value: p.hr_per_noise,
+            valid: "zero or a positive finite number",
+        });
+    }
     for (name, value) in [("hs", p.hs), ("hr", p.hr)] {
         if !(value.is_finite() && value > 0.0) {
             return Err(SegmentError::BadParameter {
@@ -159,6 +194,9 @@ pub fn mean_shift(image: &RgbImage, p: &MeanShiftParams) -> Result<Segmented, Se
     }
     let (w, h) = (w as usize, h as usize);
     let t = std::time::Instant::now();
+    let (hr, noise) = p.range_bandwidth(image);
+    let p = &MeanShiftParams { hr, ..*p };
+    tracing::debug!("mean-shift {w}x{h}: L* noise {noise:.2}, hr {hr:.2}");
     let (labels, n, filtered, map) = match p.mode {
         Mode::Exact => {
             let luv = luv::image_to_luv(image);
@@ -235,6 +273,8 @@ pub fn mean_shift(image: &RgbImage, p: &MeanShiftParams) -> Result<Segmented, Se
         },
         map,
         filtered,
+        hr,
+        noise,
     })
 }
 
@@ -504,6 +544,7 @@ mod tests {
                     hr: 6.5,
                     min_region: 50,
                     mode,
+                    hr_per_noise: 0.0,
                 },
             )
             .unwrap();
@@ -542,6 +583,7 @@ mod tests {
             hr: 6.5,
             min_region: 50,
             mode: Mode::Exact,
+            hr_per_noise: 0.0,
         };
         assert_eq!(
             mean_shift(&RgbImage::new(0, 0), &p).unwrap_err(),
@@ -562,6 +604,7 @@ mod tests {
                 hr: 8.0,
                 min_region: 30,
                 mode: Mode::Exact,
+                hr_per_noise: 0.0,
             },
         )
         .unwrap();

@@ -64,7 +64,10 @@ pub fn recording_meta(
 pub fn simulate_scene_frame(rig: &Rig, params: &SceneParams, seed: u64, index: u64) -> SimFrame {
     let frame_seed = seed.wrapping_mul(1_000_003).wrapping_add(index);
     let world = World::generate(frame_seed, params, rig);
-    let look = render::Look::plain(params.harsh_light, params.dust);
+    let look = render::Look {
+        imaging: params.imaging,
+        ..render::Look::plain(params.harsh_light, params.dust)
+    };
     let pair = render_pair(&world, rig, look, &TofScale::default(), frame_seed);
     let world_to_rgb = rig.rgb_to_world.inverse();
     let present: std::collections::HashSet<u16> = pair.truth.pixels().map(|p| p.0[0]).collect();

@@ -87,8 +87,61 @@ pub struct Look {
     /// All light times this: below 1 a dim scene, where shot noise and
     /// the 8-bit steps weigh more.
     pub gain: f64,
+    pub imaging: Imaging,
+}
+
+/// What the RGB camera and the recording do to the light: focus, sensor
+/// noise, compression.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Imaging {
     /// Gaussian blur of a soft focus, sigma in pixels (0: sharp).
     pub focus_blur_px: f64,
+    /// How the sensor's noise is drawn.
+    pub noise: SensorNoise,
+    /// Store the RGB frame as this JPEG quality would (1-100; None: as rendered).
+    pub jpeg_quality: Option<u8>,
+}
+
+impl Default for Imaging {
+    /// Sharp, the first recordings' noise, uncompressed.
+    fn default() -> Self {
+        Imaging {
+            focus_blur_px: 0.0,
+            noise: SensorNoise::Legacy,
+            jpeg_quality: None,
+        }
+    }
+}
+
+/// The RGB sensor's noise model.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SensorNoise {
+    /// The first recordings' noise: 0.004 + 0.002 sqrt(v) of full scale,
+    /// far less shot noise than a real sensor shows.
+    Legacy,
+    /// Photon counting on the Triton's IMX265 (full well 10,500 e-, read
+    /// noise 2.2 e-) with the lamp at `lamp_level` of the light that fills
+    /// the well, and the camera's gain raised by 1 / `lamp_level` to bring
+    /// the image back up: a dim lamp gives a noisier image, not a darker one.
+    Photons { lamp_level: f64 },
+}
+
+impl SensorNoise {
+    const FULL_WELL_E: f64 = 10_500.0;
+    const READ_NOISE_E: f64 = 2.2;
+
+    /// The standard deviation of the recorded value at linear level `v`
+    /// (full scale 1).
+    fn sigma(self, v: f64) -> f64 {
+        match self {
+            SensorNoise::Legacy => 0.004 + 0.02 * v.max(0.0).sqrt() * 0.1,
+            SensorNoise::Photons { lamp_level } => {
+                let well = Self::FULL_WELL_E * lamp_level;
+                let electrons = v.max(0.0) * well;
+                (electrons + Self::READ_NOISE_E * Self::READ_NOISE_E).sqrt() / well
+            }
+        }
+    }
 }
 
 impl Look {
@@ -98,7 +151,7 @@ impl Look {
             harsh,
             dust,
             gain: 1.0,
-            focus_blur_px: 0.0,
+            imaging: Imaging::default(),
         }
     }
 
@@ -197,7 +250,7 @@ fn gaussian_blur(img: &mut [[f32; 3]], width: usize, sigma: f64) {
 }
 
 /// A slight 3x3 optical blur, then shot and read noise, then sRGB encoding.
-pub fn finish_rgb(linear: &[[f32; 3]], dust: Dust, seed: u64) -> RgbImage {
+pub fn finish_rgb(linear: &[[f32; 3]], dust: Dust, noise: SensorNoise, seed: u64) -> RgbImage {
     let (w, h) = (RGB_SIZE.0 as usize, RGB_SIZE.1 as usize);
     let mut out = vec![0u8; w * h * 3];
     out.par_chunks_mut(w * 3).enumerate().for_each(|(y, row)| {
@@ -226,7 +279,7 @@ pub fn finish_rgb(linear: &[[f32; 3]], dust: Dust, seed: u64) -> RgbImage {
             };
             for c in 0..3 {
                 let v = (acc[c] / wsum) * (1.0 - dust.haze()) + dust.haze() * 0.35 + speck;
-                let noisy = v + normal(&mut rng) * (0.004 + 0.02 * v.sqrt() * 0.1);
+                let noisy = v + normal(&mut rng) * noise.sigma(v);
                 row[x * 3 + c] = srgb_encode(noisy);
             }
         }
@@ -312,6 +365,18 @@ pub fn render_tof(
     out
 }
 
+/// `img` as a JPEG of quality `q` decodes: the blocks and ringing of a
+/// compressed recording.
+fn jpeg_round_trip(img: &RgbImage, q: u8) -> RgbImage {
+    let mut bytes = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut bytes, q.clamp(1, 100))
+        .encode_image(img)
+        .expect("an RGB image encodes in memory");
+    image::load_from_memory_with_format(&bytes, image::ImageFormat::Jpeg)
+        .expect("the encoder's own JPEG decodes")
+        .to_rgb8()
+}
+
 /// Renders one frame pair of `world` as seen by `rig`; `seed` drives noise.
 pub fn render_pair(
     world: &dyn Surface,
@@ -321,10 +386,14 @@ pub fn render_pair(
     seed: u64,
 ) -> RenderedPair {
     let (mut linear, ids) = render_rgb_linear(world, rig, look);
-    if look.focus_blur_px > 0.0 {
-        gaussian_blur(&mut linear, RGB_SIZE.0 as usize, look.focus_blur_px);
+    let im = look.imaging;
+    if im.focus_blur_px > 0.0 {
+        gaussian_blur(&mut linear, RGB_SIZE.0 as usize, im.focus_blur_px);
     }
-    let rgb = finish_rgb(&linear, look.dust, seed);
+    let mut rgb = finish_rgb(&linear, look.dust, im.noise, seed);
+    if let Some(q) = im.jpeg_quality {
+        rgb = jpeg_round_trip(&rgb, q);
+    }
     let tof = render_tof(world, rig, look, scale, seed);
     let truth = ImageBuffer::from_raw(RGB_SIZE.0, RGB_SIZE.1, ids).expect("sized");
     RenderedPair { rgb, tof, truth }

@@ -25,6 +25,12 @@ pub struct SceneParams {
     /// Put the dark opening of the winze, crossed by grizzly bars, in view.
     pub winze: bool,
     pub shapes: Shapes,
+    /// Contrast of the floor's fine grain (gravel fines and grit, 4-12 mm):
+    /// the albedo varies by up to this share from cell to cell (0: none,
+    /// the first recordings' floor).
+    pub floor_grain: f64,
+    /// Focus, sensor noise and compression of the RGB frames.
+    pub imaging: super::render::Imaging,
 }
 
 impl Default for SceneParams {
@@ -37,6 +43,8 @@ impl Default for SceneParams {
             dust: super::dust::Dust::None,
             winze: false,
             shapes: Shapes::default(),
+            floor_grain: 0.0,
+            imaging: Default::default(),
         }
     }
 }
@@ -461,9 +469,27 @@ struct Surfaces<'a> {
     objects: &'a [Object],
     floor_seed: u64,
     floor_tint: [f32; 3],
+    floor_grain: f32,
 }
 
 impl Surfaces<'_> {
+    /// The floor's fine grain at `p`: one grit per 4 mm cell, on a coarser
+    /// 12 mm mottle, around 1.
+    fn grain(&self, p: Vector2<f64>) -> f32 {
+        if self.floor_grain == 0.0 {
+            return 1.0;
+        }
+        let (i, j) = ((p.x / CELL_M).floor() as i64, (p.y / CELL_M).floor() as i64);
+        let grit = noise::hash2(self.floor_seed ^ 0x6752_6974, i, j) * 2.0 - 1.0;
+        let mottle = noise::value(
+            self.floor_seed ^ 0x4d6f_7474,
+            p.x as f32 / 0.012,
+            p.y as f32 / 0.012,
+        ) * 2.0
+            - 1.0;
+        1.0 + self.floor_grain * (0.6 * grit + 0.4 * mottle)
+    }
+
     /// The highest surface at floor position `p`: its height, its object's
     /// id (0 for the floor and the winze) and its albedo.
     fn at(&self, p: Vector2<f64>) -> (f64, u16, [f32; 3]) {
@@ -473,7 +499,7 @@ impl Surfaces<'_> {
         let stain = 1.0 - 0.35 * (noise::fbm(self.floor_seed ^ 9, px, py, 1.5, 3) - 0.2).max(0.0);
         let crack_field = noise::fbm(self.floor_seed ^ 77, px, py, 0.9, 4).abs();
         let crack = if crack_field < 0.006 { 0.55 } else { 1.0 };
-        let f = tex * stain * crack;
+        let f = tex * stain * crack * self.grain(p);
         let mut best = (
             0.0f64,
             0u16,
@@ -589,6 +615,7 @@ impl World {
             objects: &objects,
             floor_seed,
             floor_tint,
+            floor_grain: params.floor_grain as f32,
         };
         let n = nx * ny;
         let mut height = vec![0.0f32; n];
