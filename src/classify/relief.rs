@@ -12,6 +12,7 @@
 //! Pure: plain data in, plain data out.
 
 use nalgebra::{SMatrix, SVector, Vector2};
+use rayon::prelude::*;
 use std::collections::HashMap;
 
 /// Neighbourhood radius: pieces of broken rock are 2-15 cm across; a
@@ -73,8 +74,10 @@ pub fn relief_m(points: &[FloorPoint]) -> Option<f64> {
         cells.entry(key(ab)).or_default().push(i as u32);
     }
     let r2 = RELIEF_RADIUS_M * RELIEF_RADIUS_M;
+    // Each point's fit stands alone, and the median does not depend on
+    // their order: measured in parallel.
     let mut departures: Vec<f64> = measured(points)
-        .into_iter()
+        .into_par_iter()
         .map(|i| &points[i])
         .filter_map(|(ab, h)| {
             let (cx, cy) = key(ab);
@@ -89,9 +92,15 @@ pub fn relief_m(points: &[FloorPoint]) -> Option<f64> {
                         let d = q - ab;
                         if d.norm_squared() <= r2 {
                             let (u, w) = (d.x / RELIEF_RADIUS_M, d.y / RELIEF_RADIUS_M);
-                            let v = SVector::<f64, 6>::from([1.0, u, w, u * u, u * w, w * w]);
-                            a += v * v.transpose();
-                            b += v * *hq;
+                            let v = [1.0, u, w, u * u, u * w, w * w];
+                            // The upper triangle only (the same products
+                            // in the same order), mirrored below.
+                            for r in 0..6 {
+                                for c in r..6 {
+                                    a[(r, c)] += v[r] * v[c];
+                                }
+                                b[r] += v[r] * *hq;
+                            }
                             n += 1;
                         }
                     }
@@ -100,6 +109,7 @@ pub fn relief_m(points: &[FloorPoint]) -> Option<f64> {
             if n < MIN_NEIGHBOURS {
                 return None;
             }
+            a.fill_lower_triangle_with_upper_triangle();
             let c = a.try_inverse()? * b;
             Some((h - c[0]).abs())
         })
