@@ -143,14 +143,13 @@ fn run_stage(
     })
 }
 
-/// ", hr H for L* noise N" when the noise set the range bandwidth, and
-/// ", N edge pixels, edge spread S px" when edges were detected.
-fn edge_summary(s: &Segmented) -> String {
-    let noise = if s.noise > 0.0 {
-        format!(", hr {:.2} for L* noise {:.2}", s.hr, s.noise)
-    } else {
-        String::new()
-    };
+/// ", hr H for L* noise N" when the noise was measured for the range
+/// bandwidth, and ", N edge pixels, edge spread S px" when edges were
+/// detected.
+fn stage_summary(s: &Segmented) -> String {
+    let noise = s.noise.map_or(String::new(), |n| {
+        format!(", hr {:.2} for L* noise {:.2}", s.hr, n)
+    });
     noise
         + &edges_of(s).map_or(String::new(), |e| {
             format!(
@@ -198,7 +197,7 @@ fn segment_recording(a: &SegmentArgs, params: &MeanShiftParams, merge: &MergePar
             e.index,
             seg.regions,
             before,
-            edge_summary(&segmented),
+            stage_summary(&segmented),
             t.elapsed().as_secs_f64()
         );
         save_labels(
@@ -297,7 +296,7 @@ pub fn segment(a: &SegmentArgs) -> Result<()> {
         seg.height,
         seg.regions,
         before,
-        edge_summary(&out),
+        stage_summary(&out),
         seg.method,
         params.hs,
         params.hr,

@@ -16,6 +16,7 @@
 use crate::raster::neighbours8;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::sync::OnceLock;
 
 /// Shape of a decision curve in the (rank, confidence) plane.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -250,10 +251,7 @@ fn ranks(mag: &[f32]) -> impl Fn(f32) -> f32 + '_ {
 
 /// Ideal step templates for rho, precomputed for `BINS` gradient directions
 /// and the three step positions: each centred and of unit length, so rho is
-/// a dot product with the window's data divided by the data's spread. The
-/// step is blurred by the optics' spread `blur` (a Gaussian's sigma, px):
-/// through a soft lens an ideal edge is an erf ramp, and a sharp template
-/// would score every real edge low.
+/// a dot product with the window's data divided by the data's spread.
 struct StepTemplates {
     r: usize,
     n: usize,
@@ -264,7 +262,7 @@ impl StepTemplates {
     const BINS: usize = 256;
     const SHIFTS: [f32; 3] = [-0.5, 0.0, 0.5];
 
-    fn new(r: usize, blur: f32) -> StepTemplates {
+    fn new(r: usize) -> StepTemplates {
         let side = 2 * r + 1;
         let n = side * side;
         let mut data = Vec::with_capacity(Self::BINS * 3 * n);
@@ -276,9 +274,7 @@ impl StepTemplates {
                     .map(|k| {
                         let (dx, dy) = ((k % side) as f32 - r as f32, (k / side) as f32 - r as f32);
                         let p = dx * ux + dy * uy - shift;
-                        if blur > 0.0 {
-                            erf(p / (blur * std::f32::consts::SQRT_2))
-                        } else if p > 1e-4 {
+                        if p > 1e-4 {
                             1.0
                         } else if p < -1e-4 {
                             -1.0
@@ -363,6 +359,17 @@ impl StepTemplates {
         };
         ((a / std::f32::consts::TAU * Self::BINS as f32) as usize).min(Self::BINS - 1)
     }
+}
+
+/// The cross-section of a unit step blurred by a Gaussian of `blur` px, at
+/// signed distance p: erf, or the sign for a sharp step.
+fn step_profile(blur: f32) -> impl Fn(f32) -> f32 {
+    let k = if blur > 0.0 {
+        1.0 / (blur * std::f32::consts::SQRT_2)
+    } else {
+        0.0
+    };
+    move |p| if k > 0.0 { erf(p * k) } else { p.signum() }
 }
 
 /// The error function within 1.5e-7 (Abramowitz and Stegun 7.1.26).
@@ -507,7 +514,7 @@ pub fn detect(g: &[f32], w: usize, h: usize, p: &EdgeParams) -> EdgeMap {
         gy: &gy,
         mag: &mag,
     };
-    let templates = StepTemplates::new(r, 0.0);
+    let templates = StepTemplates::new(r);
     let blur_px = edge_spread(grad, &ridge, &eta);
     let scale = ConfidenceScale::new(&templates, blur_px);
     let (class, confidence) = candidates(grad, &ridge, &eta, &templates, scale, p);
@@ -538,13 +545,14 @@ fn edge_spread(grad: Gradients, ridge: &[bool], eta: &(impl Fn(f32) -> f32 + Syn
         .filter(|&i| ridge[i] && eta(grad.mag[i]) >= 0.97)
         .collect();
     let stride = strong.len().div_ceil(SAMPLE).max(1);
+    let (m1, m2) = (masks(1), masks(2));
     let mut ratios: Vec<f32> = strong
         .par_iter()
         .step_by(stride)
         .map(|&i| {
             let (x, y) = (i % grad.w, i / grad.w);
-            let m1 = magnitude_at(grad.g, grad.w, grad.h, (x, y), 1);
-            let m2 = magnitude_at(grad.g, grad.w, grad.h, (x, y), 2);
+            let m1 = magnitude_at(grad.g, grad.w, grad.h, (x, y), &m1);
+            let m2 = magnitude_at(grad.g, grad.w, grad.h, (x, y), &m2);
             (m1 / m2.max(1e-6)).powi(2)
         })
         .collect();
@@ -562,12 +570,15 @@ fn edge_spread(grad: Gradients, ridge: &[bool], eta: &(impl Fn(f32) -> f32 + Syn
 /// interpolation. A sharp step gives 0; a ratio beyond the table's ends
 /// gives its end.
 fn spread_of_ratio(r2: f32) -> f32 {
-    let table: Vec<(f32, f32)> = (0..=60)
-        .map(|k| {
-            let sigma = k as f32 * 0.05;
-            (sigma, step_ratio(sigma))
-        })
-        .collect();
+    static TABLE: OnceLock<Vec<(f32, f32)>> = OnceLock::new();
+    let table = TABLE.get_or_init(|| {
+        (0..=60)
+            .map(|k| {
+                let sigma = k as f32 * 0.05;
+                (sigma, step_ratio(sigma))
+            })
+            .collect()
+    });
     // The ratio falls as the blur grows.
     if r2 >= table[0].1 {
         return 0.0;
@@ -585,21 +596,16 @@ fn spread_of_ratio(r2: f32) -> f32 {
 /// step blurred by `sigma`, each pixel the mean over its width, at the
 /// pixel nearest the step; the mean over eight step positions in a pixel.
 fn step_ratio(sigma: f32) -> f32 {
+    let profile = step_profile(sigma);
     let value = |x: f32, at: f32| -> f32 {
         (0..16)
-            .map(|k| {
-                let d = x - 0.5 + (k as f32 + 0.5) / 16.0 - at;
-                if sigma > 0.0 {
-                    erf(d / (sigma * std::f32::consts::SQRT_2))
-                } else {
-                    d.signum()
-                }
-            })
+            .map(|k| profile(x - 0.5 + (k as f32 + 0.5) / 16.0 - at))
             .sum::<f32>()
             / 16.0
     };
+    let (d1, d2) = (masks(1).1, masks(2).1);
     let slope = |r: usize, at: f32| -> f32 {
-        let (_, d) = masks(r);
+        let d = if r == 1 { &d1 } else { &d2 };
         (0..=2 * r)
             .map(|k| d[k] * value(k as f32 - r as f32, at))
             .sum()
@@ -613,10 +619,17 @@ fn step_ratio(sigma: f32) -> f32 {
         / 8.0
 }
 
-/// The gradient magnitude at one pixel with the masks of radius `r`
-/// (borders repeat the edge pixel, as `gradient` does).
-fn magnitude_at(g: &[f32], w: usize, h: usize, (x, y): (usize, usize), r: usize) -> f32 {
-    let (s, d) = masks(r);
+/// The gradient magnitude at one pixel with the smoothing and derivative
+/// masks (`masks`) of one radius (borders repeat the edge pixel, as
+/// `gradient` does).
+fn magnitude_at(
+    g: &[f32],
+    w: usize,
+    h: usize,
+    (x, y): (usize, usize),
+    (s, d): &(Vec<f32>, Vec<f32>),
+) -> f32 {
+    let r = s.len() / 2;
     let at = |dx: usize, dy: usize| {
         let xx = (x + dx).saturating_sub(r).min(w - 1);
         let yy = (y + dy).saturating_sub(r).min(h - 1);
@@ -649,11 +662,16 @@ struct ConfidenceScale {
 
 impl ConfidenceScale {
     fn new(templates: &StepTemplates, blur: f32) -> ConfidenceScale {
-        let ramp = templates.ideal_rho(|p| p);
-        let sharp = templates.ideal_rho(f32::signum);
+        // A ramp's and a sharp step's rho depend on the radius alone.
+        static REFERENCES: [OnceLock<(f32, f32)>; 6] = [const { OnceLock::new() }; 6];
+        let (ramp, sharp) = *REFERENCES[templates.r.min(5)].get_or_init(|| {
+            (
+                templates.ideal_rho(|p| p),
+                templates.ideal_rho(step_profile(0.0)),
+            )
+        });
         let soft = if blur > 0.0 {
-            let k = 1.0 / (blur * std::f32::consts::SQRT_2);
-            templates.ideal_rho(|p| erf(p * k))
+            templates.ideal_rho(step_profile(blur))
         } else {
             sharp
         };
@@ -1067,6 +1085,7 @@ mod tests {
     /// as a lens and a sensor make it.
     fn soft_step(w: usize, h: usize, angle: f32, blur: f32) -> Vec<f32> {
         let (c, s) = (angle.cos(), angle.sin());
+        let profile = step_profile(blur);
         let (cx, cy) = (w as f32 / 2.0 + 0.25, h as f32 / 2.0 + 0.25);
         (0..w * h)
             .map(|i| {
@@ -1074,13 +1093,7 @@ mod tests {
                 for k in 0..16 {
                     let x = (i % w) as f32 - 0.375 + 0.25 * (k % 4) as f32 - cx;
                     let y = (i / w) as f32 - 0.375 + 0.25 * (k / 4) as f32 - cy;
-                    let d = x * c + y * s;
-                    let e = if blur > 0.0 {
-                        erf(d / (blur * std::f32::consts::SQRT_2))
-                    } else {
-                        d.signum()
-                    };
-                    v += 100.0 + 50.0 * e;
+                    v += 100.0 + 50.0 * profile(x * c + y * s);
                 }
                 v / 16.0
             })
@@ -1118,7 +1131,7 @@ mod tests {
             rows_with_edge >= 72,
             "{rows_with_edge} of 76 rows cross an edge"
         );
-        let soft = ConfidenceScale::new(&StepTemplates::new(2, 0.0), 1.5);
+        let soft = ConfidenceScale::new(&StepTemplates::new(2), 1.5);
         assert!(
             soft.soft < 0.93,
             "a sharp template scores the soft step {}",
@@ -1128,7 +1141,7 @@ mod tests {
 
     #[test]
     fn the_confidence_reading_keeps_ramps_and_is_edison_through_a_sharp_lens() {
-        let sharp = StepTemplates::new(2, 0.0);
+        let sharp = StepTemplates::new(2);
         let id = ConfidenceScale::new(&sharp, 0.0);
         for rho in [0.2f32, 0.87, 0.95] {
             assert_eq!(id.read(rho), rho);

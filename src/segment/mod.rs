@@ -99,10 +99,10 @@ pub struct MeanShiftParams {
 
 impl MeanShiftParams {
     /// The range bandwidth used on `image`, and the L* noise it was read
-    /// off at the resolution the modes climb (0 when not measured).
-    pub fn range_bandwidth(&self, image: &RgbImage) -> (f64, f64) {
+    /// off at the resolution the modes climb (None when not measured).
+    pub fn range_bandwidth(&self, image: &RgbImage) -> (f64, Option<f64>) {
         if self.hr_per_noise <= 0.0 {
-            return (self.hr, 0.0);
+            return (self.hr, None);
         }
         let half = noise::half_luminance_noise(image) as f64;
         let sigma = match self.mode {
@@ -110,7 +110,7 @@ impl MeanShiftParams {
             // The 2x2 mean halves white noise.
             Mode::Exact => 2.0 * half,
         };
-        (self.hr.max(self.hr_per_noise * sigma), sigma)
+        (self.hr.max(self.hr_per_noise * sigma), Some(sigma))
     }
 }
 
@@ -136,8 +136,8 @@ pub struct Segmented {
     pub filtered: Filtered,
     /// The range bandwidth the modes climbed with (`range_bandwidth`).
     pub hr: f64,
-    /// The image's L* noise it followed (0 when not measured).
-    pub noise: f64,
+    /// The image's L* noise it followed (None when not measured).
+    pub noise: Option<f64>,
 }
 
 /// The filtered image: each pixel's mode colour, kept at the resolution the
@@ -196,7 +196,7 @@ pub fn mean_shift(image: &RgbImage, p: &MeanShiftParams) -> Result<Segmented, Se
     let t = std::time::Instant::now();
     let (hr, noise) = p.range_bandwidth(image);
     let p = &MeanShiftParams { hr, ..*p };
-    tracing::debug!("mean-shift {w}x{h}: L* noise {noise:.2}, hr {hr:.2}");
+    tracing::debug!("mean-shift {w}x{h}: L* noise {noise:?}, hr {hr:.2}");
     let (labels, n, filtered, map) = match p.mode {
         Mode::Exact => {
             let luv = luv::image_to_luv(image);
