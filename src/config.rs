@@ -636,6 +636,12 @@ impl Config {
             5.0,
         )?;
         c.range(
+            "classify.height_per_floor_rms",
+            k.height_per_floor_rms,
+            0.0,
+            50.0,
+        )?;
+        c.range(
             "classify.flank_min_height_m",
             k.flank_min_height_m,
             0.0,
@@ -797,7 +803,7 @@ mod tests {
             .map(|c| c.classify.flank_min_height_m)
             .map_err(|e| e.to_string())
         };
-        assert_eq!(parse("flank_min_height_m = 0.04"), Ok(0.04));
+        assert_eq!(parse("flank_min_height_m = 0.025"), Ok(0.025));
         let e = parse("flank_min_height_m = 0.08").unwrap_err();
         assert!(
             e.contains("`classify.flank_min_height_m`") && e.contains("height_threshold_m"),

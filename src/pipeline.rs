@@ -150,6 +150,10 @@ impl FloorSource {
     }
 }
 
+/// Points this close to a fixed or marked floor plane are floor when its
+/// RMS is measured (`floor.ransac_threshold_m`'s default).
+const FLOOR_BAND_M: f64 = 0.02;
+
 /// The floor point under a ToF pixel mark: per axis, the median of the
 /// valid points in the 5x5 window around it (ToF frame).
 fn mark_point(cloud: &crate::frame::TofCloud, [u, v]: [u32; 2]) -> Option<Point3<f64>> {
@@ -242,24 +246,11 @@ impl Analyser {
         in_rgb: &[Point3<f64>],
     ) -> Result<cloud::FloorFit, FloorPlaneError> {
         match &self.floor {
-            FloorSource::Fixed(p) => {
-                let rms = if in_rgb.is_empty() {
-                    0.0
-                } else {
-                    (in_rgb
-                        .iter()
-                        .map(|q| p.height(q).powi(2))
-                        .filter(|h| *h < 0.02f64.powi(2))
-                        .sum::<f64>()
-                        / in_rgb.len() as f64)
-                        .sqrt()
-                };
-                Ok(cloud::FloorFit {
-                    plane: *p,
-                    rms_m: rms,
-                    inliers: in_rgb.len(),
-                })
-            }
+            FloorSource::Fixed(p) => Ok(cloud::FloorFit {
+                plane: *p,
+                rms_m: crate::plane::rms_within(p, in_rgb, FLOOR_BAND_M),
+                inliers: in_rgb.len(),
+            }),
             FloorSource::Points { px, m } => {
                 // A mark's point is the median of the valid points in the 5x5
                 // window around it: one pixel's depth is too noisy to trust.
@@ -270,11 +261,18 @@ impl Analyser {
                     .collect();
                 let with_depth = pts.len();
                 pts.extend(m.iter().map(|v| Point3::from(*v)));
-                crate::plane::fit_lsq(&pts).map_err(|source| FloorPlaneError::Marks {
+                let fit = crate::plane::fit_lsq(&pts).map_err(|source| FloorPlaneError::Marks {
                     with_depth,
                     marks_px: px.len(),
                     marks_m: m.len(),
                     source,
+                })?;
+                // The marks' own fit says how flat the marks are, not how
+                // noisy the floor's points are, which the height threshold
+                // needs.
+                Ok(cloud::FloorFit {
+                    rms_m: crate::plane::rms_within(&fit.plane, in_rgb, FLOOR_BAND_M),
+                    ..fit
                 })
             }
             FloorSource::Auto(params) => {
@@ -335,7 +333,8 @@ impl Analyser {
         };
         let (regions, labels) = match &floor {
             Some(f) if !projected.points.is_empty() => {
-                let c = classify(seg, &projected, &f.plane, &self.params);
+                let params = self.params.on_floor(f.rms_m);
+                let c = classify(seg, &projected, &f.plane, &params);
                 (c.regions, c.labels)
             }
             _ => (Vec::new(), crate::classify::RockLabels::empty(w, h)),

@@ -116,6 +116,22 @@ pub fn smallest_axis(
     Some((eig.eigenvectors.column(i).into_owned(), mean))
 }
 
+/// RMS height off `plane` of the points within `band_m` of it: the floor's
+/// noise about a plane that was not fitted to these points (a fixed
+/// floor, marks), measured as RANSAC measures its inliers'.
+pub fn rms_within(plane: &Plane, points: &[Point3<f64>], band_m: f64) -> f64 {
+    let (sum, n) = points
+        .iter()
+        .map(|p| plane.height(p))
+        .filter(|h| h.abs() <= band_m)
+        .fold((0.0, 0usize), |(s, n), h| (s + h * h, n + 1));
+    if n == 0 {
+        0.0
+    } else {
+        (sum / n as f64).sqrt()
+    }
+}
+
 /// Least-squares plane through points (smallest principal axis).
 pub fn fit_lsq(points: &[Point3<f64>]) -> Result<FloorFit, FloorError> {
     let Some((n, mean)) = smallest_axis(points.iter().map(|p| p.coords)) else {

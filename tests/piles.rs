@@ -9,8 +9,8 @@ mod common;
 use common::*;
 use std::path::{Path, PathBuf};
 
-/// One frame of `simulate scene` with `args`, in `dir`.
-fn scene(dir: &Path, name: &str, args: &[&str]) -> PathBuf {
+/// One frame of `simulate scene` with `args` (space-separated), in `dir`.
+fn scene(dir: &Path, name: &str, args: &str) -> PathBuf {
     let rec = dir.join(name);
     let mut all = vec![
         "simulate",
@@ -20,7 +20,7 @@ fn scene(dir: &Path, name: &str, args: &[&str]) -> PathBuf {
         "--frames",
         "1",
     ];
-    all.extend_from_slice(args);
+    all.extend(args.split_whitespace());
     let out = oresight(&all);
     assert!(out.ok, "{}", out.stderr);
     rec
@@ -68,8 +68,7 @@ const SCENES: [(&str, &str, bool); 3] = [
 fn a_lone_small_rock_is_ore_and_a_small_heap_and_a_wide_spread_are_piles() {
     let tmp = tempfile::tempdir().unwrap();
     for (k, (what, args, ore)) in SCENES.iter().enumerate() {
-        let args: Vec<&str> = args.split_whitespace().collect();
-        let o = scored(&scene(tmp.path(), &format!("scene{k}"), &args));
+        let o = scored(&scene(tmp.path(), &format!("scene{k}"), args));
         if *ore {
             assert_eq!(count(&o, "ore", "true_positives"), 1, "{what}: {o}");
             assert_eq!(count(&o, "pile", "predicted"), 0, "{what}: {o}");
@@ -86,14 +85,28 @@ fn a_lone_small_rock_is_ore_and_a_small_heap_and_a_wide_spread_are_piles() {
     }
 }
 
+/// Small rocks lying low: 0.15-0.2 m across and 4.2-5.3 cm high (seed 32's
+/// truth), under the 7 cm that a threshold fitted to the first simulator's
+/// rocks demanded. 5 m below the cameras the floor plane leaves about 5 mm
+/// RMS, so the threshold is 4 cm: the three over 5 cm are rocks, and none
+/// is a pile. The 4.2 cm one's 98th-percentile height reads under 4 cm.
+#[test]
+fn small_low_rocks_stand_out_of_the_floors_noise() {
+    let tmp = tempfile::tempdir().unwrap();
+    let args = "--seed 32 --ore 4 --piles 0 --rock-diameter-m 0.15..0.2";
+    let o = scored(&scene(tmp.path(), "low", args));
+    assert_eq!(count(&o, "ore", "truth"), 4, "{o}");
+    assert!(count(&o, "ore", "true_positives") >= 3, "{o}");
+    assert_eq!(count(&o, "pile", "predicted"), 0, "{o}");
+}
+
 /// Two rocks of the floor's own colour lying against each other: colour
 /// hardly parts them, so the height map's two tops must (issue 27, point 3).
 #[test]
 fn two_touching_rocks_of_the_floors_colour_are_two_rocks() {
     let tmp = tempfile::tempdir().unwrap();
     let args = "--seed 12 --ore 2 --piles 0 --rock-shade 0.97..1.03 --rock-diameter-m 0.3..0.6";
-    let args: Vec<&str> = args.split_whitespace().collect();
-    let o = scored(&scene(tmp.path(), "touching", &args));
+    let o = scored(&scene(tmp.path(), "touching", args));
     assert_eq!(count(&o, "ore", "truth"), 2, "{o}");
     assert_eq!(count(&o, "ore", "true_positives"), 2, "{o}");
     assert_eq!(count(&o, "ore", "predicted"), 2, "{o}");

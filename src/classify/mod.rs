@@ -33,8 +33,14 @@ use nalgebra::Point3;
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct ClassifyParams {
-    /// Regions whose height is below this are floor, not rock.
+    /// Regions whose height is below this are floor, not rock: the least
+    /// height, raised on a noisy floor by `height_per_floor_rms`.
     pub height_threshold_m: f64,
+    /// A rock stands at least this many times the floor fit's RMS off the
+    /// floor: the ToF camera's noise and the floor's own undulation make
+    /// raised patches of a few times their RMS, whatever the range and the
+    /// camera. 0 = `height_threshold_m` alone.
+    pub height_per_floor_rms: f64,
     /// A rock's outline grows over the height map, from its top down its
     /// flanks, while the ground stays higher than this above the floor
     /// plane. Raise it where the floor is rough (spillage, undulation):
@@ -59,7 +65,8 @@ pub struct ClassifyParams {
 impl Default for ClassifyParams {
     fn default() -> Self {
         ClassifyParams {
-            height_threshold_m: 0.07,
+            height_threshold_m: 0.03,
+            height_per_floor_rms: 8.0,
             flank_min_height_m: 0.02,
             height_percentile: 98.0,
             min_points: 20,
@@ -67,6 +74,19 @@ impl Default for ClassifyParams {
             pile_relief_ratio: 1.4,
             edge_short_ratio_pile: 0.3,
             grizzly_aperture_m: None,
+        }
+    }
+}
+
+impl ClassifyParams {
+    /// These thresholds on a floor whose plane fit leaves `floor_rms_m`:
+    /// the height threshold raised to `height_per_floor_rms` times it where
+    /// that is more.
+    pub fn on_floor(&self, floor_rms_m: f64) -> ClassifyParams {
+        let by_noise = self.height_per_floor_rms * floor_rms_m;
+        ClassifyParams {
+            height_threshold_m: self.height_threshold_m.max(by_noise),
+            ..self.clone()
         }
     }
 }
@@ -450,7 +470,8 @@ mod tests {
     use super::geometry::Fragment;
     use super::*;
 
-    /// The default config's thresholds: height 0.07 m, 20 points, relief
+    /// The default config's thresholds: height 0.03 m (raised to 8 times
+    /// the floor's RMS), 20 points, relief
     /// ratio 1.4, short-edge ratio 0.3; no grizzly.
     fn params() -> ClassifyParams {
         ClassifyParams::default()
@@ -476,9 +497,33 @@ mod tests {
         let p = params();
         assert_eq!(
             (p.height_threshold_m, p.min_points, p.pile_relief_ratio),
-            (0.07, 20, 1.4)
+            (0.03, 20, 1.4)
         );
+        assert_eq!(p.height_per_floor_rms, 8.0);
         assert_eq!(p.edge_short_ratio_pile, 0.3);
+    }
+
+    #[test]
+    fn a_noisy_floor_raises_the_height_threshold_and_a_quiet_one_keeps_it() {
+        let p = params();
+        // 5 mm RMS (5 m below a ToF camera): 4 cm.
+        assert!(close(p.on_floor(0.005).height_threshold_m, 0.04));
+        // A quiet floor never lowers it under the least height.
+        assert!(close(p.on_floor(0.001).height_threshold_m, 0.03));
+        let off = ClassifyParams {
+            height_per_floor_rms: 0.0,
+            ..params()
+        };
+        assert!(close(off.on_floor(0.02).height_threshold_m, 0.03));
+        // Nothing else moves.
+        let raised = p.on_floor(0.02);
+        assert_eq!(
+            ClassifyParams {
+                height_threshold_m: p.height_threshold_m,
+                ..raised
+            },
+            p
+        );
     }
 
     /// Relief `rock_mm` on a floor of 2 mm.

@@ -1462,6 +1462,7 @@ mod tests {
         for flank in [0.02, 0.05] {
             let p = ClassifyParams {
                 flank_min_height_m: flank,
+                height_threshold_m: 0.07,
                 ..Default::default()
             };
             let c = classify_regions(&seg, &edges, &cloud, &floor, Some(0.002), &p);
