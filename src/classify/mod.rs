@@ -423,14 +423,30 @@ pub(crate) const EDGE_MARGIN: f64 = 0.1;
 /// Relief within this share of its threshold is unsure.
 pub(crate) const RELIEF_MARGIN: f64 = 0.15;
 
+/// Chain lengths L an outline must span before its chains say anything
+/// against the relief: a rock's outline shorter than a few L is all short
+/// chains however well it is found.
+pub(crate) const LONG_OUTLINE_CHAINS: f64 = 8.0;
+
 /// The paper's edge rule joins the relief rule: a rock whose outline and
 /// surface are mostly short edge chains (`short_ratio`, of its own label
-/// mask) is a pile. It decides only where the relief cannot (too few ToF
-/// points, or within `RELIEF_MARGIN` of its threshold) and only when clear
-/// of its own threshold by `EDGE_MARGIN`: a small rock's outline is all
-/// short chains by its size alone, so the edges never overrule a clear
-/// relief. Either way the disagreement lowers the confidence.
-pub(crate) fn apply_edge_rule(r: &mut RegionResult, short_ratio: Option<f64>, p: &ClassifyParams) {
+/// mask; L is `length_px`) is a pile. It decides where the relief cannot
+/// (too few ToF points, or within `RELIEF_MARGIN` of its threshold) when
+/// clear of its own threshold by `EDGE_MARGIN`. A clear relief stands
+/// against it, with one exception: short chains over an outline at least
+/// `LONG_OUTLINE_CHAINS` L long can only be the pieces of a heap, which
+/// the ToF camera may not resolve (1.5-3 cm pieces at 6 m are a pixel).
+/// A small rock's outline is all short chains by its size alone, and a
+/// pile's smooth outline can be one long chain, so neither the small rock
+/// nor the long chains overrule a clear relief. The outline's length is
+/// bounded below by a disc's of the same area. Either way the disagreement
+/// lowers the confidence.
+pub(crate) fn apply_edge_rule(
+    r: &mut RegionResult,
+    short_ratio: Option<f64>,
+    length_px: u32,
+    p: &ClassifyParams,
+) {
     r.edge_short_ratio = short_ratio;
     let Some(s) = short_ratio else {
         return;
@@ -442,7 +458,9 @@ pub(crate) fn apply_edge_rule(r: &mut RegionResult, short_ratio: Option<f64>, p:
     let relief_unsure = r
         .relief_ratio
         .is_none_or(|x| (x / p.pile_relief_ratio - 1.0).abs() < RELIEF_MARGIN);
-    if (s - p.edge_short_ratio_pile).abs() > EDGE_MARGIN && relief_unsure {
+    let outline_min_px = 2.0 * (std::f64::consts::PI * r.area_px as f64).sqrt();
+    let pieces_seen = by_edges && outline_min_px >= LONG_OUTLINE_CHAINS * length_px as f64;
+    if (s - p.edge_short_ratio_pile).abs() > EDGE_MARGIN && (relief_unsure || pieces_seen) {
         r.class = if by_edges {
             RockClass::Pile
         } else {
@@ -582,13 +600,16 @@ mod tests {
     #[test]
     fn the_edge_rule_decides_only_where_the_relief_is_unsure() {
         let p = params();
-        let rock = |relief: Option<f64>| {
+        // A rock of 5,000 px: its outline is at least 251 px, five chain
+        // lengths of 50 px; one of 13,000 px at least 404 px, eight.
+        let rock = |relief: Option<f64>, area_px: u64| {
             let r = Roughness {
                 rock_m: relief.map(|x| x * 0.002),
                 floor_m: Some(0.002),
             };
             RegionResult {
                 confidence: 0.8,
+                area_px,
                 ..decide(1, &fragment(0.3, [0.3, 0.25, 0.3]), 100, r, &p)
             }
         };
@@ -639,8 +660,8 @@ mod tests {
             ),
             (Some(2.5), None, RockClass::Pile, 0.8, "no edge feature"),
         ] {
-            let mut r = rock(relief);
-            apply_edge_rule(&mut r, ratio, &p);
+            let mut r = rock(relief, 5_000);
+            apply_edge_rule(&mut r, ratio, 50, &p);
             assert_eq!(r.class, want, "{why}");
             assert!(
                 close(r.confidence, conf),
@@ -648,6 +669,18 @@ mod tests {
                 r.confidence
             );
             assert_eq!(r.edge_short_ratio, ratio, "{why}");
+        }
+        // Over an outline eight chains long, short chains are pieces the
+        // relief did not resolve; long chains there still do not make a
+        // clearly rough surface ore.
+        for (relief, ratio, want, why) in [
+            (1.0, 0.9, RockClass::Pile, "pieces under the ToF's pixel"),
+            (1.0, 0.35, RockClass::Ore, "edges within their margin"),
+            (2.5, 0.1, RockClass::Pile, "a pile's outline as one chain"),
+        ] {
+            let mut r = rock(Some(relief), 13_000);
+            apply_edge_rule(&mut r, Some(ratio), 50, &p);
+            assert_eq!(r.class, want, "{why}");
         }
     }
 

@@ -242,7 +242,7 @@ pub fn classify_regions(
     }
     // The edge rule joins the relief rule.
     for (k, r) in results.iter_mut().enumerate() {
-        apply_edge_rule(r, features[k + 1].short_ratio(), p);
+        apply_edge_rule(r, features[k + 1].short_ratio(), edges.length, p);
     }
     Classified {
         regions: results,
