@@ -12,7 +12,8 @@
 # (cones and spreads at 5-40 degrees) and is scored against its true
 # calibration, `--floor auto`.
 # Not part of the tests: about 10 minutes the first time (simulating), 2
-# after. Usage: benches/scenes/split.sh [tune|test]  (default both; work dir
+# after. Usage: benches/scenes/split.sh [tune|test|calib]  (default tune
+# and test; calib: the confidence calibration set below; work dir
 # $ORESIGHT_SCENES_DIR, default /tmp/oresight-scenes)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -27,6 +28,22 @@ tune=(
   "tune4 --seed 104 --rig-seed 1 --height-m 5 --light harsh --pile-diameter-m 0.2..1.2 --piece-m 0.03..0.08 --rock-diameter-m 0.15..0.8"
   "tune5 --seed 105 --rig-seed 2 --height-m 5 --light harsh --pile-diameter-m 0.2..1.2 --piece-m 0.03..0.08 --rock-diameter-m 0.15..0.8 --lamp-level 0.3 --floor-grain 0.15 --focus-blur-px 1.0"
   "tune6 --seed 106 --rig-seed 1 --height-m 5.5 --light harsh --pile-diameter-m 0.2..1.2 --piece-m 0.03..0.08 --rock-diameter-m 0.15..0.8 --lamp-level 1 --focus-blur-px 0.6 --jpeg-quality 85"
+)
+# The confidence calibration set: the tune ranges, other seeds
+# (benches/scenes/confidence.sh fits `classify`'s verdict confidence on it).
+calib=(
+  "calib1 --seed 111 --rig-seed 2 --height-m 5 --light harsh --pile-diameter-m 0.2..1.2 --piece-m 0.03..0.08 --rock-diameter-m 0.15..0.8"
+  "calib2 --seed 112 --rig-seed 1 --height-m 6 --light harsh --pile-diameter-m 0.2..1.2 --piece-m 0.03..0.08 --rock-diameter-m 0.15..0.8"
+  "calib3 --seed 113 --rig-seed 2 --height-m 4 --light harsh --pile-diameter-m 0.2..1.2 --piece-m 0.03..0.08 --rock-diameter-m 0.15..0.8"
+  "calib4 --seed 114 --rig-seed 1 --height-m 5 --light harsh --pile-diameter-m 0.2..1.2 --piece-m 0.03..0.08 --rock-diameter-m 0.15..0.8"
+  "calib5 --seed 115 --rig-seed 2 --height-m 5 --light harsh --pile-diameter-m 0.2..1.2 --piece-m 0.03..0.08 --rock-diameter-m 0.15..0.8 --lamp-level 0.3 --floor-grain 0.15 --focus-blur-px 1.0"
+  "calib6 --seed 116 --rig-seed 1 --height-m 5.5 --light harsh --pile-diameter-m 0.2..1.2 --piece-m 0.03..0.08 --rock-diameter-m 0.15..0.8 --lamp-level 1 --focus-blur-px 0.6 --jpeg-quality 85"
+  "calib7 --seed 121 --rig-seed 2 --height-m 5 --light harsh --pile-diameter-m 0.2..1.2 --piece-m 0.03..0.08 --rock-diameter-m 0.15..0.8"
+  "calib8 --seed 122 --rig-seed 1 --height-m 6 --light harsh --pile-diameter-m 0.2..1.2 --piece-m 0.03..0.08 --rock-diameter-m 0.15..0.8"
+  "calib9 --seed 123 --rig-seed 2 --height-m 4 --light harsh --pile-diameter-m 0.2..1.2 --piece-m 0.03..0.08 --rock-diameter-m 0.15..0.8"
+  "calib10 --seed 124 --rig-seed 1 --height-m 5 --light harsh --pile-diameter-m 0.2..1.2 --piece-m 0.03..0.08 --rock-diameter-m 0.15..0.8"
+  "calib11 --seed 125 --rig-seed 2 --height-m 5 --light harsh --pile-diameter-m 0.2..1.2 --piece-m 0.03..0.08 --rock-diameter-m 0.15..0.8 --lamp-level 0.3 --floor-grain 0.15 --focus-blur-px 1.0"
+  "calib12 --seed 126 --rig-seed 1 --height-m 5.5 --light harsh --pile-diameter-m 0.2..1.2 --piece-m 0.03..0.08 --rock-diameter-m 0.15..0.8 --lamp-level 1 --focus-blur-px 0.6 --jpeg-quality 85"
 )
 test=(
   "test1 --seed 201 --rig-seed 4 --height-m 4 --light even --pile-diameter-m 1.2..2.5 --piece-m 0.08..0.15 --rock-diameter-m 0.8..1.5"
@@ -60,3 +77,4 @@ run_split() {
 want=${1:-both}
 if [ "$want" = tune ] || [ "$want" = both ]; then run_split tune "${tune[@]}"; fi
 if [ "$want" = test ] || [ "$want" = both ]; then run_split test "${test[@]}"; fi
+if [ "$want" = calib ]; then run_split calib "${calib[@]}"; fi

@@ -376,10 +376,45 @@ fn paint_cells(
     (labels, stats)
 }
 
-/// Margin of a value past a threshold mapped to [0.5, 1].
-fn margin_confidence(value: f64, threshold: f64) -> f64 {
-    let scale = threshold.abs().max(1e-6) * 0.5;
-    0.5 + 0.5 * ((value - threshold).abs() / scale).min(1.0)
+/// How the edge feature stands to a verdict.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum EdgeVote {
+    /// Beyond its margin, on the verdict's side.
+    Agrees,
+    /// Beyond its margin, on the other side.
+    Disagrees,
+    /// Missing, or within `EDGE_MARGIN` of its threshold.
+    Silent,
+}
+
+/// The chance that a verdict is right, read from what decided it: the
+/// relief's margin past `pile_relief_ratio` (`|ln(r / t)|`, 0 without a
+/// relief), how the edge feature stands to it, and the ToF points behind
+/// it. A logistic fitted to 278 matched regions of recordings drawn from
+/// the tune split's ranges (`benches/scenes/confidence.sh`: 15 wrong), so
+/// on those scenes a confidence c is right about c of the time; never
+/// under 0.5, the toss between two classes.
+fn verdict_confidence(relief_margin: f64, edges: EdgeVote, points: u32) -> f64 {
+    const BIAS: f64 = 0.90;
+    const PER_MARGIN: f64 = 0.47;
+    const EDGES_AGREE: f64 = 2.18;
+    const EDGES_DISAGREE: f64 = -0.87;
+    const PER_LN_POINTS: f64 = 0.29;
+    let vote = match edges {
+        EdgeVote::Agrees => EDGES_AGREE,
+        EdgeVote::Disagrees => EDGES_DISAGREE,
+        EdgeVote::Silent => 0.0,
+    };
+    let z = BIAS
+        + PER_MARGIN * relief_margin
+        + vote
+        + PER_LN_POINTS * (points.max(1) as f64 / 100.0).ln();
+    (1.0 / (1.0 + (-z).exp())).max(0.5)
+}
+
+/// `|ln(ratio / threshold)|`: how far the relief decided, 0 without one.
+fn relief_margin(ratio: Option<f64>, p: &ClassifyParams) -> f64 {
+    ratio.map_or(0.0, |r| (r.max(1e-9) / p.pile_relief_ratio).ln().abs())
 }
 
 pub(crate) fn decide(
@@ -391,9 +426,6 @@ pub(crate) fn decide(
 ) -> RegionResult {
     let ratio = rough.ratio();
     let pile = ratio.is_some_and(|r| r >= p.pile_relief_ratio);
-    let class_conf = ratio.map_or(0.5, |r| margin_confidence(r, p.pile_relief_ratio));
-    let height_conf = margin_confidence(f.height_m, p.height_threshold_m);
-    let support = (n_points as f64 / (5.0 * p.min_points as f64)).min(1.0);
     RegionResult {
         id,
         class: if pile {
@@ -412,7 +444,7 @@ pub(crate) fn decide(
         crack_point_m: f.crack_point_m,
         edge_short_ratio: None,
         relief_ratio: ratio,
-        confidence: class_conf * height_conf * (0.5 + 0.5 * support),
+        confidence: verdict_confidence(relief_margin(ratio, p), EdgeVote::Silent, n_points as u32),
         crack_normal: Some(f.crack_normal),
         passes_grizzly: p.grizzly_aperture_m.map(|a| passes_grizzly(f.size_m, a)),
     }
@@ -452,7 +484,15 @@ pub(crate) fn apply_edge_rule(
         return;
     };
     let by_edges = s >= p.edge_short_ratio_pile;
+    let clear = (s - p.edge_short_ratio_pile).abs() > EDGE_MARGIN;
+    let margin = relief_margin(r.relief_ratio, p);
     if by_edges == (r.class == RockClass::Pile) {
+        let vote = if clear {
+            EdgeVote::Agrees
+        } else {
+            EdgeVote::Silent
+        };
+        r.confidence = verdict_confidence(margin, vote, r.points);
         return;
     }
     let relief_unsure = r
@@ -460,14 +500,20 @@ pub(crate) fn apply_edge_rule(
         .is_none_or(|x| (x / p.pile_relief_ratio - 1.0).abs() < RELIEF_MARGIN);
     let outline_min_px = 2.0 * (std::f64::consts::PI * r.area_px as f64).sqrt();
     let pieces_seen = by_edges && outline_min_px >= LONG_OUTLINE_CHAINS * length_px as f64;
-    if (s - p.edge_short_ratio_pile).abs() > EDGE_MARGIN && (relief_unsure || pieces_seen) {
+    let vote = if !clear {
+        EdgeVote::Silent
+    } else if relief_unsure || pieces_seen {
         r.class = if by_edges {
             RockClass::Pile
         } else {
             RockClass::Ore
         };
-    }
-    r.confidence *= 0.7;
+        // The edges decided; the relief said the other class.
+        EdgeVote::Agrees
+    } else {
+        EdgeVote::Disagrees
+    };
+    r.confidence = verdict_confidence(margin, vote, r.points);
 }
 
 /// Whether a rock of extents `size` (longest, middle on the floor, height)
@@ -556,32 +602,32 @@ mod tests {
     fn decide_makes_rough_surfaces_piles_at_any_size_and_smooth_ones_ore() {
         let p = params();
         // A chunky rock 0.4 m high, 0.5 m long, as smooth as the floor:
-        // ratio 1, 0.4 under the threshold 1.4 (scale 0.7); height and
-        // points clear.
+        // ratio 1, under the threshold 1.4.
         let r = decide(7, &fragment(0.4, [0.5, 0.4, 0.4]), 100, rough(2.0), &p);
         assert_eq!((r.id, r.class, r.points), (7, RockClass::Ore, 100));
         assert_eq!(r.relief_ratio, Some(1.0));
-        let conf = 0.5 + 0.5 * 0.4 / 0.7;
-        assert!(close(r.confidence, conf), "{}", r.confidence);
+        let rock_conf = r.confidence;
+        assert!(rock_conf > 0.5 && rock_conf < 1.0, "{rock_conf}");
         assert_eq!(r.crack_point_m, [0.12, -0.25, 4.5]);
         assert_eq!(r.passes_grizzly, None);
         // A heap 0.25 m across and a spread 2 m across, both 1.8 times as
-        // rough as the floor: piles, whatever their size or steepness. 50
-        // points of the 100 that give full support: times 0.75.
+        // rough as the floor: piles, whatever their size or steepness; on
+        // 50 points less sure than on 500.
         for size in [[0.25, 0.22, 0.11], [2.0, 1.8, 0.15]] {
             let r = decide(1, &fragment(size[2], size), 50, rough(3.6), &p);
             assert_eq!(r.class, RockClass::Pile, "{size:?}");
-            let conf = 0.5 + 0.5 * 0.4 / 0.7;
-            assert!(close(r.confidence, conf * 0.75), "{}", r.confidence);
+            let more = decide(1, &fragment(size[2], size), 500, rough(3.6), &p);
+            assert!(r.confidence < more.confidence, "{r:?} {more:?}");
         }
         // A lone 0.2 m rock with a floor-like surface stays ore.
         let r = decide(2, &fragment(0.12, [0.2, 0.18, 0.12]), 100, rough(2.2), &p);
         assert_eq!(r.class, RockClass::Ore);
-        // Without a relief (too few points) the class is a coin toss.
+        // Without a relief (too few points) the verdict is ore, the usual
+        // class, and less sure than a relief's.
         let none = Roughness::default();
         let r = decide(3, &fragment(0.3, [0.3, 0.3, 0.3]), 100, none, &p);
         assert_eq!((r.class, r.relief_ratio), (RockClass::Ore, None));
-        assert!(close(r.confidence, 0.5), "{}", r.confidence);
+        assert!(r.confidence >= 0.5 && r.confidence < rock_conf, "{r:?}");
         // A noiseless floor is taken as 1 mm.
         let clean = Roughness {
             rock_m: Some(0.0015),
@@ -598,6 +644,30 @@ mod tests {
     }
 
     #[test]
+    fn a_verdict_is_surer_the_clearer_its_relief_the_more_its_points_and_with_its_edges() {
+        let c = verdict_confidence;
+        for vote in [EdgeVote::Agrees, EdgeVote::Silent, EdgeVote::Disagrees] {
+            assert!(c(0.2, vote, 100) < c(0.8, vote, 100), "{vote:?}");
+            assert!(c(0.5, vote, 50) < c(0.5, vote, 5000), "{vote:?}");
+            for m in [0.0, 0.5, 3.0] {
+                let x = c(m, vote, 10);
+                assert!((0.5..1.0).contains(&x), "{vote:?} {m}: {x}");
+            }
+        }
+        assert!(c(0.3, EdgeVote::Agrees, 300) > c(0.3, EdgeVote::Silent, 300));
+        assert!(c(0.3, EdgeVote::Silent, 300) > c(0.3, EdgeVote::Disagrees, 300));
+        // The margin is a factor past the threshold, either way: 1.4 times
+        // rougher than a 1.4 threshold is as clear as 1.4 times smoother.
+        let p = params();
+        assert!(close(
+            relief_margin(Some(1.4 * 1.4), &p),
+            relief_margin(Some(1.0), &p)
+        ));
+        assert!(relief_margin(Some(2.8), &p) > relief_margin(Some(1.96), &p));
+        assert_eq!(relief_margin(None, &p), 0.0);
+    }
+
+    #[test]
     fn the_edge_rule_decides_only_where_the_relief_is_unsure() {
         let p = params();
         // A rock of 5,000 px: its outline is at least 251 px, five chain
@@ -608,64 +678,71 @@ mod tests {
                 floor_m: Some(0.002),
             };
             RegionResult {
-                confidence: 0.8,
                 area_px,
                 ..decide(1, &fragment(0.3, [0.3, 0.25, 0.3]), 100, r, &p)
             }
         };
-        for (relief, ratio, want, conf, why) in [
-            (Some(2.5), Some(0.6), RockClass::Pile, 0.8, "both say pile"),
-            (Some(1.0), Some(0.1), RockClass::Ore, 0.8, "both say ore"),
+        use EdgeVote::*;
+        for (relief, ratio, want, vote, why) in [
+            (
+                Some(2.5),
+                Some(0.6),
+                RockClass::Pile,
+                Agrees,
+                "both say pile",
+            ),
+            (Some(1.0), Some(0.1), RockClass::Ore, Agrees, "both say ore"),
             (
                 Some(1.0),
                 Some(0.9),
                 RockClass::Ore,
-                0.56,
+                Disagrees,
                 "a small rock's short chains",
             ),
             (
                 Some(2.5),
                 Some(0.1),
                 RockClass::Pile,
-                0.56,
+                Disagrees,
                 "a clear relief stands",
             ),
             (
                 Some(1.3),
                 Some(0.45),
                 RockClass::Pile,
-                0.56,
+                Agrees,
                 "unsure relief, edges clear",
             ),
             (
                 Some(1.5),
                 Some(0.15),
                 RockClass::Ore,
-                0.56,
+                Agrees,
                 "unsure relief, edges clear: ore",
             ),
             (
                 Some(1.3),
                 Some(0.35),
                 RockClass::Ore,
-                0.56,
+                Silent,
                 "edges within their margin",
             ),
             (
                 None,
                 Some(0.5),
                 RockClass::Pile,
-                0.56,
+                Agrees,
                 "no relief, edges clear",
             ),
-            (Some(2.5), None, RockClass::Pile, 0.8, "no edge feature"),
+            (Some(2.5), None, RockClass::Pile, Silent, "no edge feature"),
         ] {
             let mut r = rock(relief, 5_000);
             apply_edge_rule(&mut r, ratio, 50, &p);
             assert_eq!(r.class, want, "{why}");
+            let conf = verdict_confidence(relief_margin(r.relief_ratio, &p), vote, 100);
             assert!(
                 close(r.confidence, conf),
-                "{why}: confidence {}",
+                "{why}: confidence {} where {vote:?} gives {conf}",
                 r.confidence
             );
             assert_eq!(r.edge_short_ratio, ratio, "{why}");
