@@ -100,6 +100,31 @@ fn small_low_rocks_stand_out_of_the_floors_noise() {
     assert_eq!(count(&o, "pile", "predicted"), 0, "{o}");
 }
 
+/// Gravel spilt on the floor (pebbles 1-6 cm across, up to 3 cm high) is
+/// floor: alone it gives no rock, and four rocks lying in it are found as
+/// four ore, with no pebble among them.
+#[test]
+fn spilt_gravel_is_floor_and_rocks_in_it_are_found() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bare = scored(&scene(
+        tmp.path(),
+        "spill",
+        "--seed 40 --ore 0 --piles 0 --gravel-spill 200",
+    ));
+    for class in ["ore", "pile"] {
+        assert_eq!(count(&bare, class, "predicted"), 0, "{bare}");
+    }
+    let rocks = scored(&scene(
+        tmp.path(),
+        "rocks",
+        "--seed 41 --ore 4 --piles 0 --gravel-spill 150",
+    ));
+    assert_eq!(count(&rocks, "ore", "truth"), 4, "{rocks}");
+    assert_eq!(count(&rocks, "ore", "true_positives"), 4, "{rocks}");
+    assert_eq!(count(&rocks, "ore", "predicted"), 4, "{rocks}");
+    assert_eq!(count(&rocks, "pile", "predicted"), 0, "{rocks}");
+}
+
 /// Two rocks of the floor's own colour lying against each other: colour
 /// hardly parts them, so the height map's two tops must (issue 27, point 3).
 #[test]

@@ -169,8 +169,9 @@ impl ShapeArgs {
     }
 }
 
-/// What the RGB camera and the recording do to the scene's light
-/// (`docs/cli.md`): lamp level and sensor noise, floor grain, focus, JPEG.
+/// What the floor looks like and what the RGB camera and the recording do
+/// to the scene's light (`docs/cli.md`): floor grain and spilt gravel, lamp
+/// level and sensor noise, focus, JPEG.
 #[derive(Args, Debug, Clone, Copy)]
 pub struct ImageArgs {
     /// Lamp light as a share of what fills the sensor's wells; the camera's
@@ -183,6 +184,10 @@ pub struct ImageArgs {
     /// albedo: 0.3 is a gravelly floor [default: 0, no grain].
     #[arg(long, default_value_t = 0.0)]
     pub floor_grain: f64,
+    /// Gravel spilt on the floor: loose pebbles 1-6 cm across, half as
+    /// high, per square metre; they are floor in the truth [default: 0].
+    #[arg(long, default_value_t = 0.0)]
+    pub gravel_spill: f64,
     /// Soft focus: Gaussian blur sigma, RGB pixels [default: 0, sharp].
     #[arg(long, default_value_t = 0.0)]
     pub focus_blur_px: f64,
@@ -204,6 +209,12 @@ impl ImageArgs {
             bail!(
                 "--floor-grain {}: give a contrast from 0 to 0.8",
                 self.floor_grain
+            );
+        }
+        if !(0.0..=400.0).contains(&self.gravel_spill) {
+            bail!(
+                "--gravel-spill {}: give pebbles per square metre from 0 to 400",
+                self.gravel_spill
             );
         }
         if !(0.0..=10.0).contains(&self.focus_blur_px) {
@@ -234,6 +245,9 @@ impl ImageArgs {
         }
         if self.floor_grain != 0.0 {
             s += &format!(" --floor-grain {}", self.floor_grain);
+        }
+        if self.gravel_spill != 0.0 {
+            s += &format!(" --gravel-spill {}", self.gravel_spill);
         }
         if self.focus_blur_px != 0.0 {
             s += &format!(" --focus-blur-px {}", self.focus_blur_px);
@@ -414,6 +428,7 @@ fn scene(a: &SceneArgs) -> Result<()> {
         winze: a.winze,
         shapes: a.shapes.shapes(),
         floor_grain: a.image.floor_grain,
+        gravel_spill_per_m2: a.image.gravel_spill,
         imaging: a.image.imaging(),
     };
     let desc = format!(

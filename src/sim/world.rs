@@ -29,6 +29,10 @@ pub struct SceneParams {
     /// the albedo varies by up to this share from cell to cell (0: none,
     /// the first recordings' floor).
     pub floor_grain: f64,
+    /// Gravel spilt on the floor, pebbles per square metre (0: none): loose
+    /// pieces 1-6 cm across, as high as half their width, that are floor,
+    /// not rocks (they pass any grizzly and no breaker strikes them).
+    pub gravel_spill_per_m2: f64,
     /// Focus, sensor noise and compression of the RGB frames.
     pub imaging: super::render::Imaging,
 }
@@ -44,6 +48,7 @@ impl Default for SceneParams {
             winze: false,
             shapes: Shapes::default(),
             floor_grain: 0.0,
+            gravel_spill_per_m2: 0.0,
             imaging: Default::default(),
         }
     }
@@ -470,7 +475,12 @@ struct Surfaces<'a> {
     floor_seed: u64,
     floor_tint: [f32; 3],
     floor_grain: f32,
+    gravel_spill_per_m2: f64,
 }
+
+/// Lattice pitch of the spilt gravel: at most one pebble a cell, and a
+/// pebble (at most 3 cm in radius) reaches only the cells next to its own.
+const SPILL_PITCH_M: f64 = 0.05;
 
 impl Surfaces<'_> {
     /// The floor's fine grain at `p`: one grit per 4 mm cell, on a coarser
@@ -488,6 +498,44 @@ impl Surfaces<'_> {
         ) * 2.0
             - 1.0;
         1.0 + self.floor_grain * (0.6 * grit + 0.4 * mottle)
+    }
+
+    /// The spilt pebble at `p`, if any: its height and its shade (a
+    /// multiple of the floor's tint). Each lattice cell holds a pebble with
+    /// the chance that gives `gravel_spill_per_m2`, at a hashed place and
+    /// radius, so no random draw is spent and scenes without spill keep
+    /// their bytes.
+    fn pebble(&self, p: Vector2<f64>) -> Option<(f64, f32)> {
+        if self.gravel_spill_per_m2 <= 0.0 {
+            return None;
+        }
+        let chance = (self.gravel_spill_per_m2 * SPILL_PITCH_M * SPILL_PITCH_M).min(1.0) as f32;
+        let seed = self.floor_seed ^ 0x5370_696c_6c00;
+        let (ci, cj) = (
+            (p.x / SPILL_PITCH_M).floor() as i64,
+            (p.y / SPILL_PITCH_M).floor() as i64,
+        );
+        let mut best: Option<(f64, f32)> = None;
+        for (i, j) in (ci - 1..=ci + 1).flat_map(|i| (cj - 1..=cj + 1).map(move |j| (i, j))) {
+            if noise::hash2(seed, i, j) >= chance {
+                continue;
+            }
+            let h = |k: u64| noise::hash2(seed ^ k, i, j) as f64;
+            let centre = Vector2::new(
+                (i as f64 + h(1)) * SPILL_PITCH_M,
+                (j as f64 + h(2)) * SPILL_PITCH_M,
+            );
+            let r = 0.005 + 0.025 * h(3);
+            let d2 = (p - centre).norm_squared() / (r * r);
+            if d2 >= 1.0 {
+                continue;
+            }
+            let height = r * (1.0 - d2).sqrt();
+            if best.is_none_or(|(b, _)| height > b) {
+                best = Some((height, 0.8 + 0.4 * h(4) as f32));
+            }
+        }
+        best
     }
 
     /// The highest surface at floor position `p`: its height, its object's
@@ -509,6 +557,10 @@ impl Surfaces<'_> {
                 self.floor_tint[2] * f,
             ],
         );
+        if let Some((h, shade)) = self.pebble(p) {
+            let t = tex * shade;
+            best = (h, 0, self.floor_tint.map(|c| c * t));
+        }
         if let Some((h, a)) = self.winze.and_then(|w| w.at(p)) {
             best = (h as f64, 0, [a, a, a * 1.05]);
         }
@@ -616,6 +668,7 @@ impl World {
             floor_seed,
             floor_tint,
             floor_grain: params.floor_grain as f32,
+            gravel_spill_per_m2: params.gravel_spill_per_m2,
         };
         let n = nx * ny;
         let mut height = vec![0.0f32; n];
@@ -826,5 +879,47 @@ mod tests {
                 "rock {id}: {ratio} of the floor's albedo"
             );
         }
+    }
+
+    #[test]
+    fn spilt_gravel_is_floor_as_dense_as_asked_and_at_most_3_cm_high() {
+        let rig = Rig::from_seed(1, 5.0);
+        let bare = SceneParams {
+            ore: 0,
+            piles: 0,
+            ..SceneParams::default()
+        };
+        let w = World::generate(4, &bare, &rig);
+        assert_eq!(w.max_height, 0.0);
+        let spilt = SceneParams {
+            gravel_spill_per_m2: 100.0,
+            ..bare
+        };
+        let w = World::generate(4, &spilt, &rig);
+        assert!(w.instances.is_empty() && w.id.iter().all(|&i| i == 0));
+        assert!(
+            w.max_height > 0.02 && w.max_height <= 0.03,
+            "{}",
+            w.max_height
+        );
+        // Pebble tops: raised cells higher than their 8 neighbours.
+        let (nx, ny) = (w.nx, w.ny);
+        let mut tops = 0;
+        for j in 1..ny - 1 {
+            for i in 1..nx - 1 {
+                let h = w.height[j * nx + i];
+                let higher = (-1i64..=1).all(|dj| {
+                    (-1i64..=1).all(|di| {
+                        let k = (j as i64 + dj) as usize * nx + (i as i64 + di) as usize;
+                        (di, dj) == (0, 0) || w.height[k] < h
+                    })
+                });
+                tops += (h > 0.0 && higher) as usize;
+            }
+        }
+        let area = (nx * ny) as f64 * CELL_M * CELL_M;
+        let per_m2 = tops as f64 / area;
+        // Touching pebbles hide a few tops.
+        assert!((80.0..=105.0).contains(&per_m2), "{per_m2} pebbles per m2");
     }
 }
