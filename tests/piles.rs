@@ -79,8 +79,14 @@ fn a_lone_small_rock_is_ore_and_a_small_heap_and_a_wide_spread_are_piles() {
                 0,
                 "{what}: no piece is ore: {o}"
             );
-            let cover = o["pile_outlines"]["largest_region_cover"].as_f64().unwrap();
-            assert!(cover >= 0.8, "{what}: its largest region covers {cover}");
+            // One region, down to the layer of pieces at its rim (before
+            // piles grew past a rock's flank height: 0.82 and 0.66 on the
+            // heap, 0.97 and 0.74 on the spread).
+            let outline = &o["pile_outlines"];
+            let cover = outline["largest_region_cover"].as_f64().unwrap();
+            assert!(cover >= 0.88, "{what}: its largest region covers {cover}");
+            let recall = outline["boundary_recall"].as_f64().unwrap();
+            assert!(recall >= 0.85, "{what}: boundary recall {recall}");
         }
     }
 }

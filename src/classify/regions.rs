@@ -29,15 +29,20 @@
 //! 6. Holes. Seen from above a rock encloses no floor: unlabelled pixels it
 //!    encloses (floor-coloured crevices between a pile's stones) are its own,
 //!    and so is a cell without points that its unit surrounds on three sides.
+//! 7. Pile rims. Once a rock is known to be a pile, its label grows on into
+//!    unlabelled floor-ish cells while their median height is above
+//!    `PILE_RIM_SHARE` of `flank_min_height_m`: a heap ends in one layer of
+//!    pieces, lower than any rock's flank.
 //!
 //! Ore or pile: by the relief rule and the edge rule (the parent module's
-//! doc); the edge feature is measured on each rock's own label mask.
+//! doc); the edge feature is measured on each rock's own label mask, before
+//! step 7.
 
 use super::geometry::Fragment;
 use super::{apply_edge_rule, decide, Classified, ClassifyParams, Roughness};
 use crate::cloud::{Plane, ProjectedCloud};
 use crate::raster::{nearest8, neighbours4};
-use crate::result::RegionResult;
+use crate::result::{RegionResult, RockClass};
 use crate::segment::merge::edge_lengths_by;
 use crate::segment::{EdgeEvidence, Segmentation};
 use crate::union_find::UnionFind;
@@ -234,15 +239,16 @@ pub fn classify_regions(
             )
         },
     );
-    for (r, s) in results.iter_mut().zip(&stats) {
-        let n = s.0.max(1) as f64;
-        r.area_px = s.0;
-        r.bbox_px = s.1;
-        r.centroid_px = [s.2 as f64 / n, s.3 as f64 / n];
-    }
+    set_pixel_stats(&mut results, &stats);
     // The edge rule joins the relief rule.
     for (k, r) in results.iter_mut().enumerate() {
         apply_edge_rule(r, features[k + 1].short_ratio(), edges.length, p);
+    }
+    let piles: Vec<bool> = results.iter().map(|r| r.class == RockClass::Pile).collect();
+    if piles.contains(&true) {
+        let rim_m = p.flank_min_height_m * PILE_RIM_SHARE;
+        grow_pile_rims(&grid, &cells, &open, &piles, rim_m, &mut labels, &mut stats);
+        set_pixel_stats(&mut results, &stats);
     }
     Classified {
         regions: results,
@@ -992,6 +998,83 @@ fn fill_holes(grid: &Grid, labels: &mut [u16], stats: &mut [Stat]) {
             labels[i] = (k + 1) as u16;
             let (x, y) = (i % lw, i / lw);
             add_stat(&mut stats[k], &run_stat(x, x + 1, y, grid.b));
+        }
+    }
+}
+
+/// A rock's pixel count, box and centroid, from its label statistics.
+fn set_pixel_stats(results: &mut [RegionResult], stats: &[Stat]) {
+    for (r, s) in results.iter_mut().zip(stats) {
+        let n = s.0.max(1) as f64;
+        r.area_px = s.0;
+        r.bbox_px = s.1;
+        r.centroid_px = [s.2 as f64 / n, s.3 as f64 / n];
+    }
+}
+
+/// A pile's flanks are followed down to this share of `flank_min_height_m`.
+const PILE_RIM_SHARE: f64 = 0.5;
+
+/// Step 7, for piles only: a heap thins out at its rim to one layer of
+/// pieces, lower than a rock's flanks ever are, so a pile's label grows on
+/// into the unlabelled cells of floor-ish regions (breadth first, from its
+/// own cells) while their median height stays above `rim_m`. A rock's
+/// flanks stop at `flank_min_height_m` because a floor that high beside a
+/// rock would join it; beside a heap already known to be a heap, the
+/// pieces at its foot are the heap. A cell's median of its 3-4 ToF points
+/// is under half the camera's noise, so 1 cm on a floor of 5 mm RMS is
+/// about three of its standard deviations, and a leak must pass that in
+/// every cell it crosses.
+fn grow_pile_rims(
+    grid: &Grid,
+    cells: &Cells,
+    open: &[bool],
+    piles: &[bool],
+    rim_m: f64,
+    labels: &mut [u16],
+    stats: &mut [Stat],
+) {
+    let (cw, ch, lw, lh, gb) = (grid.cw, grid.ch, grid.lw, grid.lh, grid.g / grid.b);
+    let blocks = |c: usize| {
+        let (x0, y0) = ((c % cw) * gb, (c / cw) * gb);
+        (x0.min(lw)..(x0 + gb).min(lw), y0.min(lh)..(y0 + gb).min(lh))
+    };
+    let is_pile = |id: u16| id != 0 && piles[id as usize - 1];
+    // Each cell's pile (0: none) and whether all its blocks are unlabelled.
+    let mut owner = vec![0u16; grid.cells()];
+    let mut free = vec![true; grid.cells()];
+    for (c, (o, f)) in owner.iter_mut().zip(free.iter_mut()).enumerate() {
+        let (xs, ys) = blocks(c);
+        for y in ys {
+            for &id in &labels[y * lw + xs.start..y * lw + xs.end] {
+                *f &= id == 0;
+                if *o == 0 && is_pile(id) {
+                    *o = id;
+                }
+            }
+        }
+    }
+    let mut queue: std::collections::VecDeque<usize> =
+        (0..grid.cells()).filter(|&c| owner[c] != 0).collect();
+    while let Some(k) = queue.pop_front() {
+        for j in neighbours4(k, cw, ch) {
+            if owner[j] != 0 || !free[j] || !open[j] {
+                continue;
+            }
+            if !cells.height[j].is_some_and(|h| h > rim_m) {
+                continue;
+            }
+            let id = owner[k];
+            owner[j] = id;
+            let (xs, ys) = blocks(j);
+            for y in ys {
+                labels[y * lw + xs.start..y * lw + xs.end].fill(id);
+                add_stat(
+                    &mut stats[id as usize - 1],
+                    &run_stat(xs.start, xs.end, y, grid.b),
+                );
+            }
+            queue.push_back(j);
         }
     }
 }
