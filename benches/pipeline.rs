@@ -82,7 +82,8 @@ fn bench(c: &mut Criterion) {
     let floor = analyser(&cfg)
         .floor_plane(&pair, &tof, &view.floor_sample)
         .unwrap();
-    let params = cfg.classify.clone();
+    // The thresholds as the pipeline sets them for this frame's floor.
+    let params = cfg.classify.on_floor(floor.rms_m);
     g.bench_function("analysis step: rocks from regions", |b| {
         b.iter(|| oresight::classify::classify(&seg, &view.projected, &floor.plane, &params))
     });
