@@ -35,6 +35,7 @@ const CONFIG_KEYS: &[(&str, &str)] = &[
     ("floor", "d_m"),
     ("floor", "mode"),
     ("classify", "height_threshold_m"),
+    ("classify", "height_per_floor_rms"),
     ("pipeline", "queue_pairs"),
     ("source.rgb", "packet_size"),
     ("source.tof", "width"),
