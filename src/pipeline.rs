@@ -14,6 +14,7 @@
 //! a `Tuning` that `daemon` swaps; the sinks are swapped under their lock.
 
 use crate::calib::Calibration;
+use crate::classify::relief::FLOOR_BAND_M;
 use crate::classify::{classify, ClassifyParams};
 use crate::cloud::{self, FloorParams, Plane};
 use crate::config::{FloorConfig, FloorMode};
@@ -149,10 +150,6 @@ impl FloorSource {
         }
     }
 }
-
-/// Points this close to a fixed or marked floor plane are floor when its
-/// RMS is measured (`floor.ransac_threshold_m`'s default).
-const FLOOR_BAND_M: f64 = 0.02;
 
 /// The floor point under a ToF pixel mark: per axis, the median of the
 /// valid points in the 5x5 window around it (ToF frame).

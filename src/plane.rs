@@ -116,9 +116,10 @@ pub fn smallest_axis(
     Some((eig.eigenvectors.column(i).into_owned(), mean))
 }
 
-/// RMS height off `plane` of the points within `band_m` of it: the floor's
-/// noise about a plane that was not fitted to these points (a fixed
-/// floor, marks), measured as RANSAC measures its inliers'.
+/// RMS height off `plane` of the points within `band_m` of it (all of them
+/// at infinity): a fit's residual, or the floor's noise about a plane that
+/// was not fitted to these points (a fixed floor, marks), measured over a
+/// band as RANSAC measures its inliers'.
 pub fn rms_within(plane: &Plane, points: &[Point3<f64>], band_m: f64) -> f64 {
     let (sum, n) = points
         .iter()
@@ -138,11 +139,9 @@ pub fn fit_lsq(points: &[Point3<f64>]) -> Result<FloorFit, FloorError> {
         return Err(FloorError::TooFewPoints(points.len()));
     };
     let plane = Plane::facing_origin(n, -n.dot(&mean));
-    let rms =
-        (points.iter().map(|p| plane.height(p).powi(2)).sum::<f64>() / points.len() as f64).sqrt();
     Ok(FloorFit {
         plane,
-        rms_m: rms,
+        rms_m: rms_within(&plane, points, f64::INFINITY),
         inliers: points.len(),
     })
 }

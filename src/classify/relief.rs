@@ -52,6 +52,7 @@ fn measured(points: &[FloorPoint]) -> Vec<usize> {
     keyed.select_nth_unstable(MAX_MEASURED - 1);
     keyed[..MAX_MEASURED].iter().map(|&(_, i)| i).collect()
 }
+
 /// Floor points this close to the floor plane are the floor.
 pub const FLOOR_BAND_M: f64 = 0.02;
 
