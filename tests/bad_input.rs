@@ -62,6 +62,29 @@ fn segment_flags_keep_to_the_config_ranges() {
 }
 
 #[test]
+fn scene_looks_out_of_range_are_refused_naming_the_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    for (flag, value) in [
+        ("--wet", "1.5"),
+        ("--wet", "NaN"),
+        ("--lamps", "0"),
+        ("--lamps", "5"),
+    ] {
+        let out = oresight(&[
+            "simulate",
+            "scene",
+            "--out",
+            dir.path().join("rec").to_str().unwrap(),
+            flag,
+            value,
+        ]);
+        assert!(!out.ok, "{flag} {value} was taken");
+        assert!(out.stderr.contains(flag), "{flag} {value}: {}", out.stderr);
+        assert!(!dir.path().join("rec").exists(), "{flag} {value}: a recording was begun");
+    }
+}
+
+#[test]
 fn a_nan_or_non_unit_floor_normal_is_refused_by_key() {
     // Before: normal = [nan, 0, 1] passed and the daemon published no rocks.
     let dir = tempfile::tempdir().unwrap();

@@ -3,7 +3,7 @@
 # (seed 501, rig 1, `--wide`, six rocks and two piles) rendered through
 # different imaging - the first recordings' noise, the IMX265 photon model
 # at full, a tenth and 3% of the light, a gravelly floor, a soft focus,
-# JPEG, Bayer - then replayed with its true calibration (`--floor auto`)
+# JPEG, Bayer; two and four lamps, wet sheen, mineral colours - then replayed with its true calibration (`--floor auto`)
 # and scored by `oresight evaluate --outline-visibility`. One line per
 # variant: the share of true outline with an edge pixel within the
 # tolerance, edge pixels per frame and the share of them off every true
@@ -27,6 +27,11 @@ variants=(
   "blur-1.5 --focus-blur-px 1.5"
   "jpeg-60 --jpeg-quality 60"
   "bayer-dim --pixel-format BayerRG8 --lamp-level 0.1"
+  "lamps-2 --lamps 2"
+  "lamps-4 --lamps 4"
+  "wet-0.5 --wet 0.5"
+  "minerals --minerals"
+  "minerals-wet-3 --minerals --wet 0.3 --lamps 3"
 )
 
 printf '%-12s %-8s %-22s %-34s %s\n' variant outline "edge px, off boundary" "regions before, L* noise, spread" "ore, piles (right/true of found)"

@@ -12,9 +12,10 @@
 # (cones and spreads at 5-40 degrees) and is scored against its true
 # calibration, `--floor auto`.
 # Not part of the tests: about 10 minutes the first time (simulating), 2
-# after. Usage: benches/scenes/split.sh [tune|test|calib]  (default tune
-# and test; calib: the confidence calibration set below; work dir
-# $ORESIGHT_SCENES_DIR, default /tmp/oresight-scenes)
+# after. Usage: benches/scenes/split.sh [tune|test|calib|looks]  (default
+# tune and test; calib: the confidence calibration set below; looks: the
+# test scenes under other looks; work dir $ORESIGHT_SCENES_DIR, default
+# /tmp/oresight-scenes)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 # shellcheck source=benches/scenes/common.sh
@@ -53,6 +54,17 @@ test=(
   "test5 --seed 205 --rig-seed 4 --height-m 4.5 --light even --pile-diameter-m 1.2..2.5 --piece-m 0.015..0.03 --rock-diameter-m 0.15..0.3 --lamp-level 0.05 --floor-grain 0.4 --focus-blur-px 1.8 --jpeg-quality 50"
   "test6 --seed 206 --rig-seed 3 --height-m 6 --light harsh --pile-diameter-m 0.2..0.5 --piece-m 0.08..0.15 --rock-diameter-m 0.8..1.5 --lamp-level 0.15 --focus-blur-px 1.4 --pixel-format BayerRG8"
 )
+# The test scenes again, the same layouts under other looks: mineral
+# colours (basalt to limestone, oxidised ore, the floor's own rock), two to
+# four lamps, wet sheen. Each `looksN` pairs with `testN`.
+looks=(
+  "looks1 ${test[0]#test1 } --minerals --lamps 2"
+  "looks2 ${test[1]#test2 } --minerals --wet 0.3"
+  "looks3 ${test[2]#test3 } --lamps 4 --wet 0.5"
+  "looks4 ${test[3]#test4 } --minerals --lamps 3"
+  "looks5 ${test[4]#test5 } --minerals --wet 0.2 --lamps 2"
+  "looks6 ${test[5]#test6 } --minerals --lamps 4 --wet 0.4"
+)
 
 run_split() {
   local split=$1
@@ -78,3 +90,4 @@ want=${1:-both}
 if [ "$want" = tune ] || [ "$want" = both ]; then run_split tune "${tune[@]}"; fi
 if [ "$want" = test ] || [ "$want" = both ]; then run_split test "${test[@]}"; fi
 if [ "$want" = calib ]; then run_split calib "${calib[@]}"; fi
+if [ "$want" = looks ]; then run_split looks "${looks[@]}"; fi

@@ -125,6 +125,11 @@ pub struct ShapeArgs {
     /// ones the first recordings used.
     #[arg(long)]
     pub wide: bool,
+    /// Colour each rock and pile as a mineral: pale limestone, dark
+    /// basalt, oxidised ore, sulphide-bearing ore or the floor's own rock,
+    /// one in five each (instead of --rock-shade's shades of the floor).
+    #[arg(long)]
+    pub minerals: bool,
 }
 
 impl ShapeArgs {
@@ -145,6 +150,7 @@ impl ShapeArgs {
             piece_m: pick(self.piece_m, (0.01, 0.15), narrow.piece_m),
             rock_diameter_m: pick(self.rock_diameter_m, (0.15, 1.5), narrow.rock_diameter_m),
             rock_shade: self.rock_shade.map(|Span(a, b)| (a, b)),
+            minerals: self.minerals,
         }
     }
 
@@ -153,6 +159,9 @@ impl ShapeArgs {
         let mut s = String::new();
         if self.wide {
             s += " --wide";
+        }
+        if self.minerals {
+            s += " --minerals";
         }
         for (flag, v) in [
             ("--pile-diameter-m", self.pile_diameter_m),
@@ -194,6 +203,16 @@ pub struct ImageArgs {
     /// Store the RGB frames as a JPEG of this quality (1-100) decodes.
     #[arg(long, value_parser = clap::value_parser!(u8).range(1..=100))]
     pub jpeg_quality: Option<u8>,
+    /// Lamps lighting the floor, 1-4: the rig's own lamp and others on the
+    /// walls 1.5-4 m from the cameras and 0.2-2 m below them, sharing the
+    /// light [default: 1].
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=4))]
+    pub lamps: u8,
+    /// Wet sheen, 0-1: the specular share of rock and pile surfaces (the
+    /// floor a third of it), which darkens them as water does; 0.5 is
+    /// freshly sprayed rock [default: 0, dry].
+    #[arg(long, default_value_t = 0.0)]
+    pub wet: f64,
 }
 
 impl ImageArgs {
@@ -216,6 +235,9 @@ impl ImageArgs {
                 "--gravel-spill {}: give pebbles per square metre from 0 to 400",
                 self.gravel_spill
             );
+        }
+        if !(0.0..=1.0).contains(&self.wet) {
+            bail!("--wet {}: give a specular share from 0 to 1", self.wet);
         }
         if !(0.0..=10.0).contains(&self.focus_blur_px) {
             bail!(
@@ -254,6 +276,12 @@ impl ImageArgs {
         }
         if let Some(q) = self.jpeg_quality {
             s += &format!(" --jpeg-quality {q}");
+        }
+        if self.lamps != 1 {
+            s += &format!(" --lamps {}", self.lamps);
+        }
+        if self.wet != 0.0 {
+            s += &format!(" --wet {}", self.wet);
         }
         s
     }
@@ -430,6 +458,8 @@ fn scene(a: &SceneArgs) -> Result<()> {
         floor_grain: a.image.floor_grain,
         gravel_spill_per_m2: a.image.gravel_spill,
         imaging: a.image.imaging(),
+        lamps: a.image.lamps as usize,
+        wet: a.image.wet,
     };
     let desc = format!(
         "oresight simulate scene --frames {} --seed {} --rig-seed {} --ore {} --piles {} --height-m {} --light {:?} --dust {:?}{}{}{}{}",

@@ -170,6 +170,7 @@ impl Surface for BoardScene<'_> {
                 occlusion: 1.0,
                 id: 0,
                 range_noise: 1.0 + 3.0 * cover as f64,
+                sheen: 0.0,
             });
         }
         self.floor.hit(origin, dir, pixel_rad)

@@ -66,6 +66,7 @@ pub fn simulate_scene_frame(rig: &Rig, params: &SceneParams, seed: u64, index: u
     let world = World::generate(frame_seed, params, rig);
     let look = render::Look {
         imaging: params.imaging,
+        lamps: params.lamps,
         ..render::Look::plain(params.harsh_light, params.dust)
     };
     let pair = render_pair(&world, rig, look, &TofScale::default(), frame_seed);

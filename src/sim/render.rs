@@ -37,7 +37,14 @@ pub struct Hit {
     pub id: u16,
     /// Multiplier of the ToF range noise (dark board circles are noisier).
     pub range_noise: f64,
+    /// Specular share of a wet surface's reflection, 0 for a dry one: a
+    /// white highlight of the lamps on top of the diffuse colour.
+    pub sheen: f32,
 }
+
+/// How sharp a wet surface's highlight is (Blinn-Phong exponent): a film
+/// of water on rough rock, a highlight a few degrees wide.
+const SHEEN_EXPONENT: i32 = 60;
 
 /// Anything the cameras can look at.
 pub trait Surface: Sync {
@@ -52,6 +59,11 @@ impl Surface for World {
     fn hit(&self, origin: Point3<f64>, dir: Vector3<f64>, _pixel_rad: f64) -> Option<Hit> {
         let p = self.intersect(origin, dir)?;
         let (mut albedo, occlusion) = self.albedo_at(p.x, p.y);
+        let sheen = self.sheen_at(p.x, p.y);
+        if sheen > 0.0 {
+            // Water darkens rock: less light scatters back out of a wet surface.
+            albedo = albedo.map(|a| a * (1.0 - 0.6 * sheen));
+        }
         // Below the floor (the winze opening) light dies within 30 cm, so
         // the grizzly bars read as beams over a dark pit.
         // (Floor hits land a hair under z = 0 after bisection: leave them be.)
@@ -66,6 +78,7 @@ impl Surface for World {
             occlusion,
             id: self.id_at(p.x, p.y),
             range_noise: 1.0,
+            sheen,
         })
     }
     fn lit(&self, p: Point3<f64>, lamp: Point3<f64>) -> bool {
@@ -87,6 +100,9 @@ pub struct Look {
     /// All light times this: below 1 a dim scene, where shot noise and
     /// the 8-bit steps weigh more.
     pub gain: f64,
+    /// Lamps lighting the scene (`Rig::lamps`), their light shared so the
+    /// exposure stays.
+    pub lamps: usize,
     pub imaging: Imaging,
 }
 
@@ -151,6 +167,7 @@ impl Look {
             harsh,
             dust,
             gain: 1.0,
+            lamps: 1,
             imaging: Imaging::default(),
         }
     }
@@ -177,6 +194,7 @@ pub fn render_rgb_linear(world: &dyn Surface, rig: &Rig, look: Look) -> (Vec<[f3
     let rot = rig.rgb_to_world.rotation;
     let intr = rig.calibration.rgb;
     let (lamp_gain, ambient) = if look.harsh { (1.0, 0.06) } else { (0.55, 0.4) };
+    let lamps = rig.lamps(look.lamps);
     let exposure = 0.9 * (origin.z * origin.z) / 25.0;
     let mut colour = vec![[0.0f32; 3]; (w * h) as usize];
     let mut ids = vec![0u16; (w * h) as usize];
@@ -194,14 +212,16 @@ pub fn render_rgb_linear(world: &dyn Surface, rig: &Rig, look: Look) -> (Vec<[f3
                 };
                 let (p, albedo, occl, normal) = (hit.p, hit.albedo, hit.occlusion, hit.normal);
                 irow[u] = hit.id;
-                let to_lamp = rig.lamp - p;
-                let r2 = to_lamp.norm_squared();
-                let l = to_lamp / r2.sqrt();
-                let direct = if world.lit(p, rig.lamp) {
-                    normal.dot(&l).max(0.0) * exposure * 25.0 / r2
-                } else {
-                    0.0
-                };
+                let direct: f64 = lamps
+                    .iter()
+                    .filter(|&&lamp| world.lit(p, lamp))
+                    .map(|&lamp| {
+                        let to_lamp = lamp - p;
+                        let r2 = to_lamp.norm_squared();
+                        normal.dot(&(to_lamp / r2.sqrt())).max(0.0) * exposure * 25.0 / r2
+                    })
+                    .sum::<f64>()
+                    / lamps.len() as f64;
                 let vignette = 1.0 / (1.0 + 0.25 * (n.x * n.x + n.y * n.y)).powi(2);
                 let e = (lamp_gain * direct + ambient * occl as f64)
                     * occl as f64
@@ -210,9 +230,33 @@ pub fn render_rgb_linear(world: &dyn Surface, rig: &Rig, look: Look) -> (Vec<[f3
                 for c in 0..3 {
                     crow[u][c] = (albedo[c] as f64 * e) as f32;
                 }
+                if hit.sheen > 0.0 {
+                    let glint = highlight(world, &lamps, &hit, -dir) * exposure * 25.0;
+                    let g = (hit.sheen as f64 * lamp_gain * glint * vignette * look.gain) as f32;
+                    for c in crow[u].iter_mut() {
+                        *c += g;
+                    }
+                }
             }
         });
     (colour, ids)
+}
+
+/// The lamps' specular highlight at a hit seen from direction `to_eye`
+/// (unit), before the surface's sheen and the exposure: Blinn-Phong, each
+/// lamp's share falling with its distance squared, unlit lamps left out.
+fn highlight(world: &dyn Surface, lamps: &[Point3<f64>], hit: &Hit, to_eye: Vector3<f64>) -> f64 {
+    lamps
+        .iter()
+        .filter(|&&lamp| world.lit(hit.p, lamp))
+        .map(|&lamp| {
+            let to_lamp = lamp - hit.p;
+            let r2 = to_lamp.norm_squared();
+            let half = (to_lamp / r2.sqrt() + to_eye).normalize();
+            hit.normal.dot(&half).max(0.0).powi(SHEEN_EXPONENT) / r2
+        })
+        .sum::<f64>()
+        / lamps.len() as f64
 }
 
 /// A separable Gaussian blur of `sigma` pixels, in place, edges clamped.
@@ -397,4 +441,85 @@ pub fn render_pair(
     let tof = render_tof(world, rig, look, scale, seed);
     let truth = ImageBuffer::from_raw(RGB_SIZE.0, RGB_SIZE.1, ids).expect("sized");
     RenderedPair { rgb, tof, truth }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::world::{SceneParams, World};
+
+    /// Green of the pixels of instance `id`, sorted.
+    fn greens(lin: &[[f32; 3]], ids: &[u16], keep: impl Fn(u16) -> bool) -> Vec<f32> {
+        let mut g: Vec<f32> = lin
+            .iter()
+            .zip(ids)
+            .filter(|(_, &i)| keep(i))
+            .map(|(c, _)| c[1])
+            .collect();
+        g.sort_by(f32::total_cmp);
+        g
+    }
+
+    #[test]
+    fn more_lamps_pale_the_shadows_and_wet_rock_glints() {
+        let rig = Rig::from_seed(1, 5.0);
+        let params = SceneParams {
+            ore: 4,
+            piles: 0,
+            ..SceneParams::default()
+        };
+        let mut world = World::generate(2, &params, &rig);
+        let harsh = Look::plain(true, Dust::None);
+        let (one, ids) = render_rgb_linear(&world, &rig, harsh);
+        let (four, _) = render_rgb_linear(&world, &rig, Look { lamps: 4, ..harsh });
+        // Per floor pixel, four lamps' light over one's. The rig's own lamp
+        // hangs by the cameras, so its shadows hide behind the rocks: a
+        // few hundred pixels where only ambient light reached now get the
+        // other lamps'. Those lamps stand on the walls and cast shadows the
+        // cameras do see, where a quarter of the light is missing.
+        let mut gain: Vec<f32> = one
+            .iter()
+            .zip(&four)
+            .zip(&ids)
+            .filter(|(_, &i)| i == 0)
+            .map(|((a, b), _)| b[1] / a[1].max(1e-6))
+            .collect();
+        gain.sort_by(f32::total_cmp);
+        let q = |q: f64| gain[((gain.len() - 1) as f64 * q) as usize];
+        let lit = q(0.5);
+        assert!(
+            (0.5..2.0).contains(&lit),
+            "four lamps light the floor {lit} times as bright"
+        );
+        assert!(
+            q(0.9999) > 3.0 * lit,
+            "the one lamp's shadows: {} times",
+            q(0.9999)
+        );
+        assert!(
+            q(0.005) < 0.8 * lit,
+            "the other lamps' shadows: {} times",
+            q(0.005)
+        );
+        let median = |g: &[f32]| g[g.len() / 2];
+
+        world.wet = 0.5;
+        let (wet, _) = render_rgb_linear(&world, &rig, harsh);
+        let rock_dry = greens(&one, &ids, |i| i > 0);
+        let rock_wet = greens(&wet, &ids, |i| i > 0);
+        // Water darkens the rock and puts the lamp's highlight on the
+        // facets that face it: pixels brighter wet than dry.
+        assert!(median(&rock_wet) < 0.8 * median(&rock_dry));
+        let glints = one
+            .iter()
+            .zip(&wet)
+            .zip(&ids)
+            .filter(|((d, w), &i)| i > 0 && w[1] > d[1] + 0.05)
+            .count();
+        assert!(
+            glints * 1000 > rock_dry.len(),
+            "{glints} of {} rock pixels glint",
+            rock_dry.len()
+        );
+    }
 }

@@ -113,6 +113,29 @@ impl Rig {
         }
     }
 
+    /// The rig's lamps when it has `n` (1-4): its own lamp, and the others
+    /// on the walls around the winze, drawn from the rig: 1.5-4 m from the
+    /// cameras in even turns with a jitter, 0.2-2 m below them.
+    /// More lamps light the floor from more sides, so each rock casts
+    /// several paler shadows instead of one black one.
+    pub fn lamps(&self, n: usize) -> Vec<Point3<f64>> {
+        let mut rng = ChaCha8Rng::seed_from_u64(self.lamp.x.to_bits() ^ 0x1A4D_5000);
+        let cam = self.rgb_to_world.translation.vector;
+        let first = (self.lamp.y - cam.y).atan2(self.lamp.x - cam.x);
+        let mut lamps = vec![self.lamp];
+        for k in 1..n.max(1) {
+            let turn =
+                first + k as f64 * std::f64::consts::TAU / n as f64 + rng.gen_range(-0.4..0.4);
+            let r = rng.gen_range(1.5..4.0);
+            lamps.push(Point3::new(
+                cam.x + r * turn.cos(),
+                cam.y + r * turn.sin(),
+                cam.z - rng.gen_range(0.2..2.0),
+            ));
+        }
+        lamps
+    }
+
     /// The same rig with the RGB lens's k3 at zero, as older builds drew it.
     pub fn without_rgb_k3(mut self) -> Rig {
         self.calibration.rgb.dist.k3 = 0.0;

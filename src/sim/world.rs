@@ -35,6 +35,11 @@ pub struct SceneParams {
     pub gravel_spill_per_m2: f64,
     /// Focus, sensor noise and compression of the RGB frames.
     pub imaging: super::render::Imaging,
+    /// Lamps lighting the floor (1-4, `Rig::lamps`).
+    pub lamps: usize,
+    /// Wet sheen: the specular share of rock and pile surfaces (0: dry,
+    /// 0.5: freshly sprayed), which also darkens them as water does.
+    pub wet: f64,
 }
 
 impl Default for SceneParams {
@@ -50,6 +55,8 @@ impl Default for SceneParams {
             floor_grain: 0.0,
             gravel_spill_per_m2: 0.0,
             imaging: Default::default(),
+            lamps: 1,
+            wet: 0.0,
         }
     }
 }
@@ -71,6 +78,33 @@ pub struct Shapes {
     /// Rock albedo as a multiple of the floor's (1: the floor's colour).
     /// `None`: half 0.5-0.75 (wet, sulphides), half 1.3-1.6 (clean faces).
     pub rock_shade: Option<(f64, f64)>,
+    /// Colour each rock and pile as one of `MINERALS` instead of a shade of
+    /// the floor's own colour (then `rock_shade` is not used).
+    pub minerals: bool,
+}
+
+/// What a winze's broken rock can be, as linear RGB albedo: the colour a
+/// rock or pile takes with `Shapes::minerals`, one of these at random.
+pub const MINERALS: [(&str, [f32; 3]); 5] = [
+    ("pale limestone", [0.60, 0.57, 0.50]),
+    ("dark basalt", [0.08, 0.08, 0.09]),
+    ("oxidised ore (haematite, limonite)", [0.42, 0.22, 0.12]),
+    ("sulphide-bearing ore", [0.26, 0.24, 0.17]),
+    ("the floor's own rock", NOMINAL_FLOOR),
+];
+
+/// The middle of the floor's drawn colour: minerals are tints of it, so a
+/// mineral keeps its colour on any floor to within the floor's own spread.
+const NOMINAL_FLOOR: [f32; 3] = [0.46, 0.41, 0.35];
+
+/// A mineral's colour as a tint of the floor's (what `World::at` multiplies
+/// by the floor's colour), drawn from an object's own seed so that the
+/// scene's layout is the same with and without minerals.
+fn mineral_tint(object_seed: u64) -> [f32; 3] {
+    let mut rng = ChaCha8Rng::seed_from_u64(object_seed ^ 0x4D49_4E45);
+    let (_, c) = MINERALS[rng.gen_range(0..MINERALS.len())];
+    let bright = rng.gen_range(0.9..1.1f32);
+    std::array::from_fn(|i| c[i] / NOMINAL_FLOOR[i] * bright)
 }
 
 impl Default for Shapes {
@@ -82,6 +116,7 @@ impl Default for Shapes {
             piece_m: (0.04, 0.07),
             rock_diameter_m: (0.3, 1.2),
             rock_shade: None,
+            minerals: false,
         }
     }
 }
@@ -127,6 +162,8 @@ pub struct World {
     /// Lowest surface: below the floor inside the winze opening.
     pub min_height: f32,
     pub instances: Vec<Instance>,
+    /// Specular share of the rocks' and piles' reflection (0: dry).
+    pub wet: f32,
 }
 
 /// The winze opening: a rectangle of the floor that drops away into the
@@ -262,6 +299,9 @@ struct Pile {
     cone: bool,
     spacing: f64,
     seed: u64,
+    /// Colour of its pieces as a tint of the floor's (1, 1, 1 but for
+    /// `Shapes::minerals`).
+    tint: [f32; 3],
 }
 
 impl Pile {
@@ -404,13 +444,20 @@ fn place_objects(
                     }
                 };
                 let (p0, p1) = shapes.piece_m;
+                let spacing = rng.gen_range(p0..p1).min(radius / 2.0);
+                let seed = rng.gen();
                 objects.push(Object::Pile(Pile {
                     centre: c,
                     radius,
                     top,
                     cone,
-                    spacing: rng.gen_range(p0..p1).min(radius / 2.0),
-                    seed: rng.gen(),
+                    spacing,
+                    seed,
+                    tint: if shapes.minerals {
+                        mineral_tint(seed)
+                    } else {
+                        [1.0; 3]
+                    },
                 }));
                 break;
             }
@@ -436,7 +483,11 @@ fn place_objects(
                 && c.y - d / 2.0 > lo.y + inner
                 && c.y + d / 2.0 < hi.y - inner;
             if inside && !overlaps(&objects, c, d / 2.0, 0.85) {
-                objects.push(Object::Rock(Rock::random(rng, c, d, shapes.rock_shade)));
+                let mut rock = Rock::random(rng, c, d, shapes.rock_shade);
+                if shapes.minerals {
+                    rock.tint = mineral_tint(rock.seed);
+                }
+                objects.push(Object::Rock(rock));
                 break;
             }
         }
@@ -577,7 +628,8 @@ impl Surfaces<'_> {
                     } else {
                         0.8 + 0.4 * noise::hash2(pl.seed, stone as i64, 3)
                     };
-                    (h, [s, s * 0.98, s * 0.95], pl.seed)
+                    let t = pl.tint;
+                    (h, [s * t[0], s * 0.98 * t[1], s * 0.95 * t[2]], pl.seed)
                 }
             };
             if h > best.0 {
@@ -713,6 +765,21 @@ impl World {
             max_height,
             min_height,
             instances,
+            wet: params.wet as f32,
+        }
+    }
+
+    /// How wet the surface at a floor position looks: rocks and piles as
+    /// sprayed, the floor between them a third as glossy (puddles dry
+    /// first where the floor is trodden).
+    pub fn sheen_at(&self, x: f64, y: f64) -> f32 {
+        if self.wet == 0.0 {
+            return 0.0;
+        }
+        if self.id_at(x, y) > 0 {
+            self.wet
+        } else {
+            self.wet / 3.0
         }
     }
 
@@ -879,6 +946,51 @@ mod tests {
                 "rock {id}: {ratio} of the floor's albedo"
             );
         }
+    }
+
+    #[test]
+    fn minerals_colour_rocks_from_basalt_to_limestone_on_the_same_layout() {
+        let rig = Rig::from_seed(1, 5.0);
+        let plain = SceneParams {
+            ore: 8,
+            piles: 2,
+            ..SceneParams::default()
+        };
+        let coloured = SceneParams {
+            shapes: Shapes {
+                minerals: true,
+                ..Shapes::default()
+            },
+            ..plain
+        };
+        let (mut darkest, mut palest, mut reddest) = (f64::MAX, 0.0f64, 0.0f64);
+        for seed in 1..=4 {
+            let a = World::generate(seed, &plain, &rig);
+            let b = World::generate(seed, &coloured, &rig);
+            // Colour is drawn apart from the layout: the same rocks, the same place.
+            assert_eq!(a.height, b.height, "seed {seed}");
+            assert_eq!(a.id, b.id, "seed {seed}");
+            for inst in &b.instances {
+                let cells: Vec<&[f32; 3]> =
+                    b.id.iter()
+                        .zip(&b.albedo)
+                        .filter(|(i, _)| **i == inst.id)
+                        .map(|(_, a)| a)
+                        .collect();
+                let mean = |c: usize| {
+                    cells.iter().map(|a| a[c] as f64).sum::<f64>() / cells.len().max(1) as f64
+                };
+                darkest = darkest.min(mean(1));
+                palest = palest.max(mean(1));
+                reddest = reddest.max(mean(0) / mean(2).max(1e-6));
+            }
+        }
+        // Basalt (0.08) is a fifth of the floor's green, limestone (0.57)
+        // 1.4 times it, oxidised ore (0.42, 0.22, 0.12) over three times
+        // as red as blue; the floor's own shades stay within 0.5-1.6 of it.
+        assert!(darkest < 0.12, "darkest rock green {darkest}");
+        assert!(palest > 0.48, "palest rock green {palest}");
+        assert!(reddest > 3.0, "reddest rock red/blue {reddest}");
     }
 
     #[test]
