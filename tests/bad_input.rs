@@ -80,7 +80,10 @@ fn scene_looks_out_of_range_are_refused_naming_the_flag() {
         ]);
         assert!(!out.ok, "{flag} {value} was taken");
         assert!(out.stderr.contains(flag), "{flag} {value}: {}", out.stderr);
-        assert!(!dir.path().join("rec").exists(), "{flag} {value}: a recording was begun");
+        assert!(
+            !dir.path().join("rec").exists(),
+            "{flag} {value}: a recording was begun"
+        );
     }
 }
 
