@@ -69,6 +69,7 @@ fn scene_looks_out_of_range_are_refused_naming_the_flag() {
         ("--wet", "NaN"),
         ("--lamps", "0"),
         ("--lamps", "5"),
+        ("--boulders", "1.5"),
     ] {
         let out = oresight(&[
             "simulate",

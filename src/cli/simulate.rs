@@ -130,6 +130,10 @@ pub struct ShapeArgs {
     /// one in five each (instead of --rock-shade's shades of the floor).
     #[arg(long)]
     pub minerals: bool,
+    /// Share of the rocks drawn as rounded boulders (the top of an
+    /// ellipsoid) instead of faceted blocks, 0-1 [default: 0].
+    #[arg(long, default_value_t = 0.0)]
+    pub boulders: f64,
 }
 
 impl ShapeArgs {
@@ -151,6 +155,7 @@ impl ShapeArgs {
             rock_diameter_m: pick(self.rock_diameter_m, (0.15, 1.5), narrow.rock_diameter_m),
             rock_shade: self.rock_shade.map(|Span(a, b)| (a, b)),
             minerals: self.minerals,
+            boulders: self.boulders,
         }
     }
 
@@ -162,6 +167,9 @@ impl ShapeArgs {
         }
         if self.minerals {
             s += " --minerals";
+        }
+        if self.boulders != 0.0 {
+            s += &format!(" --boulders {}", self.boulders);
         }
         for (flag, v) in [
             ("--pile-diameter-m", self.pile_diameter_m),
@@ -439,6 +447,12 @@ fn entry(i: u64, period_ms: u64) -> FrameEntry {
 fn scene(a: &SceneArgs) -> Result<()> {
     check_height(a.height_m)?;
     a.image.check()?;
+    if !(0.0..=1.0).contains(&a.shapes.boulders) {
+        bail!(
+            "--boulders {}: give a share of the rocks from 0 to 1",
+            a.shapes.boulders
+        );
+    }
     if a.frames == 0 {
         bail!("--frames must be at least 1");
     }

@@ -81,6 +81,9 @@ pub struct Shapes {
     /// Colour each rock and pile as one of `MINERALS` instead of a shade of
     /// the floor's own colour (then `rock_shade` is not used).
     pub minerals: bool,
+    /// Share of the rocks drawn as rounded boulders rather than faceted
+    /// blocks (0: none, the first recordings' rocks).
+    pub boulders: f64,
 }
 
 /// What a winze's broken rock can be, as linear RGB albedo: the colour a
@@ -117,6 +120,7 @@ impl Default for Shapes {
             rock_diameter_m: (0.3, 1.2),
             rock_shade: None,
             minerals: false,
+            boulders: 0.0,
         }
     }
 }
@@ -213,7 +217,8 @@ impl Winze {
     }
 }
 
-/// A convex polytope rock: top surface = min over its facet planes.
+/// A rock: a convex polytope (a freshly broken block, top surface = min
+/// over its facet planes) or a rounded boulder.
 struct Rock {
     centre: Vector2<f64>,
     radius: f64,
@@ -221,6 +226,12 @@ struct Rock {
     planes: Vec<[f64; 4]>,
     tint: [f32; 3],
     seed: u64,
+    /// Semi-axes (along its yaw, across, up) and yaw of the ellipsoid the
+    /// facets were cut to fit.
+    axes: [f64; 3],
+    yaw: f64,
+    /// A weathered boulder: the top of that ellipsoid, not the facets.
+    rounded: bool,
 }
 
 impl Rock {
@@ -269,10 +280,38 @@ impl Rock {
                 shade * rng.gen_range(0.92..1.04),
             ],
             seed: rng.gen(),
+            axes: [a, b, c],
+            yaw,
+            rounded: false,
         }
     }
 
+    /// Whether a rock is drawn rounded when `share` of them are, from its
+    /// own seed (so the scene's layout does not change with the share).
+    fn drawn_rounded(&self, share: f64) -> bool {
+        share > 0.0 && ChaCha8Rng::seed_from_u64(self.seed ^ 0xB0_7D3E).gen_bool(share.min(1.0))
+    }
+
+    /// Height of the boulder's top: the upper half of its ellipsoid, a
+    /// little smaller than the facets' (they were cut inside it), with the
+    /// few millimetres of relief of a weathered surface.
+    fn dome_height(&self, p: Vector2<f64>) -> f64 {
+        let d = p - self.centre;
+        let (s, c) = self.yaw.sin_cos();
+        let (u, v) = (c * d.x + s * d.y, -s * d.x + c * d.y);
+        let [a, b, h] = self.axes.map(|x| x * 0.92);
+        let q = 1.0 - (u / a).powi(2) - (v / b).powi(2);
+        if q <= 0.0 {
+            return 0.0;
+        }
+        let rough = noise::fbm(self.seed, p.x as f32, p.y as f32, 0.08, 4) as f64 * 0.004;
+        (h * q.sqrt() + rough).max(0.0)
+    }
+
     fn height_at(&self, p: Vector2<f64>) -> f64 {
+        if self.rounded {
+            return self.dome_height(p);
+        }
         let d = p - self.centre;
         let top = self
             .planes
@@ -487,6 +526,7 @@ fn place_objects(
                 if shapes.minerals {
                     rock.tint = mineral_tint(rock.seed);
                 }
+                rock.rounded = rock.drawn_rounded(shapes.boulders);
                 objects.push(Object::Rock(rock));
                 break;
             }
@@ -946,6 +986,62 @@ mod tests {
                 "rock {id}: {ratio} of the floor's albedo"
             );
         }
+    }
+
+    #[test]
+    fn a_boulder_is_the_top_of_its_ellipsoid_where_a_block_is_cut_in_facets() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let mut rock = Rock::random(&mut rng, Vector2::zeros(), 0.6, None);
+        let [a, _, c] = rock.axes.map(|x| x * 0.92);
+        let along = Vector2::new(rock.yaw.cos(), rock.yaw.sin());
+        // The profile along the rock's long axis against the ellipse's.
+        let off = |r: &Rock| {
+            (-20..=20)
+                .map(|k| {
+                    let u = k as f64 / 20.0 * 0.98 * a;
+                    let dome = c * (1.0 - (u / a).powi(2)).sqrt();
+                    (r.height_at(along * u) - dome).abs()
+                })
+                .fold(0.0, f64::max)
+        };
+        let block = off(&rock);
+        rock.rounded = true;
+        let boulder = off(&rock);
+        // A weathered surface's few millimetres, against facets centimetres off.
+        assert!(
+            boulder < 0.005,
+            "the boulder is {boulder} m off its ellipsoid"
+        );
+        assert!(
+            block > 0.01,
+            "the block is only {block} m off the ellipsoid"
+        );
+        assert_eq!(rock.height_at(along * (1.01 * a)), 0.0, "past its rim");
+    }
+
+    #[test]
+    fn boulders_keep_the_layout_of_the_blocks_they_replace() {
+        let rig = Rig::from_seed(1, 5.0);
+        let blocks = SceneParams {
+            ore: 6,
+            piles: 0,
+            ..SceneParams::default()
+        };
+        let rounded = SceneParams {
+            shapes: Shapes {
+                boulders: 1.0,
+                ..Shapes::default()
+            },
+            ..blocks
+        };
+        let a = World::generate(3, &blocks, &rig);
+        let b = World::generate(3, &rounded, &rig);
+        assert_eq!(a.instances.len(), b.instances.len());
+        for (x, y) in a.instances.iter().zip(&b.instances) {
+            let d = (x.centroid_world.xy() - y.centroid_world.xy()).norm();
+            assert!(d < 0.1, "rock {} moved {d} m", x.id);
+        }
+        assert_ne!(a.height, b.height, "the rocks' shapes changed");
     }
 
     #[test]
