@@ -12,10 +12,10 @@
 # (cones and spreads at 5-40 degrees) and is scored against its true
 # calibration, `--floor auto`.
 # Not part of the tests: about 10 minutes the first time (simulating), 2
-# after. Usage: benches/scenes/split.sh [tune|test|calib|looks]  (default
-# tune and test; calib: the confidence calibration set below; looks: the
-# test scenes under other looks; work dir $ORESIGHT_SCENES_DIR, default
-# /tmp/oresight-scenes)
+# after. Usage: benches/scenes/split.sh [tune|test|calib|looks|round]
+# (default tune and test; calib: the confidence calibration set below;
+# looks: the test scenes under other looks; round: the test scenes with
+# boulders; work dir $ORESIGHT_SCENES_DIR, default /tmp/oresight-scenes)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 # shellcheck source=benches/scenes/common.sh
@@ -65,6 +65,10 @@ looks=(
   "looks5 ${test[4]#test5 } --minerals --wet 0.2 --lamps 2"
   "looks6 ${test[5]#test6 } --minerals --lamps 4 --wet 0.4"
 )
+# The test scenes with every rock a rounded boulder (`--boulders 1`) in
+# place of its faceted block: `roundN` pairs with `testN`.
+round=()
+for entry in "${test[@]}"; do round+=("round${entry#test} --boulders 1"); done
 
 run_split() {
   local split=$1
@@ -91,3 +95,4 @@ if [ "$want" = tune ] || [ "$want" = both ]; then run_split tune "${tune[@]}"; f
 if [ "$want" = test ] || [ "$want" = both ]; then run_split test "${test[@]}"; fi
 if [ "$want" = calib ]; then run_split calib "${calib[@]}"; fi
 if [ "$want" = looks ]; then run_split looks "${looks[@]}"; fi
+if [ "$want" = round ]; then run_split round "${round[@]}"; fi
