@@ -131,14 +131,45 @@ fn served_frames_of(rec: &Path) -> Vec<(usize, usize)> {
             let k = src_rgb
                 .iter()
                 .position(|s| *s == rgb)
-                .unwrap_or_else(|| panic!("recorded rgb {i} is none of the served frames"));
+                .unwrap_or_else(|| panic!("recorded rgb {i} {}", unmatched(&rgb, &src_rgb)));
             let kt = src_tof
                 .iter()
                 .position(|s| *s == tof)
-                .unwrap_or_else(|| panic!("recorded tof {i} is none of the served frames"));
+                .unwrap_or_else(|| panic!("recorded tof {i} {}", unmatched(&tof, &src_tof)));
             (k, kt)
         })
         .collect()
+}
+
+/// Why a recorded frame is none of the served ones, for the failure
+/// message: against the nearest served frame, how many bytes differ and
+/// where, and how much of the recorded frame is zero (a black fill of the
+/// fake's, or a buffer cut short).
+fn unmatched(recorded: &[u8], served: &[Vec<u8>]) -> String {
+    let zeros = recorded.iter().filter(|&&b| b == 0).count();
+    let nearest = served
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.len() == recorded.len())
+        .map(|(k, s)| {
+            let diff: Vec<usize> = (0..s.len()).filter(|&j| s[j] != recorded[j]).collect();
+            (k, diff)
+        })
+        .min_by_key(|(_, d)| d.len());
+    let near = match nearest {
+        Some((k, d)) => format!(
+            "nearest is served frame {k}: {} of {} bytes differ, from byte {} to {}",
+            d.len(),
+            recorded.len(),
+            d.first().copied().unwrap_or(0),
+            d.last().copied().unwrap_or(0)
+        ),
+        None => format!("no served frame has its {} bytes", recorded.len()),
+    };
+    format!(
+        "is none of the served frames ({near}; {:.1}% of its bytes are zero)",
+        100.0 * zeros as f64 / recorded.len().max(1) as f64
+    )
 }
 
 /// `served_frames_of`, and each pair holds the RGB and ToF frames the
