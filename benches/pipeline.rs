@@ -87,6 +87,16 @@ fn bench(c: &mut Criterion) {
     g.bench_function("analysis step: rocks from regions", |b| {
         b.iter(|| oresight::classify::classify(&seg, &view.projected, &floor.plane, &params))
     });
+    let rays = oresight::calib::rays::fit_rays(&tof).expect("rays");
+    g.bench_function("analysis step: patches without depth", |b| {
+        let p = oresight::cloud::no_depth::NoDepthParams::default();
+        b.iter(|| {
+            oresight::cloud::no_depth::no_depth_patches(&tof, &rays, &floor.plane, &cal, (w, h), &p)
+        })
+    });
+    g.bench_function("analysis step: ToF rays (once per run)", |b| {
+        b.iter(|| oresight::calib::rays::fit_rays(&tof).unwrap())
+    });
     let whole = oresight::segment::whole_frame(&pair.rgb.image);
     g.bench_function(
         "analyse one pair, whole-frame (project + floor + cells)",

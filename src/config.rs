@@ -672,6 +672,21 @@ impl Config {
         if let Some(a) = k.grizzly_aperture_m {
             c.range("classify.grizzly_aperture_m", a, 0.01, 5.0)?;
         }
+        c.range(
+            "classify.no_depth_min_area_m2",
+            k.no_depth_min_area_m2,
+            0.0,
+            25.0,
+        )?;
+        for b in &k.no_depth_ignore_px {
+            if b[0] >= b[2] || b[1] >= b[3] {
+                return Err(c.fail(
+                    "classify.no_depth_ignore_px",
+                    format!("{b:?}"),
+                    "each box is [x0, y0, x1, y1] with x0 < x1 and y0 < y1 (RGB pixels, inclusive-exclusive)",
+                ));
+            }
+        }
         Ok(())
     }
 
@@ -791,6 +806,31 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("`edges.t_c`"), "{e}");
+    }
+
+    #[test]
+    fn no_depth_boxes_must_have_their_corners_in_order() {
+        let parse = |keys: &str| {
+            Config::parse(
+                Path::new("x.toml"),
+                &format!("{MINIMAL}[classify]\n{keys}\n"),
+            )
+            .map(|c| c.classify.no_depth_ignore_px)
+            .map_err(|e| e.to_string())
+        };
+        assert_eq!(
+            parse("no_depth_ignore_px = [[40, 600, 540, 950]]"),
+            Ok(vec![[40, 600, 540, 950]])
+        );
+        let e = parse("no_depth_ignore_px = [[40, 600, 540, 950], [540, 10, 40, 20]]").unwrap_err();
+        assert!(
+            e.contains("`classify.no_depth_ignore_px`") && e.contains("x0 < x1"),
+            "{e}"
+        );
+        let e = parse("no_depth_ignore_px = [[1, 2, 3]]").unwrap_err();
+        assert!(e.contains("no_depth_ignore_px"), "{e}");
+        let e = parse("no_depth_min_area_m2 = -1").unwrap_err();
+        assert!(e.contains("`classify.no_depth_min_area_m2`"), "{e}");
     }
 
     #[test]

@@ -13,14 +13,16 @@
 //! Reload: the segmentation and analysis settings are read per frame from
 //! a `Tuning` that `daemon` swaps; the sinks are swapped under their lock.
 
+use crate::calib::rays::{fit_rays, TofRays};
 use crate::calib::Calibration;
 use crate::classify::relief::FLOOR_BAND_M;
 use crate::classify::{classify, ClassifyParams};
+use crate::cloud::no_depth::{no_depth_patches, NoDepthParams, NoDepthPatch};
 use crate::cloud::{self, FloorParams, Plane};
 use crate::config::{FloorConfig, FloorMode};
 use crate::frame::FramePair;
 use crate::publish::{Overflow, Processed, Publishers, Sink};
-use crate::result::{FloorResult, FrameResult, SCHEMA};
+use crate::result::{FloorResult, FrameResult, NoDepthResult, SCHEMA};
 use crate::segment::{self, Segmentation};
 use crate::source::{Source, SourceError, Stop};
 pub use crate::telemetry::Counters;
@@ -32,6 +34,14 @@ use std::panic::AssertUnwindSafe;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
+
+/// A patch without depth this much on or beside listed regions (within
+/// `NO_DEPTH_BESIDE_PX`) is part of a rock the result has
+/// (`Analyser::no_depth`).
+const NO_DEPTH_ON_REGION: f64 = 0.5;
+/// A region's flank grazing to the ToF camera is a strip of a few
+/// centimetres along its outline: 16 px is 5-6 cm at 6 m.
+const NO_DEPTH_BESIDE_PX: u32 = 16;
 
 /// Capacity of the segmentation -> analysis and analysis -> publisher channels.
 pub const STAGE_QUEUE: usize = 2;
@@ -178,12 +188,15 @@ fn mark_point(cloud: &crate::frame::TofCloud, [u, v]: [u32; 2]) -> Option<Point3
 }
 
 /// The projection + classification stage, with its state across frames
-/// (the previous floor plane, the prior of `auto`).
+/// (the previous floor plane, the prior of `auto`; the ToF camera's rays).
 pub struct Analyser {
     pub calibration: Calibration,
     pub floor: FloorSource,
     pub params: ClassifyParams,
     prior: Option<Plane>,
+    /// Fitted to the first cloud that allows it: the lens does not change,
+    /// and the rays place the pixels that return nothing.
+    rays: Option<TofRays>,
 }
 
 /// What the analysis stage does with one segmented pair. The daemon's is
@@ -219,6 +232,7 @@ impl Analyser {
             floor,
             params,
             prior: None,
+            rays: None,
         }
     }
 
@@ -293,6 +307,67 @@ impl Analyser {
         }
     }
 
+    /// The patches of `tof` with no return, large as a rock, with floor
+    /// around them and mostly off and away from every listed region
+    /// (`labels`): what is there is in no region. A patch on or beside a
+    /// region is the unseen part of a rock that is listed (a flank grazing
+    /// to the ToF camera, the dark side of a rock with lit facets). Once the rays are known: fitted to
+    /// this cloud when they are not yet.
+    fn no_depth(
+        &mut self,
+        tof: &crate::frame::TofCloud,
+        floor: &cloud::FloorFit,
+        labels: &crate::classify::RockLabels,
+    ) -> Vec<NoDepthResult> {
+        if self.params.no_depth_min_area_m2 <= 0.0 {
+            return Vec::new();
+        }
+        let size = (tof.width, tof.height);
+        if self.rays.as_ref().is_none_or(|r| r.size != size) {
+            self.rays = fit_rays(tof).ok();
+        }
+        let Some(rays) = &self.rays else {
+            return Vec::new();
+        };
+        let params = NoDepthParams {
+            min_area_m2: self.params.no_depth_min_area_m2,
+            ..Default::default()
+        };
+        let size = (labels.width, labels.height);
+        let beside = |x: u32, y: u32| {
+            let r = NO_DEPTH_BESIDE_PX;
+            let (x0, y0) = (x.saturating_sub(r), y.saturating_sub(r));
+            let (x1, y1) = ((x + r).min(size.0 - 1), (y + r).min(size.1 - 1));
+            // Every `block`-th pixel holds the labels' whole resolution.
+            let b = labels.block as usize;
+            (y0..=y1)
+                .step_by(b)
+                .any(|yy| (x0..=x1).step_by(b).any(|xx| labels.at(xx, yy) != 0))
+        };
+        let ignored = |x: u32, y: u32| {
+            let boxes = &self.params.no_depth_ignore_px;
+            boxes
+                .iter()
+                .any(|b| x >= b[0] && y >= b[1] && x < b[2] && y < b[3])
+        };
+        let share = |p: &NoDepthPatch, on: &dyn Fn(u32, u32) -> bool| {
+            let n = p.rgb_px.iter().filter(|&&[x, y]| on(x, y)).count();
+            n as f64 / p.rgb_px.len().max(1) as f64
+        };
+        no_depth_patches(tof, rays, &floor.plane, &self.calibration, size, &params)
+            .into_iter()
+            .filter(|p| share(p, &ignored) < 0.5 && share(p, &beside) < NO_DEPTH_ON_REGION)
+            .map(|p| NoDepthResult {
+                area_px: p.area_px,
+                bbox_px: p.bbox_px,
+                centroid_px: p.centroid_px,
+                centroid_m: p.centroid_m.coords.into(),
+                size_m: p.size_m,
+                area_m2: p.area_m2,
+            })
+            .collect()
+    }
+
     /// Turns a segmented frame pair into its result and label image.
     pub fn process(&mut self, pair: &FramePair, seg: &Segmentation) -> Processed {
         let (w, h) = pair.rgb.image.dimensions();
@@ -336,6 +411,17 @@ impl Analyser {
             }
             _ => (Vec::new(), crate::classify::RockLabels::empty(w, h)),
         };
+        let no_depth = match &floor {
+            Some(f) => self.no_depth(&tof, f, &labels),
+            None => Vec::new(),
+        };
+        for p in &no_depth {
+            warnings.push(format!(
+                "no ToF return over {:.2} x {:.2} m of floor around RGB pixel ({:.0}, {:.0}): \
+                 a dark or wet rock there has no height and is in no region",
+                p.size_m[0], p.size_m[1], p.centroid_px[0], p.centroid_px[1]
+            ));
+        }
         for wmsg in &warnings {
             tracing::warn!("frame {}: {wmsg}", pair.index);
         }
@@ -354,6 +440,7 @@ impl Analyser {
                 }),
                 regions,
                 warnings,
+                no_depth,
             },
             width: w,
             height: h,

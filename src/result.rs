@@ -1,7 +1,7 @@
 //! The result object every publisher sends (`ore-result/1`), one per frame
 //! pair. Field names and units follow the result-stream contract exactly;
-//! oresight's additions (`warnings`, `crack_normal`, `passes_grizzly`) are
-//! optional fields, which the contract allows.
+//! oresight's additions (`warnings`, `no_depth`, `crack_normal`,
+//! `passes_grizzly`) are optional fields, which the contract allows.
 
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -27,6 +27,25 @@ pub struct FrameResult {
     /// points, calibration maps nothing into the image, ...).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub warnings: Vec<String>,
+    /// Patches of floor where the ToF camera returned nothing (a dark or
+    /// wet rock may be there, unmeasured); absent when there are none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub no_depth: Vec<NoDepthResult>,
+}
+
+/// A patch the ToF camera returned no depth from, as it lies on the floor
+/// plane (`cloud::no_depth`): nothing there can be measured or struck.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct NoDepthResult {
+    pub area_px: u64,
+    /// `[x0, y0, x1, y1]`, inclusive-exclusive, full-resolution RGB pixels.
+    pub bbox_px: [u32; 4],
+    pub centroid_px: [f64; 2],
+    /// Its centre on the floor plane, RGB camera frame.
+    pub centroid_m: [f64; 3],
+    /// Along the floor: longest, then across.
+    pub size_m: [f64; 2],
+    pub area_m2: f64,
 }
 
 impl FrameResult {
@@ -42,6 +61,7 @@ impl FrameResult {
             floor: None,
             regions: Vec::new(),
             warnings: Vec::new(),
+            no_depth: Vec::new(),
         }
     }
 }

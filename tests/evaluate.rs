@@ -76,6 +76,7 @@ fn predict_from_truth(
             }),
             regions,
             warnings: Vec::new(),
+            no_depth: Vec::new(),
         };
         lines.push_str(&serde_json::to_string(&r).unwrap());
         lines.push('\n');

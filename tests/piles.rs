@@ -7,24 +7,7 @@
 mod common;
 
 use common::*;
-use std::path::{Path, PathBuf};
-
-/// One frame of `simulate scene` with `args` (space-separated), in `dir`.
-fn scene(dir: &Path, name: &str, args: &str) -> PathBuf {
-    let rec = dir.join(name);
-    let mut all = vec![
-        "simulate",
-        "scene",
-        "--out",
-        rec.to_str().unwrap(),
-        "--frames",
-        "1",
-    ];
-    all.extend(args.split_whitespace());
-    let out = oresight(&all);
-    assert!(out.ok, "{}", out.stderr);
-    rec
-}
+use std::path::Path;
 
 /// The overall scores of replaying `rec` with its true calibration.
 fn scored(rec: &Path) -> serde_json::Value {
@@ -68,7 +51,7 @@ const SCENES: [(&str, &str, bool); 3] = [
 fn a_lone_small_rock_is_ore_and_a_small_heap_and_a_wide_spread_are_piles() {
     let tmp = tempfile::tempdir().unwrap();
     for (k, (what, args, ore)) in SCENES.iter().enumerate() {
-        let o = scored(&scene(tmp.path(), &format!("scene{k}"), args));
+        let o = scored(&simulated_scene(tmp.path(), &format!("scene{k}"), args));
         if *ore {
             assert_eq!(count(&o, "ore", "true_positives"), 1, "{what}: {o}");
             assert_eq!(count(&o, "pile", "predicted"), 0, "{what}: {o}");
@@ -100,7 +83,7 @@ fn a_lone_small_rock_is_ore_and_a_small_heap_and_a_wide_spread_are_piles() {
 fn small_low_rocks_stand_out_of_the_floors_noise() {
     let tmp = tempfile::tempdir().unwrap();
     let args = "--seed 32 --ore 4 --piles 0 --rock-diameter-m 0.15..0.2";
-    let o = scored(&scene(tmp.path(), "low", args));
+    let o = scored(&simulated_scene(tmp.path(), "low", args));
     assert_eq!(count(&o, "ore", "truth"), 4, "{o}");
     assert!(count(&o, "ore", "true_positives") >= 3, "{o}");
     assert_eq!(count(&o, "pile", "predicted"), 0, "{o}");
@@ -112,7 +95,7 @@ fn small_low_rocks_stand_out_of_the_floors_noise() {
 #[test]
 fn spilt_gravel_is_floor_and_rocks_in_it_are_found() {
     let tmp = tempfile::tempdir().unwrap();
-    let bare = scored(&scene(
+    let bare = scored(&simulated_scene(
         tmp.path(),
         "spill",
         "--seed 40 --ore 0 --piles 0 --gravel-spill 200",
@@ -120,7 +103,7 @@ fn spilt_gravel_is_floor_and_rocks_in_it_are_found() {
     for class in ["ore", "pile"] {
         assert_eq!(count(&bare, class, "predicted"), 0, "{bare}");
     }
-    let rocks = scored(&scene(
+    let rocks = scored(&simulated_scene(
         tmp.path(),
         "rocks",
         "--seed 41 --ore 4 --piles 0 --gravel-spill 150",
@@ -137,7 +120,7 @@ fn spilt_gravel_is_floor_and_rocks_in_it_are_found() {
 fn two_touching_rocks_of_the_floors_colour_are_two_rocks() {
     let tmp = tempfile::tempdir().unwrap();
     let args = "--seed 12 --ore 2 --piles 0 --rock-shade 0.97..1.03 --rock-diameter-m 0.3..0.6";
-    let o = scored(&scene(tmp.path(), "touching", args));
+    let o = scored(&simulated_scene(tmp.path(), "touching", args));
     assert_eq!(count(&o, "ore", "truth"), 2, "{o}");
     assert_eq!(count(&o, "ore", "true_positives"), 2, "{o}");
     assert_eq!(count(&o, "ore", "predicted"), 2, "{o}");

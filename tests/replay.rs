@@ -643,6 +643,9 @@ fn assert_rock_targets(o: &serde_json::Value) {
     ] {
         assert!(f(k) <= hi, "{k} = {} > {hi}", f(k));
     }
+    // Every rock there returns depth, and the flanks grazing to the ToF
+    // camera belong to listed regions: no patch without depth is reported.
+    assert_eq!(o["no_depth"]["patches"], 0, "{}", o["no_depth"]);
 }
 
 /// The same targets when the calibration in use is not the simulator's

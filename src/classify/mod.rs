@@ -60,6 +60,14 @@ pub struct ClassifyParams {
     pub edge_short_ratio_pile: f64,
     /// Grizzly bar aperture; when set, results say whether a rock passes.
     pub grizzly_aperture_m: Option<f64>,
+    /// A patch of the floor this large (square metres) where the ToF camera
+    /// returned nothing, with no drop around it, is reported as `no_depth`
+    /// (a dark or wet rock there has no height). 0 = not looked for.
+    pub no_depth_min_area_m2: f64,
+    /// RGB pixel boxes `[x0, y0, x1, y1]` (inclusive-exclusive) where no
+    /// depth is expected: the winze opening when its shaft is deeper than
+    /// the ToF camera's range. A patch mostly inside them is not reported.
+    pub no_depth_ignore_px: Vec<[u32; 4]>,
 }
 
 impl Default for ClassifyParams {
@@ -74,6 +82,8 @@ impl Default for ClassifyParams {
             pile_relief_ratio: 1.4,
             edge_short_ratio_pile: 0.3,
             grizzly_aperture_m: None,
+            no_depth_min_area_m2: 0.01,
+            no_depth_ignore_px: Vec::new(),
         }
     }
 }

@@ -197,6 +197,11 @@ fn print_overall(report: &SceneReport, labels_only: bool, length: u32) {
         opt(o.mean_largest_region_cover, 1.0, 3),
         opt(o.mean_boundary_recall, 1.0, 3)
     );
+    let n = &o.no_depth;
+    println!(
+        "  no depth       {} patches ({} on no rock); missed objects: {} inside a patch, {} in silence",
+        n.patches, n.on_nothing, n.missed_flagged, n.missed_silent
+    );
     for (name, k) in [("ore", &o.ore_outlines), ("piles", &o.pile_outlines)] {
         println!(
             "    {name:<12} {} regions per object, largest region covers {}, boundary recall {}",

@@ -3,6 +3,7 @@
 //! as dust (`speckle`). The floor plane it is measured against is `plane`'s.
 //! Pure geometry: no I/O, no configuration parsing.
 
+pub mod no_depth;
 pub mod project;
 pub mod speckle;
 

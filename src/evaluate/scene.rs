@@ -163,7 +163,25 @@ pub struct FrameScore {
     pub matches: Vec<Match>,
     pub floor_angle_deg: Option<f64>,
     pub floor_dist_m: Option<f64>,
+    pub no_depth: NoDepthScore,
 }
+
+/// How the result's patches without depth (`no_depth`) meet the truth: a
+/// patch holds a rock when at least `NO_DEPTH_HOLDS` of the rock's pixels lie
+/// in its box.
+#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
+pub struct NoDepthScore {
+    pub patches: u32,
+    /// Patches that hold no true rock or pile (the winze opening, a dark
+    /// patch of floor).
+    pub on_nothing: u32,
+    /// True objects with no match, held by a patch: missed, but not in silence.
+    pub missed_flagged: u32,
+    /// True objects with no match and no patch: missed in silence.
+    pub missed_silent: u32,
+}
+
+pub const NO_DEPTH_HOLDS: f64 = 0.5;
 
 /// Everything known about one frame for scoring.
 pub struct FrameInput<'a> {
@@ -208,6 +226,7 @@ pub fn score_frame(f: &FrameInput) -> FrameScore {
     };
     let (floor_angle_deg, floor_dist_m) = floor_errors(f);
     let [all, ore_outlines, pile_outlines] = outline_scores(f, &c, &truth, &ignored);
+    let no_depth = no_depth_score(f, &c, &truth, &matches, &ignored);
     FrameScore {
         frame: f.result.frame,
         ari: adjusted_rand_index(&c),
@@ -222,6 +241,61 @@ pub fn score_frame(f: &FrameInput) -> FrameScore {
         matches,
         floor_angle_deg,
         floor_dist_m,
+        no_depth,
+    }
+}
+
+/// Which true objects the result's patches without depth hold, and which
+/// missed objects none holds.
+fn no_depth_score(
+    f: &FrameInput,
+    c: &Contingency,
+    truth: &[&TruthObject],
+    matches: &[Match],
+    ignored: &dyn Fn(u32) -> bool,
+) -> NoDepthScore {
+    let boxes = &f.result.no_depth;
+    let mut inside: std::collections::HashMap<(usize, u16), u64> = Default::default();
+    for (b, n) in boxes.iter().enumerate() {
+        let [x0, y0, x1, y1] = n.bbox_px.map(|v| v as usize);
+        let rows = f.truth_labels.len() / f.width.max(1);
+        for y in y0.min(rows)..y1.min(rows) {
+            let row = &f.truth_labels[y * f.width..(y + 1) * f.width];
+            for &id in &row[x0.min(f.width)..x1.min(f.width)] {
+                if id > 0 {
+                    *inside.entry((b, id)).or_default() += 1;
+                }
+            }
+        }
+    }
+    let holds = |b: usize, id: u32| {
+        let total = c.truth.get(&id).copied().unwrap_or(0) as f64;
+        let n = inside.get(&(b, id as u16)).copied().unwrap_or(0) as f64;
+        total > 0.0 && n >= NO_DEPTH_HOLDS * total
+    };
+    let scored: Vec<u32> = truth
+        .iter()
+        .map(|t| t.id)
+        .filter(|&id| !ignored(id))
+        .collect();
+    let missed = scored
+        .iter()
+        .filter(|&&id| !matches.iter().any(|m| m.truth_id == id));
+    let (mut flagged, mut silent) = (0, 0);
+    for &id in missed {
+        if (0..boxes.len()).any(|b| holds(b, id)) {
+            flagged += 1;
+        } else {
+            silent += 1;
+        }
+    }
+    NoDepthScore {
+        patches: boxes.len() as u32,
+        on_nothing: (0..boxes.len())
+            .filter(|&b| !scored.iter().any(|&id| holds(b, id)))
+            .count() as u32,
+        missed_flagged: flagged,
+        missed_silent: silent,
     }
 }
 
@@ -495,6 +569,8 @@ pub struct Overall {
     pub floor_mean_dist_m: Option<f64>,
     /// Class accuracy of the matched regions by their confidence.
     pub reliability: Vec<ReliabilityBin>,
+    /// The frames' `no_depth` figures summed.
+    pub no_depth: NoDepthScore,
 }
 
 fn mean(v: impl Iterator<Item = f64>) -> Option<f64> {
@@ -511,6 +587,11 @@ impl Overall {
         for f in frames {
             o.ore.add(&f.ore);
             o.pile.add(&f.pile);
+            let (n, m) = (&mut o.no_depth, &f.no_depth);
+            n.patches += m.patches;
+            n.on_nothing += m.on_nothing;
+            n.missed_flagged += m.missed_flagged;
+            n.missed_silent += m.missed_silent;
         }
         o.mean_ari = mean(frames.iter().map(|f| f.ari)).unwrap_or(0.0);
         o.mean_vi_bits = mean(frames.iter().map(|f| f.vi_bits)).unwrap_or(0.0);

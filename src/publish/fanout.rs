@@ -191,6 +191,7 @@ mod tests {
                 floor: None,
                 regions: Vec::new(),
                 warnings: Vec::new(),
+                no_depth: Vec::new(),
             },
             width: 2,
             height: 2,

@@ -1,6 +1,7 @@
 //! A picture of each result for people: the RGB frame shrunk, with the
 //! outline of every region (ore green, pile orange), a cross at each crack
-//! point (projected through the RGB intrinsics) and, for the operators'
+//! point (projected through the RGB intrinsics), a magenta box round each
+//! patch the ToF camera returned nothing from and, for the operators'
 //! view, each rock's height beside it.
 
 use super::{Processed, PublishError, Sink};
@@ -13,6 +14,7 @@ use std::path::{Path, PathBuf};
 pub const ORE: Rgb<u8> = Rgb([40, 230, 60]);
 pub const PILE: Rgb<u8> = Rgb([255, 150, 0]);
 pub const CRACK: Rgb<u8> = Rgb([255, 30, 30]);
+pub const NO_DEPTH: Rgb<u8> = Rgb([255, 40, 255]);
 
 /// Draws the overlay of one processed frame at 1/`shrink` of full size.
 pub fn draw(rgb: &RgbImage, frame: &Processed, intr: &Intrinsics, shrink: u32) -> RgbImage {
@@ -52,6 +54,25 @@ pub fn draw(rgb: &RgbImage, frame: &Processed, intr: &Intrinsics, shrink: u32) -
                 out.put_pixel(x, y, c);
             }
         }
+    }
+    for n in &frame.result.no_depth {
+        let [x0, y0, x1, y1] = n.bbox_px.map(|v| v as f64 / shrink as f64);
+        for (a, b, c, d) in [
+            (x0, y0, x1, y0),
+            (x1, y0, x1, y1),
+            (x1, y1, x0, y1),
+            (x0, y1, x0, y0),
+        ] {
+            crate::draw::line(&mut out, a, b, c, d, NO_DEPTH);
+        }
+        crate::draw::text(
+            &mut out,
+            x0 as i64 + 2,
+            y0 as i64 + 2,
+            "no depth",
+            1,
+            NO_DEPTH,
+        );
     }
     for r in &frame.result.regions {
         let p = Point3::from(r.crack_point_m).cast::<f64>();

@@ -62,6 +62,23 @@ pub fn evaluate_json(args: &[&str], json: &Path) -> (serde_json::Value, Output) 
     (serde_json::from_str(&text).unwrap(), out)
 }
 
+/// One frame of `simulate scene` with `args` (space-separated), as `dir/name`.
+pub fn simulated_scene(dir: &Path, name: &str, args: &str) -> PathBuf {
+    let rec = dir.join(name);
+    let mut all = vec![
+        "simulate",
+        "scene",
+        "--out",
+        rec.to_str().unwrap(),
+        "--frames",
+        "1",
+    ];
+    all.extend(args.split_whitespace());
+    let out = oresight(&all);
+    assert!(out.ok, "{}", out.stderr);
+    rec
+}
+
 pub fn results(path: &Path) -> Vec<serde_json::Value> {
     std::fs::read_to_string(path)
         .unwrap()

@@ -141,6 +141,9 @@ fn no_result() -> Response {
 async fn page(State(s): St) -> Html<String> {
     let latest = s.telemetry.latest();
     let health = s.telemetry.health(s.stale_after);
+    let no_depth = latest
+        .as_ref()
+        .map_or(String::new(), |p| no_depth_text(p.result.no_depth.len()));
     let (frame, rows, overlay, empty) = match &latest {
         Some(p) => (
             p.result.frame.to_string(),
@@ -168,8 +171,20 @@ async fn page(State(s): St) -> Html<String> {
             .replace("{{FRAME}}", &frame)
             .replace("{{OVERLAY}}", &overlay)
             .replace("{{ROWS}}", &rows)
-            .replace("{{EMPTY}}", empty),
+            .replace("{{EMPTY}}", empty)
+            .replace("{{NODEPTH}}", &no_depth),
     )
+}
+
+/// What the page says of the patches without depth (its script says the same).
+fn no_depth_text(n: usize) -> String {
+    match n {
+        0 => String::new(),
+        n => format!(
+            "No depth at {n} place{} (magenta box): a dark or wet rock there is not measured.",
+            if n == 1 { "" } else { "s" }
+        ),
+    }
 }
 
 /// One rock as a table row, the same columns as the page's script writes.
