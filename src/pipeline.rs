@@ -483,6 +483,10 @@ pub struct Summary {
     pub latency_mean_ms: Option<f64>,
     pub latency_p50_ms: Option<f64>,
     pub latency_p99_ms: Option<f64>,
+    /// The segmentation and the analysis stage's own work on a pair, 50th
+    /// percentile: where the latency goes.
+    pub segmentation_p50_ms: Option<f64>,
+    pub analysis_p50_ms: Option<f64>,
     pub elapsed: Duration,
     /// Each sink's figures at the end.
     pub sinks: Vec<SinkFigures>,
@@ -522,6 +526,8 @@ impl Summary {
             latency_mean_ms: h.mean_ms(),
             latency_p50_ms: h.percentile_ms(50.0),
             latency_p99_ms: h.percentile_ms(99.0),
+            segmentation_p50_ms: t.latency.segmentation.percentile_ms(50.0),
+            analysis_p50_ms: t.latency.analysis.percentile_ms(50.0),
             elapsed,
             sinks: t
                 .sinks()
@@ -546,7 +552,7 @@ impl Summary {
     pub fn report(&self) -> String {
         let ms = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.1} ms"));
         format!(
-            "frames {} published, {} skipped (unreadable), {} dropped (pipeline busy), {} failed; latency mean {}, p50 {}, p99 {}; {:.2} frames/s over {:.1} s{}",
+            "frames {} published, {} skipped (unreadable), {} dropped (pipeline busy), {} failed; latency mean {}, p50 {}, p99 {} (segmentation p50 {}, analysis p50 {}); {:.2} frames/s over {:.1} s{}",
             self.published,
             self.skipped,
             self.dropped,
@@ -554,6 +560,8 @@ impl Summary {
             ms(self.latency_mean_ms),
             ms(self.latency_p50_ms),
             ms(self.latency_p99_ms),
+            ms(self.segmentation_p50_ms),
+            ms(self.analysis_p50_ms),
             self.fps(),
             self.elapsed.as_secs_f64(),
             if self.publish_errors > 0 { format!("; {} publish errors", self.publish_errors) } else { String::new() }

@@ -37,14 +37,17 @@ pub struct FrameResult {
 /// plane (`cloud::no_depth`): nothing there can be measured or struck.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct NoDepthResult {
+    /// Full-resolution RGB pixels it covers.
     pub area_px: u64,
     /// `[x0, y0, x1, y1]`, inclusive-exclusive, full-resolution RGB pixels.
     pub bbox_px: [u32; 4],
+    /// Its centre in the RGB image.
     pub centroid_px: [f64; 2],
     /// Its centre on the floor plane, RGB camera frame.
     pub centroid_m: [f64; 3],
     /// Along the floor: longest, then across.
     pub size_m: [f64; 2],
+    /// Its area on the floor plane.
     pub area_m2: f64,
 }
 

@@ -536,7 +536,43 @@ fn realtime_counts_as_live() {
     for realtime in [false, true] {
         let src = oresight::source::ReplaySource::open(&sim_recording(), realtime, false).unwrap();
         assert_eq!(src.is_live(), realtime);
+        assert_eq!(src.holds_latest(), realtime);
     }
+}
+
+/// A real-time replay keeps only the newest pair come due, as the camera
+/// source does, across a loop's seam too: pairs that came due while the
+/// pipeline was busy are passed over and counted, and the one handed on
+/// has waited at most as long as a camera's would (its `arrived` is when
+/// it came due). The sleeps stand for a busy pipeline; every choice has
+/// 300 ms of slack either side.
+#[test]
+fn a_realtime_replay_hands_on_the_newest_pair_come_due() {
+    use oresight::source::{ReplaySource, Source, Stop};
+    use std::time::{Duration, Instant};
+    let tmp = tempfile::tempdir().unwrap();
+    let rec = tmp.path().join("slow");
+    cycled_recording(3, 500, &rec);
+    let mut src = ReplaySource::open(&rec, true, true).unwrap();
+    let stop = Stop::new();
+    let mut next = || src.next_pair(&stop).unwrap().unwrap();
+    let t0 = Instant::now();
+    assert_eq!(next().index, 0);
+    // 1.2 s on: 1 (due at 0.5 s) and 2 (1 s) have come due, the next
+    // pass's 0 (1.5 s) not yet.
+    std::thread::sleep(Duration::from_millis(1200).saturating_sub(t0.elapsed()));
+    let p = next();
+    assert_eq!(p.index, 2, "the newest due");
+    let waited = p.arrived.duration_since(t0);
+    assert!(
+        waited >= Duration::from_millis(990) && waited < Duration::from_millis(1200),
+        "arrived {waited:?} after the start, not when it came due (1 s)"
+    );
+    // 2.2 s on: the second pass's 0 (1.5 s) and 1 (2 s) are due, its 2
+    // (2.5 s) not.
+    std::thread::sleep(Duration::from_millis(2200).saturating_sub(t0.elapsed()));
+    assert_eq!(next().index, 4, "the second pass's 1");
+    assert_eq!(src.dropped(), 2, "1 and the second pass's 0 passed over");
 }
 
 #[test]

@@ -68,12 +68,14 @@ pub struct NoDepthPatch {
     pub area_px: u64,
     /// `[x0, y0, x1, y1]`, inclusive-exclusive, RGB pixels.
     pub bbox_px: [u32; 4],
+    /// Its centre in the RGB image.
     pub centroid_px: [f64; 2],
     /// Where its pixels fall in the RGB image (those inside it): the
     /// caller can tell whether a region it found lies there.
     pub rgb_px: Vec<[u32; 2]>,
-    /// Returns around it: how many, and the share below the floor.
+    /// Returns around it.
     pub ring: usize,
+    /// The share of them more than `drop_m` below the floor.
     pub ring_below: f64,
 }
 

@@ -171,6 +171,7 @@ pub struct FrameScore {
 /// in its box.
 #[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
 pub struct NoDepthScore {
+    /// Patches the result lists.
     pub patches: u32,
     /// Patches that hold no true rock or pile (the winze opening, a dark
     /// patch of floor).
@@ -181,6 +182,7 @@ pub struct NoDepthScore {
     pub missed_silent: u32,
 }
 
+/// Share of a true object's pixels in a patch's box for the patch to hold it.
 pub const NO_DEPTH_HOLDS: f64 = 0.5;
 
 /// Everything known about one frame for scoring.

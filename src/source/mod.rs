@@ -102,7 +102,7 @@ pub trait Source: Send {
     /// A live source that keeps only its newest pair while the pipeline is
     /// busy (replacing, and counting, older ones): the capture stage asks it
     /// for a pair only when there is room downstream, so no stale pair is
-    /// decoded. A source that is not live, or paces itself (replay), does not.
+    /// decoded. A source that is not live does not; a real-time replay does.
     fn holds_latest(&self) -> bool {
         false
     }

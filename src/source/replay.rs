@@ -1,7 +1,10 @@
 //! The replay source: reads a recording directory frame by frame, as the
 //! cameras would deliver it. A frame that cannot be read (missing,
 //! truncated, wrong size, wrong format) is reported with its file name and
-//! skipped; the next frames still come.
+//! skipped; the next frames still come. In real time it keeps, as the
+//! camera source does, only the newest pair that has come due: pairs that
+//! came due while the pipeline was busy are passed over (counted as
+//! dropped), and none waits in a queue growing stale.
 
 use super::pace::{Pace, MAX_GAP};
 use crate::frame::{FramePair, RgbFrame, TofFrame};
@@ -21,9 +24,13 @@ pub struct ReplaySource {
     loop_forever: bool,
     pace: Pace,
     passes: u64,
-    /// Frames read whole in the current pass: a loop over a recording none
-    /// of whose frames can be read must end, not spin.
+    /// Frames read whole in the current pass, and whether any ever was: a
+    /// loop over a recording none of whose frames can be read must end,
+    /// not spin.
     good_in_pass: u64,
+    ever_good: bool,
+    /// Pairs passed over in real time for a newer one (`holds_latest`).
+    passed_over: u64,
 }
 
 impl ReplaySource {
@@ -51,6 +58,8 @@ impl ReplaySource {
             pace: Pace::default(),
             passes: 0,
             good_in_pass: 0,
+            ever_good: false,
+            passed_over: 0,
         })
     }
 
@@ -101,9 +110,9 @@ impl ReplaySource {
     }
 
     /// Waits until `entry` is due; true when stopped meanwhile.
-    fn wait_for(&mut self, entry: &FrameEntry, stop: &super::Stop) -> bool {
-        let now = Instant::now();
-        let due = self.pace.due(entry.rgb_ts_ns.max(entry.tof_ts_ns), now);
+    /// When `entry` is due, warning when a long gap was shortened.
+    fn due(&mut self, entry: &FrameEntry, now: Instant) -> Instant {
+        let due = self.pace.due(ts(entry), now);
         if let Some(asked) = due.shortened_from {
             tracing::warn!(
                 "frame {}: stamped {:.1} s after the previous pace; waiting {} s instead",
@@ -112,21 +121,37 @@ impl ReplaySource {
                 MAX_GAP.as_secs()
             );
         }
-        due.at > now && stop.sleep(due.at - now)
-    }
-}
-
-impl super::Source for ReplaySource {
-    fn meta(&self) -> &RecordingMeta {
-        &self.meta
+        due.at
     }
 
-    fn next_pair(&mut self, stop: &super::Stop) -> Option<Result<FramePair, super::SourceError>> {
+    /// The entry after the current one and when it is due, the next pass's
+    /// first in a loop; without moving on.
+    fn peek_due(&self, now: Instant) -> Option<Instant> {
+        let mut pace = self.pace;
+        let entry = match self.entries.get(self.next) {
+            Some(e) => e,
+            None if self.loop_forever => {
+                self.next_pass_of(&mut pace);
+                &self.entries[0]
+            }
+            None => return None,
+        };
+        Some(pace.due(ts(entry), now).at)
+    }
+
+    fn next_pass_of(&self, pace: &mut Pace) {
+        let last = &self.entries[self.entries.len() - 1];
+        pace.next_pass(ts(&self.entries[0]), ts(last), self.entries.len());
+    }
+
+    /// The next entry, starting another pass at the end of a loop; `None`
+    /// at the end, or when a whole pass read nothing and nothing ever was.
+    fn take_entry(&mut self) -> Option<FrameEntry> {
         if self.next >= self.entries.len() {
             if !self.loop_forever {
                 return None;
             }
-            if self.good_in_pass == 0 {
+            if self.good_in_pass == 0 && !self.ever_good {
                 tracing::error!(
                     "{}: none of the {} frames could be read in a whole pass; the loop stops",
                     self.layout.root.display(),
@@ -137,18 +162,65 @@ impl super::Source for ReplaySource {
             self.good_in_pass = 0;
             self.next = 0;
             self.passes += 1;
-            let ts = |e: &FrameEntry| e.rgb_ts_ns.max(e.tof_ts_ns);
-            let last = &self.entries[self.entries.len() - 1];
-            self.pace
-                .next_pass(ts(&self.entries[0]), ts(last), self.entries.len());
+            let mut pace = self.pace;
+            self.next_pass_of(&mut pace);
+            self.pace = pace;
         }
-        let entry = self.entries[self.next];
         self.next += 1;
-        if self.realtime && self.wait_for(&entry, stop) {
-            return None;
+        Some(self.entries[self.next - 1])
+    }
+
+    /// In real time: waits until the newest due entry (or the next one to
+    /// come due), passing over older due ones as a camera's newest-frame
+    /// slot does; how long the chosen one has been due. `None`: stopped,
+    /// or the recording ended.
+    fn newest_due(
+        &mut self,
+        mut entry: FrameEntry,
+        stop: &super::Stop,
+    ) -> Option<(FrameEntry, std::time::Duration)> {
+        loop {
+            let now = Instant::now();
+            let due = self.due(&entry, now);
+            if due > now {
+                return (!stop.sleep(due - now)).then_some((entry, Default::default()));
+            }
+            match self.peek_due(now) {
+                Some(later) if later <= now => {
+                    self.passed_over += 1;
+                    entry = self.take_entry()?;
+                }
+                _ => return Some((entry, now - due)),
+            }
         }
-        let pair = self.read(&entry);
+    }
+}
+
+/// The later of an entry's two timestamps: when its pair is complete.
+fn ts(e: &FrameEntry) -> u64 {
+    e.rgb_ts_ns.max(e.tof_ts_ns)
+}
+
+impl super::Source for ReplaySource {
+    fn meta(&self) -> &RecordingMeta {
+        &self.meta
+    }
+
+    fn next_pair(&mut self, stop: &super::Stop) -> Option<Result<FramePair, super::SourceError>> {
+        let mut entry = self.take_entry()?;
+        // A camera's pair arrives when it is due, and waits in the slot
+        // until the pipeline takes it: that wait is the pair's latency too
+        // (reading the files is not: it stands for the network's transfer).
+        let mut waited = std::time::Duration::ZERO;
+        if self.realtime {
+            (entry, waited) = self.newest_due(entry, stop)?;
+        }
+        let pair = self.read(&entry).map(|mut p| {
+            p.arrived = p.arrived.checked_sub(waited).unwrap_or(p.arrived);
+            p
+        });
         self.good_in_pass += u64::from(pair.is_ok());
+        self.ever_good |= pair.is_ok();
         Some(pair.map_err(|e| super::SourceError::Frame {
             index: entry.index,
             source: e.into(),
@@ -157,6 +229,14 @@ impl super::Source for ReplaySource {
 
     fn is_live(&self) -> bool {
         self.realtime
+    }
+
+    fn holds_latest(&self) -> bool {
+        self.realtime
+    }
+
+    fn dropped(&self) -> u64 {
+        self.passed_over
     }
 
     fn expected_frames(&self) -> Option<u64> {
