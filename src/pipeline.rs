@@ -71,7 +71,18 @@ pub fn capture_stage(
             while !tx.is_empty() && !stop.is_set() {
                 std::thread::sleep(Duration::from_millis(1));
             }
+            let l = &telemetry.latency;
+            let segmenting = progress.busy()[Stage::Segmentation as usize].1;
+            let ms = |h: &crate::telemetry::Histogram| {
+                h.percentile_ms(50.0)
+                    .map(|v| Duration::from_secs_f64(v / 1000.0))
+            };
+            let wait = fetch_wait(segmenting, ms(&l.segmentation), ms(&l.fetch));
+            if stop.sleep(wait) {
+                break;
+            }
         }
+        let began = Instant::now();
         // Waiting for a camera is not work: only reading a recording's
         // files is (`next_pair` of a replay), which the watchdog may judge.
         if !live {
@@ -79,6 +90,9 @@ pub fn capture_stage(
         }
         let next = source.next_pair(stop);
         progress.end(Stage::Capture);
+        if latest {
+            telemetry.latency.fetch.record(began.elapsed());
+        }
         let d = source.dropped();
         if d > source_dropped {
             counters
@@ -108,6 +122,24 @@ pub fn capture_stage(
                 }
             }
         }
+    }
+}
+
+/// How much longer a source that keeps its newest pair should wait before
+/// handing it on: until segmentation, `segmenting` into its current pair,
+/// is about to be free (its typical time less the typical fetch), so that
+/// the pair handed on waits least for it; none while either time is not
+/// known yet. Any wait is bounded by a typical segmentation.
+pub fn fetch_wait(
+    segmenting: Duration,
+    segmentation: Option<Duration>,
+    fetch: Option<Duration>,
+) -> Duration {
+    match (segmentation, fetch) {
+        (Some(s), Some(f)) if !segmenting.is_zero() => {
+            s.saturating_sub(f).saturating_sub(segmenting)
+        }
+        _ => Duration::ZERO,
     }
 }
 
@@ -820,5 +852,33 @@ pub fn run_stages(
     Summary {
         publish_errors: telemetry.publish_errors(),
         ..summary
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fetch_wait;
+    use std::time::Duration;
+
+    const MS: Duration = Duration::from_millis(1);
+
+    #[test]
+    fn the_newest_pair_is_fetched_just_before_segmentation_is_free() {
+        // Segmentation takes 115 ms, a fetch 30: 20 ms into a pair, fetch
+        // the next one 65 ms later, so that it is ready when it is taken.
+        assert_eq!(fetch_wait(20 * MS, Some(115 * MS), Some(30 * MS)), 65 * MS);
+        // Late already, or a fetch slower than segmentation: at once.
+        assert_eq!(
+            fetch_wait(100 * MS, Some(115 * MS), Some(30 * MS)),
+            Duration::ZERO
+        );
+        assert_eq!(fetch_wait(MS, Some(20 * MS), Some(30 * MS)), Duration::ZERO);
+        // Segmentation idle, or its times not known yet: at once.
+        assert_eq!(
+            fetch_wait(Duration::ZERO, Some(115 * MS), Some(30 * MS)),
+            Duration::ZERO
+        );
+        assert_eq!(fetch_wait(20 * MS, None, Some(30 * MS)), Duration::ZERO);
+        assert_eq!(fetch_wait(20 * MS, Some(115 * MS), None), Duration::ZERO);
     }
 }

@@ -99,6 +99,8 @@ impl Histogram {
 /// from arrival to the publishers.
 #[derive(Debug, Default)]
 pub struct StageLatency {
+    /// A source that keeps its newest pair: handing it on (decoding it).
+    pub fetch: Histogram,
     pub segmentation: Histogram,
     pub analysis: Histogram,
     /// From the later frame's arrival to the result being handed to the sinks.
