@@ -13,7 +13,6 @@
 
 use nalgebra::{SMatrix, SVector, Vector2};
 use rayon::prelude::*;
-use std::collections::HashMap;
 
 /// Neighbourhood radius: pieces of broken rock are 2-15 cm across; a
 /// quadric over 8 cm follows a rock's face or a 20 cm boulder's curve but
@@ -64,16 +63,7 @@ pub type FloorPoint = (Vector2<f64>, f64);
 /// them, chosen by `measured`); `None` when too few points have enough
 /// neighbours.
 pub fn relief_m(points: &[FloorPoint]) -> Option<f64> {
-    let key = |p: &Vector2<f64>| {
-        (
-            (p.x / RELIEF_RADIUS_M).floor() as i64,
-            (p.y / RELIEF_RADIUS_M).floor() as i64,
-        )
-    };
-    let mut cells: HashMap<(i64, i64), Vec<u32>> = HashMap::new();
-    for (i, (ab, _)) in points.iter().enumerate() {
-        cells.entry(key(ab)).or_default().push(i as u32);
-    }
+    let grid = Grid::of(points);
     let r2 = RELIEF_RADIUS_M * RELIEF_RADIUS_M;
     // Each point's fit stands alone, and the median does not depend on
     // their order: measured in parallel.
@@ -81,36 +71,26 @@ pub fn relief_m(points: &[FloorPoint]) -> Option<f64> {
         .into_par_iter()
         .map(|i| &points[i])
         .filter_map(|(ab, h)| {
-            let (cx, cy) = key(ab);
+            let (cx, cy) = grid.cell(ab);
             // Least squares of h over 1, u, v, u^2, uv, v^2 about the point
-            // (u, v in units of the radius, for a well-conditioned system).
-            let (mut a, mut b, mut n) =
-                (SMatrix::<f64, 6, 6>::zeros(), SVector::<f64, 6>::zeros(), 0);
-            for dy in -1..=1 {
-                for dx in -1..=1 {
-                    for &j in cells.get(&(cx + dx, cy + dy)).into_iter().flatten() {
-                        let (q, hq) = &points[j as usize];
-                        let d = q - ab;
-                        if d.norm_squared() <= r2 {
-                            let (u, w) = (d.x / RELIEF_RADIUS_M, d.y / RELIEF_RADIUS_M);
-                            let v = [1.0, u, w, u * u, u * w, w * w];
-                            // The upper triangle only (the same products
-                            // in the same order), mirrored below.
-                            for r in 0..6 {
-                                for c in r..6 {
-                                    a[(r, c)] += v[r] * v[c];
-                                }
-                                b[r] += v[r] * *hq;
-                            }
-                            n += 1;
+            // (u, v in units of the radius, for a well-conditioned system):
+            // the normal equations need only the moments of u^i v^j up to
+            // the fourth degree, and of h u^i v^j up to the second.
+            let mut m = Moments::default();
+            for y in cy.saturating_sub(1)..=(cy + 1).min(grid.ny - 1) {
+                for x in cx.saturating_sub(1)..=(cx + 1).min(grid.nx - 1) {
+                    for &(qx, qy, hq) in grid.points_in(x, y) {
+                        let (dx, dy) = (qx - ab.x, qy - ab.y);
+                        if dx * dx + dy * dy <= r2 {
+                            m.add(dx / RELIEF_RADIUS_M, dy / RELIEF_RADIUS_M, hq);
                         }
                     }
                 }
             }
-            if n < MIN_NEIGHBOURS {
+            if m.n < MIN_NEIGHBOURS {
                 return None;
             }
-            a.fill_lower_triangle_with_upper_triangle();
+            let (a, b) = m.normal_equations();
             let c = a.try_inverse()? * b;
             Some((h - c[0]).abs())
         })
@@ -121,6 +101,114 @@ pub fn relief_m(points: &[FloorPoint]) -> Option<f64> {
     let k = departures.len() / 2;
     let (_, m, _) = departures.select_nth_unstable_by(k, f64::total_cmp);
     Some(*m)
+}
+
+/// Points binned in square cells of `RELIEF_RADIUS_M` over their bounding
+/// box, each cell's points contiguous (in their order in the list): a
+/// point's neighbours within the radius lie in its cell's 3x3 block.
+struct Grid {
+    x0: f64,
+    y0: f64,
+    nx: usize,
+    ny: usize,
+    /// Where each cell's points start in `pts` (one more entry at the end).
+    start: Vec<u32>,
+    /// Position along the floor and height.
+    pts: Vec<(f64, f64, f64)>,
+}
+
+impl Grid {
+    fn of(points: &[FloorPoint]) -> Grid {
+        let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+        for (ab, _) in points {
+            (x0, y0, x1, y1) = (x0.min(ab.x), y0.min(ab.y), x1.max(ab.x), y1.max(ab.y));
+        }
+        let span = |lo: f64, hi: f64| {
+            if hi >= lo {
+                ((hi - lo) / RELIEF_RADIUS_M) as usize + 1
+            } else {
+                1
+            }
+        };
+        let (nx, ny) = (span(x0, x1), span(y0, y1));
+        let mut g = Grid {
+            x0,
+            y0,
+            nx,
+            ny,
+            start: vec![0; nx * ny + 1],
+            pts: vec![(0.0, 0.0, 0.0); points.len()],
+        };
+        let cells: Vec<usize> = points
+            .iter()
+            .map(|(ab, _)| {
+                let (x, y) = g.cell(ab);
+                y * nx + x
+            })
+            .collect();
+        for &c in &cells {
+            g.start[c + 1] += 1;
+        }
+        for c in 0..nx * ny {
+            g.start[c + 1] += g.start[c];
+        }
+        let mut fill = g.start.clone();
+        for (&c, (ab, h)) in cells.iter().zip(points) {
+            g.pts[fill[c] as usize] = (ab.x, ab.y, *h);
+            fill[c] += 1;
+        }
+        g
+    }
+
+    fn cell(&self, p: &Vector2<f64>) -> (usize, usize) {
+        let at = |v: f64, lo: f64, n: usize| (((v - lo) / RELIEF_RADIUS_M) as usize).min(n - 1);
+        (at(p.x, self.x0, self.nx), at(p.y, self.y0, self.ny))
+    }
+
+    fn points_in(&self, x: usize, y: usize) -> &[(f64, f64, f64)] {
+        let c = y * self.nx + x;
+        &self.pts[self.start[c] as usize..self.start[c + 1] as usize]
+    }
+}
+
+/// Sums of u^i v^j (i + j <= 4) and of h u^i v^j (i + j <= 2) over a
+/// neighbourhood: what the quadric's normal equations are made of.
+#[derive(Default)]
+struct Moments {
+    n: usize,
+    /// u^i v^j at `[i][j]`.
+    s: [[f64; 5]; 5],
+    /// h u^i v^j at `[i][j]`.
+    h: [[f64; 3]; 3],
+}
+
+impl Moments {
+    fn add(&mut self, u: f64, v: f64, h: f64) {
+        let up = [1.0, u, u * u, u * u * u, u * u * u * u];
+        let vp = [1.0, v, v * v, v * v * v, v * v * v * v];
+        for (i, (row, ui)) in self.s.iter_mut().zip(up).enumerate() {
+            for (m, vj) in row[..5 - i].iter_mut().zip(vp) {
+                *m += ui * vj;
+            }
+        }
+        for (i, (row, ui)) in self.h.iter_mut().zip(up).enumerate() {
+            for (m, vj) in row[..3 - i].iter_mut().zip(vp) {
+                *m += h * ui * vj;
+            }
+        }
+        self.n += 1;
+    }
+
+    /// A c = b for the quadric c0 + c1 u + c2 v + c3 u^2 + c4 uv + c5 v^2.
+    fn normal_equations(&self) -> (SMatrix<f64, 6, 6>, SVector<f64, 6>) {
+        const POWERS: [(usize, usize); 6] = [(0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2)];
+        let a = SMatrix::<f64, 6, 6>::from_fn(|r, c| {
+            let ((i, j), (k, l)) = (POWERS[r], POWERS[c]);
+            self.s[i + k][j + l]
+        });
+        let b = SVector::<f64, 6>::from_fn(|r, _| self.h[POWERS[r].0][POWERS[r].1]);
+        (a, b)
+    }
 }
 
 /// Whether a point is in the floor sample: within `FLOOR_BAND_M` of the
