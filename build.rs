@@ -15,7 +15,6 @@ fn main() {
     let commit = git(&["rev-parse", "--short=12", "HEAD"]).unwrap_or_else(|| "unknown".into());
     println!("cargo:rustc-env=ORESIGHT_COMMIT={commit}");
     // HEAD moves on a commit or a checkout: HEAD itself, and the branch it
-    // names (worktrees keep both elsewhere, so git says where).
     // names (worktrees keep both elsewhere, so git says where). A path
     // that does not exist would rerun this on every build: left out.
     let branch = git(&["symbolic-ref", "-q", "HEAD"]);
