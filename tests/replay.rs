@@ -540,6 +540,24 @@ fn realtime_counts_as_live() {
     }
 }
 
+/// A loop of one frame comes due all at once, pass after pass: each pass's
+/// pair is handed on in turn, none passed over for a "newer" one stamped
+/// alike (which once ended the loop at its first frame).
+#[test]
+fn a_realtime_loop_of_one_frame_repeats_it() {
+    use oresight::source::{ReplaySource, Source, Stop};
+    let tmp = tempfile::tempdir().unwrap();
+    let rec = tmp.path().join("one");
+    cycled_recording(1, 100, &rec);
+    let mut src = ReplaySource::open(&rec, true, true).unwrap();
+    let stop = Stop::new();
+    for k in 0..3 {
+        let pair = src.next_pair(&stop).expect("the loop goes on").unwrap();
+        assert_eq!(pair.index, k);
+    }
+    assert_eq!(src.dropped(), 0);
+}
+
 /// A real-time replay keeps only the newest pair come due, as the camera
 /// source does, across a loop's seam too: pairs that came due while the
 /// pipeline was busy are passed over and counted, and the one handed on

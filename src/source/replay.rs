@@ -29,6 +29,9 @@ pub struct ReplaySource {
     /// not spin.
     good_in_pass: u64,
     ever_good: bool,
+    /// Frames read (whole or not) in the current pass: a pass whose frames
+    /// were all passed over says nothing about whether they can be read.
+    read_in_pass: u64,
     /// Pairs passed over in real time for a newer one (`holds_latest`).
     passed_over: u64,
 }
@@ -59,6 +62,7 @@ impl ReplaySource {
             passes: 0,
             good_in_pass: 0,
             ever_good: false,
+            read_in_pass: 0,
             passed_over: 0,
         })
     }
@@ -151,7 +155,7 @@ impl ReplaySource {
             if !self.loop_forever {
                 return None;
             }
-            if self.good_in_pass == 0 && !self.ever_good {
+            if self.read_in_pass > 0 && self.good_in_pass == 0 && !self.ever_good {
                 tracing::error!(
                     "{}: none of the {} frames could be read in a whole pass; the loop stops",
                     self.layout.root.display(),
@@ -160,6 +164,7 @@ impl ReplaySource {
                 return None;
             }
             self.good_in_pass = 0;
+            self.read_in_pass = 0;
             self.next = 0;
             self.passes += 1;
             let mut pace = self.pace;
@@ -185,8 +190,10 @@ impl ReplaySource {
             if due > now {
                 return (!stop.sleep(due - now)).then_some((entry, Default::default()));
             }
+            // Only a later pair replaces it: a loop of one frame, or of
+            // frames stamped alike, comes due all at once and has none.
             match self.peek_due(now) {
-                Some(later) if later <= now => {
+                Some(later) if later <= now && later > due => {
                     self.passed_over += 1;
                     entry = self.take_entry()?;
                 }
@@ -219,6 +226,7 @@ impl super::Source for ReplaySource {
             p.arrived = p.arrived.checked_sub(waited).unwrap_or(p.arrived);
             p
         });
+        self.read_in_pass += 1;
         self.good_in_pass += u64::from(pair.is_ok());
         self.ever_good |= pair.is_ok();
         Some(pair.map_err(|e| super::SourceError::Frame {
