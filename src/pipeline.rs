@@ -42,6 +42,8 @@ const NO_DEPTH_ON_REGION: f64 = 0.5;
 /// A region's flank grazing to the ToF camera is a strip of a few
 /// centimetres along its outline: 16 px is 5-6 cm at 6 m.
 const NO_DEPTH_BESIDE_PX: u32 = 16;
+/// A patch this much inside `classify.no_depth_ignore_px` is expected.
+const NO_DEPTH_IGNORED: f64 = 0.5;
 
 /// Capacity of the segmentation -> analysis and analysis -> publisher channels.
 pub const STAGE_QUEUE: usize = 2;
@@ -340,11 +342,12 @@ impl Analyser {
     }
 
     /// The patches of `tof` with no return, large as a rock, with floor
-    /// around them and mostly off and away from every listed region
-    /// (`labels`): what is there is in no region. A patch on or beside a
-    /// region is the unseen part of a rock that is listed (a flank grazing
-    /// to the ToF camera, the dark side of a rock with lit facets). Once the rays are known: fitted to
-    /// this cloud when they are not yet.
+    /// around them, mostly off and away from every listed region
+    /// (`labels`) and outside `no_depth_ignore_px`: what is there is in no
+    /// region. A patch on or beside a region is the unseen part of a rock
+    /// that is listed (a flank grazing to the ToF camera, the dark side of
+    /// a rock with lit facets). The rays are fitted to this cloud when they
+    /// are not known yet.
     fn no_depth(
         &mut self,
         tof: &crate::frame::TofCloud,
@@ -388,7 +391,9 @@ impl Analyser {
         };
         no_depth_patches(tof, rays, &floor.plane, &self.calibration, size, &params)
             .into_iter()
-            .filter(|p| share(p, &ignored) < 0.5 && share(p, &beside) < NO_DEPTH_ON_REGION)
+            .filter(|p| {
+                share(p, &ignored) < NO_DEPTH_IGNORED && share(p, &beside) < NO_DEPTH_ON_REGION
+            })
             .map(|p| NoDepthResult {
                 area_px: p.area_px,
                 bbox_px: p.bbox_px,

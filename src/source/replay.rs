@@ -24,13 +24,11 @@ pub struct ReplaySource {
     loop_forever: bool,
     pace: Pace,
     passes: u64,
-    /// Frames read whole in the current pass, and whether any ever was: a
-    /// loop over a recording none of whose frames can be read must end,
-    /// not spin.
-    good_in_pass: u64,
-    ever_good: bool,
-    /// Frames read (whole or not) in the current pass: a pass whose frames
+    /// Whether any frame was ever read whole, and how many were read
+    /// (whole or not) in the current pass: a loop over a recording none of
+    /// whose frames can be read must end, not spin, but a pass whose frames
     /// were all passed over says nothing about whether they can be read.
+    ever_good: bool,
     read_in_pass: u64,
     /// Pairs passed over in real time for a newer one (`holds_latest`).
     passed_over: u64,
@@ -60,7 +58,6 @@ impl ReplaySource {
             loop_forever,
             pace: Pace::default(),
             passes: 0,
-            good_in_pass: 0,
             ever_good: false,
             read_in_pass: 0,
             passed_over: 0,
@@ -135,17 +132,12 @@ impl ReplaySource {
         let entry = match self.entries.get(self.next) {
             Some(e) => e,
             None if self.loop_forever => {
-                self.next_pass_of(&mut pace);
+                next_pass(&mut pace, &self.entries);
                 &self.entries[0]
             }
             None => return None,
         };
         Some(pace.due(ts(entry), now).at)
-    }
-
-    fn next_pass_of(&self, pace: &mut Pace) {
-        let last = &self.entries[self.entries.len() - 1];
-        pace.next_pass(ts(&self.entries[0]), ts(last), self.entries.len());
     }
 
     /// The next entry, starting another pass at the end of a loop; `None`
@@ -155,7 +147,7 @@ impl ReplaySource {
             if !self.loop_forever {
                 return None;
             }
-            if self.read_in_pass > 0 && self.good_in_pass == 0 && !self.ever_good {
+            if self.read_in_pass > 0 && !self.ever_good {
                 tracing::error!(
                     "{}: none of the {} frames could be read in a whole pass; the loop stops",
                     self.layout.root.display(),
@@ -163,13 +155,10 @@ impl ReplaySource {
                 );
                 return None;
             }
-            self.good_in_pass = 0;
             self.read_in_pass = 0;
             self.next = 0;
             self.passes += 1;
-            let mut pace = self.pace;
-            self.next_pass_of(&mut pace);
-            self.pace = pace;
+            next_pass(&mut self.pace, &self.entries);
         }
         self.next += 1;
         Some(self.entries[self.next - 1])
@@ -203,6 +192,12 @@ impl ReplaySource {
     }
 }
 
+/// Moves `pace` on to another pass over `entries`.
+fn next_pass(pace: &mut Pace, entries: &[FrameEntry]) {
+    let last = &entries[entries.len() - 1];
+    pace.next_pass(ts(&entries[0]), ts(last), entries.len());
+}
+
 /// The later of an entry's two timestamps: when its pair is complete.
 fn ts(e: &FrameEntry) -> u64 {
     e.rgb_ts_ns.max(e.tof_ts_ns)
@@ -227,7 +222,6 @@ impl super::Source for ReplaySource {
             p
         });
         self.read_in_pass += 1;
-        self.good_in_pass += u64::from(pair.is_ok());
         self.ever_good |= pair.is_ok();
         Some(pair.map_err(|e| super::SourceError::Frame {
             index: entry.index,
