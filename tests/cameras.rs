@@ -455,8 +455,18 @@ fn a_camera_killed_mid_stream_is_recovered_with_its_settings_written_again() {
             assert_eq!(common::http("GET", "/healthz").0, 200);
             // Power cut: no goodbye from the camera.
             tof.signal("KILL");
+            let tof_pid = tof.child.id();
             drop(tof);
             let killed = now_ns();
+            // A killed fake camera runs no clean-up: nothing of it may be
+            // left in the temporary directory.
+            let left: Vec<String> = std::fs::read_dir(std::env::temp_dir())
+                .unwrap()
+                .filter_map(|e| e.ok())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .filter(|n| n.starts_with("oresight-fake-") && n.contains(&format!("-{tof_pid}.")))
+                .collect();
+            assert!(left.is_empty(), "the killed fake camera left {left:?}");
             assert!(
                 d.wait_for_stderr("tof camera 127.0.0.2: lost", Duration::from_secs(10)),
                 "{}",

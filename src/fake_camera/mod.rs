@@ -113,7 +113,6 @@ pub struct FakeCamera {
     /// `None` only while dropping.
     gv: Option<aravis::GvFakeCamera>,
     fill: *mut FillData,
-    xml_path: PathBuf,
     pub kind: FakeKind,
     pub frames: usize,
 }
@@ -281,11 +280,13 @@ impl FakeCamera {
             Some(&opts.serial),
             Some(&xml_path.to_string_lossy()),
         );
+        // Aravis reads the file whole while it builds the camera; removed
+        // now, it cannot be left behind by a fake camera that is killed.
+        let _ = std::fs::remove_file(&xml_path);
         use aravis::glib::translate::ToGlibPtr;
         let gv_ptr: *mut aravis_sys::ArvGvFakeCamera = gv.to_glib_none().0;
         let cam = unsafe { aravis_sys::arv_gv_fake_camera_get_fake_camera(gv_ptr) };
         if cam.is_null() || !gv.is_running() {
-            let _ = std::fs::remove_file(&xml_path);
             return Err(FakeCameraError::Start {
                 address: opts.address.clone(),
             });
@@ -361,7 +362,6 @@ impl FakeCamera {
         Ok(FakeCamera {
             gv: Some(gv),
             fill,
-            xml_path,
             kind: opts.kind,
             frames,
         })
@@ -401,6 +401,5 @@ impl Drop for FakeCamera {
         // Stop the streaming thread first: it is the only reader of `fill`.
         drop(self.gv.take());
         unsafe { drop(Box::from_raw(self.fill)) };
-        let _ = std::fs::remove_file(&self.xml_path);
     }
 }
