@@ -26,7 +26,7 @@ fn count(o: &serde_json::Value, class: &str, what: &str) -> u64 {
 
 /// A scene: its name, `simulate scene` arguments, and whether its one
 /// object must come out as ore (else as one pile, mostly in one region).
-const SCENES: [(&str, &str, bool); 3] = [
+const SCENES: [(&str, &str, bool); 4] = [
     // A rock 0.2 m across, alone, 5 m below the cameras.
     (
         "lone rock 0.2 m",
@@ -43,6 +43,14 @@ const SCENES: [(&str, &str, bool); 3] = [
     (
         "spread 2 m",
         "--seed 9 --ore 0 --piles 1 --wide --pile-diameter-m 1.9..2.1 --pile-slope-deg 8..10 --piece-m 0.04..0.08",
+        false,
+    ),
+    // A spread 1.6 m across of 8-15 cm stones, larger than the relief's
+    // quadrics: its relief reads 1.28 (ore, before the tops rule), its
+    // height map holds the stones' tops apart.
+    (
+        "spread of large stones",
+        "--seed 10 --ore 0 --piles 1 --wide --pile-diameter-m 1.4..1.8 --pile-slope-deg 8..12 --piece-m 0.08..0.15",
         false,
     ),
 ];

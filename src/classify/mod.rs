@@ -15,7 +15,10 @@
 //! smooth. A rock whose piece-scale relief (`relief`) is at least
 //! `pile_relief_ratio` times the floor's in the same frame is a pile,
 //! whatever its size; the paper's edge rule decides where the relief
-//! cannot (`apply_edge_rule`).
+//! cannot (`apply_edge_rule`). On the regions path, a rock whose height map
+//! holds `PILE_MIN_TOPS` tops apart is a pile too (`apply_tops_rule`):
+//! pieces larger than the relief's quadrics are not rough at its scale,
+//! but each has its own top.
 //! Pure: plain data in, plain data out.
 
 pub mod geometry;
@@ -526,6 +529,27 @@ pub(crate) fn apply_edge_rule(
     r.confidence = verdict_confidence(margin, vote, r.points);
 }
 
+/// A rock with this many tops standing apart (`regions::separate_tops`) is
+/// a heap of pieces, at any size: one convex rock has one top, two rocks
+/// against each other two. Chosen on the tune split of
+/// benches/scenes/split.sh: 3 or 4 tops keep all its 70 ore rocks ore,
+/// where 1 cm dips or single-cell tops made 1-3 of them piles.
+pub const PILE_MIN_TOPS: u32 = 3;
+
+/// The tops rule: a rock of `PILE_MIN_TOPS` separate tops is a pile,
+/// whatever the relief and the edges said. The relief misses a heap whose
+/// pieces are larger than its 8 cm quadrics (8-15 cm pieces read 0.9-1.3
+/// against the 1.4 threshold); their tops it cannot miss. Where it turns
+/// an ore verdict, the confidence is the relief-less one.
+/// `None`: the tops are not known (too few cells measured); the rule is
+/// silent.
+pub(crate) fn apply_tops_rule(r: &mut RegionResult, tops: Option<u32>) {
+    if tops.is_some_and(|t| t >= PILE_MIN_TOPS) && r.class == RockClass::Ore {
+        r.class = RockClass::Pile;
+        r.confidence = verdict_confidence(0.0, EdgeVote::Silent, r.points);
+    }
+}
+
 /// Whether a rock of extents `size` (longest, middle on the floor, height)
 /// passes the square openings of a grizzly of side `aperture`: its smallest
 /// cross-section, the two smaller of its three extents, must fit, so the
@@ -675,6 +699,35 @@ mod tests {
         ));
         assert!(relief_margin(Some(2.8), &p) > relief_margin(Some(1.96), &p));
         assert_eq!(relief_margin(None, &p), 0.0);
+    }
+
+    #[test]
+    fn three_separate_tops_make_a_pile_and_unknown_tops_say_nothing() {
+        let p = params();
+        // A smooth surface (relief ratio 1): ore by the relief.
+        let ore = decide(1, &fragment(0.2, [1.2, 1.0, 0.2]), 800, rough(2.0), &p);
+        assert_eq!(ore.class, RockClass::Ore);
+        for (tops, want) in [
+            (None, RockClass::Ore),
+            (Some(1), RockClass::Ore),
+            (Some(PILE_MIN_TOPS - 1), RockClass::Ore),
+            (Some(PILE_MIN_TOPS), RockClass::Pile),
+        ] {
+            let mut r = ore.clone();
+            apply_tops_rule(&mut r, tops);
+            assert_eq!(r.class, want, "{tops:?} tops");
+            if want == RockClass::Pile {
+                // The relief said ore: the confidence leaves it out.
+                let silent = verdict_confidence(0.0, EdgeVote::Silent, 800);
+                assert_eq!(r.confidence, silent);
+                assert!(r.confidence < ore.confidence);
+            }
+        }
+        // A pile by its relief stays a pile, as sure as it was.
+        let pile = decide(2, &fragment(0.2, [1.2, 1.0, 0.2]), 800, rough(4.0), &p);
+        let mut r = pile.clone();
+        apply_tops_rule(&mut r, Some(1));
+        assert_eq!((r.class, r.confidence), (RockClass::Pile, pile.confidence));
     }
 
     #[test]

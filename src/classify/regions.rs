@@ -34,12 +34,13 @@
 //!    `PILE_RIM_SHARE` of `flank_min_height_m`: a heap ends in one layer of
 //!    pieces, lower than any rock's flank.
 //!
-//! Ore or pile: by the relief rule and the edge rule (the parent module's
-//! doc); the edge feature is measured on each rock's own label mask, before
-//! step 7.
+//! Ore or pile: by the relief rule, the edge rule and the tops rule (the
+//! parent module's doc); the edge feature is measured on each rock's own
+//! label mask, and the tops on its height map (the watershed of step 4 at
+//! a piece's dip, `Saddles::Pieces`), both before step 7.
 
 use super::geometry::Fragment;
-use super::{apply_edge_rule, decide, Classified, ClassifyParams, Roughness};
+use super::{apply_edge_rule, apply_tops_rule, decide, Classified, ClassifyParams, Roughness};
 use crate::cloud::{Plane, ProjectedCloud};
 use crate::raster::{nearest8, neighbours4};
 use crate::result::{RegionResult, RockClass};
@@ -240,10 +241,20 @@ pub fn classify_regions(
         },
     );
     set_pixel_stats(&mut results, &stats);
-    // The edge rule joins the relief rule.
+    // The edge rule joins the relief rule, and the tops rule both.
     for (k, r) in results.iter_mut().enumerate() {
         apply_edge_rule(r, features[k + 1].short_ratio(), edges.length, p);
     }
+    // Only an ore verdict can change by its tops: the watershed runs on
+    // those alone.
+    results
+        .par_iter_mut()
+        .zip(&rock_pts)
+        .filter(|(r, _)| r.class == RockClass::Ore)
+        .for_each(|(r, idx)| {
+            let tops = tops_of_rock(&grid, &cells, &pts, idx);
+            apply_tops_rule(r, tops_if_measured(&grid, tops, r.area_px));
+        });
     let piles: Vec<bool> = results.iter().map(|r| r.class == RockClass::Pile).collect();
     if piles.contains(&true) {
         let rim_m = p.flank_min_height_m * PILE_RIM_SHARE;
@@ -1129,14 +1140,67 @@ enum Saddles {
     Any,
     /// Parts that are rocks: that, or `TOUCHING_DEPTH_M` and `TOUCHING_SHARE`.
     Smooth,
+    /// The tops of one rock's pieces: `PIECE_DIP_M`, tops of
+    /// `PIECE_MIN_CELLS` (what `separate_tops` counts; no rock is split so).
+    Pieces,
 }
 
 impl Saddles {
     /// Whether a dip of `dip` below a top `top` high parts two tops.
     fn apart(self, dip: f64, top: f64) -> bool {
+        if self == Saddles::Pieces {
+            return dip >= PIECE_DIP_M;
+        }
         let any = dip >= SADDLE_DEPTH_M.max(SADDLE_SHARE * top);
         any || (self == Saddles::Smooth && dip >= TOUCHING_DEPTH_M.max(TOUCHING_SHARE * top))
     }
+
+    /// Fewest cells a top holds above its saddle to stand apart.
+    fn min_cells(self) -> u32 {
+        if self == Saddles::Pieces {
+            PIECE_MIN_CELLS
+        } else {
+            SADDLE_MIN_CELLS
+        }
+    }
+}
+
+/// A rock's tops stand apart at a dip of this much: three times the noise
+/// of a cell's median height at 7 m (about 5 mm), and less than the dip
+/// between two pieces of a heap (a sixth of their spacing and more).
+pub const PIECE_DIP_M: f64 = 0.015;
+/// A piece's top holds this many cells above its saddle: a 4 cm stone at
+/// 7 m; a single cell is a flying pixel or the noise.
+const PIECE_MIN_CELLS: u32 = 3;
+/// How many tops of `cells` (a rock's) stand apart by `Saddles::Pieces`.
+fn separate_tops(cells: &[usize], height: &[Option<f64>], size: (usize, usize)) -> u32 {
+    basin_count(&split_at_saddles(cells, height, size, Saddles::Pieces).0)
+}
+
+/// Tops are counted only where the ToF camera measured at least this
+/// share of a rock's cells: around the holes of a dark, wet rock (a third
+/// of its cells measured) the watershed goes round by the flanks and
+/// counts the rims as tops; every heap of the tune split had 0.57 or more.
+const TOPS_MIN_COVER: f64 = 0.5;
+
+/// A rock's separate tops and how many cells its points (`idx`) fall in.
+fn tops_of_rock(grid: &Grid, cells: &Cells, pts: &PointIndex, idx: &[u32]) -> (u32, usize) {
+    // Points in ToF pixel order fall in a cell a few at a time: their runs
+    // go before the sort.
+    let mut of_rock: Vec<u32> = idx.iter().map(|&i| pts.cell[i as usize]).collect();
+    of_rock.dedup();
+    of_rock.sort_unstable();
+    of_rock.dedup();
+    let of_rock: Vec<usize> = of_rock.into_iter().map(|c| c as usize).collect();
+    let tops = separate_tops(&of_rock, &cells.height, (grid.cw, grid.ch));
+    (tops, of_rock.len())
+}
+
+/// The tops, where the cells with points are at least `TOPS_MIN_COVER` of
+/// those under the rock's label (`area_px`); else unknown.
+fn tops_if_measured(grid: &Grid, (tops, measured): (u32, usize), area_px: u64) -> Option<u32> {
+    let under = area_px as f64 / (grid.g * grid.g) as f64;
+    (measured as f64 >= TOPS_MIN_COVER * under).then_some(tops)
 }
 
 /// A top holding fewer cells than this above its saddle (a knob, a flying
@@ -1219,7 +1283,7 @@ fn split_at_saddles(
         let main = roots[0];
         for &r in &roots[1..] {
             let dip = top[r] - h;
-            let big = size[r] >= SADDLE_MIN_CELLS && size[main] >= SADDLE_MIN_CELLS;
+            let big = size[r] >= rule.min_cells() && size[main] >= rule.min_cells();
             let apart = big && rule.apart(dip, top[r]);
             finer |= big && !apart && Saddles::Smooth.apart(dip, top[r]);
             if !apart {
@@ -1607,6 +1671,93 @@ mod split_tests {
             (h > 0.03).then_some(h)
         });
         assert_eq!(count(&ridge), 1);
+    }
+
+    /// Cell-median noise of a ToF camera 7 m up (about 4 mm), fixed per cell.
+    fn noise(x: usize, y: usize) -> f64 {
+        let mut h = (x as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            ^ (y as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
+        h ^= h >> 29;
+        h = h.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        h ^= h >> 32;
+        ((h % 1000) as f64 / 1000.0 - 0.5) * 0.008
+    }
+
+    /// A heap like the simulator's: stone caps of `spacing` cells on a
+    /// jittered lattice over a cone `top` m high and `radius` cells wide,
+    /// cells of 2.8 cm (6 px at 7 m).
+    fn heap(
+        x: usize,
+        y: usize,
+        (cx, cy): (f64, f64),
+        radius: f64,
+        top: f64,
+        spacing: f64,
+    ) -> Option<f64> {
+        let cell_m = 0.028;
+        let env = |px: f64, py: f64| {
+            let r = ((px - cx).powi(2) + (py - cy).powi(2)).sqrt() / radius;
+            (top * (1.0 - r)).max(0.0)
+        };
+        let (px, py) = (x as f64, y as f64);
+        let e = env(px, py);
+        if e <= 0.0 {
+            return None;
+        }
+        let mut best = (e - 0.35 * spacing * cell_m).max(e.min(0.01));
+        let (gx, gy) = ((px / spacing).floor() as i64, (py / spacing).floor() as i64);
+        for j in gy - 1..=gy + 1 {
+            for i in gx - 1..=gx + 1 {
+                let jit = noise(i as usize + 100, j as usize + 100) / 0.008 + 0.5;
+                let (sx, sy) = ((i as f64 + jit) * spacing, (j as f64 + 1.0 - jit) * spacing);
+                let r = spacing * 0.7;
+                let q = ((px - sx).powi(2) + (py - sy).powi(2)) / (r * r);
+                let base = env(sx, sy);
+                if q < 1.0 && base > 0.0 {
+                    best = best.max(base + cell_m * r * (0.8 * (1.0 - q).sqrt() - 0.35));
+                }
+            }
+        }
+        Some(best + noise(x, y))
+    }
+
+    fn tops(cw: usize, ch: usize, h: impl Fn(usize, usize) -> Option<f64>) -> u32 {
+        let height: Vec<Option<f64>> = (0..cw * ch).map(|c| h(c % cw, c / cw)).collect();
+        let cells: Vec<usize> = (0..cw * ch).filter(|&c| height[c].is_some()).collect();
+        separate_tops(&cells, &height, (cw, ch))
+    }
+
+    #[test]
+    fn a_rock_has_one_top_two_rocks_two_and_a_heap_over_a_metre_many() {
+        use crate::classify::PILE_MIN_TOPS;
+        // One convex rock 0.2 m and one 1.2 m across, in the camera's noise.
+        for (r, top) in [(3.5, 0.1), (21.0, 0.4)] {
+            let one = tops(50, 50, |x, y| {
+                let h = dome(x, y, 25.0, 25.0, r, top);
+                (h > 0.0).then(|| h + noise(x, y))
+            });
+            assert_eq!(one, 1, "a rock {r} cells across");
+        }
+        // Two rocks against each other, their flanks meeting 6 cm up.
+        let two = tops(60, 30, |x, y| {
+            let h = dome(x, y, 15.0, 15.0, 12.0, 0.3).max(dome(x, y, 37.0, 15.0, 11.0, 0.25));
+            (h > 0.0).then(|| h + noise(x, y))
+        });
+        assert_eq!(two, 2);
+        assert!(two < PILE_MIN_TOPS);
+        // Heaps 1.2 and 2 m across of 10 cm stones (3.6 cells), 15 and
+        // 20 cm high, wherever the stones' lattice falls. (On heaps under a
+        // metre the count depends on where the stones fall, 1 to 5 on a
+        // 0.9 m one: there the relief and the edges decide.)
+        for c in [37.0, 39.0, 41.0, 43.0] {
+            for (radius, top) in [(21.0, 0.15), (36.0, 0.2)] {
+                let n = tops(80, 80, |x, y| heap(x, y, (c, c), radius, top, 3.6));
+                assert!(
+                    n >= PILE_MIN_TOPS,
+                    "{n} tops on a heap {radius} cells wide at {c}"
+                );
+            }
+        }
     }
 
     fn count(b: &[u32]) -> usize {
