@@ -169,6 +169,10 @@ pub struct RegionResult {
     /// same frame (`classify::relief`); absent when too few ToF points.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub relief_ratio: Option<f64>,
+    /// Tops standing apart in the rock's height map (`classify::regions`);
+    /// absent off the regions path or where too few of its cells have depth.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tops: Option<u32>,
     pub confidence: f64,
     /// Unit surface normal at the crack point (towards the cameras).
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -56,6 +56,7 @@ fn predict_from_truth(
                 crack_point_m: i.centroid_m,
                 edge_short_ratio: None,
                 relief_ratio: None,
+                tops: None,
                 confidence: 1.0,
                 crack_normal: None,
                 passes_grizzly: None,

@@ -457,6 +457,7 @@ pub(crate) fn decide(
         crack_point_m: f.crack_point_m,
         edge_short_ratio: None,
         relief_ratio: ratio,
+        tops: None,
         confidence: verdict_confidence(relief_margin(ratio, p), EdgeVote::Silent, n_points as u32),
         crack_normal: Some(f.crack_normal),
         passes_grizzly: p.grizzly_aperture_m.map(|a| passes_grizzly(f.size_m, a)),
@@ -544,6 +545,7 @@ pub const PILE_MIN_TOPS: u32 = 3;
 /// `None`: the tops are not known (too few cells measured); the rule is
 /// silent.
 pub(crate) fn apply_tops_rule(r: &mut RegionResult, tops: Option<u32>) {
+    r.tops = tops;
     if tops.is_some_and(|t| t >= PILE_MIN_TOPS) && r.class == RockClass::Ore {
         r.class = RockClass::Pile;
         r.confidence = verdict_confidence(0.0, EdgeVote::Silent, r.points);
@@ -715,7 +717,7 @@ mod tests {
         ] {
             let mut r = ore.clone();
             apply_tops_rule(&mut r, tops);
-            assert_eq!(r.class, want, "{tops:?} tops");
+            assert_eq!((r.class, r.tops), (want, tops), "{tops:?} tops");
             if want == RockClass::Pile {
                 // The relief said ore: the confidence leaves it out.
                 let silent = verdict_confidence(0.0, EdgeVote::Silent, 800);

@@ -245,16 +245,10 @@ pub fn classify_regions(
     for (k, r) in results.iter_mut().enumerate() {
         apply_edge_rule(r, features[k + 1].short_ratio(), edges.length, p);
     }
-    // Only an ore verdict can change by its tops: the watershed runs on
-    // those alone.
-    results
-        .par_iter_mut()
-        .zip(&rock_pts)
-        .filter(|(r, _)| r.class == RockClass::Ore)
-        .for_each(|(r, idx)| {
-            let tops = tops_of_rock(&grid, &cells, &pts, idx);
-            apply_tops_rule(r, tops_if_measured(&grid, tops, r.area_px));
-        });
+    results.par_iter_mut().zip(&rock_pts).for_each(|(r, idx)| {
+        let tops = tops_of_rock(&grid, &cells, &pts, idx);
+        apply_tops_rule(r, tops_if_measured(&grid, tops, r.area_px));
+    });
     let piles: Vec<bool> = results.iter().map(|r| r.class == RockClass::Pile).collect();
     if piles.contains(&true) {
         let rim_m = p.flank_min_height_m * PILE_RIM_SHARE;
