@@ -82,6 +82,23 @@ fn a_lone_small_rock_is_ore_and_a_small_heap_and_a_wide_spread_are_piles() {
     }
 }
 
+/// A spread 1.5 m across of 8-15 cm stones that the height map cuts into
+/// a heap and three pieces along its lit rim: the pieces that are heaps
+/// themselves join it (before: three piles and an ore piece, the largest
+/// covering 0.76). A 0.3 m piece on top, with one top and a smooth relief,
+/// stays apart as ore: nothing tells it from a rock lying on the heap.
+#[test]
+fn touching_piles_are_one_heap() {
+    let tmp = tempfile::tempdir().unwrap();
+    let args = "--seed 13 --ore 0 --piles 1 --wide --pile-diameter-m 1.4..1.8 --pile-slope-deg 8..12 --piece-m 0.08..0.15";
+    let o = scored(&simulated_scene(tmp.path(), "spread", args));
+    assert_eq!(count(&o, "pile", "truth"), 1, "{o}");
+    assert_eq!(count(&o, "pile", "predicted"), 1, "{o}");
+    assert_eq!(count(&o, "pile", "true_positives"), 1, "{o}");
+    let cover = o["pile_outlines"]["largest_region_cover"].as_f64().unwrap();
+    assert!(cover >= 0.9, "its largest region covers {cover}");
+}
+
 /// Small rocks lying low: 0.15-0.2 m across and 4.2-5.3 cm high (seed 32's
 /// truth), under the 7 cm that a threshold fitted to the first simulator's
 /// rocks demanded. 5 m below the cameras the floor plane leaves about 5 mm

@@ -29,7 +29,10 @@
 //! 6. Holes. Seen from above a rock encloses no floor: unlabelled pixels it
 //!    encloses (floor-coloured crevices between a pile's stones) are its own,
 //!    and so is a cell without points that its unit surrounds on three sides.
-//! 7. Pile rims. Once a rock is known to be a pile, its label grows on into
+//! 7. Touching piles. Once classified, piles that share `PILE_JOIN_SHARE`
+//!    of the shorter outline are one heap (`join_touching_piles`); a rock is
+//!    never joined so.
+//! 8. Pile rims. Once a rock is known to be a pile, its label grows on into
 //!    unlabelled floor-ish cells while their median height is above
 //!    `PILE_RIM_SHARE` of `flank_min_height_m`: a heap ends in one layer of
 //!    pieces, lower than any rock's flank.
@@ -249,6 +252,16 @@ pub fn classify_regions(
         let tops = tops_of_rock(&grid, &cells, &pts, idx);
         apply_tops_rule(r, tops_if_measured(&grid, tops, r.area_px));
     });
+    join_touching_piles(
+        &grid,
+        &cells,
+        &ground,
+        &mut labels,
+        &mut stats,
+        &mut rock_pts,
+        &mut results,
+        p,
+    );
     let piles: Vec<bool> = results.iter().map(|r| r.class == RockClass::Pile).collect();
     if piles.contains(&true) {
         let rim_m = p.flank_min_height_m * PILE_RIM_SHARE;
@@ -957,8 +970,20 @@ fn join_hugging(
             .map(|s| in_blocks(grid, s.1))
             .collect::<Vec<_>>(),
     );
+    merge_rocks(&into, labels, stats, rock_pts);
+}
+
+/// Joins each rock `k` into rock `into[k]` (a rock that stays, `into[t] ==
+/// t`): points, pixel statistics and labels; the rocks left are numbered
+/// again in order. Each old rock's new index.
+fn merge_rocks(
+    into: &[usize],
+    labels: &mut [u16],
+    stats: &mut Vec<Stat>,
+    rock_pts: &mut Vec<Vec<u32>>,
+) -> Vec<usize> {
     if into.iter().enumerate().all(|(k, &t)| t == k) {
-        return;
+        return (0..into.len()).collect();
     }
     let mut merged: Vec<Option<(Vec<u32>, Stat)>> = std::mem::take(rock_pts)
         .into_iter()
@@ -969,7 +994,7 @@ fn join_hugging(
         let t = into[k];
         if t != k {
             let (q, s) = merged[k].take().expect("a rock joins once");
-            let target = merged[t].as_mut().expect("hugging targets stay");
+            let target = merged[t].as_mut().expect("join targets stay");
             target.0.extend(q);
             add_stat(&mut target.1, &s);
         }
@@ -986,6 +1011,9 @@ fn join_hugging(
         new_id[k + 1] = new_id[into[k] + 1];
     }
     labels.par_iter_mut().for_each(|l| *l = new_id[*l as usize]);
+    (0..into.len())
+        .map(|k| new_id[k + 1] as usize - 1)
+        .collect()
 }
 
 /// Step 6, on pixels: floor-coloured crevices between a pile's stones
@@ -1095,16 +1123,111 @@ fn measure_rocks(
     rock_pts
         .par_iter()
         .enumerate()
-        .map(|(k, idx)| {
-            let pts: Vec<Point3<f64>> = idx
-                .iter()
-                .map(|&i| cloud.points[i as usize].p.cast::<f64>())
-                .collect();
-            let frag = Fragment::measure(&pts, floor, p.height_percentile);
-            let rough = Roughness::of(&pts, floor, floor_relief);
-            decide(k as u32 + 1, &frag, pts.len(), rough, p)
-        })
+        .map(|(k, idx)| measure_rock(k as u32 + 1, idx, cloud, floor, floor_relief, p))
         .collect()
+}
+
+/// One rock of id `id` from its points (`idx`): measured, and ore or pile
+/// by its relief.
+fn measure_rock(
+    id: u32,
+    idx: &[u32],
+    cloud: &ProjectedCloud,
+    floor: &Plane,
+    floor_relief: Option<f64>,
+    p: &ClassifyParams,
+) -> RegionResult {
+    let pts: Vec<Point3<f64>> = idx
+        .iter()
+        .map(|&i| cloud.points[i as usize].p.cast::<f64>())
+        .collect();
+    let frag = Fragment::measure(&pts, floor, p.height_percentile);
+    let rough = Roughness::of(&pts, floor, floor_relief);
+    decide(id, &frag, pts.len(), rough, p)
+}
+
+/// A pile shares at least this share of the shorter outline with another
+/// pile when the two are one heap cut apart (along the lit faces of its
+/// stones, or at a saddle the watershed took for two rocks'), not two
+/// heaps meeting at a corner.
+pub const PILE_JOIN_SHARE: f64 = 0.1;
+
+/// Piles that touch along `PILE_JOIN_SHARE` of the shorter outline are one
+/// heap: joined, measured again, and a pile as sure as the surest of them
+/// (its edge feature their area-weighted mean). A rock is never joined so:
+/// only where both sides are heaps.
+#[allow(clippy::too_many_arguments)]
+fn join_touching_piles(
+    grid: &Grid,
+    cells: &Cells,
+    ground: &Ground,
+    labels: &mut [u16],
+    stats: &mut Vec<Stat>,
+    rock_pts: &mut Vec<Vec<u32>>,
+    results: &mut Vec<RegionResult>,
+    p: &ClassifyParams,
+) {
+    let piles: Vec<bool> = results.iter().map(|r| r.class == RockClass::Pile).collect();
+    if piles.iter().filter(|&&x| x).count() < 2 {
+        return;
+    }
+    let bbox: Vec<[u32; 4]> = stats.iter().map(|s| in_blocks(grid, s.1)).collect();
+    let (outline, shared) = boundaries(labels, grid.lw, grid.lh, &bbox);
+    let mut heaps = UnionFind::new(results.len());
+    for (&(a, b), &len) in &shared {
+        let (a, b) = (a as usize - 1, b as usize - 1);
+        let shorter = outline[a + 1].min(outline[b + 1]);
+        if piles[a] && piles[b] && len as f64 >= PILE_JOIN_SHARE * shorter as f64 {
+            heaps.union(a as u32, b as u32);
+        }
+    }
+    let into: Vec<usize> = (0..results.len())
+        .map(|k| heaps.find(k as u32) as usize)
+        .collect();
+    if into.iter().enumerate().all(|(k, &t)| t == k) {
+        return;
+    }
+    let old = std::mem::take(results);
+    let new_index = merge_rocks(&into, labels, stats, rock_pts);
+    let mut members: Vec<Vec<usize>> = vec![Vec::new(); rock_pts.len()];
+    for (k, &n) in new_index.iter().enumerate() {
+        members[n].push(k);
+    }
+    *results = members
+        .par_iter()
+        .enumerate()
+        .map(|(n, m)| {
+            if let [k] = m[..] {
+                return RegionResult {
+                    id: n as u32 + 1,
+                    ..old[k].clone()
+                };
+            }
+            let idx = &rock_pts[n];
+            let mut r = measure_rock(
+                n as u32 + 1,
+                idx,
+                ground.cloud,
+                ground.floor,
+                ground.floor_relief,
+                p,
+            );
+            r.class = RockClass::Pile;
+            let (mut weight, mut sum) = (0.0, 0.0);
+            for e in m
+                .iter()
+                .filter_map(|&k| Some((old[k].edge_short_ratio?, old[k].area_px as f64)))
+            {
+                weight += e.1;
+                sum += e.0 * e.1;
+            }
+            r.edge_short_ratio = (weight > 0.0).then(|| sum / weight);
+            r.confidence = m.iter().map(|&k| old[k].confidence).fold(0.5, f64::max);
+            r.tops = tops_if_measured(grid, tops_of_rock(grid, cells, ground.pts, idx), stats[n].0);
+            r
+        })
+        .collect();
+    set_pixel_stats(results, stats);
 }
 
 /// Two tops of one group of cells are two rocks when the saddle between
@@ -1315,11 +1438,15 @@ fn split_at_saddles(
 pub const HUG_SHARE: f64 = 0.25;
 pub const HUG_AREA: f64 = 0.1;
 
-/// For each rock (index = id - 1), the rock it is part of (itself when none):
-/// the much larger rock along which at least `HUG_SHARE` of its outline runs,
-/// followed to the end so that every index points at a rock that stays.
-fn hugging(labels: &[u16], w: usize, h: usize, area: &[u64], bbox: &[[u32; 4]]) -> Vec<usize> {
-    let n = area.len();
+/// Each rock's outline length in the label image (index = id; 0 is the
+/// floor) and the length each pair of rocks shares, in label pixels.
+fn boundaries(
+    labels: &[u16],
+    w: usize,
+    h: usize,
+    bbox: &[[u32; 4]],
+) -> (Vec<u64>, BTreeMap<(u16, u16), u64>) {
+    let n = bbox.len();
     // Only columns within a rock's box (one pixel wider) can hold a boundary
     // touching it: per row, the merged column spans of the boxes there.
     let spans = |y: usize| {
@@ -1339,7 +1466,7 @@ fn hugging(labels: &[u16], w: usize, h: usize, area: &[u64], bbox: &[[u32; 4]]) 
         out
     };
     // Outline length per rock, and length shared per pair, in strips.
-    let (outline, shared) = (0..h)
+    (0..h)
         .into_par_iter()
         .fold(
             || (vec![0u64; n + 1], BTreeMap::<(u16, u16), u64>::new()),
@@ -1380,7 +1507,15 @@ fn hugging(labels: &[u16], w: usize, h: usize, area: &[u64], bbox: &[[u32; 4]]) 
                 }
                 (a, sa)
             },
-        );
+        )
+}
+
+/// For each rock (index = id - 1), the rock it is part of (itself when none):
+/// the much larger rock along which at least `HUG_SHARE` of its outline runs,
+/// followed to the end so that every index points at a rock that stays.
+fn hugging(labels: &[u16], w: usize, h: usize, area: &[u64], bbox: &[[u32; 4]]) -> Vec<usize> {
+    let n = area.len();
+    let (outline, shared) = boundaries(labels, w, h, bbox);
     let mut into: Vec<usize> = (0..n).collect();
     // Per small rock, the larger neighbour it shares most with.
     let mut best: Vec<(u64, usize)> = vec![(0, usize::MAX); n];
