@@ -1286,9 +1286,11 @@ impl Saddles {
 /// of a cell's median height at 7 m (about 5 mm), and less than the dip
 /// between two pieces of a heap (a sixth of their spacing and more).
 pub const PIECE_DIP_M: f64 = 0.015;
-/// A piece's top holds this many cells above its saddle: a 4 cm stone at
-/// 7 m; a single cell is a flying pixel or the noise.
+/// A piece's top holds this many cells above its saddle: about a 5 cm
+/// stone at 7 m (cells of 2.8 cm); a single cell is a flying pixel or the
+/// noise.
 const PIECE_MIN_CELLS: u32 = 3;
+
 /// How many tops of `cells` (a rock's) stand apart by `Saddles::Pieces`.
 fn separate_tops(cells: &[usize], height: &[Option<f64>], size: (usize, usize)) -> u32 {
     basin_count(&split_at_saddles(cells, height, size, Saddles::Pieces).0)
@@ -1304,11 +1306,10 @@ const TOPS_MIN_COVER: f64 = 0.5;
 fn tops_of_rock(grid: &Grid, cells: &Cells, pts: &PointIndex, idx: &[u32]) -> (u32, usize) {
     // Points in ToF pixel order fall in a cell a few at a time: their runs
     // go before the sort.
-    let mut of_rock: Vec<u32> = idx.iter().map(|&i| pts.cell[i as usize]).collect();
+    let mut of_rock: Vec<usize> = idx.iter().map(|&i| pts.cell[i as usize] as usize).collect();
     of_rock.dedup();
     of_rock.sort_unstable();
     of_rock.dedup();
-    let of_rock: Vec<usize> = of_rock.into_iter().map(|c| c as usize).collect();
     let tops = separate_tops(&of_rock, &cells.height, (grid.cw, grid.ch));
     (tops, of_rock.len())
 }
