@@ -168,60 +168,26 @@ pub fn merge_weak_boundaries(
 ) -> (u32, RegionMap) {
     let n = map.stats.len();
     let mut sets = crate::union_find::UnionFind::new(n);
-    // The boundaries of the current regions: (a, b, n_w, n_e) with a < b.
-    // Each round contracts the list to the merged regions' roots, summing
-    // the counts of boundaries that became one, so later rounds walk only
-    // the boundaries that are left (a noise frame of 24k regions merged in
-    // 225 ms when every round walked the first graph again).
-    let mut current: Vec<(usize, usize, u64, u64)> = support
-        .iter()
-        .map(|s| {
-            (
-                s.a as usize - 1,
-                s.b as usize - 1,
-                s.n_w as u64,
-                s.n_e as u64,
-            )
-        })
-        .collect();
+    let mut graph = BoundaryGraph::new(n, support, t_c);
+    let mut taken = vec![false; n];
     loop {
-        for e in current.iter_mut() {
-            let (a, b) = (
-                sets.find(e.0 as u32) as usize,
-                sets.find(e.1 as u32) as usize,
-            );
-            (e.0, e.1) = (a.min(b), a.max(b));
-        }
-        current.retain(|e| e.0 != e.1);
-        current.sort_unstable_by_key(|e| (e.0, e.1));
-        current.dedup_by(|later, kept| {
-            let same = (later.0, later.1) == (kept.0, kept.1);
-            if same {
-                kept.2 += later.2;
-                kept.3 += later.3;
+        // The round's matching, weakest boundary first.
+        let mut pairs: Vec<(u32, u32)> = Vec::new();
+        for k in &graph.weak {
+            if !taken[k.a as usize] && !taken[k.b as usize] {
+                taken[k.a as usize] = true;
+                taken[k.b as usize] = true;
+                pairs.push((k.a, k.b));
             }
-            same
-        });
-        let mut weak: Vec<((usize, usize), (u64, u64))> = current
-            .iter()
-            .filter(|e| (e.3 as f64) <= t_c * e.2 as f64)
-            .map(|e| ((e.0, e.1), (e.2, e.3)))
-            .collect();
-        if weak.is_empty() {
+        }
+        if pairs.is_empty() {
             break;
         }
-        // p_r ascending (compared as fractions, exactly), longer first.
-        weak.sort_by(|(ka, (wa, ea)), (kb, (wb, eb))| {
-            (ea * wb).cmp(&(eb * wa)).then(wb.cmp(wa)).then(ka.cmp(kb))
-        });
-        let mut taken = vec![false; n];
-        for ((a, b), _) in weak {
-            if !taken[a] && !taken[b] {
-                taken[a] = true;
-                taken[b] = true;
-                // The smaller index stays the root: ids keep raster order.
-                sets.union(a as u32, b as u32);
-            }
+        for (a, b) in pairs {
+            (taken[a as usize], taken[b as usize]) = (false, false);
+            // The smaller index stays the root: ids keep raster order.
+            sets.union(a, b);
+            graph.absorb(a, b);
         }
     }
     let (id_of, next) = sets.number_sets();
@@ -266,6 +232,103 @@ pub fn merge_weak_boundaries(
             .collect(),
     };
     (next, map)
+}
+
+/// A boundary's place in the merging order: p_r ascending (compared as
+/// fractions, exactly), then the longer boundary first, then the regions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct WeakBoundary {
+    a: u32,
+    b: u32,
+    n_w: u64,
+    n_e: u64,
+}
+
+impl Ord for WeakBoundary {
+    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+        (self.n_e * o.n_w)
+            .cmp(&(o.n_e * self.n_w))
+            .then(o.n_w.cmp(&self.n_w))
+            .then((self.a, self.b).cmp(&(o.a, o.b)))
+    }
+}
+
+impl PartialOrd for WeakBoundary {
+    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(o))
+    }
+}
+
+/// The boundaries between the current regions (0-based ids, each region
+/// known by its set's root), with the weak ones (p_r <= t_c) kept in
+/// merging order. A merge touches only the absorbed region's boundaries, so
+/// a frame whose floor swallows a thousand specks one round at a time costs
+/// a thousand small updates, not a thousand passes over every boundary (a
+/// dim, gritty 2048x1536 frame: 939 rounds, 66 ms when each round sorted
+/// the whole graph again).
+struct BoundaryGraph {
+    /// Per region: neighbour -> (n_w, n_e) of their common boundary.
+    neighbours: Vec<std::collections::HashMap<u32, (u64, u64)>>,
+    weak: std::collections::BTreeSet<WeakBoundary>,
+    t_c: f64,
+}
+
+impl BoundaryGraph {
+    fn new(n: usize, support: &[Support], t_c: f64) -> Self {
+        let mut g = BoundaryGraph {
+            neighbours: vec![Default::default(); n],
+            weak: Default::default(),
+            t_c,
+        };
+        for s in support {
+            let (a, b) = (s.a - 1, s.b - 1);
+            let counts = (s.n_w as u64, s.n_e as u64);
+            g.neighbours[a as usize].insert(b, counts);
+            g.neighbours[b as usize].insert(a, counts);
+            g.mark(a, b, counts, true);
+        }
+        g
+    }
+
+    /// Adds the boundary to the weak set (or takes it out) if it is weak.
+    fn mark(&mut self, a: u32, b: u32, (n_w, n_e): (u64, u64), weak: bool) {
+        if (n_e as f64) > self.t_c * n_w as f64 {
+            return;
+        }
+        let k = WeakBoundary {
+            a: a.min(b),
+            b: a.max(b),
+            n_w,
+            n_e,
+        };
+        if weak {
+            self.weak.insert(k);
+        } else {
+            self.weak.remove(&k);
+        }
+    }
+
+    /// Region `b` joins region `a`: its boundaries become `a`'s, summed
+    /// with any `a` already has with the same neighbour.
+    fn absorb(&mut self, a: u32, b: u32) {
+        let gone = std::mem::take(&mut self.neighbours[b as usize]);
+        for (c, counts) in gone {
+            self.mark(b, c, counts, false);
+            self.neighbours[c as usize].remove(&b);
+            if c == a {
+                continue;
+            }
+            let old = self.neighbours[a as usize].get(&c).copied();
+            if let Some(old) = old {
+                self.mark(a, c, old, false);
+            }
+            let (w0, e0) = old.unwrap_or((0, 0));
+            let sum = (w0 + counts.0, e0 + counts.1);
+            self.neighbours[a as usize].insert(c, sum);
+            self.neighbours[c as usize].insert(a, sum);
+            self.mark(a, c, sum, true);
+        }
+    }
 }
 
 /// Upper bounds (exclusive, pixels) of the chain-length histogram bins.
@@ -479,6 +542,89 @@ mod tests {
             assert_eq!(map.stats.len(), regions as usize);
             assert_eq!(out[0], out[w - 1], "t_c {t_c}: 1 and 2 merged");
             assert_eq!(out[w * w - w], out[w * w - 1], "t_c {t_c}: 3 and 4 merged");
+        }
+    }
+
+    /// The rounds as first written: every round contracts and sorts the
+    /// whole boundary list again. Slow, and plainly the rule.
+    fn merged_by_whole_rounds(support: &[Support], n: usize, t_c: f64) -> Vec<u32> {
+        let mut sets = crate::union_find::UnionFind::new(n);
+        let mut current: Vec<(u32, u32, u64, u64)> = support
+            .iter()
+            .map(|s| (s.a - 1, s.b - 1, s.n_w as u64, s.n_e as u64))
+            .collect();
+        loop {
+            let mut summed: BTreeMap<(u32, u32), (u64, u64)> = BTreeMap::new();
+            for &(a, b, w, e) in &current {
+                let (a, b) = (sets.find(a), sets.find(b));
+                if a != b {
+                    let c = summed.entry((a.min(b), a.max(b))).or_default();
+                    (c.0, c.1) = (c.0 + w, c.1 + e);
+                }
+            }
+            current = summed
+                .iter()
+                .map(|(&(a, b), &(w, e))| (a, b, w, e))
+                .collect();
+            let mut weak: Vec<_> = current
+                .iter()
+                .filter(|e| e.3 as f64 <= t_c * e.2 as f64)
+                .collect();
+            if weak.is_empty() {
+                return (0..n as u32).map(|i| sets.find(i)).collect();
+            }
+            weak.sort_by(|x, y| {
+                (x.3 * y.2)
+                    .cmp(&(y.3 * x.2))
+                    .then(y.2.cmp(&x.2))
+                    .then((x.0, x.1).cmp(&(y.0, y.1)))
+            });
+            let mut taken = vec![false; n];
+            for &&(a, b, _, _) in &weak {
+                if !taken[a as usize] && !taken[b as usize] {
+                    (taken[a as usize], taken[b as usize]) = (true, true);
+                    sets.union(a, b);
+                }
+            }
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig {
+            cases: 200, ..Default::default()
+        })]
+        /// Random label images and edge maps: the incremental merging ends
+        /// where whole rounds do, region for region.
+        #[test]
+        fn merging_one_boundary_at_a_time_ends_where_whole_rounds_do(
+            cells in proptest::collection::vec(0u32..40, 16 * 16),
+            near in proptest::collection::vec(proptest::bool::weighted(0.25), 32 * 32),
+            t_c in 0.05f64..0.6,
+        ) {
+            // 2x2 blocks of random labels, numbered 1..=n in raster order.
+            let w = 32;
+            let mut ids = std::collections::HashMap::new();
+            let labels: Vec<u32> = (0..w * w)
+                .map(|i| {
+                    let c = cells[(i / w / 2) * 16 + (i % w) / 2];
+                    let next = ids.len() as u32 + 1;
+                    *ids.entry(c).or_insert(next)
+                })
+                .collect();
+            let n = ids.len();
+            let support = boundary_support(&labels, w, &near);
+            let map = RegionMap::build(&labels, w, n as u32, |_| [0.0; 3]);
+            let mut out = labels.clone();
+            merge_weak_boundaries(&mut out, &map, &support, t_c);
+            let roots = merged_by_whole_rounds(&support, n, t_c);
+            // The same partition: a bijection between roots and labels.
+            let mut label_of = BTreeMap::new();
+            for (l, o) in labels.iter().zip(&out) {
+                let root = roots[*l as usize - 1];
+                proptest::prop_assert_eq!(*label_of.entry(root).or_insert(*o), *o);
+            }
+            let distinct: std::collections::BTreeSet<u32> = label_of.values().copied().collect();
+            proptest::prop_assert_eq!(distinct.len(), label_of.len());
         }
     }
 
