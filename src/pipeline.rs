@@ -69,17 +69,28 @@ pub fn capture_stage(
     while !stop.is_set() {
         if latest {
             // The source keeps its newest pair meanwhile: take it only when
-            // segmentation is about to be free, so it waits least.
+            // the pair in flight is about to leave analysis, so it waits
+            // least and the two do not share the cores.
             while !tx.is_empty() && !stop.is_set() {
                 std::thread::sleep(Duration::from_millis(1));
             }
             let l = &telemetry.latency;
-            let segmenting = progress.busy()[Stage::Segmentation as usize].1;
+            let busy = progress.busy();
             let ms = |h: &crate::telemetry::Histogram| {
                 h.percentile_ms(50.0)
                     .map(|v| Duration::from_secs_f64(v / 1000.0))
             };
-            let wait = fetch_wait(segmenting, ms(&l.segmentation), ms(&l.fetch));
+            let wait = fetch_wait(
+                InFlight {
+                    segmenting: busy[Stage::Segmentation as usize].1,
+                    analysing: busy[Stage::Analysis as usize].1,
+                },
+                Typical {
+                    segmentation: ms(&l.segmentation),
+                    analysis: ms(&l.analysis),
+                    fetch: ms(&l.fetch),
+                },
+            );
             if stop.sleep(wait) {
                 break;
             }
@@ -127,22 +138,42 @@ pub fn capture_stage(
     }
 }
 
+/// Where the pair in flight is: how long segmentation and analysis have
+/// each been on their current pair (zero when idle).
+#[derive(Clone, Copy, Debug)]
+pub struct InFlight {
+    pub segmenting: Duration,
+    pub analysing: Duration,
+}
+
+/// The stages' typical (median) times so far; `None` until measured.
+#[derive(Clone, Copy, Debug)]
+pub struct Typical {
+    pub segmentation: Option<Duration>,
+    pub analysis: Option<Duration>,
+    pub fetch: Option<Duration>,
+}
+
 /// How much longer a source that keeps its newest pair should wait before
-/// handing it on: until segmentation, `segmenting` into its current pair,
-/// is about to be free (its typical time less the typical fetch), so that
-/// the pair handed on waits least for it; none while either time is not
-/// known yet. Any wait is bounded by a typical segmentation.
-pub fn fetch_wait(
-    segmenting: Duration,
-    segmentation: Option<Duration>,
-    fetch: Option<Duration>,
-) -> Duration {
-    match (segmentation, fetch) {
-        (Some(s), Some(f)) if !segmenting.is_zero() => {
-            s.saturating_sub(f).saturating_sub(segmenting)
-        }
-        _ => Duration::ZERO,
-    }
+/// handing it on: until the pair in flight is about to leave analysis (its
+/// typical remaining time less the typical fetch). On two cores a pair
+/// segmented while the one before it is analysed only slows both down (each
+/// stage spreads over both cores), so one pair in flight gives the newest
+/// result soonest at about the same rate. None while any time is not known
+/// yet; any wait is bounded by a typical segmentation and analysis.
+pub fn fetch_wait(now: InFlight, typical: Typical) -> Duration {
+    let (Some(s), Some(a), Some(f)) = (typical.segmentation, typical.analysis, typical.fetch)
+    else {
+        return Duration::ZERO;
+    };
+    let remaining = if !now.segmenting.is_zero() {
+        s.saturating_sub(now.segmenting) + a
+    } else if !now.analysing.is_zero() {
+        a.saturating_sub(now.analysing)
+    } else {
+        Duration::ZERO
+    };
+    remaining.saturating_sub(f)
 }
 
 /// Why a frame has no floor plane.
@@ -862,28 +893,61 @@ pub fn run_stages(
 
 #[cfg(test)]
 mod tests {
-    use super::fetch_wait;
+    use super::{fetch_wait, InFlight, Typical};
     use std::time::Duration;
 
     const MS: Duration = Duration::from_millis(1);
 
+    fn typical(s: u32, a: u32, f: u32) -> Typical {
+        Typical {
+            segmentation: Some(s * MS),
+            analysis: Some(a * MS),
+            fetch: Some(f * MS),
+        }
+    }
+
+    fn at(segmenting: u32, analysing: u32) -> InFlight {
+        InFlight {
+            segmenting: segmenting * MS,
+            analysing: analysing * MS,
+        }
+    }
+
     #[test]
-    fn the_newest_pair_is_fetched_just_before_segmentation_is_free() {
-        // Segmentation takes 115 ms, a fetch 30: 20 ms into a pair, fetch
-        // the next one 65 ms later, so that it is ready when it is taken.
-        assert_eq!(fetch_wait(20 * MS, Some(115 * MS), Some(30 * MS)), 65 * MS);
-        // Late already, or a fetch slower than segmentation: at once.
-        assert_eq!(
-            fetch_wait(100 * MS, Some(115 * MS), Some(30 * MS)),
-            Duration::ZERO
-        );
-        assert_eq!(fetch_wait(MS, Some(20 * MS), Some(30 * MS)), Duration::ZERO);
-        // Segmentation idle, or its times not known yet: at once.
-        assert_eq!(
-            fetch_wait(Duration::ZERO, Some(115 * MS), Some(30 * MS)),
-            Duration::ZERO
-        );
-        assert_eq!(fetch_wait(20 * MS, None, Some(30 * MS)), Duration::ZERO);
-        assert_eq!(fetch_wait(20 * MS, Some(115 * MS), None), Duration::ZERO);
+    fn the_newest_pair_is_fetched_just_before_the_pair_in_flight_leaves_analysis() {
+        // Segmentation 70 ms, analysis 40, a fetch 30. 20 ms into
+        // segmenting a pair, 90 ms remain before it is analysed: fetch the
+        // next 60 ms later, so that it is ready as the pipeline frees.
+        assert_eq!(fetch_wait(at(20, 0), typical(70, 40, 30)), 60 * MS);
+        // Segmented, 5 ms into its analysis: 35 ms remain.
+        assert_eq!(fetch_wait(at(0, 5), typical(70, 40, 30)), 5 * MS);
+        // The next pair already segmenting while this one is analysed
+        // waits for that one only.
+        assert_eq!(fetch_wait(at(60, 30), typical(70, 40, 30)), 20 * MS);
+        // Late already, or a fetch slower than what remains: at once.
+        assert_eq!(fetch_wait(at(0, 45), typical(70, 40, 30)), Duration::ZERO);
+        assert_eq!(fetch_wait(at(0, 5), typical(70, 40, 50)), Duration::ZERO);
+        // Nothing in flight: at once.
+        assert_eq!(fetch_wait(at(0, 0), typical(70, 40, 30)), Duration::ZERO);
+    }
+
+    #[test]
+    fn without_typical_times_the_pair_is_fetched_at_once() {
+        for unknown in [
+            Typical {
+                segmentation: None,
+                ..typical(70, 40, 30)
+            },
+            Typical {
+                analysis: None,
+                ..typical(70, 40, 30)
+            },
+            Typical {
+                fetch: None,
+                ..typical(70, 40, 30)
+            },
+        ] {
+            assert_eq!(fetch_wait(at(20, 0), unknown), Duration::ZERO);
+        }
     }
 }

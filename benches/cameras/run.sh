@@ -6,7 +6,12 @@
 # end-to-end latency while the cameras outrun the analysis, and the time from
 # a camera's return to the first new result. Not a test: figures for notes.
 #
-#   benches/cameras/run.sh [SECONDS]     (default 30; needs unshare and ip)
+#   benches/cameras/run.sh [SECONDS] [RECORDING]
+#
+# (default 30 s of sim-frames/winze-a; needs unshare and ip). A recording
+# with its rig's truth (`truth/calibration.toml`, as `simulate scene`
+# writes) is analysed with that calibration, any other with
+# config/calibration.toml.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 SECONDS_RUN=${1:-30}
@@ -16,12 +21,14 @@ if [ -z "${ORESIGHT_BENCH_NETNS:-}" ]; then
 fi
 [ "$(tail -n +3 /proc/net/dev | cut -d: -f1 | tr -d ' ')" = lo ] || { echo "refusing: not in a loopback-only namespace" >&2; exit 1; }
 ip link set lo up; ip addr add 127.0.0.2/8 dev lo
-B=$PWD/target/release/oresight
-R=$PWD/sim-frames/winze-a
+B=${ORESIGHT_BENCH_BIN:-$PWD/target/release/oresight}
+R=$(realpath "${2:-sim-frames/winze-a}")
+CAL=$PWD/config/calibration.toml
+[ -f "$R/truth/calibration.toml" ] && CAL=$R/truth/calibration.toml
 W=$(mktemp -d)
 trap 'kill $(jobs -p) 2>/dev/null || true; rm -rf "$W"' EXIT
 cat > "$W/oresight.toml" <<TOML
-calibration = "$PWD/config/calibration.toml"
+calibration = "$CAL"
 [source]
 kind = "cameras"
 [source.rgb]
@@ -81,7 +88,7 @@ lat = sorted(r["latency_ms"] for r in window)
 pct = lambda p: lat[min(len(lat) - 1, int(round(p / 100 * (len(lat) - 1))))] if lat else float('nan')
 after = [r for r in res if r["tof_ts_ns"] > back]
 err = open(f"{w}/daemon.err").read()
-print(f"window {span:.1f} s (after 5 s of warm-up), 2048x1536 BayerRG8 at 35 fps + 640x480 Coord3D_ABCY16 at 30 fps, 8192-byte packets")
+print(f"window {span:.1f} s (after 5 s of warm-up), 2048x1536 at 35 fps + 640x480 Coord3D_ABCY16 at 30 fps, 8192-byte packets")
 for line in err.splitlines():
     if line.startswith(("rgb camera:", "tof camera:", "pairs:", "frames ")):
         print("  " + line)
