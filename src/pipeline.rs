@@ -74,24 +74,7 @@ pub fn capture_stage(
             while !tx.is_empty() && !stop.is_set() {
                 std::thread::sleep(Duration::from_millis(1));
             }
-            let l = &telemetry.latency;
-            let busy = progress.busy();
-            let ms = |h: &crate::telemetry::Histogram| {
-                h.percentile_ms(50.0)
-                    .map(|v| Duration::from_secs_f64(v / 1000.0))
-            };
-            let wait = fetch_wait(
-                InFlight {
-                    segmenting: busy[Stage::Segmentation as usize].1,
-                    analysing: busy[Stage::Analysis as usize].1,
-                },
-                Typical {
-                    segmentation: ms(&l.segmentation),
-                    analysis: ms(&l.analysis),
-                    fetch: ms(&l.fetch),
-                },
-            );
-            if stop.sleep(wait) {
+            if wait_for_pipeline(telemetry, stop) {
                 break;
             }
         }
@@ -138,6 +121,37 @@ pub fn capture_stage(
     }
 }
 
+/// Sleeps until `fetch_wait` says the next pair should be fetched, asking
+/// again after each sleep (a pair slower than typical is waited out too);
+/// true if stopped meanwhile.
+fn wait_for_pipeline(telemetry: &Telemetry, stop: &Stop) -> bool {
+    let l = &telemetry.latency;
+    let ms = |h: &crate::telemetry::Histogram| {
+        h.percentile_ms(50.0)
+            .map(|v| Duration::from_secs_f64(v / 1000.0))
+    };
+    loop {
+        let busy = telemetry.progress.busy();
+        let wait = fetch_wait(
+            InFlight {
+                segmenting: busy[Stage::Segmentation as usize].1,
+                analysing: busy[Stage::Analysis as usize].1,
+            },
+            Typical {
+                segmentation: ms(&l.segmentation),
+                analysis: ms(&l.analysis),
+                fetch: ms(&l.fetch),
+            },
+        );
+        if wait.is_zero() {
+            return false;
+        }
+        if stop.sleep(wait) {
+            return true;
+        }
+    }
+}
+
 /// Where the pair in flight is: how long segmentation and analysis have
 /// each been on their current pair (zero when idle).
 #[derive(Clone, Copy, Debug)]
@@ -154,17 +168,24 @@ pub struct Typical {
     pub fetch: Option<Duration>,
 }
 
+/// Until the stages' times are known, how often to look whether the
+/// pipeline has become free.
+const POLL_FREE: Duration = Duration::from_millis(1);
+
 /// How much longer a source that keeps its newest pair should wait before
 /// handing it on: until the pair in flight is about to leave analysis (its
 /// typical remaining time less the typical fetch). On two cores a pair
 /// segmented while the one before it is analysed only slows both down (each
 /// stage spreads over both cores), so one pair in flight gives the newest
-/// result soonest at about the same rate. None while any time is not known
-/// yet; any wait is bounded by a typical segmentation and analysis.
+/// result soonest at about the same rate. Until every time is known, a
+/// short poll while anything is in flight: the first pairs go one at a
+/// time too (when they went at once, the first four results of a 30 s
+/// replay were its p99). Nothing in flight: no wait.
 pub fn fetch_wait(now: InFlight, typical: Typical) -> Duration {
+    let idle = now.segmenting.is_zero() && now.analysing.is_zero();
     let (Some(s), Some(a), Some(f)) = (typical.segmentation, typical.analysis, typical.fetch)
     else {
-        return Duration::ZERO;
+        return if idle { Duration::ZERO } else { POLL_FREE };
     };
     let remaining = if !now.segmenting.is_zero() {
         s.saturating_sub(now.segmenting) + a
@@ -893,7 +914,7 @@ pub fn run_stages(
 
 #[cfg(test)]
 mod tests {
-    use super::{fetch_wait, InFlight, Typical};
+    use super::{fetch_wait, InFlight, Typical, POLL_FREE};
     use std::time::Duration;
 
     const MS: Duration = Duration::from_millis(1);
@@ -932,7 +953,7 @@ mod tests {
     }
 
     #[test]
-    fn without_typical_times_the_pair_is_fetched_at_once() {
+    fn without_typical_times_the_pair_waits_until_nothing_is_in_flight() {
         for unknown in [
             Typical {
                 segmentation: None,
@@ -947,7 +968,9 @@ mod tests {
                 ..typical(70, 40, 30)
             },
         ] {
-            assert_eq!(fetch_wait(at(20, 0), unknown), Duration::ZERO);
+            assert_eq!(fetch_wait(at(20, 0), unknown), POLL_FREE);
+            assert_eq!(fetch_wait(at(0, 20), unknown), POLL_FREE);
+            assert_eq!(fetch_wait(at(0, 0), unknown), Duration::ZERO);
         }
     }
 }
