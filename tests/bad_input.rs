@@ -70,6 +70,8 @@ fn scene_looks_out_of_range_are_refused_naming_the_flag() {
         ("--lamps", "0"),
         ("--lamps", "5"),
         ("--boulders", "1.5"),
+        ("--stacked", "1.5"),
+        ("--stacked", "NaN"),
     ] {
         let out = oresight(&[
             "simulate",

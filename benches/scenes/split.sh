@@ -12,10 +12,11 @@
 # (cones and spreads at 5-40 degrees) and is scored against its true
 # calibration, `--floor auto`.
 # Not part of the tests: about 10 minutes the first time (simulating), 2
-# after. Usage: benches/scenes/split.sh [tune|test|calib|looks|round]
+# after. Usage: benches/scenes/split.sh [tune|test|calib|looks|round|stacked]
 # (default tune and test; calib: the confidence calibration set below;
 # looks: the test scenes under other looks; round: the test scenes with
-# boulders; work dir $ORESIGHT_SCENES_DIR, default /tmp/oresight-scenes)
+# boulders; stacked: the test scenes with rocks on rocks; work dir
+# $ORESIGHT_SCENES_DIR, default /tmp/oresight-scenes)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 # shellcheck source=benches/scenes/common.sh
@@ -69,6 +70,10 @@ looks=(
 # place of its faceted block: `roundN` pairs with `testN`.
 round=()
 for entry in "${test[@]}"; do round+=("round${entry#test} --boulders 1"); done
+# The test scenes with a smaller rock lying on top of half the rocks
+# (`--stacked 0.5`): `stackedN` pairs with `testN`.
+stacked=()
+for entry in "${test[@]}"; do stacked+=("stacked${entry#test} --stacked 0.5"); done
 
 run_split() {
   local split=$1
@@ -96,3 +101,4 @@ if [ "$want" = test ] || [ "$want" = both ]; then run_split test "${test[@]}"; f
 if [ "$want" = calib ]; then run_split calib "${calib[@]}"; fi
 if [ "$want" = looks ]; then run_split looks "${looks[@]}"; fi
 if [ "$want" = round ]; then run_split round "${round[@]}"; fi
+if [ "$want" = stacked ]; then run_split stacked "${stacked[@]}"; fi

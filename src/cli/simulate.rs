@@ -134,6 +134,10 @@ pub struct ShapeArgs {
     /// ellipsoid) instead of faceted blocks, 0-1 [default: 0].
     #[arg(long, default_value_t = 0.0)]
     pub boulders: f64,
+    /// Share of the rocks with a smaller rock (0.35-0.6 of their size)
+    /// lying on top of them, 0-1 [default: 0].
+    #[arg(long, default_value_t = 0.0)]
+    pub stacked: f64,
 }
 
 impl ShapeArgs {
@@ -156,6 +160,7 @@ impl ShapeArgs {
             rock_shade: self.rock_shade.map(|Span(a, b)| (a, b)),
             minerals: self.minerals,
             boulders: self.boulders,
+            stacked: self.stacked,
         }
     }
 
@@ -170,6 +175,9 @@ impl ShapeArgs {
         }
         if self.boulders != 0.0 {
             s += &format!(" --boulders {}", self.boulders);
+        }
+        if self.stacked != 0.0 {
+            s += &format!(" --stacked {}", self.stacked);
         }
         for (flag, v) in [
             ("--pile-diameter-m", self.pile_diameter_m),
@@ -447,11 +455,13 @@ fn entry(i: u64, period_ms: u64) -> FrameEntry {
 fn scene(a: &SceneArgs) -> Result<()> {
     check_height(a.height_m)?;
     a.image.check()?;
-    if !(0.0..=1.0).contains(&a.shapes.boulders) {
-        bail!(
-            "--boulders {}: give a share of the rocks from 0 to 1",
-            a.shapes.boulders
-        );
+    for (flag, share) in [
+        ("--boulders", a.shapes.boulders),
+        ("--stacked", a.shapes.stacked),
+    ] {
+        if !(0.0..=1.0).contains(&share) {
+            bail!("{flag} {share}: give a share of the rocks from 0 to 1");
+        }
     }
     if a.frames == 0 {
         bail!("--frames must be at least 1");

@@ -84,6 +84,9 @@ pub struct Shapes {
     /// Share of the rocks drawn as rounded boulders rather than faceted
     /// blocks (0: none, the first recordings' rocks).
     pub boulders: f64,
+    /// Share of the rocks with a smaller rock lying on top of them (0:
+    /// none). The rest of the layout is the same whatever the share.
+    pub stacked: f64,
 }
 
 /// What a winze's broken rock can be, as linear RGB albedo: the colour a
@@ -121,6 +124,7 @@ impl Default for Shapes {
             rock_shade: None,
             minerals: false,
             boulders: 0.0,
+            stacked: 0.0,
         }
     }
 }
@@ -232,6 +236,9 @@ struct Rock {
     yaw: f64,
     /// A weathered boulder: the top of that ellipsoid, not the facets.
     rounded: bool,
+    /// Height of its underside above the floor: 0 on the floor, the
+    /// surface it rests on for a rock lying on another.
+    base: f64,
 }
 
 impl Rock {
@@ -283,7 +290,28 @@ impl Rock {
             axes: [a, b, c],
             yaw,
             rounded: false,
+            base: 0.0,
         }
+    }
+
+    /// The smaller rock lying on top of this one, if this is one of the
+    /// `share` with one, drawn from this rock's own seed (so the rest of
+    /// the scene's layout does not change with the share): 0.35-0.6 of its
+    /// diameter, off its centre by up to a third of its radius, seated a
+    /// little into its top (a fifth of the height there: it rests in a
+    /// hollow between facets, not on a point).
+    fn rock_on_top(&self, share: f64, shade: Option<(f64, f64)>) -> Option<Rock> {
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ 0x5_7AC4);
+        if share <= 0.0 || !rng.gen_bool(share.min(1.0)) {
+            return None;
+        }
+        let d = 2.0 * self.axes[0] * rng.gen_range(0.35..0.6);
+        let ang: f64 = rng.gen_range(0.0..std::f64::consts::TAU);
+        let off = self.axes[1] * rng.gen_range(0.0..1.0 / 3.0);
+        let c = self.centre + Vector2::new(ang.cos(), ang.sin()) * off;
+        let mut top = Rock::random(&mut rng, c, d, shade);
+        top.base = 0.8 * self.height_at(c);
+        Some(top)
     }
 
     /// Whether a rock is drawn rounded when `share` of them are, from its
@@ -309,6 +337,16 @@ impl Rock {
     }
 
     fn height_at(&self, p: Vector2<f64>) -> f64 {
+        let own = self.own_height_at(p);
+        if own > 0.0 {
+            self.base + own
+        } else {
+            0.0
+        }
+    }
+
+    /// Height above its own underside.
+    fn own_height_at(&self, p: Vector2<f64>) -> f64 {
         if self.rounded {
             return self.dome_height(p);
         }
@@ -532,6 +570,22 @@ fn place_objects(
             }
         }
     }
+    // After every other object, so that their ids and places stay.
+    let on_top: Vec<Object> = objects
+        .iter()
+        .filter_map(|o| match o {
+            Object::Rock(r) => r.rock_on_top(shapes.stacked, shapes.rock_shade),
+            Object::Pile(_) => None,
+        })
+        .map(|mut rock| {
+            if shapes.minerals {
+                rock.tint = mineral_tint(rock.seed);
+            }
+            rock.rounded = rock.drawn_rounded(shapes.boulders);
+            Object::Rock(rock)
+        })
+        .collect();
+    objects.extend(on_top);
     objects
 }
 
@@ -691,6 +745,8 @@ impl Surfaces<'_> {
 
 /// The true instances: each object's highest cell, the volume of its cells
 /// and the centroid of that solid (objects that show no cell are none).
+/// A cell's volume is its column down to the floor: for a rock lying on
+/// another, what a camera above can measure of it.
 fn instances(
     objects: &[Object],
     height: &[f32],
@@ -1019,29 +1075,81 @@ mod tests {
         assert_eq!(rock.height_at(along * (1.01 * a)), 0.0, "past its rim");
     }
 
-    #[test]
-    fn boulders_keep_the_layout_of_the_blocks_they_replace() {
+    /// Seed 3's scene of 6 rocks and `piles` piles with the default
+    /// shapes, and with `shapes` instead.
+    fn the_scene_and_with(shapes: Shapes, piles: usize) -> (World, World) {
         let rig = Rig::from_seed(1, 5.0);
-        let blocks = SceneParams {
+        let default = SceneParams {
             ore: 6,
-            piles: 0,
+            piles,
             ..SceneParams::default()
         };
-        let rounded = SceneParams {
-            shapes: Shapes {
+        let changed = SceneParams {
+            shapes,
+            ..default.clone()
+        };
+        (
+            World::generate(3, &default, &rig),
+            World::generate(3, &changed, &rig),
+        )
+    }
+
+    #[test]
+    fn boulders_keep_the_layout_of_the_blocks_they_replace() {
+        let (a, b) = the_scene_and_with(
+            Shapes {
                 boulders: 1.0,
                 ..Shapes::default()
             },
-            ..blocks
-        };
-        let a = World::generate(3, &blocks, &rig);
-        let b = World::generate(3, &rounded, &rig);
+            0,
+        );
         assert_eq!(a.instances.len(), b.instances.len());
         for (x, y) in a.instances.iter().zip(&b.instances) {
             let d = (x.centroid_world.xy() - y.centroid_world.xy()).norm();
             assert!(d < 0.1, "rock {} moved {d} m", x.id);
         }
         assert_ne!(a.height, b.height, "the rocks' shapes changed");
+    }
+
+    #[test]
+    fn a_rock_on_top_stands_above_the_one_it_lies_on_and_the_rest_stays() {
+        let (a, b) = the_scene_and_with(
+            Shapes {
+                stacked: 1.0,
+                ..Shapes::default()
+            },
+            1,
+        );
+        // The first objects keep their ids and places; each rock has one
+        // more on top, after them.
+        let n = a.instances.len();
+        assert_eq!(b.instances.len(), n + 6, "one rock on top of each of the 6");
+        for (x, y) in a.instances.iter().zip(&b.instances) {
+            assert_eq!(x.id, y.id);
+            let d = (x.centroid_world.xy() - y.centroid_world.xy()).norm();
+            assert!(d < 0.15, "object {} moved {d} m", x.id);
+        }
+        for top in &b.instances[n..] {
+            assert_eq!(top.class, Class::Ore);
+            // The rock below: the nearest of the first objects.
+            let below = b.instances[..n]
+                .iter()
+                .min_by(|p, q| {
+                    let d = |i: &Instance| (i.centroid_world.xy() - top.centroid_world.xy()).norm();
+                    d(p).total_cmp(&d(q))
+                })
+                .unwrap();
+            assert_eq!(below.class, Class::Ore);
+            let was = a.instances.iter().find(|i| i.id == below.id).unwrap();
+            assert!(
+                top.height_m > was.height_m,
+                "rock {} on top of {}: {:.3} m high, the one below {:.3} m",
+                top.id,
+                below.id,
+                top.height_m,
+                was.height_m
+            );
+        }
     }
 
     #[test]
