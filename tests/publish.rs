@@ -843,10 +843,17 @@ fn ready_and_watchdog_reach_the_notify_socket() {
             ("WATCHDOG_USEC", "900000"),
         ],
     );
-    let mut got = Vec::new();
+    let mut got: Vec<String> = Vec::new();
     let t = Instant::now();
     let mut buf = [0u8; 4096];
-    while t.elapsed() < Duration::from_secs(5) {
+    // The first rates STATUS comes 5 s after the daemon starts to
+    // supervise: listen until it has come (at most 15 s), not for a fixed
+    // 5 s from the spawn, which a quick shutdown could end before it.
+    let rates = |got: &[String]| {
+        got.iter()
+            .any(|m| m.starts_with("STATUS=") && m.contains("results/s"))
+    };
+    while t.elapsed() < Duration::from_secs(15) && !rates(&got) {
         if let Ok(n) = sock.recv(&mut buf) {
             got.push(String::from_utf8_lossy(&buf[..n]).to_string());
         }
@@ -858,13 +865,10 @@ fn ready_and_watchdog_reach_the_notify_socket() {
     assert!(status.success(), "{err}");
     let count = |s: &str| got.iter().filter(|m| m.lines().any(|l| l == s)).count();
     assert_eq!(count("READY=1"), 1, "{got:?}");
-    // 0.9 s watchdog: a keep-alive every 0.3 s, over about 4 s of running.
+    // 0.9 s watchdog: a keep-alive every 0.3 s, over the 5 s or more
+    // before the rates.
     assert!(count("WATCHDOG=1") >= 8, "{got:?}");
-    assert!(
-        got.iter()
-            .any(|m| m.starts_with("STATUS=") && m.contains("results/s")),
-        "{got:?}"
-    );
+    assert!(rates(&got), "{got:?}");
     assert_eq!(got.last().map(|s| s.trim()), Some("STOPPING=1"), "{got:?}");
     let ready = got.iter().position(|m| m.contains("READY=1")).unwrap();
     assert!(got[..ready].iter().all(|m| !m.contains("WATCHDOG")) || ready > 0);
