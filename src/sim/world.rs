@@ -314,6 +314,16 @@ impl Rock {
         Some(top)
     }
 
+    /// The rock as `shapes` colour and round it (a mineral's tint, a
+    /// boulder's top), each from its own seed.
+    fn dressed(mut self, shapes: &Shapes) -> Rock {
+        if shapes.minerals {
+            self.tint = mineral_tint(self.seed);
+        }
+        self.rounded = self.drawn_rounded(shapes.boulders);
+        self
+    }
+
     /// Whether a rock is drawn rounded when `share` of them are, from its
     /// own seed (so the scene's layout does not change with the share).
     fn drawn_rounded(&self, share: f64) -> bool {
@@ -560,11 +570,7 @@ fn place_objects(
                 && c.y - d / 2.0 > lo.y + inner
                 && c.y + d / 2.0 < hi.y - inner;
             if inside && !overlaps(&objects, c, d / 2.0, 0.85) {
-                let mut rock = Rock::random(rng, c, d, shapes.rock_shade);
-                if shapes.minerals {
-                    rock.tint = mineral_tint(rock.seed);
-                }
-                rock.rounded = rock.drawn_rounded(shapes.boulders);
+                let rock = Rock::random(rng, c, d, shapes.rock_shade).dressed(shapes);
                 objects.push(Object::Rock(rock));
                 break;
             }
@@ -577,13 +583,7 @@ fn place_objects(
             Object::Rock(r) => r.rock_on_top(shapes.stacked, shapes.rock_shade),
             Object::Pile(_) => None,
         })
-        .map(|mut rock| {
-            if shapes.minerals {
-                rock.tint = mineral_tint(rock.seed);
-            }
-            rock.rounded = rock.drawn_rounded(shapes.boulders);
-            Object::Rock(rock)
-        })
+        .map(|rock| Object::Rock(rock.dressed(shapes)))
         .collect();
     objects.extend(on_top);
     objects
