@@ -17,7 +17,11 @@
 //!    median step is under `MAX_STEP_M` and the boundary is no crease (both
 //!    sides rising away from it by more than `MIN_CREASE_M`, as where two
 //!    rocks touch). One rock split by shading or along a facet ridge shows
-//!    neither.
+//!    neither. Two units are kept apart at a crease, and where the surface
+//!    bends up by `MIN_BEND_M` between two smooth units (a rock lying on
+//!    another), also when other units would join them by a detour; unless
+//!    what would be joined holds the tops of a heap (`PILE_MIN_TOPS`), whose
+//!    pieces lie on each other too.
 //! 4. Saddles. A group of units is split where its height map holds two tops
 //!    apart: a watershed from the top down, where two tops stay two rocks
 //!    only when the saddle between them is deeper than `SADDLE_DEPTH_M` and
@@ -62,6 +66,17 @@ pub const MAX_STEP_M: f64 = 0.04;
 pub const MIN_CREASE_M: f64 = 0.015;
 const CREASE_CELLS: usize = CREASE_PX / CELL_PX as usize;
 const CREASE_PX: usize = 24;
+/// Where one rock lies on another, the surface bends up across their
+/// boundary: the upper rock's flank rises from it while the lower rock's
+/// top falls away, and the two rises (`CREASE_CELLS` away, median) sum to
+/// more than this. One rock split by shading or along a facet ridge bends
+/// down or not at all (a facet ridge of a top rock on split stacked1: -8.5
+/// cm; the rock below it: +2.6 cm). The pieces of a heap bend up between
+/// them too; they are kept together by `join_continuous`'s heap test.
+pub const MIN_BEND_M: f64 = 0.015;
+/// Units of fewer cells than this (a sliver, a stone) are never kept apart
+/// by their bend: about 6x8 cm at 5 m.
+const BEND_MIN_CELLS: usize = 50;
 /// Cells of the height map over the RGB image: about 3.5 ToF points each
 /// with the Helios2 over a 2048x1536 Triton image (8 px blocked the outline
 /// of a rock whose flanks come from the height map: matched-ore IoU 0.905
@@ -212,7 +227,6 @@ pub fn classify_regions(
     let claimed: Vec<bool> = (0..grid.cells())
         .map(|c| units.of_cell[c] != 0 && open[c])
         .collect();
-    let surfaces = join_continuous(&grid, &cells, &units);
     let unit_pts = unit_points(&regions, &cells, &units, &claimed, &pts);
     let ground = Ground {
         cloud,
@@ -220,6 +234,13 @@ pub fn classify_regions(
         floor,
         floor_relief,
     };
+    // Each unit's relief, measured only for the boundaries that ask.
+    let mut smooth_units: Vec<Option<bool>> = vec![None; units.count];
+    let mut smooth = |u: usize| {
+        *smooth_units[u]
+            .get_or_insert_with(|| smooth_like_rock(&unit_pts[u], &ground, p.pile_relief_ratio))
+    };
+    let surfaces = join_continuous(&grid, &cells, &units, &mut smooth);
     let rocks = split_at_tops(&grid, &cells, &units, surfaces, &unit_pts, &ground, p);
     let (mut labels, mut stats) = paint_labels(&grid, &regions.whole, &units, &claimed, &rocks);
     let mut rock_pts = rocks.pts;
@@ -576,12 +597,21 @@ fn fill_dropouts(grid: &Grid, cells: &Cells, open: &[bool], of_cell: &mut [usize
     }
 }
 
-/// Step 3: units meeting without a height step and without a crease
-/// (medians over their touching cells) are one surface.
-fn join_continuous(grid: &Grid, cells: &Cells, units: &Units) -> UnionFind {
+/// What step 3 reads along the boundary of two units, per pair of
+/// touching cells: the height step, the smaller rise away from it on the
+/// two sides (a crease when positive) and their sum (the bend).
+#[derive(Default)]
+struct Meeting {
+    steps: Vec<f64>,
+    rises: Vec<f64>,
+    bends: Vec<f64>,
+}
+
+/// The boundaries between units, by unit pair (smaller id first).
+fn meetings(grid: &Grid, cells: &Cells, units: &Units) -> BTreeMap<(usize, usize), Meeting> {
     let (cw, ch) = (grid.cw, grid.ch);
     let of_cell = &units.of_cell;
-    let mut meets: BTreeMap<(usize, usize), (Vec<f64>, Vec<f64>)> = BTreeMap::new();
+    let mut meets: BTreeMap<(usize, usize), Meeting> = BTreeMap::new();
     for c in 0..grid.cells() {
         let (x, y) = (c % cw, c / cw);
         for (j, d) in [
@@ -597,7 +627,7 @@ fn join_continuous(grid: &Grid, cells: &Cells, units: &Units) -> UnionFind {
                 continue;
             };
             let e = meets.entry((a.min(b), a.max(b))).or_default();
-            e.0.push((ha - hb).abs());
+            e.steps.push((ha - hb).abs());
             // How much each side rises going away from the boundary.
             let away = CREASE_CELLS * d;
             let inside = |k: Option<usize>, u: usize| {
@@ -606,18 +636,110 @@ fn join_continuous(grid: &Grid, cells: &Cells, units: &Units) -> UnionFind {
             };
             let (far_a, far_b) = (inside(c.checked_sub(away), a), inside(Some(j + away), b));
             if let (Some(fa), Some(fb)) = (far_a, far_b) {
-                e.1.push((fa - ha).min(fb - hb));
+                e.rises.push((fa - ha).min(fb - hb));
+                e.bends.push((fa - ha) + (fb - hb));
             }
         }
     }
+    meets
+}
+
+/// Step 3: units meeting without a height step and without a crease
+/// (medians over their touching cells) are one surface, joined the most
+/// convex boundary first; no join brings together two units kept apart
+/// (a crease, or a bend up between two units `smooth` says are rocks),
+/// except inside what holds the tops of a heap.
+fn join_continuous(
+    grid: &Grid,
+    cells: &Cells,
+    units: &Units,
+    smooth: &mut dyn FnMut(usize) -> bool,
+) -> UnionFind {
+    let mut size = vec![0usize; units.count];
+    for &u in &units.of_cell {
+        size[u] += 1;
+    }
+    let (mut joins, mut apart) = (Vec::new(), Vec::new());
+    for ((a, b), mut m) in meetings(grid, cells, units) {
+        let crease = !m.rises.is_empty() && median(&mut m.rises) > MIN_CREASE_M;
+        let bend = if m.bends.is_empty() {
+            f64::INFINITY
+        } else {
+            median(&mut m.bends)
+        };
+        let lies_on = bend.is_finite()
+            && bend > MIN_BEND_M
+            && size[a].min(size[b]) >= BEND_MIN_CELLS
+            && smooth(a)
+            && smooth(b);
+        if crease || lies_on {
+            apart.push((a as u32, b as u32));
+        }
+        if median(&mut m.steps) < MAX_STEP_M && !crease {
+            joins.push((bend, a as u32, b as u32));
+        }
+    }
+    joins.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let heap = heaps_among(grid, cells, units, &joins, &apart);
     let mut surfaces = UnionFind::new(units.count);
-    for ((a, b), (mut step, mut rise)) in meets {
-        let crease = !rise.is_empty() && median(&mut rise) > MIN_CREASE_M;
-        if median(&mut step) < MAX_STEP_M && !crease {
-            surfaces.union(a as u32, b as u32);
+    for &(_, a, b) in &joins {
+        let (ra, rb) = (surfaces.find(a), surfaces.find(b));
+        if ra == rb {
+            continue;
+        }
+        let kept_apart = |surfaces: &mut UnionFind| {
+            apart.iter().any(|&(x, y)| {
+                let (rx, ry) = (surfaces.find(x), surfaces.find(y));
+                (rx == ra && ry == rb) || (rx == rb && ry == ra)
+            })
+        };
+        if heap(a) || !kept_apart(&mut surfaces) {
+            surfaces.union(a, b);
         }
     }
     surfaces
+}
+
+/// Which units lie in a heap: joined by every join, a group holding a
+/// pair kept apart is a heap when its height map has `PILE_MIN_TOPS`
+/// separate tops (a rock on a rock shows one: the lower rock's is hidden).
+fn heaps_among<'a>(
+    grid: &Grid,
+    cells: &Cells,
+    units: &'a Units,
+    joins: &[(f64, u32, u32)],
+    apart: &[(u32, u32)],
+) -> impl Fn(u32) -> bool + 'a {
+    let mut all = UnionFind::new(units.count);
+    for &(_, a, b) in joins {
+        all.union(a, b);
+    }
+    let mut group_cells: BTreeMap<u32, Vec<usize>> = BTreeMap::new();
+    for &(x, y) in apart {
+        let r = all.find(x);
+        if r == all.find(y) {
+            group_cells.insert(r, Vec::new());
+        }
+    }
+    if !group_cells.is_empty() {
+        for (c, &u) in units.of_cell.iter().enumerate() {
+            if u != 0 {
+                if let Some(cs) = group_cells.get_mut(&all.find(u as u32)) {
+                    cs.push(c);
+                }
+            }
+        }
+    }
+    let size = (grid.cw, grid.ch);
+    let heap_roots: Vec<u32> = group_cells
+        .into_iter()
+        .filter(|(_, cs)| separate_tops(cs, &cells.height, size) >= super::PILE_MIN_TOPS)
+        .map(|(r, _)| r)
+        .collect();
+    let heap_of_unit: Vec<bool> = (0..units.count as u32)
+        .map(|u| !heap_roots.is_empty() && heap_roots.contains(&all.find(u)))
+        .collect();
+    move |u| heap_of_unit[u as usize]
 }
 
 /// Each unit's points: a whole region's own, or its claimed cells' points
@@ -724,26 +846,30 @@ fn each_rock_like(
     ground: &Ground,
     pile_ratio: f64,
 ) -> bool {
-    let pts = ground.pts;
-    let mut parts: Vec<Vec<Point3<f64>>> = vec![Vec::new(); basin_count(basin) as usize];
+    let mut parts: Vec<Vec<u32>> = vec![Vec::new(); basin_count(basin) as usize];
     for (&c, &b) in cells_of.iter().zip(basin) {
-        if b == u32::MAX {
-            continue;
+        if b != u32::MAX {
+            parts[b as usize].extend_from_slice(cells.pts.get(c));
         }
-        parts[b as usize].extend(
-            cells
-                .pts
-                .get(c)
-                .iter()
-                .filter(|&&i| pts.heights[i as usize] > FRAGMENT_MIN_HEIGHT_M)
-                .map(|&i| ground.cloud.points[i as usize].p.cast::<f64>()),
-        );
     }
-    parts.iter().all(|part| {
-        Roughness::of(part, ground.floor, ground.floor_relief)
-            .ratio()
-            .is_some_and(|r| r < pile_ratio)
-    })
+    parts
+        .iter()
+        .all(|part| smooth_like_rock(part, ground, pile_ratio))
+}
+
+/// Whether the points `idx` that stand off the floor are smooth as a
+/// rock's (relief under `pile_ratio` times the floor's, as `decide` would
+/// class them); unknown relief is not smooth.
+fn smooth_like_rock(idx: &[u32], ground: &Ground, pile_ratio: f64) -> bool {
+    let pts = ground.pts;
+    let part: Vec<Point3<f64>> = idx
+        .iter()
+        .filter(|&&i| pts.heights[i as usize] > FRAGMENT_MIN_HEIGHT_M)
+        .map(|&i| ground.cloud.points[i as usize].p.cast::<f64>())
+        .collect();
+    Roughness::of(&part, ground.floor, ground.floor_relief)
+        .ratio()
+        .is_some_and(|r| r < pile_ratio)
 }
 
 /// The rocks of step 4, before the hugging pieces join them.
@@ -1330,7 +1456,11 @@ const SADDLE_MIN_PX: u32 = 768;
 /// separate by the saddle rule: the basin (0..k) of each of `cells`, in
 /// order; `u32::MAX` for cells without a height. Also whether a merge made
 /// was one `Saddles::Smooth` would have refused: without one, that rule's
-/// watershed is this one. Plain data in, plain data out.
+/// watershed is this one. A top on the group's outline, lower than a cell
+/// beside it outside the group, is no top of its own at any depth: there a
+/// rock lying on this one hides its true top, and the rim it leaves shows
+/// a top at every bump (twelve on a 1 m rock of split stacked1). Plain
+/// data in, plain data out.
 fn split_at_saddles(
     cells: &[usize],
     height: &[Option<f64>],
@@ -1372,6 +1502,8 @@ fn split_at_saddles(
     let mut top = vec![0.0f64; cells.len()];
     let mut size = vec![0u32; cells.len()];
     let mut done = vec![false; cells.len()];
+    // Per top: it lies on the group's outline below a surface outside it.
+    let mut hidden = vec![false; cells.len()];
     let mut finer = false;
     for &(h, k) in &order {
         // The distinct tops around the cell (at most its 8 neighbours'),
@@ -1393,6 +1525,8 @@ fn split_at_saddles(
         if roots.is_empty() {
             top[k] = h;
             size[k] = 1;
+            hidden[k] = nearest8(cells[k], cw, ch)
+                .any(|j| in_group(j).is_none() && height[j].is_some_and(|hj| hj > h));
             continue;
         }
         // The highest top takes the cell; lower tops join it unless the
@@ -1402,6 +1536,7 @@ fn split_at_saddles(
         for &r in &roots[1..] {
             let dip = top[r] - h;
             let big = size[r] >= rule.min_cells() && size[main] >= rule.min_cells();
+            let big = big && !hidden[r];
             let apart = big && rule.apart(dip, top[r]);
             finer |= big && !apart && Saddles::Smooth.apart(dip, top[r]);
             if !apart {
@@ -1586,23 +1721,39 @@ mod tests {
     /// A 200x100 view straight down from 5 m (1 px = 1.25 cm) of the surface
     /// `height(x_px, y_px)`, split by the segmentation at `SPLIT`.
     fn scene(height: impl Fn(f32, f32) -> f32) -> (Segmentation, EdgeEvidence, ProjectedCloud) {
-        let labels = (0..W * H)
-            .map(|i| 1 + ((i % W) as f32 >= SPLIT) as u32)
+        let split = |u: f32, _| 1 + (u >= SPLIT) as u32;
+        scene_of(W, H, (split, 2), height)
+    }
+
+    /// A `w` x `h` view straight down from 5 m (1 px = 1.25 cm) of the
+    /// surface `height(x_px, y_px)`, segmented into `regions` by `label`.
+    fn scene_of(
+        w: u32,
+        h: u32,
+        (label, regions): (impl Fn(f32, f32) -> u32, u32),
+        height: impl Fn(f32, f32) -> f32,
+    ) -> (Segmentation, EdgeEvidence, ProjectedCloud) {
+        let at = |i: u32| ((i % w) as f32, (i / w) as f32);
+        let labels = (0..w * h)
+            .map(|i| {
+                let (u, v) = at(i);
+                label(u, v)
+            })
             .collect();
         let seg = Segmentation {
-            width: W,
-            height: H,
+            width: w,
+            height: h,
             labels,
-            regions: 2,
+            regions,
             method: "test",
             edges: None,
             block: 1,
         };
-        let n = (W * H) as usize;
+        let n = (w * h) as usize;
         let edges = EdgeEvidence {
             map: EdgeMap {
-                width: W as usize,
-                height: H as usize,
+                width: w as usize,
+                height: h as usize,
                 scale: 1,
                 confidence: vec![0.0; n],
                 chain: vec![0; n],
@@ -1611,19 +1762,20 @@ mod tests {
             },
             length: 50,
         };
-        let points = (0..n)
+        let (cu, cv) = (w as f32 / 2.0, h as f32 / 2.0);
+        let points = (0..n as u32)
             .map(|i| {
-                let (u, v) = ((i as u32 % W) as f32, (i as u32 / W) as f32);
+                let (u, v) = at(i);
                 let z = 5.0 - height(u, v);
                 ProjectedPoint {
                     pixel: [u as u32, v as u32],
-                    p: Point3::new((u - 100.0) * z / F, (v - 50.0) * z / F, z),
+                    p: Point3::new((u - cu) * z / F, (v - cv) * z / F, z),
                 }
             })
             .collect();
         let cloud = ProjectedCloud {
-            width: W,
-            height: H,
+            width: w,
+            height: h,
             points,
             outside: 0,
             occluded: 0,
@@ -1641,6 +1793,68 @@ mod tests {
         classify_regions(&seg, &edges, &cloud, &floor, Some(0.002), &p)
             .regions
             .len()
+    }
+
+    #[test]
+    fn a_rock_lying_on_a_rock_is_two_rocks_and_a_patch_on_its_top_is_not() {
+        // A 3.2 x 1.8 m rock 45 cm high, and on it a rock 1.25 m across
+        // whose base lies at 0.8 of the lower one's height (as `simulate
+        // scene --stacked` lays them); 1.05 m of it shows, its sides sloping
+        // at 35 degrees there: they meet in a step of about 2.5 cm and a
+        // bend up of 7-8 cm. The rim of the lower rock around it is highest
+        // at its two ends. The segmentation outlines the upper rock (region
+        // 3) inside the lower (region 2) on the floor (region 1).
+        let (w, h) = (300, 160);
+        let q =
+            |u: f32, v: f32, a: f32, b: f32| ((u - 150.0) / a).powi(2) + ((v - 80.0) / b).powi(2);
+        let lower = |u, v| {
+            let q = q(u, v, 130.0, 70.0);
+            (q < 1.0).then(|| 0.45 * (1.0 - q).sqrt())
+        };
+        let upper = |u, v| {
+            let q = q(u, v, 50.0, 50.0);
+            (q < 1.0).then_some(0.8 * 0.45 + 0.2 * (1.0 - q))
+        };
+        let stacked = |u, v| {
+            let (l, t) = (lower(u, v).unwrap_or(0.0), upper(u, v).unwrap_or(0.0));
+            l.max(t)
+        };
+        // The upper rock shows where it stands above the lower.
+        let outline = |u, v| match (lower(u, v), upper(u, v)) {
+            (None, _) => 1,
+            (Some(l), Some(t)) if t > l => 3,
+            _ => 2,
+        };
+        let floor = Plane {
+            normal: Vector3::new(0.0, 0.0, -1.0),
+            d: 5.0,
+        };
+        let p = ClassifyParams::default();
+        let classify = |height: &dyn Fn(f32, f32) -> f32| {
+            let (seg, edges, cloud) = scene_of(w, h, (outline, 3), height);
+            classify_regions(&seg, &edges, &cloud, &floor, Some(0.002), &p)
+        };
+        let two = classify(&stacked);
+        assert_eq!(two.regions.len(), 2, "{:?}", two.regions);
+        assert!(
+            two.regions.iter().all(|r| r.class == RockClass::Ore),
+            "{:?}",
+            two.regions
+        );
+        // The upper rock is the taller, and holds its outline's pixels.
+        let shown = (0..w * h)
+            .filter(|&i| outline((i % w) as f32, (i / w) as f32) == 3)
+            .count() as f64;
+        let upper_rock = two
+            .regions
+            .iter()
+            .max_by(|a, b| a.height_m.total_cmp(&b.height_m));
+        let area = upper_rock.map_or(0, |r| r.area_px) as f64;
+        assert!((area / shown - 1.0).abs() < 0.15, "{area} px for {shown}");
+        // The same outline on the lower rock alone (a lit patch of its top,
+        // which bends down across it): one rock.
+        let one = classify(&|u, v| lower(u, v).unwrap_or(0.0));
+        assert_eq!(one.regions.len(), 1, "{:?}", one.regions);
     }
 
     #[test]
