@@ -12,10 +12,11 @@
 # (cones and spreads at 5-40 degrees) and is scored against its true
 # calibration, `--floor auto`.
 # Not part of the tests: about 10 minutes the first time (simulating), 2
-# after. Usage: benches/scenes/split.sh [tune|test|calib|looks|round|stacked]
+# after. Usage: benches/scenes/split.sh [tune|test|calib|looks|round|stacked|stune]
 # (default tune and test; calib: the confidence calibration set below;
 # looks: the test scenes under other looks; round: the test scenes with
-# boulders; stacked: the test scenes with rocks on rocks; work dir
+# boulders; stacked: the test scenes with rocks on rocks; stune: the tune
+# scenes with rocks on rocks; work dir
 # $ORESIGHT_SCENES_DIR, default /tmp/oresight-scenes)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -74,6 +75,10 @@ for entry in "${test[@]}"; do round+=("round${entry#test} --boulders 1"); done
 # (`--stacked 0.5`): `stackedN` pairs with `testN`.
 stacked=()
 for entry in "${test[@]}"; do stacked+=("stacked${entry#test} --stacked 0.5"); done
+# The tune scenes with rocks on rocks, for choosing what keeps them apart
+# (`stuneN` pairs with `tuneN`); `stacked` is then their test.
+stune=()
+for entry in "${tune[@]}"; do stune+=("stune${entry#tune} --stacked 0.5"); done
 
 run_split() {
   local split=$1
@@ -102,3 +107,4 @@ if [ "$want" = calib ]; then run_split calib "${calib[@]}"; fi
 if [ "$want" = looks ]; then run_split looks "${looks[@]}"; fi
 if [ "$want" = round ]; then run_split round "${round[@]}"; fi
 if [ "$want" = stacked ]; then run_split stacked "${stacked[@]}"; fi
+if [ "$want" = stune ]; then run_split stune "${stune[@]}"; fi
