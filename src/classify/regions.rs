@@ -74,9 +74,16 @@ const CREASE_PX: usize = 24;
 /// cm; the rock below it: +2.6 cm). The pieces of a heap bend up between
 /// them too; they are kept together by `join_continuous`'s heap test.
 pub const MIN_BEND_M: f64 = 0.015;
-/// Units of fewer cells than this (a sliver, a stone) are never kept apart
-/// by their bend: about 6x8 cm at 5 m.
-const BEND_MIN_CELLS: usize = 50;
+/// Units of fewer cells than this (a sliver, a pebble) are never kept apart
+/// by their bend: about 7x7 cm at 5 m.
+const BEND_MIN_CELLS: usize = 15;
+/// Where the smaller unit has fewer cells than this (about 13x13 cm at 5
+/// m), the bend is read `NEAR_BEND_CELLS` away: `CREASE_CELLS` would reach
+/// across a small rock on top to its far side, and off a small rock below
+/// onto the floor (measured on split stune: 59 -> 62 of its 103 ore found
+/// with it, stacked 65 -> 68 of 95).
+const NEAR_BEND_BELOW_CELLS: usize = 50;
+const NEAR_BEND_CELLS: usize = 2;
 /// Cells of the height map over the RGB image: about 3.5 ToF points each
 /// with the Helios2 over a 2048x1536 Triton image (8 px blocked the outline
 /// of a rock whose flanks come from the height map: matched-ore IoU 0.905
@@ -599,12 +606,14 @@ fn fill_dropouts(grid: &Grid, cells: &Cells, open: &[bool], of_cell: &mut [usize
 
 /// What step 3 reads along the boundary of two units, per pair of
 /// touching cells: the height step, the smaller rise away from it on the
-/// two sides (a crease when positive) and their sum (the bend).
+/// two sides (a crease when positive) and their sum (the bend), that also
+/// `NEAR_BEND_CELLS` away.
 #[derive(Default)]
 struct Meeting {
     steps: Vec<f64>,
     rises: Vec<f64>,
     bends: Vec<f64>,
+    near_bends: Vec<f64>,
 }
 
 /// The boundaries between units, by unit pair (smaller id first).
@@ -628,16 +637,23 @@ fn meetings(grid: &Grid, cells: &Cells, units: &Units) -> BTreeMap<(usize, usize
             };
             let e = meets.entry((a.min(b), a.max(b))).or_default();
             e.steps.push((ha - hb).abs());
-            // How much each side rises going away from the boundary.
-            let away = CREASE_CELLS * d;
-            let inside = |k: Option<usize>, u: usize| {
-                k.filter(|&k| k < cw * ch && of_cell[k] == u)
-                    .and_then(|k| cells.height[k])
+            // How much each side rises going `cells` away from the boundary.
+            let rises = |cells_away: usize| {
+                let inside = |k: Option<usize>, u: usize| {
+                    k.filter(|&k| k < cw * ch && of_cell[k] == u)
+                        .and_then(|k| cells.height[k])
+                };
+                let away = cells_away * d;
+                let far_a = inside(c.checked_sub(away), a);
+                let far_b = inside(Some(j + away), b);
+                far_a.zip(far_b).map(|(fa, fb)| (fa - ha, fb - hb))
             };
-            let (far_a, far_b) = (inside(c.checked_sub(away), a), inside(Some(j + away), b));
-            if let (Some(fa), Some(fb)) = (far_a, far_b) {
-                e.rises.push((fa - ha).min(fb - hb));
-                e.bends.push((fa - ha) + (fb - hb));
+            if let Some((ra, rb)) = rises(CREASE_CELLS) {
+                e.rises.push(ra.min(rb));
+                e.bends.push(ra + rb);
+            }
+            if let Some((ra, rb)) = rises(NEAR_BEND_CELLS) {
+                e.near_bends.push(ra + rb);
             }
         }
     }
@@ -662,14 +678,20 @@ fn join_continuous(
     let (mut joins, mut apart) = (Vec::new(), Vec::new());
     for ((a, b), mut m) in meetings(grid, cells, units) {
         let crease = !m.rises.is_empty() && median(&mut m.rises) > MIN_CREASE_M;
-        let bend = if m.bends.is_empty() {
+        let smaller = size[a].min(size[b]);
+        let bends = if smaller < NEAR_BEND_BELOW_CELLS {
+            &mut m.near_bends
+        } else {
+            &mut m.bends
+        };
+        let bend = if bends.is_empty() {
             f64::INFINITY
         } else {
-            median(&mut m.bends)
+            median(bends)
         };
         let lies_on = bend.is_finite()
             && bend > MIN_BEND_M
-            && size[a].min(size[b]) >= BEND_MIN_CELLS
+            && smaller >= BEND_MIN_CELLS
             && smooth(a)
             && smooth(b);
         if crease || lies_on {
