@@ -702,36 +702,35 @@ fn join_continuous(
         }
     }
     joins.sort_by(|x, y| x.0.total_cmp(&y.0));
-    let heap = heaps_among(grid, cells, units, &joins, &apart);
+    let apart = binding(grid, cells, units, &joins, &apart);
     let mut surfaces = UnionFind::new(units.count);
     for &(_, a, b) in &joins {
         let (ra, rb) = (surfaces.find(a), surfaces.find(b));
         if ra == rb {
             continue;
         }
-        let kept_apart = |surfaces: &mut UnionFind| {
-            apart.iter().any(|&(x, y)| {
-                let (rx, ry) = (surfaces.find(x), surfaces.find(y));
-                (rx == ra && ry == rb) || (rx == rb && ry == ra)
-            })
-        };
-        if heap(a) || !kept_apart(&mut surfaces) {
+        let kept_apart = apart.iter().any(|&(x, y)| {
+            let (rx, ry) = (surfaces.find(x), surfaces.find(y));
+            (rx == ra && ry == rb) || (rx == rb && ry == ra)
+        });
+        if !kept_apart {
             surfaces.union(a, b);
         }
     }
     surfaces
 }
 
-/// Which units lie in a heap: joined by every join, a group holding a
-/// pair kept apart is a heap when its height map has `PILE_MIN_TOPS`
-/// separate tops (a rock on a rock shows one: the lower rock's is hidden).
-fn heaps_among<'a>(
+/// The pairs kept apart that a join could bring together: those in one
+/// group of all the joins, unless that group is a heap (its height map has
+/// `PILE_MIN_TOPS` separate tops; a rock on a rock shows one, the lower
+/// rock's being hidden).
+fn binding(
     grid: &Grid,
     cells: &Cells,
-    units: &'a Units,
+    units: &Units,
     joins: &[(f64, u32, u32)],
     apart: &[(u32, u32)],
-) -> impl Fn(u32) -> bool + 'a {
+) -> Vec<(u32, u32)> {
     let mut all = UnionFind::new(units.count);
     for &(_, a, b) in joins {
         all.union(a, b);
@@ -753,15 +752,19 @@ fn heaps_among<'a>(
         }
     }
     let size = (grid.cw, grid.ch);
-    let heap_roots: Vec<u32> = group_cells
+    let rock_roots: Vec<u32> = group_cells
         .into_iter()
-        .filter(|(_, cs)| separate_tops(cs, &cells.height, size) >= super::PILE_MIN_TOPS)
+        .filter(|(_, cs)| separate_tops(cs, &cells.height, size) < super::PILE_MIN_TOPS)
         .map(|(r, _)| r)
         .collect();
-    let heap_of_unit: Vec<bool> = (0..units.count as u32)
-        .map(|u| !heap_roots.is_empty() && heap_roots.contains(&all.find(u)))
-        .collect();
-    move |u| heap_of_unit[u as usize]
+    apart
+        .iter()
+        .copied()
+        .filter(|&(x, y)| {
+            let r = all.find(x);
+            r == all.find(y) && rock_roots.contains(&r)
+        })
+        .collect()
 }
 
 /// Each unit's points: a whole region's own, or its claimed cells' points
