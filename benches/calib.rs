@@ -102,6 +102,7 @@ fn bench(c: &mut Criterion) {
                 }),
                 tof_grid: None,
                 rays: None,
+                rgb_clipped: 0,
             }
         })
         .collect();

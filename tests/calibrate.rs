@@ -9,7 +9,7 @@ use common::{evaluate_json, oresight, root};
 use nalgebra::{Point2, Point3};
 use oresight::calib::board::BoardSpec;
 use oresight::calib::grid::GridError;
-use oresight::calib::rig::detect_board;
+use oresight::calib::rig::{detect_board, detect_view};
 use oresight::frame::{TofFrame, TofScale};
 use oresight::sim::{self, board::Board, board::BoardKind, Rig};
 use std::path::PathBuf;
@@ -535,4 +535,30 @@ fn a_far_tilted_board_is_found_whole_in_the_tof_image() {
         worst < 0.6,
         "a circle {worst} px from where the lens puts it"
     );
+}
+
+/// A board 1.5-2 m below lamps set for a floor 5 m away is overexposed:
+/// its white clips around every circle, and the view says so. The same
+/// view at a third of the light does not.
+#[test]
+fn an_overexposed_board_is_named_and_a_dimmer_one_is_not() {
+    let rig = Rig::from_seed(3, 5.0);
+    let sboard = Board::standard(BoardKind::Circles);
+    let spec = BoardSpec::parse("circles:7x5:60").unwrap();
+    let pose = sim::board::poses(&sboard, &rig, 1, 1.5..2.0, 3)[0];
+    let clipped = |gain: f64| {
+        let mut look = sim::render::Look::calibration();
+        look.gain *= gain;
+        let view = sim::simulate_calibration_view(&rig, &sboard, pose, look, 3, 0);
+        let grey = image::DynamicImage::ImageRgb8(view.pair.rgb).to_luma8();
+        let full = grey.pixels().filter(|p| p[0] == 255).count();
+        let v = detect_view(&grey, &simulated_cloud(view.pair.tof), &spec, 0.015);
+        assert!(v.rgb.is_ok(), "gain {gain}: the board is found");
+        (v.rgb_clipped, full)
+    };
+    let (bright, full) = clipped(1.0);
+    assert!(full > 10_000, "the near board clips: {full} pixels at 255");
+    assert_eq!(bright, spec.len(), "every circle's white clips");
+    let (dim, full) = clipped(0.3);
+    assert_eq!((dim, full), (0, 0), "a third of the light clips nothing");
 }

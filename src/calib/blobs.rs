@@ -441,7 +441,7 @@ pub fn detect_blobs_coarse(img: &GrayImage, p: &BlobParams) -> Vec<Blob> {
 /// by tenths of a millimetre per view, the same way on every circle.
 pub fn refine_centre(img: &GrayImage, c: Point2<f64>, radius: f64) -> Point2<f64> {
     let (w, h) = (img.width() as i64, img.height() as i64);
-    let (inner, outer) = (radius * 1.4 + 1.0, radius * 1.9 + 1.5);
+    let (inner, outer) = window_radii(radius);
     let (x0, x1) = ((c.x - outer).floor() as i64, (c.x + outer).ceil() as i64);
     let (y0, y1) = ((c.y - outer).floor() as i64, (c.y + outer).ceil() as i64);
     if x0 < 0 || y0 < 0 || x1 >= w || y1 >= h {
@@ -483,6 +483,42 @@ pub fn refine_centre(img: &GrayImage, c: Point2<f64>, radius: f64) -> Point2<f64
     } else {
         c
     }
+}
+
+/// The radii of `refine_centre`'s window around a blob of `radius`: the
+/// blob and its blurred rim inside the first, the board's ring out to the
+/// second.
+fn window_radii(radius: f64) -> (f64, f64) {
+    (radius * 1.4 + 1.0, radius * 1.9 + 1.5)
+}
+
+/// Whether the image reaches full scale (255) on more than a twentieth of
+/// `refine_centre`'s window around a blob. There the board's grey is not
+/// known, the rim's partly covered pixels clip where the light is
+/// strongest, and the centre follows the light across the circle: by up to
+/// 0.07 px a circle, 0.02 px on a view's mean, on noise-free simulated
+/// boards lit like the winze (docs/performance.md, "An overexposed board").
+pub fn window_clipped(img: &GrayImage, c: Point2<f64>, radius: f64) -> bool {
+    let (_, outer) = window_radii(radius);
+    let (w, h) = (img.width() as i64, img.height() as i64);
+    let (x0, x1) = (
+        ((c.x - outer).floor() as i64).max(0),
+        ((c.x + outer).ceil() as i64).min(w - 1),
+    );
+    let (y0, y1) = (
+        ((c.y - outer).floor() as i64).max(0),
+        ((c.y + outer).ceil() as i64).min(h - 1),
+    );
+    let (mut all, mut full) = (0usize, 0usize);
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            if (x as f64 - c.x).hypot(y as f64 - c.y) <= outer {
+                all += 1;
+                full += usize::from(img.get_pixel(x as u32, y as u32)[0] == 255);
+            }
+        }
+    }
+    full * 20 > all
 }
 
 /// Grey level around a blob as `a + b dx + c dy`, fitted to the ring
@@ -618,6 +654,27 @@ mod tests {
         assert_eq!(blobs.len(), 1);
         assert!((blobs[0].centre - c).norm() < 0.05);
         assert!(detect_blobs(&inverted, &small_image()).is_empty());
+    }
+
+    #[test]
+    fn a_board_at_full_scale_around_a_circle_is_clipped_and_one_below_is_not() {
+        let c = Point2::new(40.0, 40.0);
+        for (white, clipped) in [(255u8, true), (240, false)] {
+            let img = GrayImage::from_fn(80, 80, |x, y| {
+                let d = (x as f64 - c.x).hypot(y as f64 - c.y);
+                image::Luma([if d < 10.0 { 20 } else { white }])
+            });
+            assert_eq!(window_clipped(&img, c, 10.0), clipped, "white {white}");
+        }
+        // A few hot pixels in the ring are not an overexposed board.
+        let mut img = GrayImage::from_fn(80, 80, |x, y| {
+            let d = (x as f64 - c.x).hypot(y as f64 - c.y);
+            image::Luma([if d < 10.0 { 20 } else { 240 }])
+        });
+        for x in 55..60 {
+            img.put_pixel(x, 40, image::Luma([255]));
+        }
+        assert!(!window_clipped(&img, c, 10.0));
     }
 
     #[test]

@@ -7,7 +7,7 @@
 //! camera gives (an RGB-only view still helps the intrinsics) and named in
 //! the outcome; too few usable views is an error that says how many.
 
-use super::blobs::{detect_blobs, detect_blobs_coarse, BlobParams};
+use super::blobs::{detect_blobs, detect_blobs_coarse, window_clipped, BlobParams};
 use super::board::BoardSpec;
 use super::bundle::{refine, Bundle, BundleView};
 use super::grid::{find_grid, symmetries, GridDetection, GridError};
@@ -94,6 +94,8 @@ pub struct ViewDetection {
     pub tof_grid: Option<GridDetection>,
     /// The ToF rays this view's cloud gave.
     pub rays: Option<TofRays>,
+    /// RGB circles whose surroundings reach full scale (`window_clipped`).
+    pub rgb_clipped: usize,
 }
 
 /// Why one camera of a view gave no board, with the cause kept.
@@ -127,7 +129,14 @@ pub fn detect_view(
         }
         (Err(e), _) | (_, Err(e)) => Err(e.clone()),
     };
+    let rgb_clipped = rgb_det.as_ref().map_or(0, |d| {
+        d.centres
+            .iter()
+            .filter(|&&c| window_clipped(rgb, c, d.radius_px))
+            .count()
+    });
     ViewDetection {
+        rgb_clipped,
         rgb: rgb_det,
         tof: tof_pts,
         tof_grid: grid.ok(),
@@ -266,6 +275,7 @@ pub fn solve_rig(
     sol.rms_px = (kept.iter().sum::<f64>() / kept.len().max(1) as f64).sqrt();
     let (view_pose_rms, tof_reprojected) = paired.per_view(&k, &sol, &perm);
     warnings.extend(rig_warnings(&sol, &params, &bundle, tof_lens.as_ref()));
+    warnings.extend(clipping_warning(views, board.len()));
     let rot = sol.pose.rotation.to_rotation_matrix();
     let mut calibration =
         Calibration::new(k.k, k.dist.to_array(), rot, sol.pose.translation.vector);
@@ -325,6 +335,24 @@ fn rig_warnings(
         }
     }
     warnings
+}
+
+/// Names the views whose RGB board is overexposed: on a tenth of the
+/// circles or more, the white around them reaches full scale.
+fn clipping_warning(views: &[ViewDetection], circles: usize) -> Option<String> {
+    let clipped: Vec<String> = views
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| v.rgb_clipped * 10 >= circles && v.rgb_clipped > 0)
+        .map(|(i, v)| format!("{i} ({} of {circles} circles)", v.rgb_clipped))
+        .collect();
+    (!clipped.is_empty()).then(|| {
+        format!(
+            "the RGB board's white reaches full scale around the circles of view{} {}: a clipped rim moves a circle's centre by up to 0.07 px (0.02 px on a view's mean); lower the RGB exposure or gain while calibrating",
+            if clipped.len() > 1 { "s" } else { "" },
+            clipped.join(", ")
+        )
+    })
 }
 
 /// One view's circle centres in an image.
