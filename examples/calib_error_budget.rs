@@ -5,7 +5,8 @@
 //! solve's principal-point, focal, rotation and translation error beside
 //! the sigma it reports, and every view's detection error against the
 //! truth. An error that vanishes when one input is true lies in that
-//! input's detection.
+//! input's detection. The ToF centres' error is then split in two: the
+//! board plane fitted to the cloud, and the rays through the circles.
 //!
 //!     cargo run --release --example calib_error_budget -- REC
 
@@ -15,6 +16,7 @@ use oresight::calib::model::circle_centroid_bias;
 use oresight::calib::rig::{detect_view, solve_rig, ViewDetection};
 use oresight::calib::zhang::K3;
 use oresight::calib::Calibration;
+use oresight::plane::Plane;
 use oresight::recording::read_truth;
 use oresight::source::replay::ReplaySource;
 use rayon::prelude::*;
@@ -95,7 +97,40 @@ fn main() -> anyhow::Result<()> {
     solve("true RGB centres", &with(true, false));
     solve("true ToF centres", &with(false, true));
     solve("both true", &with(true, true));
+    // The ToF centres' error in its two parts, each alone beside true RGB
+    // centres: the board plane (true rays met by the detected plane), and
+    // the rays (detected rays met by the true plane).
+    let split = |true_rays: bool| -> Vec<ViewDetection> {
+        let mut out = with(true, false);
+        for (v, t) in out.iter_mut().zip(&true_views) {
+            if let Ok(b) = &mut v.tof {
+                let (rays, plane) = if true_rays {
+                    (t.tof.clone(), b.plane)
+                } else {
+                    (b.centres.clone(), plane_through(&t.tof))
+                };
+                b.centres = rays.iter().map(|r| on_plane(&plane, r)).collect();
+            }
+        }
+        out
+    };
+    solve("true RGB, ToF plane", &split(true));
+    solve("true RGB, ToF rays", &split(false));
     Ok(())
+}
+
+/// The plane through a board's (coplanar, true) circle centres.
+fn plane_through(p: &[Point3<f64>]) -> Plane {
+    let normal = (p[1] - p[0]).cross(&(p[p.len() - 1] - p[0])).normalize();
+    Plane {
+        normal,
+        d: -normal.dot(&p[0].coords),
+    }
+}
+
+/// Where the ray through `p` from the ToF camera meets `plane`.
+fn on_plane(plane: &Plane, p: &Point3<f64>) -> Point3<f64> {
+    Point3::from(p.coords * (-plane.d / plane.normal.dot(&p.coords)))
 }
 
 fn true_view(truth: &Calibration, board: &BoardSpec, pose: &Isometry3<f64>, r: f64) -> TrueView {
