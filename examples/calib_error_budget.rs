@@ -14,6 +14,7 @@ use nalgebra::{Isometry3, Matrix3, Point2, Point3, Rotation3, Translation3, Unit
 use oresight::calib::board::BoardSpec;
 use oresight::calib::model::circle_centroid_bias;
 use oresight::calib::rig::{detect_view, solve_rig, ViewDetection};
+use oresight::calib::tof::on_plane;
 use oresight::calib::zhang::K3;
 use oresight::calib::Calibration;
 use oresight::plane::Plane;
@@ -100,37 +101,30 @@ fn main() -> anyhow::Result<()> {
     // The ToF centres' error in its two parts, each alone beside true RGB
     // centres: the board plane (true rays met by the detected plane), and
     // the rays (detected rays met by the true plane).
-    let split = |true_rays: bool| -> Vec<ViewDetection> {
+    let split = |true_rays: bool| -> anyhow::Result<Vec<ViewDetection>> {
         let mut out = with(true, false);
         for (v, t) in out.iter_mut().zip(&true_views) {
             if let Ok(b) = &mut v.tof {
-                let (rays, plane) = if true_rays {
-                    (t.tof.clone(), b.plane)
+                let (points, plane) = if true_rays {
+                    (&t.tof, b.plane)
                 } else {
-                    (b.centres.clone(), plane_through(&t.tof))
+                    let last = t.tof.len() - 1;
+                    let plane = Plane::through(&t.tof[0], &t.tof[1], &t.tof[last])
+                        .ok_or_else(|| anyhow::anyhow!("a true board without a plane"))?;
+                    (&b.centres, plane)
                 };
-                b.centres = rays.iter().map(|r| on_plane(&plane, r)).collect();
+                let rays: Vec<Point2<f64>> = points
+                    .iter()
+                    .map(|p| Point2::new(p.x / p.z, p.y / p.z))
+                    .collect();
+                b.centres = on_plane(&plane, &rays)?;
             }
         }
-        out
+        Ok(out)
     };
-    solve("true RGB, ToF plane", &split(true));
-    solve("true RGB, ToF rays", &split(false));
+    solve("true RGB, ToF plane", &split(true)?);
+    solve("true RGB, ToF rays", &split(false)?);
     Ok(())
-}
-
-/// The plane through a board's (coplanar, true) circle centres.
-fn plane_through(p: &[Point3<f64>]) -> Plane {
-    let normal = (p[1] - p[0]).cross(&(p[p.len() - 1] - p[0])).normalize();
-    Plane {
-        normal,
-        d: -normal.dot(&p[0].coords),
-    }
-}
-
-/// Where the ray through `p` from the ToF camera meets `plane`.
-fn on_plane(plane: &Plane, p: &Point3<f64>) -> Point3<f64> {
-    Point3::from(p.coords * (-plane.d / plane.normal.dot(&p.coords)))
 }
 
 fn true_view(truth: &Calibration, board: &BoardSpec, pose: &Isometry3<f64>, r: f64) -> TrueView {

@@ -539,7 +539,7 @@ fn a_far_tilted_board_is_found_whole_in_the_tof_image() {
 
 /// A board 1.5-2 m below lamps set for a floor 5 m away is overexposed:
 /// its white clips around every circle, and the view says so. The same
-/// view at a third of the light does not.
+/// view at 0.3 of the light does not.
 #[test]
 fn an_overexposed_board_is_named_and_a_dimmer_one_is_not() {
     let rig = Rig::from_seed(3, 5.0);
@@ -560,5 +560,5 @@ fn an_overexposed_board_is_named_and_a_dimmer_one_is_not() {
     assert!(full > 10_000, "the near board clips: {full} pixels at 255");
     assert_eq!(bright, spec.len(), "every circle's white clips");
     let (dim, full) = clipped(0.3);
-    assert_eq!((dim, full), (0, 0), "a third of the light clips nothing");
+    assert_eq!((dim, full), (0, 0), "0.3 of the light clips nothing");
 }

@@ -202,7 +202,7 @@ fn smoothed_rays(
 }
 
 /// Where the rays (undistorted `x/z`, `y/z`) meet the board plane.
-fn on_plane(plane: &Plane, ray_xy: &[Point2<f64>]) -> Result<Vec<Point3<f64>>, TofError> {
+pub fn on_plane(plane: &Plane, ray_xy: &[Point2<f64>]) -> Result<Vec<Point3<f64>>, TofError> {
     ray_xy
         .iter()
         .map(|n| {
