@@ -30,6 +30,7 @@ use crate::result::{RegionResult, RockClass};
 use crate::segment::Segmentation;
 use geometry::Fragment;
 use nalgebra::Point3;
+use rayon::prelude::*;
 
 /// The thresholds of this stage: `oresight.toml`'s `[classify]` table, one
 /// field each (`config` reads it, this stage only uses it).
@@ -189,8 +190,12 @@ pub fn classify(
     p: &ClassifyParams,
 ) -> Classified {
     let on_floor = geometry::to_floor(floor);
-    let floor_relief =
-        relief::floor_relief_m(cloud.points.iter().map(|q| on_floor(&q.p.cast::<f64>())));
+    let floor_relief = relief::floor_relief_m(
+        cloud
+            .points
+            .par_iter()
+            .map(|q| on_floor(&q.p.cast::<f64>())),
+    );
     match &seg.edges {
         Some(e) => regions::classify_regions(seg, e, cloud, floor, floor_relief, p),
         None => classify_cells(seg, cloud, floor, floor_relief, p),

@@ -223,9 +223,11 @@ fn in_floor_sample((ab, h): &FloorPoint) -> bool {
 }
 
 /// The floor's own relief in one frame: `relief_m` over the floor sample
-/// (`in_floor_sample`) of `points`.
-pub fn floor_relief_m(points: impl IntoIterator<Item = FloorPoint>) -> Option<f64> {
-    let floor: Vec<FloorPoint> = points.into_iter().filter(in_floor_sample).collect();
+/// (`in_floor_sample`) of `points`. The sample is picked in parallel (it
+/// reads the whole cloud) and keeps the points' order, so the figure does
+/// not depend on the threads.
+pub fn floor_relief_m(points: impl IntoParallelIterator<Item = FloorPoint>) -> Option<f64> {
+    let floor: Vec<FloorPoint> = points.into_par_iter().filter(in_floor_sample).collect();
     relief_m(&floor)
 }
 
