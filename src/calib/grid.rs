@@ -203,16 +203,20 @@ pub fn find_grid(blobs: &[Blob], board: &BoardSpec) -> Result<GridDetection, Gri
     let cells = board.cells();
     let mut tried = vec![false; blobs.len()];
     let mut largest = 0usize;
-    // Seeds in order of how typical their size is: clutter is rarely the
-    // size of most circles.
+    // Seeds in order of how many thresholds they survived (a printed
+    // circle survives most of the sweep; a far board's 1 px specks of floor
+    // texture outnumber its circles and survive a few), then of how typical
+    // their size is: clutter is rarely the size of most circles.
     let mut radii: Vec<f64> = blobs.iter().map(|b| b.radius).collect();
     radii.sort_by(f64::total_cmp);
     let typical = radii[radii.len() / 2];
     let mut order: Vec<usize> = (0..blobs.len()).collect();
     order.sort_by(|&a, &b| {
-        (blobs[a].radius - typical)
-            .abs()
-            .total_cmp(&(blobs[b].radius - typical).abs())
+        blobs[b].repeats.cmp(&blobs[a].repeats).then(
+            (blobs[a].radius - typical)
+                .abs()
+                .total_cmp(&(blobs[b].radius - typical).abs()),
+        )
     });
     for &seed in order.iter().take(200) {
         if tried[seed] {
@@ -426,6 +430,58 @@ mod tests {
         Homography::from_matrix(nalgebra::Matrix3::new(
             38.0, -9.0, 300.0, 7.0, 35.0, 200.0, 0.0004, 0.0009, 1.0,
         ))
+    }
+
+    #[test]
+    fn a_far_board_among_many_floor_specks_is_seeded_by_its_circles() {
+        // A far ToF view: the board's 35 circles, 1.4 px in radius and
+        // steady over 18 of the sweep's thresholds, among 300 specks of
+        // floor texture 1 px in radius that survive 4, some of them beside
+        // the board on its lattice. With the specks seeding first, a
+        // speck's lattice reached the board and made it ambiguous; in a
+        // simulated view like it (calibration recording C, another noise
+        // draw, view 5, ToF lens blur on) the board was not found.
+        let board = BoardSpec::parse("circles:7x5:60").unwrap();
+        let h = Homography::from_matrix(nalgebra::Matrix3::new(
+            5.7, 0.6, 500.0, 0.1, 5.7, 110.0, 0.0, 0.0, 1.0,
+        ));
+        let speck = |centre| Blob {
+            centre,
+            radius: 1.0,
+            repeats: 4,
+        };
+        // The specks first: the order the sweep found them in does not
+        // decide which blobs seed the lattice.
+        let mut blobs = Vec::new();
+        let mut x: u64 = 7;
+        for _ in 0..300 {
+            let mut next = || {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                (x >> 11) as f64 / (1u64 << 53) as f64
+            };
+            let c = Point2::new(next() * 640.0, next() * 480.0);
+            if (c - h.apply(&Point2::new(3.0, 2.0))).norm() > 40.0 {
+                blobs.push(speck(c));
+            }
+        }
+        blobs.extend(view(&board, &h).into_iter().map(|centre| Blob {
+            centre,
+            radius: 1.4,
+            repeats: 18,
+        }));
+        // Two on the board's bottom row line beyond its right edge.
+        blobs.push(speck(h.apply(&Point2::new(7.0, 4.0))));
+        blobs.push(speck(h.apply(&Point2::new(8.0, 4.0))));
+        let d = find_grid(&blobs, &board).expect("the board");
+        assert_eq!(d.centres.len(), 35);
+        for c in &d.centres {
+            assert!(
+                blobs.iter().any(|b| b.repeats == 18 && b.centre == *c),
+                "{c:?} is a speck"
+            );
+        }
     }
 
     #[test]
