@@ -10,7 +10,9 @@
 use super::render::{Hit, Surface};
 use super::rig::{Rig, RGB_SIZE};
 use super::world::World;
-use nalgebra::{Isometry3, Point2, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{
+    Isometry3, Point2, Point3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3,
+};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -125,6 +127,43 @@ impl Board {
         }
         best - self.diameter_m / 2.0
     }
+
+    /// The share of a pixel's footprint around board point `q` that the
+    /// circles cover, for a ray along `along` (board frame) whose pixel is
+    /// `side` metres wide across the ray. The footprint is the pixel's
+    /// square laid on the tilted board: stretched by 1 / cos along the
+    /// tilt. A pixel integrates the light over its area; one sample with a
+    /// coverage ramp across the circle's edge (what this was) is exact only
+    /// for a straight edge: on ToF circles 1-4 px in radius it gave them
+    /// 9% too much area and centre errors the same in every noise draw
+    /// (docs/performance.md, "A ToF pixel that integrates over its area").
+    fn covered(&self, q: Point2<f64>, along: Vector3<f64>, side: f64) -> f64 {
+        const N: usize = 4;
+        let cos = (along.z.abs() / along.norm()).max(0.2);
+        let tilt = Vector2::new(along.x, along.y);
+        let e_t = if tilt.norm() > 1e-12 {
+            tilt.normalize()
+        } else {
+            Vector2::x()
+        };
+        let e_p = Vector2::new(-e_t.y, e_t.x);
+        let (len_t, len_p) = (side / cos, side);
+        // Each of the N x N sub-squares by a ramp over its own width, so
+        // the share is smooth in the position, not steps of 1 / N^2.
+        let ramp = (len_t * len_p).sqrt() / N as f64;
+        let mut sum = 0.0;
+        for i in 0..N {
+            for j in 0..N {
+                let (a, b) = (
+                    (i as f64 + 0.5) / N as f64 - 0.5,
+                    (j as f64 + 0.5) / N as f64 - 0.5,
+                );
+                let p = q + e_t * (a * len_t) + e_p * (b * len_p);
+                sum += (0.5 - self.circle_distance(p) / ramp).clamp(0.0, 1.0);
+            }
+        }
+        sum / (N * N) as f64
+    }
 }
 
 /// A board at a pose in front of the rig, over an empty floor.
@@ -157,11 +196,9 @@ impl BoardScene<'_> {
 impl Surface for BoardScene<'_> {
     fn hit(&self, origin: Point3<f64>, dir: Vector3<f64>, pixel_rad: f64) -> Option<Hit> {
         if let Some((t, q)) = self.board_hit(origin, dir) {
-            // Analytic coverage of the pixel footprint by the circle keeps the
-            // imaged centres unbiased to a small fraction of a pixel.
             let normal = self.pose_world.rotation * -Vector3::z();
-            let footprint = t * pixel_rad / normal.dot(&-dir).abs().max(0.2);
-            let cover = (0.5 - self.board.circle_distance(q) / footprint).clamp(0.0, 1.0) as f32;
+            let along = self.pose_world.inverse_transform_vector(&dir);
+            let cover = self.board.covered(q, along, t * pixel_rad) as f32;
             let a = WHITE * (1.0 - cover) + BLACK * cover;
             return Some(Hit {
                 p: origin + dir * t,
@@ -259,4 +296,80 @@ pub fn poses(
     (0..views)
         .map(|_| random_pose(board, rig, distance_m.clone(), &mut rng))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The old renderer's share: one sample, a ramp one footprint wide
+    /// across the circle's edge.
+    fn ramp_share(board: &Board, q: Point2<f64>, side: f64) -> f64 {
+        (0.5 - board.circle_distance(q) / side).clamp(0.0, 1.0)
+    }
+
+    /// Sum of a share over the pixels of a square lattice of pitch `side`
+    /// (board metres) offset by `(ox, oy)` pixels, within half the board's
+    /// spacing of circle 0: that circle's imaged area, in board square
+    /// metres.
+    fn imaged_area(share: impl Fn(Point2<f64>) -> f64, side: f64, (ox, oy): (f64, f64)) -> f64 {
+        let reach = Board::standard(BoardKind::Circles).spacing_m / 2.0;
+        let n = (reach / side).ceil() as i32 + 1;
+        let mut sum = 0.0;
+        for i in -n..=n {
+            for j in -n..=n {
+                let q = Point2::new((i as f64 + ox) * side, (j as f64 + oy) * side);
+                if q.coords.norm() < reach {
+                    sum += share(q);
+                }
+            }
+        }
+        sum * side * side
+    }
+
+    #[test]
+    fn a_pixel_sees_the_share_of_its_area_a_small_circle_covers() {
+        let board = Board::standard(BoardKind::Circles);
+        let r = board.diameter_m / 2.0;
+        let area = std::f64::consts::PI * r * r;
+        let face_on = Vector3::z();
+        let (mut worst_area, mut worst_ramp) = (0.0f64, 0.0f64);
+        // Circles 1.2 to 4 px in radius, at sub-pixel offsets.
+        for radius_px in [1.2, 1.6, 2.3, 4.0] {
+            let side = r / radius_px;
+            for off in [(0.0, 0.0), (0.5, 0.5), (0.25, 0.1), (0.37, 0.81)] {
+                let a = imaged_area(|q| board.covered(q, face_on, side), side, off);
+                let b = imaged_area(|q| ramp_share(&board, q, side), side, off);
+                worst_area = worst_area.max((a / area - 1.0).abs());
+                worst_ramp = worst_ramp.max((b / area - 1.0).abs());
+            }
+        }
+        // 1.2% at worst (a 1.2 px circle), where one sample missed by 9%.
+        assert!(
+            worst_area < 0.02,
+            "area sampling misses the area by {worst_area}"
+        );
+        assert!(
+            worst_ramp > 0.05,
+            "the one-sample ramp was near exact: {worst_ramp}"
+        );
+        // Inside and outside a circle, wholly.
+        assert_eq!(board.covered(Point2::origin(), face_on, r / 4.0), 1.0);
+        assert_eq!(board.covered(Point2::new(0.03, 0.0), face_on, r / 4.0), 0.0);
+    }
+
+    #[test]
+    fn a_tilted_board_stretches_the_footprint_along_the_tilt() {
+        let board = Board::standard(BoardKind::Circles);
+        let r = board.diameter_m / 2.0;
+        // 60 degrees off the normal, tilted about the board's y axis: the
+        // footprint is twice as long in x as in y.
+        let ray = Vector3::new(60f64.to_radians().sin(), 0.0, 60f64.to_radians().cos());
+        let side = r / 4.0;
+        // A pixel centred half a footprint outside the rim: covered in x
+        // (its half towards the circle), not in y.
+        let along_x = board.covered(Point2::new(r + side * 0.5, 0.0), ray, side);
+        let along_y = board.covered(Point2::new(0.0, r + side * 0.5), ray, side);
+        assert!(along_x > 0.15 && along_y < 0.05, "x {along_x}, y {along_y}");
+    }
 }

@@ -260,7 +260,7 @@ fn highlight(world: &dyn Surface, lamps: &[Point3<f64>], hit: &Hit, to_eye: Vect
 }
 
 /// A separable Gaussian blur of `sigma` pixels, in place, edges clamped.
-fn gaussian_blur(img: &mut [[f32; 3]], width: usize, sigma: f64) {
+fn gaussian_blur<const C: usize>(img: &mut [[f32; C]], width: usize, sigma: f64) {
     let r = (3.0 * sigma).ceil() as i64;
     let k: Vec<f32> = (-r..=r)
         .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp() as f32)
@@ -268,10 +268,10 @@ fn gaussian_blur(img: &mut [[f32; 3]], width: usize, sigma: f64) {
     let sum: f32 = k.iter().sum();
     let k: Vec<f32> = k.iter().map(|v| v / sum).collect();
     let height = img.len() / width;
-    let pass = |src: &[[f32; 3]], dst: &mut [[f32; 3]], along_x: bool| {
+    let pass = |src: &[[f32; C]], dst: &mut [[f32; C]], along_x: bool| {
         dst.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
             for (x, out) in row.iter_mut().enumerate() {
-                let mut acc = [0.0f32; 3];
+                let mut acc = [0.0f32; C];
                 for (j, w) in k.iter().enumerate() {
                     let d = j as i64 - r;
                     let (sx, sy) = if along_x {
@@ -280,7 +280,7 @@ fn gaussian_blur(img: &mut [[f32; 3]], width: usize, sigma: f64) {
                         (x as i64, (y as i64 + d).clamp(0, height as i64 - 1))
                     };
                     let p = src[sy as usize * width + sx as usize];
-                    for c in 0..3 {
+                    for c in 0..C {
                         acc[c] += w * p[c];
                     }
                 }
@@ -288,7 +288,7 @@ fn gaussian_blur(img: &mut [[f32; 3]], width: usize, sigma: f64) {
             }
         });
     };
-    let mut tmp = vec![[0.0f32; 3]; img.len()];
+    let mut tmp = vec![[0.0f32; C]; img.len()];
     pass(img, &mut tmp, true);
     pass(&tmp, img, false);
 }
@@ -343,10 +343,14 @@ pub fn render_tof(
     let origin = Point3::from(tof_to_world.translation.vector);
     let rot = tof_to_world.rotation;
     let mut out = vec![[0u16; 4]; (w * h) as usize];
+    // The light each pixel gathers, before the lens blurs it over its
+    // neighbours.
+    let mut light = vec![[0.0f32]; (w * h) as usize];
     let invalid = [0u16, 0, scale.invalid_raw, 0];
     out.par_chunks_mut(w as usize)
+        .zip(light.par_chunks_mut(w as usize))
         .enumerate()
-        .for_each(|(v, row)| {
+        .for_each(|(v, (row, light_row))| {
             let mut rng =
                 ChaCha8Rng::seed_from_u64(seed ^ 0x70F ^ (v as u64).wrapping_mul(0x2545_F491));
             for (u, px) in row.iter_mut().enumerate() {
@@ -392,6 +396,7 @@ pub fn render_tof(
                 let cos_i = hit.normal.dot(&(origin - p).normalize()).abs();
                 let ir = (hit.albedo[0] + hit.albedo[1] + hit.albedo[2]) as f64 / 3.0;
                 let strength = ir * cos_i * 25.0 / (range * range);
+                light_row[u] = [strength as f32];
                 if strength < 0.04 || rng.gen_range(0.0..1.0) < 0.002 + look.dust.tof_dropouts() {
                     *px = invalid;
                     continue;
@@ -406,6 +411,19 @@ pub fn render_tof(
                 ];
             }
         });
+    // The lens spreads each pixel's light over its neighbours: a returned
+    // pixel's intensity is the blurred light (its range is its own).
+    if rig.tof_blur_px > 0.0 {
+        // Dust specks and misses gathered no light from a surface: they
+        // keep what they have.
+        let surface: Vec<bool> = light.iter().map(|l| l[0] > 0.0).collect();
+        gaussian_blur(&mut light, w as usize, rig.tof_blur_px);
+        for ((px, l), &lit) in out.iter_mut().zip(&light).zip(&surface) {
+            if lit && *px != invalid {
+                px[3] = (l[0] as f64 * 2000.0).clamp(0.0, 65535.0) as u16;
+            }
+        }
+    }
     out
 }
 
@@ -458,6 +476,86 @@ mod tests {
             .collect();
         g.sort_by(f32::total_cmp);
         g
+    }
+
+    /// The ToF pixels with a return (board and floor), a board 3-3.5 m
+    /// away in view: (index, intensity).
+    fn returned_intensity(rig: &Rig, pose: nalgebra::Isometry3<f64>) -> Vec<(usize, f64)> {
+        use crate::sim::board::{Board, BoardKind, BoardScene};
+        let board = Board::standard(BoardKind::Circles);
+        let floor = World::generate(
+            1,
+            &SceneParams {
+                ore: 0,
+                piles: 0,
+                ..SceneParams::default()
+            },
+            rig,
+        );
+        let scene = BoardScene {
+            board: &board,
+            pose_world: rig.rgb_to_world * pose,
+            floor: &floor,
+        };
+        let tof = render_tof(
+            &scene,
+            rig,
+            Look::plain(true, Dust::None),
+            &TofScale::default(),
+            1,
+        );
+        let invalid = TofScale::default().invalid_raw;
+        tof.iter()
+            .enumerate()
+            .filter(|(_, p)| p[2] != invalid)
+            .map(|(i, p)| (i, p[3] as f64))
+            .collect()
+    }
+
+    #[test]
+    fn the_tof_lens_spreads_a_circles_darkness_over_its_neighbours() {
+        use crate::sim::board::{random_pose, Board, BoardKind};
+        let sharp = Rig {
+            tof_blur_px: 0.0,
+            ..Rig::from_seed(3, 5.0)
+        };
+        let blurred = Rig {
+            tof_blur_px: 0.6,
+            ..sharp.clone()
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let pose = random_pose(
+            &Board::standard(BoardKind::Circles),
+            &sharp,
+            3.0..3.5,
+            &mut rng,
+        );
+        let (a, b) = (
+            returned_intensity(&sharp, pose),
+            returned_intensity(&blurred, pose),
+        );
+        assert_eq!(a.len(), b.len(), "the blur moves light, not returns");
+        // Along each row, the largest step between returned neighbours: the
+        // rims of the circles, softened by the lens.
+        let steepest = |px: &[(usize, f64)]| {
+            px.windows(2)
+                .filter(|w| w[1].0 == w[0].0 + 1)
+                .map(|w| (w[1].1 - w[0].1).abs())
+                .fold(0.0, f64::max)
+        };
+        let (sa, sb) = (steepest(&a), steepest(&b));
+        assert!(
+            sb < 0.8 * sa,
+            "steepest step {sb} blurred against {sa} sharp"
+        );
+        // Light is spread, not lost: the board's sum stays within 2%.
+        let sum = |px: &[(usize, f64)]| px.iter().map(|p| p.1).sum::<f64>();
+        assert!(
+            (sum(&b) / sum(&a) - 1.0).abs() < 0.02,
+            "{} against {}",
+            sum(&b),
+            sum(&a)
+        );
     }
 
     #[test]

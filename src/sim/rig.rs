@@ -27,6 +27,9 @@ pub struct Rig {
     pub rgb_to_world: Isometry3<f64>,
     /// Lamp position in the world, near the cameras.
     pub lamp: Point3<f64>,
+    /// The ToF lens' blur of the light on its pixels, Gaussian sigma in
+    /// pixels (0: each pixel sees only its own footprint).
+    pub tof_blur_px: f64,
 }
 
 impl Rig {
@@ -102,6 +105,9 @@ impl Rig {
             rng.gen_range(-0.0015..0.0015),
             rng.gen_range(-0.01..0.01),
         ]);
+        // A wide-angle lens on 10 um pixels, at 850 nm: a spot about a
+        // pixel across, the sensor's crosstalk included.
+        let tof_blur_px = rng.gen_range(0.3..0.6);
         Rig {
             calibration,
             tof: Intrinsics {
@@ -110,6 +116,7 @@ impl Rig {
             },
             rgb_to_world,
             lamp,
+            tof_blur_px,
         }
     }
 
