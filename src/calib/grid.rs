@@ -406,6 +406,8 @@ fn affine(blobs: &[Blob], ids: &[usize], cells: &[(i32, i32)]) -> Matrix2<f64> {
 mod tests {
     use super::*;
     use crate::calib::board::BoardSpec;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
 
     fn blobs_from(pts: &[Point2<f64>], r: f64) -> Vec<Blob> {
         pts.iter()
@@ -453,15 +455,9 @@ mod tests {
         // The specks first: the order the sweep found them in does not
         // decide which blobs seed the lattice.
         let mut blobs = Vec::new();
-        let mut x: u64 = 7;
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
         for _ in 0..300 {
-            let mut next = || {
-                x ^= x << 13;
-                x ^= x >> 7;
-                x ^= x << 17;
-                (x >> 11) as f64 / (1u64 << 53) as f64
-            };
-            let c = Point2::new(next() * 640.0, next() * 480.0);
+            let c = Point2::new(rng.gen_range(0.0..640.0), rng.gen_range(0.0..480.0));
             if (c - h.apply(&Point2::new(3.0, 2.0))).norm() > 40.0 {
                 blobs.push(speck(c));
             }

@@ -407,7 +407,7 @@ pub fn render_tof(
                     scale.encode_mm(0, q.x as f32),
                     scale.encode_mm(1, q.y as f32),
                     scale.encode_mm(2, q.z as f32),
-                    (strength * 2000.0).clamp(0.0, 65535.0) as u16,
+                    intensity_raw(strength),
                 ];
             }
         });
@@ -420,11 +420,16 @@ pub fn render_tof(
         gaussian_blur(&mut light, w as usize, rig.tof_blur_px);
         for ((px, l), &lit) in out.iter_mut().zip(&light).zip(&surface) {
             if lit && *px != invalid {
-                px[3] = (l[0] as f64 * 2000.0).clamp(0.0, 65535.0) as u16;
+                px[3] = intensity_raw(l[0] as f64);
             }
         }
     }
     out
+}
+
+/// A ToF pixel's recorded intensity for the light `strength` it gathers.
+fn intensity_raw(strength: f64) -> u16 {
+    (strength * 2000.0).clamp(0.0, 65535.0) as u16
 }
 
 /// `img` as a JPEG of quality `q` decodes: the blocks and ringing of a
