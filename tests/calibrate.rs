@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{evaluate_json, oresight, root};
+use common::{evaluate_json, oresight, root, simulated_calibration};
 use nalgebra::{Point2, Point3};
 use oresight::calib::board::BoardSpec;
 use oresight::calib::grid::GridError;
@@ -293,23 +293,24 @@ fn simulated_views_are_detected_in_board_order_in_both_cameras() {
     }
 }
 
+/// `oresight evaluate`'s figures for calibration file `cal` against the
+/// truth of the simulated recording `rec`.
+fn calibration_score(rec: &std::path::Path, cal: &std::path::Path) -> serde_json::Value {
+    let truth = rec.join("truth/calibration.toml");
+    let json = cal.with_extension("score.json");
+    let args = [
+        "--calibration-truth",
+        truth.to_str().unwrap(),
+        "--calibration",
+        cal.to_str().unwrap(),
+    ];
+    evaluate_json(&args, &json).0
+}
+
 #[test]
 fn calibrate_recovers_the_simulated_rig() {
     let dir = tempfile::tempdir().unwrap();
-    let rec = dir.path().join("calib");
-    let o = oresight(&[
-        "simulate",
-        "calibration",
-        "--out",
-        rec.to_str().unwrap(),
-        "--views",
-        "8",
-        "--seed",
-        "3",
-        "--rig-seed",
-        "2",
-    ]);
-    assert!(o.ok, "{}", o.stderr);
+    let rec = simulated_calibration(dir.path(), "calib", "--views 8 --seed 3 --rig-seed 2");
     let cal = dir.path().join("calibration.toml");
     let report = dir.path().join("report");
     let json = dir.path().join("c.json");
@@ -346,16 +347,7 @@ fn calibrate_recovers_the_simulated_rig() {
     ] {
         assert!(report.join(f).is_file(), "report lacks {f}");
     }
-    let truth = rec.join("truth/calibration.toml");
-    let (s, _) = evaluate_json(
-        &[
-            "--calibration-truth",
-            truth.to_str().unwrap(),
-            "--calibration",
-            cal.to_str().unwrap(),
-        ],
-        &dir.path().join("score.json"),
-    );
+    let s = calibration_score(&rec, &cal);
     // The rig's ToF lens is distorted. Pinhole rays fitted to its cloud
     // (builds before commit 08a68a3) gave 11.9 mm, 0.14 deg and 3.3 px of overlay
     // here; the lens fit and the joint refinement give 0.38 mm, 0.032 deg
@@ -497,6 +489,48 @@ fn calibrate_recovers_the_simulated_rig() {
         !o.ok && o.stderr.contains("at least 3 views"),
         "{}",
         o.stderr
+    );
+}
+
+/// Site-quality views (boards 2.5-5 m away, dim, soft) leave the image
+/// corners empty, and a free k3 then lands far from the lens's: on this
+/// recording 0.058 +- 0.016 against the true -0.012, bending the overlay
+/// 0.9 px off. The default fixes it at 0 there, says so, and the overlay
+/// comes back within the 0.3 px target; forcing the estimate does not.
+#[test]
+fn site_views_that_leave_k3_loose_calibrate_with_it_fixed() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = simulated_calibration(
+        dir.path(),
+        "site",
+        "--views 10 --board circles --seed 21 --rig-seed 6 --site",
+    );
+    let worst_overlay = |k3: Option<&str>| {
+        let cal = dir.path().join(format!("{k3:?}.toml"));
+        let mut args = vec![
+            "calibrate",
+            rec.to_str().unwrap(),
+            "--out",
+            cal.to_str().unwrap(),
+        ];
+        args.extend(k3.iter().flat_map(|k| ["--k3", *k]));
+        let o = oresight(&args);
+        assert!(o.ok, "{}", o.stderr);
+        let worst = calibration_score(&rec, &cal)["misalignment_rms_px"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|m| m[1].as_f64().unwrap())
+            .fold(0.0, f64::max);
+        (worst, o.stdout)
+    };
+    let (auto, report) = worst_overlay(None);
+    assert!(report.contains("k3 fixed at 0"), "{report}");
+    assert!(auto < 0.3, "overlay {auto} px with the default\n{report}");
+    let (estimated, report) = worst_overlay(Some("estimated"));
+    assert!(
+        estimated > 0.3 && report.contains("k3 is poorly determined"),
+        "overlay {estimated} px with k3 estimated\n{report}"
     );
 }
 

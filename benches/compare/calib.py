@@ -194,7 +194,7 @@ def main():
     with tempfile.TemporaryDirectory() as work:
         for rec in recs:
             print(f"| **{os.path.basename(rec.rstrip('/'))}** | | | | | | | |")
-            for k3 in ("fixed", "estimated"):
+            for k3 in ("auto", "fixed", "estimated"):
                 cal = os.path.join(work, "o.toml")
                 js = os.path.join(work, "o.json")
                 t0 = time.time()

@@ -218,6 +218,43 @@ pub fn solve_rig(
     k3: K3,
     tof_factory: Option<Intrinsics>,
 ) -> Result<RigCalibration, RigError> {
+    let solve = |estimate_k3| {
+        solve_rig_once(
+            board,
+            views,
+            image_size,
+            circle_radius_m,
+            estimate_k3,
+            tof_factory,
+        )
+    };
+    let first = solve(k3.estimated_first())?;
+    // Both cameras' fit decides, not the RGB intrinsics': the ToF boards
+    // tighten k3 as they tighten the principal point.
+    match k3.fallback(first.bundle.sigma_dist[4]) {
+        Some(why) => {
+            let mut rig = solve(false)?;
+            rig.warnings.push(why);
+            Ok(rig)
+        }
+        None => Ok(first),
+    }
+}
+
+/// `solve_rig` with k3 either estimated or fixed at 0.
+fn solve_rig_once(
+    board: &BoardSpec,
+    views: &[ViewDetection],
+    image_size: (u32, u32),
+    circle_radius_m: f64,
+    estimate_k3: bool,
+    tof_factory: Option<Intrinsics>,
+) -> Result<RigCalibration, RigError> {
+    let k3 = if estimate_k3 {
+        K3::Estimated
+    } else {
+        K3::Fixed
+    };
     let tof_lens = tof_lens(views, tof_factory);
     let object = board.object_points();
     let detected: Vec<Option<Vec<Point2<f64>>>> = views
@@ -258,7 +295,15 @@ pub fn solve_rig(
     // Both cameras at once (see `bundle`): the ToF boards pin the RGB
     // principal point that Zhang's planes leave loose.
     let bundle = joint_refinement(
-        board, views, &intr, &rgb_views, &pairs, &syms, &perm, &sol, k3,
+        board,
+        views,
+        &intr,
+        &rgb_views,
+        &pairs,
+        &syms,
+        &perm,
+        &sol,
+        estimate_k3,
     );
     let k = bundle.intrinsics;
     sol.pose = bundle.tof_to_rgb;
@@ -317,7 +362,7 @@ fn rig_warnings(
     }
     if bundle.sigma_dist[4] > K3_LOOSE {
         warnings.push(format!(
-            "k3 is poorly determined (+- {:.4}): the boards left the image corners empty; record views with the board in every corner, or use --k3 fixed",
+            "k3 is poorly determined (+- {:.4}): the boards left the image corners empty; record views with the board in every corner",
             bundle.sigma_dist[4]
         ));
     }
@@ -455,7 +500,7 @@ fn joint_refinement(
     syms: &[Vec<usize>],
     perm: &[usize],
     sol: &PnpSolution,
-    k3: K3,
+    estimate_k3: bool,
 ) -> Bundle {
     let object: Vec<Point3<f64>> = board
         .object_points()
@@ -492,13 +537,7 @@ fn joint_refinement(
             })
         })
         .collect();
-    refine(
-        &object,
-        &bviews,
-        &intr.intrinsics,
-        &sol.pose,
-        k3 == K3::Estimated,
-    )
+    refine(&object, &bviews, &intr.intrinsics, &sol.pose, estimate_k3)
 }
 
 fn view_error(

@@ -82,13 +82,43 @@ pub enum K3 {
     /// k3 = 0. When the board never reaches the image corners a free k3
     /// trades against k2 and bends the edges of the image.
     Fixed,
-    /// Estimated, as OpenCV's calibrateCamera does by default: the default,
-    /// since lenses have one (the simulator's within +-0.02, an
-    /// independent renderer's -0.011) and fixing it at 0 put the simulated
-    /// overlay 2-3 times further off (0.06-0.31 px against 0.03-0.10 px
-    /// over seven recordings); the report warns when it is loose.
-    #[default]
+    /// Estimated, as OpenCV's calibrateCamera does by default. Lenses have
+    /// one (the simulator's within +-0.02, an independent renderer's
+    /// -0.011), and fixing it at 0 put the simulated overlay 2-3 times
+    /// further off where the views pin it down.
     Estimated,
+    /// Estimated, unless the views leave it looser than lenses of this kind
+    /// differ (`K3_SPREAD`): then fixed at 0, and a warning says so. The
+    /// default: on site-quality recordings (far boards, empty corners) the
+    /// free k3 landed 4 sigma from the truth and put the overlay at
+    /// 0.47-0.90 px, fixing it at 0.07-0.11 px.
+    #[default]
+    Auto,
+}
+
+/// How far k3 differs between lenses of the Triton's kind: the prior an
+/// estimate has to beat. The simulator draws it within +-0.02 (RMS 0.012);
+/// an independent renderer used -0.011. An estimate more uncertain than
+/// this says less about the lens than "about 0" does.
+pub const K3_SPREAD: f64 = 0.01;
+
+impl K3 {
+    /// Whether the first fit estimates k3 (`Auto` decides after it).
+    pub fn estimated_first(self) -> bool {
+        self != K3::Fixed
+    }
+
+    /// Whether `Auto` falls back to k3 = 0 after a fit that left it at
+    /// `sigma_k3` (a NaN sigma, an unconstrained k3, falls back too); the
+    /// warning that says so.
+    pub fn fallback(self, sigma_k3: f64) -> Option<String> {
+        let loose = sigma_k3.is_nan() || sigma_k3 > K3_SPREAD;
+        (self == K3::Auto && loose).then(|| {
+            format!(
+                "k3 fixed at 0: the views leave it loose (+- {sigma_k3:.4}, more than lenses of this kind differ, {K3_SPREAD}); record views with the board in every corner to estimate it, or force it with --k3 estimated"
+            )
+        })
+    }
 }
 
 fn project_or_far(k: &Intrinsics, p: &Point3<f64>) -> Point2<f64> {
@@ -281,10 +311,43 @@ pub fn calibrate_intrinsics(
     circle_radius_m: Option<f64>,
     k3: K3,
 ) -> Result<IntrinsicsEstimate, IntrinsicsError> {
+    let first = fit_dropping_outliers(
+        object,
+        views,
+        image_size,
+        circle_radius_m,
+        k3.estimated_first(),
+    )?;
+    match k3.fallback(first.sigma.dist[4]) {
+        Some(why) => {
+            let mut est = fit_dropping_outliers(object, views, image_size, circle_radius_m, false)?;
+            est.warnings.push(why);
+            Ok(est)
+        }
+        None => Ok(first),
+    }
+}
+
+/// One fit, repeated without the worst view while that view is far off
+/// the others.
+fn fit_dropping_outliers(
+    object: &[Point2<f64>],
+    views: &[Option<Vec<Point2<f64>>>],
+    image_size: (u32, u32),
+    circle_radius_m: Option<f64>,
+    estimate_k3: bool,
+) -> Result<IntrinsicsEstimate, IntrinsicsError> {
     let mut used: Vec<bool> = views.iter().map(|v| v.is_some()).collect();
     let mut warnings = Vec::new();
     loop {
-        let est = solve(object, views, &used, image_size, circle_radius_m, k3)?;
+        let est = solve(
+            object,
+            views,
+            &used,
+            image_size,
+            circle_radius_m,
+            estimate_k3,
+        )?;
         let mut errs: Vec<f64> = est.view_rms_px.iter().flatten().copied().collect();
         errs.sort_by(f64::total_cmp);
         let median = errs[errs.len() / 2];
@@ -331,9 +394,9 @@ fn solve(
     used: &[bool],
     (w, h): (u32, u32),
     circle_radius_m: Option<f64>,
-    k3: K3,
+    estimate_k3: bool,
 ) -> Result<IntrinsicsEstimate, IntrinsicsError> {
-    let ni = if k3 == K3::Estimated { 9 } else { 8 };
+    let ni = if estimate_k3 { 9 } else { 8 };
     let ids: Vec<usize> = (0..views.len()).filter(|&i| used[i]).collect();
     let mut hs = Vec::new();
     let mut good = Vec::new();
@@ -716,5 +779,73 @@ mod tests {
                 "{name}: reported sigma {reported:.3} px, scatter {scatter:.3} px"
             );
         }
+    }
+
+    /// Auto keeps k3 where the views pin it down and fixes it at 0, saying
+    /// so, where they leave the corners empty: the same nine views, once
+    /// reaching the corners, once three times as far (the middle third of the image).
+    #[test]
+    fn auto_fixes_k3_only_when_the_views_leave_it_looser_than_lenses_differ() {
+        use rand::{Rng, SeedableRng};
+        let board = BoardSpec::parse("circles:7x5:60").unwrap();
+        let object = board.object_points();
+        let t = truth();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        // Nine boards 1.2 m away reaching into every corner and edge, each
+        // tilted its own way.
+        let spread: Vec<Isometry3<f64>> = (0..9)
+            .map(|i| {
+                let (c, r) = ((i % 3) as f64 - 1.0, (i / 3) as f64 - 1.0);
+                Isometry3::from_parts(
+                    Translation3::new(0.52 * c - 0.18, 0.38 * r - 0.12, 1.2),
+                    UnitQuaternion::from_euler_angles(0.3 * r + 0.1, -0.3 * c + 0.1, 0.1 * c),
+                )
+            })
+            .collect();
+        let mut views = |scale: f64| -> Vec<Option<Vec<Point2<f64>>>> {
+            spread
+                .iter()
+                .map(|p| {
+                    let far = Isometry3::from_parts(
+                        Translation3::from(p.translation.vector * scale),
+                        p.rotation,
+                    );
+                    let pts = object.iter().map(|o| {
+                        let q = t.project(&(far * Point3::new(o.x, o.y, 0.0))).unwrap();
+                        Point2::new(
+                            q.x + rng.gen_range(-0.05..0.05),
+                            q.y + rng.gen_range(-0.05..0.05),
+                        )
+                    });
+                    Some(pts.collect())
+                })
+                .collect()
+        };
+        let calibrate = |v: &[Option<Vec<Point2<f64>>>], k3| {
+            calibrate_intrinsics(&object, v, (2048, 1536), None, k3).unwrap()
+        };
+        let near = views(1.0);
+        let (auto, est) = (calibrate(&near, K3::Auto), calibrate(&near, K3::Estimated));
+        assert!(
+            est.sigma.dist[4] < K3_SPREAD,
+            "sigma k3 {}",
+            est.sigma.dist[4]
+        );
+        assert_eq!(auto.intrinsics, est.intrinsics);
+        assert!(!auto.warnings.iter().any(|w| w.contains("k3 fixed")));
+        let far = views(3.0);
+        let (auto, est) = (calibrate(&far, K3::Auto), calibrate(&far, K3::Estimated));
+        assert!(
+            est.sigma.dist[4] > K3_SPREAD,
+            "sigma k3 {}",
+            est.sigma.dist[4]
+        );
+        assert_eq!(auto.intrinsics.dist.k3, 0.0);
+        assert_eq!(auto.sigma.dist[4], 0.0);
+        assert!(
+            auto.warnings.iter().any(|w| w.contains("k3 fixed at 0")),
+            "{:?}",
+            auto.warnings
+        );
     }
 }

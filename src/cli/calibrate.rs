@@ -44,14 +44,16 @@ pub struct CalibrateArgs {
     /// Also write the figures as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
-    /// The sixth-order radial term: estimated like OpenCV's default (the
-    /// report warns when the views leave it loose), or fixed at 0.
-    #[arg(long, value_enum, default_value_t = K3Arg::Estimated)]
+    /// The sixth-order radial term: auto estimates it like OpenCV's default
+    /// and fixes it at 0 when the views leave it looser than lenses differ
+    /// (the report says so); estimated or fixed force one.
+    #[arg(long, value_enum, default_value_t = K3Arg::Auto)]
     pub k3: K3Arg,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum K3Arg {
+    Auto,
     Fixed,
     Estimated,
 }
@@ -59,6 +61,7 @@ pub enum K3Arg {
 impl From<K3Arg> for K3 {
     fn from(k: K3Arg) -> K3 {
         match k {
+            K3Arg::Auto => K3::Auto,
             K3Arg::Fixed => K3::Fixed,
             K3Arg::Estimated => K3::Estimated,
         }

@@ -79,6 +79,17 @@ pub fn simulated_scene(dir: &Path, name: &str, args: &str) -> PathBuf {
     rec
 }
 
+/// A `simulate calibration` recording with `args` (space-separated), as
+/// `dir/name`.
+pub fn simulated_calibration(dir: &Path, name: &str, args: &str) -> PathBuf {
+    let rec = dir.join(name);
+    let mut all = vec!["simulate", "calibration", "--out", rec.to_str().unwrap()];
+    all.extend(args.split_whitespace());
+    let out = oresight(&all);
+    assert!(out.ok, "{}", out.stderr);
+    rec
+}
+
 pub fn results(path: &Path) -> Vec<serde_json::Value> {
     std::fs::read_to_string(path)
         .unwrap()
