@@ -76,7 +76,7 @@ fn main() -> anyhow::Result<()> {
         views,
         size,
         radius_m,
-        K3::Estimated,
+        K3::Auto,
         None,
     ) {
         Ok(rig) => println!("{name:<22} {}", solution_error(&rig, &truth)),

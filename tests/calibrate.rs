@@ -457,6 +457,14 @@ fn calibrate_recovers_the_simulated_rig() {
         b"\x89PNG\r\n\x1a\ncut short",
     )
     .unwrap();
+    // View 4's ToF intensity blanked: its board is there in RGB but not in
+    // the ToF image, and the report shows where the calibration puts it.
+    let tof4 = damaged.join("tof/000004.png");
+    let mut cloud = image::open(&tof4).unwrap().to_rgba16();
+    for p in cloud.pixels_mut() {
+        p[3] = 400;
+    }
+    cloud.save(&tof4).unwrap();
     let rep2 = dir.path().join("report2");
     let o = oresight(&[
         "calibrate",
@@ -473,6 +481,13 @@ fn calibrate_recovers_the_simulated_rig() {
         o.stderr
     );
     assert!(!rep2.join("view-02.png").exists() && rep2.join("view-03.png").is_file());
+    assert!(o.stderr.contains("view 4: ToF"), "{}", o.stderr);
+    assert!(!rep2.join("tof-04.png").exists() && rep2.join("tof-03.png").is_file());
+    let missed = image::open(rep2.join("tof-04-missed.png"))
+        .unwrap()
+        .to_rgb8();
+    let rings = missed.pixels().filter(|p| p.0 == [255, 170, 0]).count();
+    assert!(rings > 35 * 10, "{rings} pixels of the orange rings");
     // A calibration with too few usable views says how many it had.
     let short = dir.path().join("short");
     common::copy_dir(&rec, &short);

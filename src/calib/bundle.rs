@@ -56,6 +56,8 @@ pub struct Bundle {
     pub sigma_dist: [f64; 5],
     pub sigma_rotation_deg: f64,
     pub sigma_translation_mm: f64,
+    /// Each view's board pose, board frame to ToF frame, in `views` order.
+    pub boards_to_tof: Vec<Isometry3<f64>>,
 }
 
 /// One circle's residual and the view it belongs to.
@@ -200,6 +202,9 @@ pub fn refine(
             .to_degrees(),
         sigma_translation_mm: (s(ni + 3).powi(2) + s(ni + 4).powi(2) + s(ni + 5).powi(2)).sqrt()
             * 1000.0,
+        boards_to_tof: (0..views.len())
+            .map(|v| pose_from_params(&fit.x.as_slice()[ni + 6 + 6 * v..ni + 12 + 6 * v]))
+            .collect(),
     }
 }
 

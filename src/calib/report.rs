@@ -4,7 +4,8 @@
 //!
 //! Colours: green rings = detected centres; red crosses = centres
 //! reprojected by the intrinsics; blue crosses = ToF circle centres mapped
-//! into the RGB image by the rig transform.
+//! into the RGB image by the rig transform; orange rings = where the
+//! calibration puts the circles of a board the detector missed.
 
 use super::model::Calibration;
 use crate::draw::{cross, line, ramp, ring};
@@ -15,6 +16,7 @@ use nalgebra::{Point2, Point3};
 pub const DETECTED: Rgb<u8> = Rgb([40, 220, 60]);
 pub const REPROJECTED: Rgb<u8> = Rgb([235, 40, 40]);
 pub const FROM_TOF: Rgb<u8> = Rgb([40, 110, 255]);
+pub const MISSED: Rgb<u8> = Rgb([255, 170, 0]);
 
 fn grey_to_rgb(g: &GrayImage) -> RgbImage {
     RgbImage::from_fn(g.width(), g.height(), |x, y| {
@@ -28,6 +30,26 @@ fn grey_to_rgb(g: &GrayImage) -> RgbImage {
 pub fn view_picture(
     grey: &GrayImage,
     detected: &[Point2<f64>],
+    radius_px: f64,
+    marks: &[(&[Point2<f64>], Rgb<u8>)],
+) -> RgbImage {
+    ringed_picture(grey, (detected, DETECTED), radius_px, marks)
+}
+
+/// A view whose board the detector missed, around where the calibration
+/// puts its circles (rings in `MISSED`): what a person looks at to see
+/// why it was missed.
+pub fn missed_board_picture(
+    grey: &GrayImage,
+    predicted: &[Point2<f64>],
+    radius_px: f64,
+) -> RgbImage {
+    ringed_picture(grey, (predicted, MISSED), radius_px, &[])
+}
+
+fn ringed_picture(
+    grey: &GrayImage,
+    (detected, colour): (&[Point2<f64>], Rgb<u8>),
     radius_px: f64,
     marks: &[(&[Point2<f64>], Rgb<u8>)],
 ) -> RgbImage {
@@ -60,7 +82,7 @@ pub fn view_picture(
     let to = |p: &Point2<f64>| ((p.x - x0 + 0.5) * s - 0.5, (p.y - y0 + 0.5) * s - 0.5);
     for p in detected {
         let (x, y) = to(p);
-        ring(&mut out, x, y, (radius_px * s).max(4.0), DETECTED);
+        ring(&mut out, x, y, (radius_px * s).max(4.0), colour);
     }
     for (pts, c) in marks {
         for p in pts.iter() {

@@ -209,6 +209,26 @@ pub struct RigCalibration {
     pub warnings: Vec<String>,
 }
 
+impl RigCalibration {
+    /// Where view `k`'s circles lie in the ToF image by this calibration
+    /// (the board's pose in the joint fit, which the RGB view alone fixes
+    /// when the ToF camera missed it; the ToF rays): for a view whose ToF
+    /// board was missed, where to look.
+    pub fn tof_centres_expected(&self, board: &BoardSpec, k: usize) -> Option<Vec<Point2<f64>>> {
+        // The joint fit holds the views the intrinsics used, in order.
+        let poses = &self.intrinsics.poses;
+        poses.get(k)?.as_ref()?;
+        let slot = poses[..k].iter().filter(|p| p.is_some()).count();
+        let board_to_tof = *self.bundle.boards_to_tof.get(slot)?;
+        let rays = &self.tof_lens.as_ref()?.rays;
+        board
+            .object_points()
+            .iter()
+            .map(|p| rays.pixel(&(board_to_tof * Point3::new(p.x, p.y, 0.0))))
+            .collect()
+    }
+}
+
 /// Calibrates intrinsics and the rig from detected views.
 pub fn solve_rig(
     board: &BoardSpec,

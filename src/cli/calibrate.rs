@@ -7,7 +7,8 @@ use clap::{Args, ValueEnum};
 use image::GrayImage;
 use oresight::calib::board::BoardSpec;
 use oresight::calib::report::{
-    cloud_overlay, residual_gain, residual_plot, view_picture, FROM_TOF, REPROJECTED,
+    cloud_overlay, missed_board_picture, residual_gain, residual_plot, view_picture, FROM_TOF,
+    REPROJECTED,
 };
 use oresight::calib::rig::{detect_board, detect_view, solve_rig, RigCalibration, ViewDetection};
 use oresight::calib::summary::{IntrinsicsFile, IntrinsicsSummary, RigSummary};
@@ -338,7 +339,7 @@ fn recording(a: &CalibrateArgs, rec: &Path, board: Option<BoardSpec>) -> Result<
             .filter(|e| index.contains(&e.index))
             .cloned()
             .collect();
-        write_report(dir, &src, &read, &usable, &rig, size, &text)?;
+        write_report(dir, &src, &read, &usable, &rig, &board, &text)?;
         eprintln!("report in {}", dir.display());
     }
     if let Some(j) = &a.json {
@@ -410,10 +411,14 @@ fn write_report(
     entries: &[oresight::recording::FrameEntry],
     views: &[ViewDetection],
     rig: &RigCalibration,
-    size: (u32, u32),
+    board: &BoardSpec,
     text: &str,
 ) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("--report {}", dir.display()))?;
+    let size = rig
+        .calibration
+        .image_size
+        .expect("solve_rig sets the image size");
     let mut first_pair = None;
     for (k, (e, v)) in entries.iter().zip(views).enumerate() {
         let Ok(d) = &v.rgb else { continue };
@@ -430,11 +435,20 @@ fn write_report(
             &view_picture(&grey, &d.centres, d.radius_px, &marks),
             &dir.join(format!("view-{:02}.png", e.index)),
         )?;
+        let ti = || oresight::calib::tof::intensity_image(&pair.tof.decode());
         if let (Some(g), Ok(_)) = (&v.tof_grid, &v.tof) {
-            let ti = oresight::calib::tof::intensity_image(&pair.tof.decode());
             save(
-                &view_picture(&ti, &g.centres, g.radius_px, &[]),
+                &view_picture(&ti(), &g.centres, g.radius_px, &[]),
                 &dir.join(format!("tof-{:02}.png", e.index)),
+            )?;
+        } else if let Some(expected) = rig.tof_centres_expected(board, k) {
+            // The ToF circles are as wide as the RGB ones times the focal
+            // lengths' ratio (both cameras see the board from one place).
+            let tof_f = rig.tof_lens.as_ref().map_or(0.0, |l| l.rays.lens.k[(0, 0)]);
+            let radius = d.radius_px * tof_f / rig.calibration.rgb.k[(0, 0)];
+            save(
+                &missed_board_picture(&ti(), &expected, radius),
+                &dir.join(format!("tof-{:02}-missed.png", e.index)),
             )?;
         }
         if first_pair.is_none() && rig.tof_reprojected[k].is_some() {
@@ -475,7 +489,7 @@ fn write_report(
     }
     std::fs::write(
         dir.join("report.txt"),
-        format!("{text}\npictures: view-NN.png green rings = detected circle centres, red crosses = reprojected by the intrinsics, blue crosses = ToF centres mapped by the rig; tof-NN.png the ToF detections; residuals.png residual vectors x{gain} (one colour per view); tof-overlay.jpg the ToF cloud of one view on its RGB image (magenta = what the ToF saw dark, i.e. the circles; the rest by depth, blue near, red far); tof-overlay-board.png the same enlarged on the board.\n"),
+        format!("{text}\npictures: view-NN.png green rings = detected circle centres, red crosses = reprojected by the intrinsics, blue crosses = ToF centres mapped by the rig; tof-NN.png the ToF detections; tof-NN-missed.png, for a view whose ToF board was not found, orange rings where the calibration puts its circles; residuals.png residual vectors x{gain} (one colour per view); tof-overlay.jpg the ToF cloud of one view on its RGB image (magenta = what the ToF saw dark, i.e. the circles; the rest by depth, blue near, red far); tof-overlay-board.png the same enlarged on the board.\n"),
     )?;
     Ok(())
 }
