@@ -87,6 +87,7 @@ fn bench(c: &mut Criterion) {
                 homography: oresight::calib::homography::Homography::from_matrix(
                     nalgebra::Matrix3::identity(),
                 ),
+                completed: Vec::new(),
             };
             ViewDetection {
                 rgb: Ok(det),

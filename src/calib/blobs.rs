@@ -286,7 +286,7 @@ fn percentile_levels(img: &GrayImage, levels: u32) -> Vec<u8> {
 }
 
 /// The image in which the blobs sought are the dark ones.
-fn dark_blobs(img: &GrayImage, dark: bool) -> std::borrow::Cow<'_, GrayImage> {
+pub(crate) fn dark_blobs(img: &GrayImage, dark: bool) -> std::borrow::Cow<'_, GrayImage> {
     if dark {
         std::borrow::Cow::Borrowed(img)
     } else {

@@ -6,9 +6,14 @@
 //! blob by stepping to the blob where each neighbour is predicted, updating
 //! the step vectors as it goes (perspective shrinks them smoothly across the
 //! board), then look for the board's pattern in the lattice under the
-//! rotations of the square. A grown lattice that does not contain the whole
-//! pattern is "not found", never a partial or guessed grid; a pattern that
-//! fits in two places is refused as ambiguous.
+//! rotations of the square. A pattern that fits in two places is refused
+//! as ambiguous. A lattice that lacks a few of the board's circles (at most
+//! an eighth, each between found circles along a row, column or diagonal:
+//! a far board's pixel-wide circle that fell across four pixels) is
+//! completed from the homography of the found ones, and the completed
+//! centres are named so the caller can refine them in the image; a gap is
+//! never extrapolated past the found circles, so a board cut by the image
+//! edge or a shadow stays "not found".
 
 use super::blobs::Blob;
 use super::board::{BoardSpec, GridKind};
@@ -34,6 +39,9 @@ pub struct GridDetection {
     pub step_px: f64,
     /// Board lattice (units of the spacing) to image.
     pub homography: Homography,
+    /// Indices into `centres` predicted by `homography` where the lattice
+    /// had no blob (empty for a board found whole).
+    pub completed: Vec<usize>,
 }
 
 /// The 2x2 integer rotations of the square (no mirrors: the board is seen
@@ -190,10 +198,21 @@ fn grow(
     nodes.into_iter().map(|(k, n)| (k, n.blob)).collect()
 }
 
-/// Finds the board's grid among the blobs.
+/// Finds the board's grid among the blobs, whole.
 pub fn find_grid(blobs: &[Blob], board: &BoardSpec) -> Result<GridDetection, GridError> {
+    search(blobs, board, false)
+}
+
+/// Finds the board's grid among the blobs, whole or, failing that, with a
+/// few inner circles completed (`GridDetection::completed`).
+pub fn find_grid_completing(blobs: &[Blob], board: &BoardSpec) -> Result<GridDetection, GridError> {
+    search(blobs, board, true)
+}
+
+fn search(blobs: &[Blob], board: &BoardSpec, complete: bool) -> Result<GridDetection, GridError> {
     let need = board.len();
-    if blobs.len() < need {
+    let may_lack = if complete { max_missing(need) } else { 0 };
+    if blobs.len() + may_lack < need {
         return Err(GridError::NotFound(format!(
             "{} circle-like blobs in the image, the {} board has {need}",
             blobs.len(),
@@ -218,6 +237,7 @@ pub fn find_grid(blobs: &[Blob], board: &BoardSpec) -> Result<GridDetection, Gri
                 .total_cmp(&(blobs[b].radius - typical).abs()),
         )
     });
+    let mut partial: Vec<HashMap<(i32, i32), usize>> = Vec::new();
     for &seed in order.iter().take(200) {
         if tried[seed] {
             continue;
@@ -226,6 +246,12 @@ pub fn find_grid(blobs: &[Blob], board: &BoardSpec) -> Result<GridDetection, Gri
             let lattice = grow(blobs, seed, u, v);
             largest = largest.max(lattice.len());
             if lattice.len() < need {
+                if complete
+                    && lattice.len() + may_lack >= need
+                    && !partial.iter().any(|p| same_blobs(p, &lattice))
+                {
+                    partial.push(lattice);
+                }
                 continue;
             }
             if let Some(d) = match_pattern(blobs, &lattice, board, &cells)? {
@@ -240,6 +266,24 @@ pub fn find_grid(blobs: &[Blob], board: &BoardSpec) -> Result<GridDetection, Gri
                 }
             }
         }
+    }
+    // No lattice holds the whole board: one that lacks only a few inner
+    // circles of it is the board, if it is so in one way only.
+    let mut completions = partial
+        .iter()
+        .filter_map(|l| complete_pattern(blobs, l, board, &cells).transpose());
+    if let Some(first) = completions.next() {
+        let d = first?;
+        let same = |o: &GridDetection| {
+            o.centres
+                .iter()
+                .zip(&d.centres)
+                .all(|(a, b)| (a - b).norm() < 0.5)
+        };
+        if completions.all(|o| o.map(|o| same(&o)).unwrap_or(false)) {
+            return Ok(d);
+        }
+        return Err(GridError::Ambiguous(board.to_string()));
     }
     // A lattice larger than the board in which the board's shape was not
     // found is clutter (a floor pattern, a second board): "98 of the 35
@@ -291,6 +335,37 @@ fn initial_steps(blobs: &[Blob], seed: usize) -> Vec<(Vector2<f64>, Vector2<f64>
     out
 }
 
+/// The lattice's blobs keyed by board cell, under each rotation of the
+/// square and each shear: every way the lattice can lie on the board.
+fn in_board_cells(
+    lattice: &HashMap<(i32, i32), usize>,
+    kind: GridKind,
+) -> impl Iterator<Item = HashMap<(i32, i32), usize>> + '_ {
+    ROTATIONS
+        .iter()
+        .flat_map(|m| SHEARS.iter().map(move |s| (m, s)))
+        .map(move |(m, shear)| {
+            lattice
+                .iter()
+                .map(|(&k, &i)| (to_cell(kind, rotate(m, rotate(shear, k))), i))
+                .collect()
+        })
+}
+
+/// Whether the placements found use one set of blobs (a symmetric board's
+/// orderings do); two sets are two boards' worth of circles: ambiguous.
+fn one_set_of_circles(placements: impl Iterator<Item = Vec<usize>>) -> bool {
+    let mut sets: Vec<Vec<usize>> = placements
+        .map(|mut s| {
+            s.sort_unstable();
+            s
+        })
+        .collect();
+    sets.sort();
+    sets.dedup();
+    sets.len() <= 1
+}
+
 fn match_pattern(
     blobs: &[Blob],
     lattice: &HashMap<(i32, i32), usize>,
@@ -298,14 +373,7 @@ fn match_pattern(
     cells: &[(i32, i32)],
 ) -> Result<Option<GridDetection>, GridError> {
     let mut found: Vec<(Vec<usize>, f64)> = Vec::new();
-    for (m, shear) in ROTATIONS
-        .iter()
-        .flat_map(|m| SHEARS.iter().map(move |s| (m, s)))
-    {
-        let mapped: HashMap<(i32, i32), usize> = lattice
-            .iter()
-            .map(|(&k, &i)| (to_cell(board.kind, rotate(m, rotate(shear, k))), i))
-            .collect();
+    for mapped in in_board_cells(lattice, board.kind) {
         for &origin in mapped.keys() {
             let o = (origin.0 - cells[0].0, origin.1 - cells[0].1);
             let ids: Option<Vec<usize>> = cells
@@ -316,24 +384,15 @@ fn match_pattern(
             // How close the board's +x direction is to the image's +x: the
             // convention that picks one of a symmetric grid's orderings, the
             // same way in the RGB and the ToF image of one view.
-            let a = affine(blobs, &ids, cells);
+            let pts: Vec<Point2<f64>> = ids.iter().map(|&i| blobs[i].centre).collect();
+            let a = affine(&pts, cells);
             found.push((ids, a[(0, 0)] + a[(1, 1)]));
         }
     }
     if found.is_empty() {
         return Ok(None);
     }
-    let mut sets: Vec<Vec<usize>> = found
-        .iter()
-        .map(|(ids, _)| {
-            let mut s = ids.clone();
-            s.sort_unstable();
-            s
-        })
-        .collect();
-    sets.sort();
-    sets.dedup();
-    if sets.len() > 1 {
+    if !one_set_of_circles(found.iter().map(|(ids, _)| ids.clone())) {
         return Err(GridError::Ambiguous(board.to_string()));
     }
     let (ids, _) = found
@@ -341,6 +400,20 @@ fn match_pattern(
         .max_by(|a, b| a.1.total_cmp(&b.1))
         .expect("non-empty");
     let centres: Vec<Point2<f64>> = ids.iter().map(|&i| blobs[i].centre).collect();
+    let radii: Vec<f64> = ids.iter().map(|&i| blobs[i].radius).collect();
+    fitted(cells, centres, radii, Vec::new())
+}
+
+/// The detection of `centres` (board order) if one homography of the
+/// board's lattice carries them: a true board maps onto its circles by one
+/// homography; a lattice that wandered onto clutter does not. `radii`: the
+/// blobs' radii, `completed`: the centres the blobs did not give.
+fn fitted(
+    cells: &[(i32, i32)],
+    centres: Vec<Point2<f64>>,
+    mut radii: Vec<f64>,
+    completed: Vec<usize>,
+) -> Result<Option<GridDetection>, GridError> {
     let lattice_pts: Vec<Point2<f64>> = cells
         .iter()
         .map(|&(x, y)| Point2::new(x as f64, y as f64))
@@ -348,8 +421,6 @@ fn match_pattern(
     let h = homography(&lattice_pts, &centres).ok_or_else(|| {
         GridError::NotFound("the circles found are degenerate (collinear)".into())
     })?;
-    // A true board maps onto its circles by one homography; a lattice that
-    // wandered onto clutter does not.
     let step = {
         let mut s: Vec<f64> = cells
             .iter()
@@ -372,30 +443,154 @@ fn match_pattern(
     if worst > 0.3 * step + 0.5 {
         return Ok(None);
     }
-    let mut radii: Vec<f64> = ids.iter().map(|&i| blobs[i].radius).collect();
     radii.sort_by(f64::total_cmp);
     Ok(Some(GridDetection {
         centres,
         radius_px: radii[radii.len() / 2],
         step_px: step,
         homography: h,
+        completed,
     }))
 }
 
+/// How many of a board's `need` circles a lattice may lack and still be
+/// completed: an eighth (4 of 35, 5 of 44).
+fn max_missing(need: usize) -> usize {
+    need / 8
+}
+
+fn same_blobs(a: &HashMap<(i32, i32), usize>, b: &HashMap<(i32, i32), usize>) -> bool {
+    a.len() == b.len() && {
+        let mut x: Vec<usize> = a.values().copied().collect();
+        let mut y: Vec<usize> = b.values().copied().collect();
+        x.sort_unstable();
+        y.sort_unstable();
+        x == y
+    }
+}
+
+/// The board in a lattice that lacks a few of its circles: every
+/// placement of the pattern (rotation, shear, origin) whose absent cells
+/// number at most `max_missing` and each lie between found circles along
+/// a line of the board; `None` when there is none or when two placements disagree.
+/// The absent centres are the found ones' homography there.
+fn complete_pattern(
+    blobs: &[Blob],
+    lattice: &HashMap<(i32, i32), usize>,
+    board: &BoardSpec,
+    cells: &[(i32, i32)],
+) -> Result<Option<GridDetection>, GridError> {
+    let mut placements: Vec<Vec<Option<usize>>> = Vec::new();
+    for mapped in in_board_cells(lattice, board.kind) {
+        let mut origins: Vec<(i32, i32)> = mapped
+            .keys()
+            .flat_map(|k| cells.iter().map(move |c| (k.0 - c.0, k.1 - c.1)))
+            .collect();
+        origins.sort_unstable();
+        origins.dedup();
+        for o in origins {
+            let at = |c: &(i32, i32)| mapped.get(&(c.0 + o.0, c.1 + o.1)).copied();
+            let ids: Vec<Option<usize>> = cells.iter().map(at).collect();
+            let absent = ids.iter().filter(|i| i.is_none()).count();
+            if absent == 0 || absent > max_missing(cells.len()) {
+                continue;
+            }
+            // Interpolated, never extrapolated: each absent cell has found
+            // circles on both sides of it along one line of the board.
+            let on_board: std::collections::HashSet<(i32, i32)> = cells.iter().copied().collect();
+            let found_along = |c: &(i32, i32), d: (i32, i32)| {
+                let mut p = (c.0 + d.0, c.1 + d.1);
+                while on_board.contains(&p) {
+                    if at(&p).is_some() {
+                        return true;
+                    }
+                    p = (p.0 + d.0, p.1 + d.1);
+                }
+                false
+            };
+            let between = cells
+                .iter()
+                .zip(&ids)
+                .filter(|(_, i)| i.is_none())
+                .all(|(c, _)| {
+                    board_steps(board.kind)
+                        .iter()
+                        .any(|&(dx, dy)| found_along(c, (dx, dy)) && found_along(c, (-dx, -dy)))
+                });
+            if between {
+                placements.push(ids);
+            }
+        }
+    }
+    let Some(ids) = placements.first() else {
+        return Ok(None);
+    };
+    // One board, seen the same way: the same circles in the same cells. A
+    // symmetric board's half-turn is another placement of the same
+    // circles; the image convention picks one, as for a whole board.
+    if !one_set_of_circles(
+        placements
+            .iter()
+            .map(|p| p.iter().flatten().copied().collect()),
+    ) {
+        return Err(GridError::Ambiguous(board.to_string()));
+    }
+    let (lat, img): (Vec<Point2<f64>>, Vec<Point2<f64>>) = cells
+        .iter()
+        .zip(ids)
+        .filter_map(|(&(x, y), i)| Some((Point2::new(x as f64, y as f64), blobs[(*i)?].centre)))
+        .unzip();
+    let Some(h) = homography(&lat, &img) else {
+        return Ok(None);
+    };
+    // Of a symmetric board's orderings, the one whose +x points most along
+    // the image's, as for a whole board.
+    let mut best: Option<(f64, GridDetection)> = None;
+    for p in &placements {
+        let centres: Vec<Point2<f64>> = cells
+            .iter()
+            .zip(p)
+            .map(|(&(x, y), i)| match i {
+                Some(i) => blobs[*i].centre,
+                None => h.apply(&Point2::new(x as f64, y as f64)),
+            })
+            .collect();
+        let a = affine(&centres, cells);
+        let score = a[(0, 0)] + a[(1, 1)];
+        let radii: Vec<f64> = p.iter().flatten().map(|&i| blobs[i].radius).collect();
+        let completed: Vec<usize> = (0..p.len()).filter(|&k| p[k].is_none()).collect();
+        if let Some(d) = fitted(cells, centres, radii, completed)? {
+            if best.as_ref().is_none_or(|b| score > b.0) {
+                best = Some((score, d));
+            }
+        }
+    }
+    Ok(best.map(|b| b.1))
+}
+
+/// The steps to a circle's neighbours on either side along the board's
+/// lines (rows, columns, diagonals), in the cell coordinates of
+/// `BoardSpec::cells`.
+fn board_steps(kind: GridKind) -> [(i32, i32); 4] {
+    match kind {
+        GridKind::Circles => [(1, 0), (0, 1), (1, 1), (1, -1)],
+        // An asymmetric board's rows step two cells across; its nearest
+        // neighbours are the diagonal ones.
+        GridKind::Acircles => [(2, 0), (0, 2), (1, 1), (1, -1)],
+    }
+}
+
 /// Least-squares linear part of the map from pattern cells to image points.
-fn affine(blobs: &[Blob], ids: &[usize], cells: &[(i32, i32)]) -> Matrix2<f64> {
-    let n = ids.len() as f64;
+fn affine(points: &[Point2<f64>], cells: &[(i32, i32)]) -> Matrix2<f64> {
+    let n = points.len() as f64;
     let mc = cells.iter().fold(Vector2::zeros(), |a, &(x, y)| {
         a + Vector2::new(x as f64, y as f64)
     }) / n;
-    let mp = ids
-        .iter()
-        .fold(Vector2::zeros(), |a, &i| a + blobs[i].centre.coords)
-        / n;
+    let mp = points.iter().fold(Vector2::zeros(), |a, p| a + p.coords) / n;
     let (mut cc, mut pc) = (Matrix2::zeros(), Matrix2::zeros());
-    for (&i, &(x, y)) in ids.iter().zip(cells) {
+    for (q, &(x, y)) in points.iter().zip(cells) {
         let c = Vector2::new(x as f64, y as f64) - mc;
-        let p = blobs[i].centre.coords - mp;
+        let p = q.coords - mp;
         cc += c * c.transpose();
         pc += p * c.transpose();
     }
@@ -583,11 +778,49 @@ mod tests {
         }
     }
 
+    /// A few inner circles without a blob (a far board's pixel-wide
+    /// circles) are completed from the others, and named; a corner or too
+    /// many are not, and the board stays not found.
     #[test]
-    fn missing_circle_or_no_board_is_not_found() {
+    fn a_board_lacking_a_few_inner_circles_is_completed_and_no_more() {
+        for spec in ["circles:7x5:60", "acircles:4x11:40"] {
+            let board = BoardSpec::parse(spec).unwrap();
+            let truth = view(&board, &tilted());
+            let lacking = [9, 17, 22];
+            let pts: Vec<Point2<f64>> = (0..truth.len())
+                .filter(|i| !lacking.contains(i))
+                .map(|i| truth[i])
+                .collect();
+            let blobs = blobs_from(&pts, 6.0);
+            assert!(find_grid(&blobs, &board).is_err(), "{spec}: found whole");
+            let d = find_grid_completing(&blobs, &board).unwrap();
+            assert_eq!(d.completed, lacking, "{spec}");
+            for (c, t) in d.centres.iter().zip(&truth) {
+                assert!((c - t).norm() < 1e-6, "{spec}: {c} against {t}");
+            }
+            let cut = |gone: &[usize]| -> Vec<Point2<f64>> {
+                (0..truth.len())
+                    .filter(|i| !gone.contains(i))
+                    .map(|i| truth[i])
+                    .collect()
+            };
+            // A corner has neighbours on one side only; six inner circles
+            // are more than an eighth of either board.
+            for gone in [&[0usize][..], &[8, 9, 10, 17, 22, 23]] {
+                let e = find_grid_completing(&blobs_from(&cut(gone), 6.0), &board).unwrap_err();
+                assert!(
+                    matches!(e, GridError::NotFound(_)),
+                    "{spec} without {gone:?}: {e}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn missing_corner_or_no_board_is_not_found() {
         let board = BoardSpec::parse("circles:7x5:60").unwrap();
         let mut pts = view(&board, &tilted());
-        pts.remove(17);
+        pts.remove(0);
         let e = find_grid(&blobs_from(&pts, 6.0), &board).unwrap_err();
         assert!(matches!(e, GridError::NotFound(_)), "{e}");
         // A 6x6 lattice cannot hold a 7x5 board; an 8x5 one holds it twice.

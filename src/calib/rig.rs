@@ -7,10 +7,10 @@
 //! camera gives (an RGB-only view still helps the intrinsics) and named in
 //! the outcome; too few usable views is an error that says how many.
 
-use super::blobs::{detect_blobs, detect_blobs_coarse, window_clipped, BlobParams};
+use super::blobs::{detect_blobs, detect_blobs_coarse, refine_centre, window_clipped, BlobParams};
 use super::board::BoardSpec;
 use super::bundle::{refine, Bundle, BundleView};
-use super::grid::{find_grid, symmetries, GridDetection, GridError};
+use super::grid::{find_grid, find_grid_completing, symmetries, GridDetection, GridError};
 use super::model::{Calibration, Intrinsics};
 use super::pnp::{solve_pnp, PnpError, PnpParams, PnpSolution};
 use super::rays::{fit_rays, TofRays};
@@ -38,18 +38,36 @@ pub fn detect_board(img: &GrayImage, board: &BoardSpec) -> Result<GridDetection,
     }
     let blobs = detect_blobs(img, &params);
     let found = find_grid(&blobs, board);
+    if found.is_ok() {
+        return found;
+    }
     // A small image (the ToF's 640x480) of a far board has circles two or
     // three pixels across, too coarse for the shape filters; at twice the
     // size (bilinear) they are ellipses again.
-    if found.is_err() && (img.width() as u64 * img.height() as u64) < 500_000 {
+    let small = (img.width() as u64 * img.height() as u64) < 500_000;
+    let big = small.then(|| {
         let big = image::imageops::resize(
             img,
             img.width() * 2,
             img.height() * 2,
             image::imageops::FilterType::Triangle,
         );
-        if let Ok(d) = find_grid(&detect_blobs(&big, &params), board) {
+        let blobs = detect_blobs(&big, &params);
+        (big, blobs)
+    });
+    if let Some((_, big_blobs)) = &big {
+        if let Ok(d) = find_grid(big_blobs, board) {
             return Ok(half_scale(d));
+        }
+    }
+    // Only then a board with a few inner circles too faint to be blobs,
+    // completed where the others put them.
+    if let Ok(d) = find_grid_completing(&blobs, board) {
+        return Ok(refine_completed(img, d, &params));
+    }
+    if let Some((big, big_blobs)) = &big {
+        if let Ok(d) = find_grid_completing(big_blobs, board) {
+            return Ok(half_scale(refine_completed(big, d, &params)));
         }
     }
     found.map_err(|e| match e {
@@ -71,6 +89,19 @@ pub fn detect_board(img: &GrayImage, board: &BoardSpec) -> Result<GridDetection,
 
 /// A detection in an image of twice the size, in the original's pixels
 /// (pixel centres at integer coordinates in both: x = (X - 0.5) / 2).
+/// The circles the grid search completed from its homography, refined to
+/// their grey-weighted centroids in the image the blobs came from: a faint
+/// circle is still darker than the board around it.
+fn refine_completed(img: &GrayImage, mut d: GridDetection, params: &BlobParams) -> GridDetection {
+    if !d.completed.is_empty() {
+        let dark = super::blobs::dark_blobs(img, params.dark);
+        for &k in &d.completed {
+            d.centres[k] = refine_centre(&dark, d.centres[k], d.radius_px);
+        }
+    }
+    d
+}
+
 fn half_scale(d: GridDetection) -> GridDetection {
     let to_half = nalgebra::Matrix3::new(0.5, 0.0, -0.25, 0.0, 0.5, -0.25, 0.0, 0.0, 1.0);
     GridDetection {
@@ -82,6 +113,7 @@ fn half_scale(d: GridDetection) -> GridDetection {
         radius_px: d.radius_px / 2.0,
         step_px: d.step_px / 2.0,
         homography: super::homography::Homography::from_matrix(to_half * d.homography.matrix()),
+        completed: d.completed,
     }
 }
 
