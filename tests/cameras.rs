@@ -157,13 +157,26 @@ fn unmatched(recorded: &[u8], served: &[Vec<u8>]) -> String {
         })
         .min_by_key(|(_, d)| d.len());
     let near = match nearest {
-        Some((k, d)) => format!(
-            "nearest is served frame {k}: {} of {} bytes differ, from byte {} to {}",
-            d.len(),
-            recorded.len(),
-            d.first().copied().unwrap_or(0),
-            d.last().copied().unwrap_or(0)
-        ),
+        Some((k, d)) => {
+            let (first, last) = (
+                d.first().copied().unwrap_or(0),
+                d.last().copied().unwrap_or(0),
+            );
+            // Whose bytes the differing run holds: another served frame's
+            // (two images sent under one frame id) or none (stale memory).
+            let run = &recorded[first..=last];
+            let from: Vec<usize> = served
+                .iter()
+                .enumerate()
+                .filter(|(j, s)| *j != k && s.len() == recorded.len() && &s[first..=last] == run)
+                .map(|(j, _)| j)
+                .collect();
+            format!(
+                "nearest is served frame {k}: {} of {} bytes differ, from byte {first} to {last}; that run is served frame(s) {from:?}'s",
+                d.len(),
+                recorded.len(),
+            )
+        }
         None => format!("no served frame has its {} bytes", recorded.len()),
     };
     format!(
