@@ -552,7 +552,7 @@ fn site_views_that_leave_k3_loose_calibrate_with_it_fixed() {
 /// A far, tilted board: its circles are two or three ToF pixels across,
 /// and the site recording lost such views (view 0 of `simulate calibration
 /// --seed 2 --rig-seed 2 --board acircles`, which older builds lost too). Every circle must
-/// be found where the rig's lens puts it.
+/// be found where the rig's lens puts it, measured on the ToF's own pixels.
 #[test]
 fn a_far_tilted_board_is_found_whole_in_the_tof_image() {
     let rig = Rig::from_seed(2, 5.0);
@@ -580,9 +580,20 @@ fn a_far_tilted_board_is_found_whole_in_the_tof_image() {
         .zip(&truth)
         .map(|(c, t)| (c - t).norm())
         .fold(0.0, f64::max);
+    let rms = (d
+        .centres
+        .iter()
+        .zip(&truth)
+        .map(|(c, t)| (c - t).norm_squared())
+        .sum::<f64>()
+        / truth.len() as f64)
+        .sqrt();
+    // Found in the doubled image, measured on the camera's own pixels:
+    // 0.13 px RMS, 0.30 px at worst; the doubled image's own centroids
+    // were 0.24 and 0.45 px off.
     assert!(
-        worst < 0.6,
-        "a circle {worst} px from where the lens puts it"
+        worst < 0.4 && rms < 0.18,
+        "circles {rms} px RMS, {worst} px at worst, from where the lens puts them"
     );
 }
 

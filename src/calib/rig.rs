@@ -57,7 +57,7 @@ pub fn detect_board(img: &GrayImage, board: &BoardSpec) -> Result<GridDetection,
     });
     if let Some((_, big_blobs)) = &big {
         if let Ok(d) = find_grid(big_blobs, board) {
-            return Ok(half_scale(d));
+            return Ok(measured_natively(img, half_scale(d), &params));
         }
     }
     // Only then a board with a few inner circles too faint to be blobs,
@@ -65,9 +65,9 @@ pub fn detect_board(img: &GrayImage, board: &BoardSpec) -> Result<GridDetection,
     if let Ok(d) = find_grid_completing(&blobs, board) {
         return Ok(refine_completed(img, d, &params));
     }
-    if let Some((big, big_blobs)) = &big {
+    if let Some((_, big_blobs)) = &big {
         if let Ok(d) = find_grid_completing(big_blobs, board) {
-            return Ok(half_scale(refine_completed(big, d, &params)));
+            return Ok(measured_natively(img, half_scale(d), &params));
         }
     }
     found.map_err(|e| match e {
@@ -98,6 +98,18 @@ fn refine_completed(img: &GrayImage, mut d: GridDetection, params: &BlobParams) 
         for &k in &d.completed {
             d.centres[k] = refine_centre(&dark, d.centres[k], d.radius_px);
         }
+    }
+    d
+}
+
+/// Every centre of a board found in the doubled image, measured again on
+/// the camera's own pixels: the doubling only makes a far board's circles
+/// findable, and its interpolated grey moved their centroids (V1: the
+/// principal point 1.02 -> 0.69 px, rotation 0.034 -> 0.024 deg).
+fn measured_natively(img: &GrayImage, mut d: GridDetection, params: &BlobParams) -> GridDetection {
+    let dark = super::blobs::dark_blobs(img, params.dark);
+    for c in &mut d.centres {
+        *c = refine_centre(&dark, *c, d.radius_px);
     }
     d
 }
