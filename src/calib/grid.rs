@@ -480,6 +480,7 @@ fn complete_pattern(
     board: &BoardSpec,
     cells: &[(i32, i32)],
 ) -> Result<Option<GridDetection>, GridError> {
+    let on_board: std::collections::HashSet<(i32, i32)> = cells.iter().copied().collect();
     let mut placements: Vec<Vec<Option<usize>>> = Vec::new();
     for mapped in in_board_cells(lattice, board.kind) {
         let mut origins: Vec<(i32, i32)> = mapped
@@ -497,7 +498,6 @@ fn complete_pattern(
             }
             // Interpolated, never extrapolated: each absent cell has found
             // circles on both sides of it along one line of the board.
-            let on_board: std::collections::HashSet<(i32, i32)> = cells.iter().copied().collect();
             let found_along = |c: &(i32, i32), d: (i32, i32)| {
                 let mut p = (c.0 + d.0, c.1 + d.1);
                 while on_board.contains(&p) {

@@ -87,33 +87,41 @@ pub fn detect_board(img: &GrayImage, board: &BoardSpec) -> Result<GridDetection,
     })
 }
 
-/// A detection in an image of twice the size, in the original's pixels
-/// (pixel centres at integer coordinates in both: x = (X - 0.5) / 2).
 /// The circles the grid search completed from its homography, refined to
 /// their grey-weighted centroids in the image the blobs came from: a faint
 /// circle is still darker than the board around it.
-fn refine_completed(img: &GrayImage, mut d: GridDetection, params: &BlobParams) -> GridDetection {
-    if !d.completed.is_empty() {
-        let dark = super::blobs::dark_blobs(img, params.dark);
-        for &k in &d.completed {
-            d.centres[k] = refine_centre(&dark, d.centres[k], d.radius_px);
-        }
-    }
-    d
+fn refine_completed(img: &GrayImage, d: GridDetection, params: &BlobParams) -> GridDetection {
+    let which = d.completed.clone();
+    remeasured(img, d, params, &which)
 }
 
 /// Every centre of a board found in the doubled image, measured again on
 /// the camera's own pixels: the doubling only makes a far board's circles
 /// findable, and its interpolated grey moved their centroids (V1: the
 /// principal point 1.02 -> 0.69 px, rotation 0.034 -> 0.024 deg).
-fn measured_natively(img: &GrayImage, mut d: GridDetection, params: &BlobParams) -> GridDetection {
-    let dark = super::blobs::dark_blobs(img, params.dark);
-    for c in &mut d.centres {
-        *c = refine_centre(&dark, *c, d.radius_px);
+fn measured_natively(img: &GrayImage, d: GridDetection, params: &BlobParams) -> GridDetection {
+    let all: Vec<usize> = (0..d.centres.len()).collect();
+    remeasured(img, d, params, &all)
+}
+
+/// Centres `which` of `d` replaced by their grey-weighted centroids in `img`.
+fn remeasured(
+    img: &GrayImage,
+    mut d: GridDetection,
+    params: &BlobParams,
+    which: &[usize],
+) -> GridDetection {
+    if !which.is_empty() {
+        let dark = super::blobs::dark_blobs(img, params.dark);
+        for &k in which {
+            d.centres[k] = refine_centre(&dark, d.centres[k], d.radius_px);
+        }
     }
     d
 }
 
+/// A detection in an image of twice the size, in the original's pixels
+/// (pixel centres at integer coordinates in both: x = (X - 0.5) / 2).
 fn half_scale(d: GridDetection) -> GridDetection {
     let to_half = nalgebra::Matrix3::new(0.5, 0.0, -0.25, 0.0, 0.5, -0.25, 0.0, 0.0, 1.0);
     GridDetection {

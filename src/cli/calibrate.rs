@@ -441,11 +441,12 @@ fn write_report(
                 &view_picture(&ti(), &g.centres, g.radius_px, &[]),
                 &dir.join(format!("tof-{:02}.png", e.index)),
             )?;
-        } else if let Some(expected) = rig.tof_centres_expected(board, k) {
+        } else if let (Some(expected), Some(lens)) =
+            (rig.tof_centres_expected(board, k), &rig.tof_lens)
+        {
             // The ToF circles are as wide as the RGB ones times the focal
             // lengths' ratio (both cameras see the board from one place).
-            let tof_f = rig.tof_lens.as_ref().map_or(0.0, |l| l.rays.lens.k[(0, 0)]);
-            let radius = d.radius_px * tof_f / rig.calibration.rgb.k[(0, 0)];
+            let radius = d.radius_px * lens.rays.lens.k[(0, 0)] / rig.calibration.rgb.k[(0, 0)];
             save(
                 &missed_board_picture(&ti(), &expected, radius),
                 &dir.join(format!("tof-{:02}-missed.png", e.index)),
