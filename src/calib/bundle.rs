@@ -54,6 +54,9 @@ pub struct Bundle {
     /// One standard deviation of k1, k2, p1, p2, k3 (k3's 0 when it was
     /// held at 0).
     pub sigma_dist: [f64; 5],
+    /// k3's sigma as if every residual were independent (0 when held at
+    /// 0): what `zhang::K3::Auto`'s bound was set against, and still reads.
+    pub sigma_k3_white: f64,
     pub sigma_rotation_deg: f64,
     pub sigma_translation_mm: f64,
     /// Each view's board pose, board frame to ToF frame, in `views` order.
@@ -129,6 +132,51 @@ impl LeastSquares for Joint<'_> {
     }
 }
 
+/// Independent figures one view's ToF circle centres carry across the
+/// board: they are smoothed onto one homography of the board
+/// (`calib::tof`), eight parameters, however many circles there are.
+const TOF_VIEW_DOF: f64 = 8.0;
+
+impl Joint<'_> {
+    /// One standard deviation per parameter, counting each view's ToF
+    /// centres across the board as `TOF_VIEW_DOF` figures rather than two
+    /// per circle. Their residuals are as correlated as the homography
+    /// makes them, so the fit's own covariance, which takes every residual
+    /// as independent, read two to three times too sure on simulated rigs
+    /// (errors over sigmas of the principal point, 29 recordings: RMS 2.1-
+    /// 2.5). The estimate keeps its weights; its covariance is the sandwich
+    /// A^-1 B A^-1, with B counting each across residual's variance
+    /// 2n / `TOF_VIEW_DOF` times over a view of n centres. `None` when the
+    /// problem does not constrain the parameters.
+    fn sigmas_with_view_dof(&self, fit: &super::lm::Solution) -> Option<Vec<f64>> {
+        let dof = fit.residuals.len() as f64 - fit.x.len() as f64;
+        if dof <= 0.0 {
+            return None;
+        }
+        let rgb_rows: usize = self.views.iter().map(|v| 2 * v.rgb.len()).sum();
+        let j = self.jacobian(&fit.x);
+        let mut inflated = j.clone();
+        let mut row = rgb_rows;
+        for v in self.views {
+            let n = v.tof.iter().flatten().count();
+            let share = (2.0 * n as f64 / TOF_VIEW_DOF).max(1.0);
+            for _ in 0..n {
+                // Normal, then the two across the board.
+                inflated.row_mut(row + 1).scale_mut(share);
+                inflated.row_mut(row + 2).scale_mut(share);
+                row += 3;
+            }
+        }
+        let a_inv = (j.transpose() * &j).try_inverse()?;
+        let cov = &a_inv * (j.transpose() * inflated) * &a_inv * (fit.cost() / dof);
+        Some(
+            (0..fit.x.len())
+                .map(|i| cov[(i, i)].max(0.0).sqrt())
+                .collect(),
+        )
+    }
+}
+
 fn rms(v: &[f64], per: usize) -> f64 {
     let n = (v.len() / per).max(1) as f64;
     (v.iter().map(|e| e * e).sum::<f64>() / n).sqrt()
@@ -188,9 +236,13 @@ pub fn refine(
     }
     let fit = levenberg_marquardt(&joint, x, 5);
     let (rgb, tof) = joint.raw(&fit.x);
-    let sig = fit.sigmas();
+    let white = fit.sigmas();
+    let sig = joint
+        .sigmas_with_view_dof(&fit)
+        .unwrap_or_else(|| white.clone());
     let s = |i: usize| sig[i];
     Bundle {
+        sigma_k3_white: if with_k3 { white[8] } else { 0.0 },
         intrinsics: intrinsics_from(&fit.x.as_slice()[..ni]),
         tof_to_rgb: pose_from_params(&fit.x.as_slice()[ni..ni + 6]),
         rgb_rms_px: rms(&rgb.iter().flat_map(|e| e.1).collect::<Vec<_>>(), 2),
@@ -214,8 +266,13 @@ mod tests {
     use crate::calib::model::Distortion;
     use nalgebra::{Matrix3, Rotation3, Translation3, UnitQuaternion};
 
-    #[test]
-    fn a_wrong_start_is_pulled_to_the_true_rig_by_both_cameras() {
+    /// A rig, a 7x5 board and eight views of it, both cameras exact.
+    fn synthetic() -> (
+        Intrinsics,
+        Isometry3<f64>,
+        Vec<Point3<f64>>,
+        Vec<BundleView>,
+    ) {
         let truth = Intrinsics {
             k: Matrix3::new(1740.0, 0.0, 1030.0, 0.0, 1741.0, 760.0, 0.0, 0.0, 1.0),
             dist: Distortion::from_array([-0.12, 0.05, 0.0003, -0.0002, 0.0]),
@@ -251,6 +308,12 @@ mod tests {
                 }
             })
             .collect();
+        (truth, rig, object, views)
+    }
+
+    #[test]
+    fn a_wrong_start_is_pulled_to_the_true_rig_by_both_cameras() {
+        let (truth, rig, object, views) = synthetic();
         let mut start = truth;
         start.k[(0, 2)] += 3.0;
         start.k[(0, 0)] += 4.0;
@@ -262,5 +325,76 @@ mod tests {
         let dt = (b.tof_to_rgb.translation.vector - rig.translation.vector).norm();
         assert!(dt < 1e-5, "rig translation off by {dt} m");
         assert!(b.rgb_rms_px < 1e-3 && b.tof_rms_m < 1e-6, "{b:?}");
+    }
+
+    #[test]
+    fn sigmas_match_the_scatter_when_each_boards_tof_centres_err_together() {
+        use rand::{Rng, SeedableRng};
+        let (truth, rig, object, clean) = synthetic();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(28);
+        let mut gauss = |s: f64| {
+            let (u, v): (f64, f64) = (rng.gen_range(1e-12..1.0), rng.gen());
+            s * (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+        };
+        // Per draw: the RGB centres with independent noise; each board's
+        // ToF centres off by one small homography of the board (to first
+        // order), as the fit that smooths them leaves them, and a little
+        // noise.
+        let (mut z_cx, mut z_rot) = (Vec::new(), Vec::new());
+        for _ in 0..30 {
+            let views: Vec<BundleView> = clean
+                .iter()
+                .map(|v| {
+                    let (a, b) = plane_axes(&v.tof_normal);
+                    let shift = a * gauss(2e-4) + b * gauss(2e-4);
+                    let m = [gauss(1.5e-3), gauss(1.5e-3), gauss(1.5e-3), gauss(1.5e-3)];
+                    // A homography's two perspective terms, per metre.
+                    let (g, h) = (gauss(8e-3), gauss(8e-3));
+                    let centre = v
+                        .tof
+                        .iter()
+                        .flatten()
+                        .fold(Vector3::zeros(), |s, p| s + p.coords)
+                        / v.tof.len() as f64;
+                    BundleView {
+                        rgb: v
+                            .rgb
+                            .iter()
+                            .map(|p| p + nalgebra::Vector2::new(gauss(0.03), gauss(0.03)))
+                            .collect(),
+                        tof: v
+                            .tof
+                            .iter()
+                            .map(|p| {
+                                p.map(|p| {
+                                    let d = p.coords - centre;
+                                    let (x, y) = (a.dot(&d), b.dot(&d));
+                                    let w = g * x + h * y;
+                                    p + shift
+                                        + a * (m[0] * x + m[1] * y + w * x + gauss(2e-5))
+                                        + b * (m[2] * x + m[3] * y + w * y + gauss(2e-5))
+                                })
+                            })
+                            .collect(),
+                        ..v.clone()
+                    }
+                })
+                .collect();
+            let b = refine(&object, &views, &truth, &rig, false);
+            z_cx.push((b.intrinsics.k[(0, 2)] - 1030.0) / b.sigma_k[2]);
+            let rot = (b.tof_to_rgb.rotation * rig.rotation.inverse())
+                .angle()
+                .to_degrees();
+            z_rot.push(rot / b.sigma_rotation_deg / 3f64.sqrt());
+        }
+        let rms = |z: &[f64]| (z.iter().map(|z| z * z).sum::<f64>() / z.len() as f64).sqrt();
+        let (cx, rot) = (rms(&z_cx), rms(&z_rot));
+        // Counted as independent residuals, the 35 centres of a view read
+        // the principal point twice too sure here (error / sigma RMS 2.1).
+        assert!((0.6..1.6).contains(&cx), "cx error / sigma RMS {cx:.2}");
+        assert!(
+            (0.4..1.6).contains(&rot),
+            "rotation error / sigma RMS {rot:.2}"
+        );
     }
 }

@@ -303,7 +303,7 @@ pub fn solve_rig(
     let first = solve(k3.estimated_first())?;
     // Both cameras' fit decides, not the RGB intrinsics': the ToF boards
     // tighten k3 as they tighten the principal point.
-    match k3.fallback(first.bundle.sigma_dist[4]) {
+    match k3.fallback(first.bundle.sigma_k3_white) {
         Some(why) => {
             let mut rig = solve(false)?;
             rig.warnings.push(why);

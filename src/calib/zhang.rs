@@ -110,7 +110,12 @@ impl K3 {
 
     /// Whether `Auto` falls back to k3 = 0 after a fit that left it at
     /// `sigma_k3` (a NaN sigma, an unconstrained k3, falls back too); the
-    /// warning that says so.
+    /// warning that says so. The joint fit passes k3's sigma as if every
+    /// residual were independent (`Bundle::sigma_k3_white`): the figure
+    /// `K3_SPREAD` was set against. Its reported sigma counts each ToF
+    /// board as the eight figures it carries and is 1.2-1.6 times larger;
+    /// against that, S of docs/performance.md falls back where its
+    /// estimate was right (overlay 0.08 -> 0.31 px).
     pub fn fallback(self, sigma_k3: f64) -> Option<String> {
         let loose = sigma_k3.is_nan() || sigma_k3 > K3_SPREAD;
         (self == K3::Auto && loose).then(|| {
