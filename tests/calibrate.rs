@@ -352,8 +352,8 @@ fn calibrate_recovers_the_simulated_rig() {
     // (builds before commit 08a68a3) gave 11.9 mm, 0.14 deg and 3.3 px of overlay
     // here; the lens fit and the joint refinement give 0.38 mm, 0.032 deg
     // and 0.08 px from 8 views, all found in both cameras. The principal
-    // point is 1.07 px off on this rig (reported sigma 0.2 px): an open
-    // finding of issue 28, so its bound is loose.
+    // point is 1.07 px off on this rig (reported sigma 0.24 px per axis):
+    // an open finding of issue 28, so its bound is loose.
     let rot = s["rotation_err_deg"].as_f64().unwrap();
     let t = s["translation_err_mm"].as_f64().unwrap();
     let fx = s["fx_rel_err"].as_f64().unwrap();
@@ -541,6 +541,11 @@ fn site_views_that_leave_k3_loose_calibrate_with_it_fixed() {
     };
     let (auto, report) = worst_overlay(None);
     assert!(report.contains("k3 fixed at 0"), "{report}");
+    // Far, dim boards: their sigmas say the centre is not known to 0.3 px.
+    assert!(
+        report.contains("principal point is poorly determined"),
+        "{report}"
+    );
     assert!(auto < 0.3, "overlay {auto} px with the default\n{report}");
     let (estimated, report) = worst_overlay(Some("estimated"));
     assert!(

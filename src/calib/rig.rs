@@ -200,6 +200,12 @@ pub fn detect_view(
 /// pixel (r^6 is about 0.15 there for the Triton's lens).
 pub const K3_LOOSE: f64 = 0.004;
 
+/// A principal point more uncertain than this (one sigma, either axis)
+/// cannot be trusted to the 0.3 px a breaker's overlay is held to: with
+/// the sigmas counting each ToF board as what it carries, the views alone
+/// say so (on the simulated site-quality rigs, 0.32-0.71 px).
+pub const CENTRE_LOOSE_PX: f64 = 0.3;
+
 /// Above this RMS the cloud does not follow a lens model: it has been
 /// resampled or filtered, and its rays rest on the correction grid alone.
 pub const RAYS_WARN_PX: f64 = 0.1;
@@ -430,6 +436,12 @@ fn rig_warnings(
         warnings.push(format!(
             "the rig pose is poorly determined (sigma {:.3} deg, {:.1} mm): add views nearer the cameras and at different depths",
             sol.sigma_rotation_deg, sol.sigma_translation_mm
+        ));
+    }
+    let [_, _, scx, scy] = bundle.sigma_k;
+    if scx.max(scy) > CENTRE_LOOSE_PX {
+        warnings.push(format!(
+            "the RGB principal point is poorly determined (+- {scx:.2}, {scy:.2} px): add views with the board nearer the cameras, at several depths, across the whole image"
         ));
     }
     if bundle.sigma_dist[4] > K3_LOOSE {
