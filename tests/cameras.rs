@@ -114,7 +114,7 @@ fn png_bytes(path: &Path) -> Vec<u8> {
 /// pixels in rgb/ and in tof/ (panics if a frame matches none).
 /// Which served frame each recorded pair holds, RGB and ToF: every
 /// recorded frame must be one the fake cameras served, whole.
-fn served_frames_of(rec: &Path) -> Vec<(usize, usize)> {
+fn served_frames_of(rec: &Path, context: &str) -> Vec<(usize, usize)> {
     let src = recording();
     let n_src = std::fs::read_dir(src.join("rgb")).unwrap().count();
     let src_rgb: Vec<Vec<u8>> = (0..n_src)
@@ -128,14 +128,12 @@ fn served_frames_of(rec: &Path) -> Vec<(usize, usize)> {
         .map(|i| {
             let rgb = png_bytes(&rec.join(format!("rgb/{i:06}.png")));
             let tof = png_bytes(&rec.join(format!("tof/{i:06}.png")));
-            let k = src_rgb
-                .iter()
-                .position(|s| *s == rgb)
-                .unwrap_or_else(|| panic!("recorded rgb {i} {}", unmatched(&rgb, &src_rgb)));
-            let kt = src_tof
-                .iter()
-                .position(|s| *s == tof)
-                .unwrap_or_else(|| panic!("recorded tof {i} {}", unmatched(&tof, &src_tof)));
+            let k = src_rgb.iter().position(|s| *s == rgb).unwrap_or_else(|| {
+                panic!("recorded rgb {i} {}\n{context}", unmatched(&rgb, &src_rgb))
+            });
+            let kt = src_tof.iter().position(|s| *s == tof).unwrap_or_else(|| {
+                panic!("recorded tof {i} {}\n{context}", unmatched(&tof, &src_tof))
+            });
             (k, kt)
         })
         .collect()
@@ -187,9 +185,9 @@ fn unmatched(recorded: &[u8], served: &[Vec<u8>]) -> String {
 
 /// `served_frames_of`, and each pair holds the RGB and ToF frames the
 /// fakes served together: the served frame index of each pair.
-fn source_frames_of(rec: &Path) -> Vec<usize> {
+fn source_frames_of(rec: &Path, context: &str) -> Vec<usize> {
     let csv = std::fs::read_to_string(rec.join("frames.csv")).unwrap();
-    served_frames_of(rec)
+    served_frames_of(rec, context)
         .into_iter()
         .enumerate()
         .map(|(i, (k, kt))| {
@@ -293,7 +291,8 @@ fn record_then_replay_is_byte_exact() {
         assert!(out.status.success(), "{err}");
         assert!(err.contains("recorded 4 pairs"), "{err}");
         // Every recorded pair is one of the recording's own pairs, bit for bit.
-        let from = source_frames_of(&rec);
+        // A torn frame's message carries the recorder's stream counters.
+        let from = source_frames_of(&rec, &err);
         assert_eq!(from.len(), 4);
         let meta = std::fs::read_to_string(rec.join("recording.toml")).unwrap();
         for want in [
@@ -411,7 +410,7 @@ fn the_daemon_publishes_what_replay_computes_from_the_frames_served() {
             assert!(took < Duration::from_secs(3), "SIGTERM took {took:?}");
             let live = results(&live);
             // The frames the daemon processed are the fake cameras' frames.
-            let from = source_frames_of(&rec);
+            let from = source_frames_of(&rec, &err);
             assert_eq!(from.len(), live.len(), "one recorded pair per result");
             // Replaying exactly those frames gives exactly those results.
             let again = dir.path().join("again.jsonl");
@@ -591,7 +590,7 @@ fn packet_loss_is_counted_and_streaming_goes_on() {
         // that waited for resent packets can arrive beside the other
         // camera's next frame. PTP timestamps pair it right; the pairing
         // itself is tested without loss.)
-        assert!(!served_frames_of(&rec).is_empty());
+        assert!(!served_frames_of(&rec, line).is_empty());
     });
 }
 

@@ -152,11 +152,12 @@ pub fn record(a: &RecordArgs) -> Result<()> {
     let c = |s: &oresight::source::camera::acquire::CameraStats| {
         use std::sync::atomic::Ordering::Relaxed;
         format!(
-            "{} frames, {} lost, {} incomplete, {} missing packets",
+            "{} frames, {} lost, {} incomplete, {} missing packets, {} resent",
             s.frames.load(Relaxed),
             s.lost_frames.load(Relaxed),
             s.failed_buffers.load(Relaxed),
-            s.missing_packets.load(Relaxed)
+            s.missing_packets.load(Relaxed),
+            s.resent_packets.load(Relaxed)
         )
     };
     eprintln!(
