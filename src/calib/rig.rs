@@ -201,9 +201,9 @@ pub fn detect_view(
 pub const K3_LOOSE: f64 = 0.004;
 
 /// A principal point more uncertain than this (one sigma, either axis)
-/// cannot be trusted to the 0.3 px a breaker's overlay is held to: with
-/// the sigmas counting each ToF board as what it carries, the views alone
-/// say so (on the simulated site-quality rigs, 0.32-0.71 px).
+/// cannot be trusted to the 0.3 px asked of it (issue 28): with the sigmas
+/// counting each ToF board as what it carries, the views alone say so (on
+/// the simulated site-quality rigs, 0.32-0.71 px).
 pub const CENTRE_LOOSE_PX: f64 = 0.3;
 
 /// Above this RMS the cloud does not follow a lens model: it has been

@@ -113,7 +113,7 @@ impl K3 {
     /// warning that says so. The joint fit passes k3's sigma as if every
     /// residual were independent (`Bundle::sigma_k3_white`): the figure
     /// `K3_SPREAD` was set against. Its reported sigma counts each ToF
-    /// board as the eight figures it carries and is 1.2-1.6 times larger;
+    /// board as the eight figures it carries and is 1.2-1.7 times larger;
     /// against that, S of docs/performance.md falls back where its
     /// estimate was right (overlay 0.08 -> 0.31 px).
     pub fn fallback(self, sigma_k3: f64) -> Option<String> {
