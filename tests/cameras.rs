@@ -110,10 +110,9 @@ fn png_bytes(path: &Path) -> Vec<u8> {
         .into_bytes()
 }
 
-/// For each frame of `rec`, the index of the source frame with the same
-/// pixels in rgb/ and in tof/ (panics if a frame matches none).
-/// Which served frame each recorded pair holds, RGB and ToF: every
-/// recorded frame must be one the fake cameras served, whole.
+/// Which served frame each recorded pair of `rec` holds, RGB and ToF:
+/// every recorded frame must be one the fake cameras served, whole (a
+/// panic names the one that is not, with `context`).
 fn served_frames_of(rec: &Path, context: &str) -> Vec<(usize, usize)> {
     let src = recording();
     let n_src = std::fs::read_dir(src.join("rgb")).unwrap().count();

@@ -45,17 +45,16 @@ pub fn detect_board(img: &GrayImage, board: &BoardSpec) -> Result<GridDetection,
     // three pixels across, too coarse for the shape filters; at twice the
     // size (bilinear) they are ellipses again.
     let small = (img.width() as u64 * img.height() as u64) < 500_000;
-    let big = small.then(|| {
+    let big_blobs = small.then(|| {
         let big = image::imageops::resize(
             img,
             img.width() * 2,
             img.height() * 2,
             image::imageops::FilterType::Triangle,
         );
-        let blobs = detect_blobs(&big, &params);
-        (big, blobs)
+        detect_blobs(&big, &params)
     });
-    if let Some((_, big_blobs)) = &big {
+    if let Some(big_blobs) = &big_blobs {
         if let Ok(d) = find_grid(big_blobs, board) {
             return Ok(measured_natively(img, half_scale(d), &params));
         }
@@ -65,7 +64,7 @@ pub fn detect_board(img: &GrayImage, board: &BoardSpec) -> Result<GridDetection,
     if let Ok(d) = find_grid_completing(&blobs, board) {
         return Ok(refine_completed(img, d, &params));
     }
-    if let Some((_, big_blobs)) = &big {
+    if let Some(big_blobs) = &big_blobs {
         if let Ok(d) = find_grid_completing(big_blobs, board) {
             return Ok(measured_natively(img, half_scale(d), &params));
         }

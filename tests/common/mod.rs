@@ -64,26 +64,19 @@ pub fn evaluate_json(args: &[&str], json: &Path) -> (serde_json::Value, Output) 
 
 /// One frame of `simulate scene` with `args` (space-separated), as `dir/name`.
 pub fn simulated_scene(dir: &Path, name: &str, args: &str) -> PathBuf {
-    let rec = dir.join(name);
-    let mut all = vec![
-        "simulate",
-        "scene",
-        "--out",
-        rec.to_str().unwrap(),
-        "--frames",
-        "1",
-    ];
-    all.extend(args.split_whitespace());
-    let out = oresight(&all);
-    assert!(out.ok, "{}", out.stderr);
-    rec
+    simulated(dir, name, "scene", &format!("--frames 1 {args}"))
 }
 
 /// A `simulate calibration` recording with `args` (space-separated), as
 /// `dir/name`.
 pub fn simulated_calibration(dir: &Path, name: &str, args: &str) -> PathBuf {
+    simulated(dir, name, "calibration", args)
+}
+
+/// `simulate KIND --out dir/name` with `args` (space-separated).
+fn simulated(dir: &Path, name: &str, kind: &str, args: &str) -> PathBuf {
     let rec = dir.join(name);
-    let mut all = vec!["simulate", "calibration", "--out", rec.to_str().unwrap()];
+    let mut all = vec!["simulate", kind, "--out", rec.to_str().unwrap()];
     all.extend(args.split_whitespace());
     let out = oresight(&all);
     assert!(out.ok, "{}", out.stderr);
